@@ -1,0 +1,63 @@
+"""One way to call Clarabel through cvxpy, with the status policy of vfcert.
+
+Only an OPTIMAL status is ever used.  Clarabel's default tolerances come first;
+the LMIs here lose strict complementarity at their optimum (eigenvalues of K and
+P coalesce), where the duality gap can stall just above 1e-8 (status
+OPTIMAL_INACCURATE).  Only then is the same problem re-solved with looser gap and
+feasibility tolerances, and the tolerance that gave OPTIMAL is recorded.  It
+bounds how far a design is from the best one, never a certificate: every gamma
+vfcert reports is re-derived from the gains and checked by eigenvalues.
+"""
+
+import time
+import warnings
+
+from .errors import InfeasibleLimitsError, SolverError
+
+__all__ = ["SOLVER_TOLERANCES", "solve_clarabel", "status_error"]
+
+SOLVER_TOLERANCES = (1e-8, 1e-7, 1e-6, 1e-5)
+
+
+def solve_clarabel(prob, what):
+    """Solve ``prob`` with Clarabel; return a solver-info dict (status may be non-optimal).
+
+    Raises
+    ------
+    SolverError
+        When Clarabel itself fails (not for a non-optimal status: see
+        :func:`status_error`).
+    """
+    import cvxpy as cp
+    t0 = time.perf_counter()
+    solve_time, failure = 0.0, None
+    for tol in SOLVER_TOLERANCES:
+        try:
+            with warnings.catch_warnings():  # the status says it; handled below
+                warnings.simplefilter("ignore", UserWarning)
+                prob.solve(solver=cp.CLARABEL, tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol)
+        except cp.error.SolverError as exc:  # a numerical breakdown: same policy as inaccurate
+            failure = exc
+            continue
+        failure = None
+        solve_time += float(prob.solver_stats.solve_time or 0.0)
+        if prob.status != cp.OPTIMAL_INACCURATE:
+            break
+    if failure is not None:
+        raise SolverError(f"{what}: Clarabel failed at every tolerance ({failure})") from None
+    return {"name": "CLARABEL", "status": prob.status, "tolerance": tol,
+            "solve_time": solve_time, "wall_time": time.perf_counter() - t0,
+            "iterations": prob.solver_stats.num_iters}
+
+
+def status_error(status, what):
+    """The exception for a non-optimal status, saying what happened."""
+    import cvxpy as cp
+    if status in (cp.UNBOUNDED, cp.UNBOUNDED_INACCURATE):
+        return SolverError(f"{what}: unbounded, gamma can be made arbitrarily small; "
+                           "bound the gains (kc_max, ke_max), the rate or the budget",
+                           status=status)
+    if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+        return InfeasibleLimitsError(f"{what}: the limits admit no gain set", status=status)
+    return SolverError(f"{what}: solver status {status}, not optimal; nothing certified",
+                       status=status)
