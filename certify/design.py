@@ -368,7 +368,7 @@ def _diagnose(p_d, structure, limits, what):
             if s > 1.0:
                 hints.append(f"{name} = {getattr(limits, name):g} (without it gamma is finite)")
     reason = "; ".join(hints) if hints else "the limits together"
-    return InfeasibleLimitsError(f"{what}: no finite gamma under these limits: {reason}")
+    return InfeasibleLimitsError(f"{what}: the limits admit no gains with a finite gamma: {reason}")
 
 
 def _verified_design(Kc, Ke, p_d, R_d, structure, limits, objective, kind, target, info,
