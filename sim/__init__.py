@@ -1,0 +1,11 @@
+"""vfcert.sim: the nonlinear visual feedback loop with the real camera, scenarios, L2 checks."""
+
+from .api import simulate, simulate_batch, PAPER_INITIAL
+from .loop import LoopConfig
+from .result import SimResult, check_l2
+from .scenarios import (PaperScenario, ConstantTwistScenario, SinusoidScenario, StaticScenario,
+                        worst_case, load_trajectory_csv)
+
+__all__ = ["simulate", "simulate_batch", "PAPER_INITIAL", "LoopConfig", "SimResult", "check_l2",
+           "PaperScenario", "ConstantTwistScenario", "SinusoidScenario", "StaticScenario",
+           "worst_case", "load_trajectory_csv"]

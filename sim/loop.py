@@ -1,0 +1,315 @@
+"""The nonlinear visual feedback loop on SE(3), batched over a leading axis.
+
+State: camera pose ``(p_wc, R_wc)`` and observer state ``(p_bar, R_bar)``; the
+target comes from a scenario.  The controller sees only the image and its own
+estimate: ``e_e`` from (32), ``u`` from (46).  The true errors are recorded
+beside the measured ones.
+
+Continuous mode integrates with RKMK4 (Runge-Kutta-Munthe-Kaas, classical RK4
+in the Lie algebra with the exact ``dexp^-1``) for both rotations and RK4 for
+the vectors and the running integrals, split at the scenario's breakpoints, so
+rotations stay on SO(3) to rounding.  Sampled-data mode takes the image at a
+frame rate and holds ``u`` over one frame; the held flows are exact
+exponentials.
+
+References
+----------
+.. [1] The paper, eqs. (5), (21), (32), (33)-(36), (41), (46); DESIGN §2.
+"""
+
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+from certify.errors import InvalidInputError
+from certify.model import B, as_pose_position
+from .camera import feature_points_camera, grid_features, measured_estimation_error, project
+from .se3 import dexp_inv, e_R, exp, left_jacobian, phi
+
+__all__ = ["LoopConfig", "simulate_arrays"]
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """Camera and integration settings.
+
+    Attributes
+    ----------
+    features : ndarray (n, 3)
+        Feature points in the object frame (default: 3x3 grid, pitch 0.1 m).
+    focal_length : float
+        lambda, in pixels (only matters with noise or a finite image).
+    step : float
+        Integration step [s] (continuous mode); sub-step for the records in sampled mode.
+    frame_rate : float or None
+        Camera frame rate [Hz]; None for the continuous-time loop of the paper.
+    noise_px : float
+        Pixel noise standard deviation (sampled mode only).
+    image_size : (width, height) in pixels or None (unbounded image).
+    cond_max : float
+        J is declared rank-deficient above this condition number.
+    error_max : float
+        |e| above this is declared divergence.
+    seed : int
+        Noise seed.
+    """
+
+    features: np.ndarray = field(default_factory=grid_features)
+    focal_length: float = 800.0
+    step: float = 2e-3
+    frame_rate: float = None
+    noise_px: float = 0.0
+    image_size: tuple = None
+    cond_max: float = 1e6
+    error_max: float = 1e3
+    seed: int = 0
+
+    def __post_init__(self):
+        f = np.asarray(self.features, dtype=float)
+        if f.ndim != 2 or f.shape[1] != 3 or f.shape[0] < 4 or not np.all(np.isfinite(f)):
+            raise InvalidInputError(f"features must be a finite (n, 3) array with n >= 4, got {f.shape}")
+        for name in ("focal_length", "step"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise InvalidInputError(f"{name} must be finite and positive, got {v!r}")
+        if self.frame_rate is not None and not (math.isfinite(self.frame_rate) and self.frame_rate > 0):
+            raise InvalidInputError(f"frame rate must be a positive number of Hz, got {self.frame_rate!r}")
+        if not (math.isfinite(self.noise_px) and self.noise_px >= 0):
+            raise InvalidInputError(f"noise must be >= 0 pixels, got {self.noise_px!r}")
+        if self.noise_px > 0 and self.frame_rate is None:
+            raise InvalidInputError("pixel noise needs a frame rate (the image is sampled)")
+
+    def params(self):
+        return {"features": np.asarray(self.features).tolist(), "focal_length": self.focal_length,
+                "step": self.step, "frame_rate": self.frame_rate, "noise_px": self.noise_px,
+                "image_size": list(self.image_size) if self.image_size else None,
+                "cond_max": self.cond_max, "error_max": self.error_max, "seed": self.seed}
+
+
+def _bmv(A, x):
+    return (A @ x[..., None])[..., 0]
+
+
+class _Loop:
+    """Right-hand side and diagnostics of the closed loop for one batch."""
+
+    def __init__(self, K_c, K_e, p_d, R_d, scenario, cfg):
+        self.Kc, self.Ke, self.pd, self.Rd = K_c, K_e, p_d, R_d
+        self.KcB = K_c @ np.stack([B(p) for p in p_d])
+        self.sc, self.cfg = scenario, cfg
+        self.po = np.asarray(cfg.features, dtype=float)
+        self.N = K_c.shape[0]
+        self.rng = np.random.default_rng(cfg.seed)
+
+    def evaluate(self, t, Rc, pc, Rb, pb, noise=False, full=True, left=False):
+        """Inputs and errors at time t; ``full`` adds the records and diagnostics.
+
+        ``left`` takes the scenario's left limit at a breakpoint (the last stage
+        of a step that ends on it belongs to the piece before).
+        """
+        N = self.N
+        p_wo, R_wo, V_wo = (np.broadcast_to(a, (N,) + a.shape[1:]) for a in self.sc.state(t, left))
+        p = np.einsum("nji,nj->ni", Rc, p_wo - pc)
+        R = np.einsum("nji,njk->nik", Rc, R_wo)
+        pc_true = feature_points_camera(p, R, self.po)
+        f = project(pc_true, self.cfg.focal_length)
+        if noise and self.cfg.noise_px > 0:
+            f = f + self.rng.normal(scale=self.cfg.noise_px, size=f.shape)
+        ee_meas, cond, zbar = measured_estimation_error(f, pb, Rb, self.po, self.cfg.focal_length,
+                                                        with_cond=full)
+        Rec = Rb @ np.swapaxes(self.Rd, -1, -2)
+        ec = np.concatenate([pb - self.pd, e_R(Rec)], axis=1)
+        Ree = np.einsum("nji,njk->nik", Rb, R)
+        ee_true = np.concatenate([p - pb, e_R(Ree)], axis=1)
+        uc = _bmv(self.KcB, ec)
+        R1t_ec = np.concatenate([ec[:, :3], np.einsum("nji,nj->ni", Rb, ec[:, 3:])], axis=1)
+        ue = _bmv(self.Ke, ee_meas - R1t_ec)
+        if not full:
+            return dict(V_wo=V_wo, e_c=ec, e_e=ee_true, u_c=uc, u_e=ue)
+        Rer = R @ np.swapaxes(self.Rd, -1, -2)
+        er = np.concatenate([p - self.pd, e_R(Rer)], axis=1)
+        storage = np.stack([0.5 * np.sum(ec[:, :3] ** 2, 1), phi(Rec),
+                            0.5 * np.sum(ee_true[:, :3] ** 2, 1), phi(Ree)], axis=1)
+        return dict(p_wo=p_wo, V_wo=V_wo, p=p, R=R, f=f, e_c=ec, e_e_meas=ee_meas, e_e=ee_true,
+                    e_r=er, u_c=uc, u_e=ue, cond=cond, z_min=pc_true[..., 2].min(1),
+                    zbar_min=zbar, storage=storage)
+
+    def rates(self, Rc, pb, Rb, ev):
+        """Time derivatives: camera (5), observer (21); rotations as spatial rates."""
+        uc, ue = ev["u_c"], ev["u_e"]
+        vc, wc = uc[:, :3], uc[:, 3:]
+        dpc = _bmv(Rc, vc)
+        wRc = _bmv(Rc, wc)                       # R_wc' = hat(R_wc w_c) R_wc
+        dpb = -vc + np.cross(pb, wc) + ue[:, :3]
+        wRb = -wc + _bmv(Rb, ue[:, 3:])          # R_bar' = hat(-w_c + R_bar w_ue) R_bar
+        e = np.concatenate([ev["e_c"], ev["e_e"]], axis=1)
+        dq = np.stack([np.sum(e ** 2, 1), np.sum(ev["V_wo"] ** 2, 1)], axis=1)
+        return dpc, wRc, dpb, wRb, dq
+
+    def problems(self, ev, t):
+        """Per item: None, or the reason the run must stop at time t."""
+        cfg = self.cfg
+        out = [None] * self.N
+        e2 = np.sum(ev["e_c"] ** 2, 1) + np.sum(ev["e_e"] ** 2, 1)
+        bad = (ev["z_min"] <= 0) | (ev["zbar_min"] <= 0) | ~np.isfinite(ev["cond"]) \
+            | (ev["cond"] > cfg.cond_max) | ~np.isfinite(e2) | (e2 > cfg.error_max ** 2)
+        if cfg.image_size is not None:
+            bad |= (np.abs(ev["f"][:, 0::2]).max(1) > cfg.image_size[0] / 2) \
+                | (np.abs(ev["f"][:, 1::2]).max(1) > cfg.image_size[1] / 2)
+        for i in np.flatnonzero(bad):
+            e_norm = math.sqrt(float(np.sum(ev["e_c"][i] ** 2) + np.sum(ev["e_e"][i] ** 2)))
+            if ev["z_min"][i] <= 0:
+                k = int(np.argmin(feature_points_camera(ev["p"][i:i + 1], ev["R"][i:i + 1], self.po)[0, :, 2]))
+                out[i] = f"feature {k + 1} behind the camera at t = {t:.4f} s"
+            elif ev["zbar_min"][i] <= 0:
+                out[i] = f"estimated feature behind the camera at t = {t:.4f} s"
+            elif cfg.image_size is not None and (
+                    np.abs(ev["f"][i, 0::2]).max() > cfg.image_size[0] / 2
+                    or np.abs(ev["f"][i, 1::2]).max() > cfg.image_size[1] / 2):
+                fx, fy = np.abs(ev["f"][i, 0::2]), np.abs(ev["f"][i, 1::2])
+                k = int(np.argmax(np.maximum(fx / cfg.image_size[0], fy / cfg.image_size[1])))
+                out[i] = f"feature {k + 1} left the image at t = {t:.4f} s"
+            elif not np.isfinite(ev["cond"][i]) or ev["cond"][i] > cfg.cond_max:
+                out[i] = f"image Jacobian J lost rank (condition number {ev['cond'][i]:.3g}) at t = {t:.4f} s"
+            elif not math.isfinite(e_norm) or e_norm > cfg.error_max:
+                out[i] = f"diverged (|e| = {e_norm:.3g}) at t = {t:.4f} s"
+        return out
+
+
+_RECORD = ("e_c", "e_e", "e_e_meas", "e_r", "u_c", "u_e", "V_wo", "storage", "cond", "z_min", "f")
+
+
+def _initial(N, cfg, init):
+    init = init or {}
+    Rc = np.broadcast_to(init.get("R_wc", np.eye(3)), (N, 3, 3)).copy()
+    pc = np.broadcast_to(init.get("p_wc", np.zeros(3)), (N, 3)).copy()
+    Rb = np.broadcast_to(init.get("R_bar", np.eye(3)), (N, 3, 3)).copy()
+    pb = np.broadcast_to(init.get("p_bar", np.array([0, 0, 1.0])), (N, 3)).copy()
+    return Rc, pc, Rb, pb
+
+
+def _time_grid(duration, step, breakpoints):
+    """Step grid that lands exactly on every breakpoint (pieces integrated separately)."""
+    edges = [0.0] + [b for b in breakpoints if 0 < b < duration] + [duration]
+    ts = [np.array([0.0])]
+    for a, b in zip(edges[:-1], edges[1:]):
+        n = max(1, int(math.ceil((b - a) / step - 1e-9)))
+        ts.append(np.linspace(a, b, n + 1)[1:])
+    return np.concatenate(ts)
+
+
+def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=None):
+    """Run the loop for a batch; returns ``(t, records, integrals, stop)``.
+
+    ``records[name]`` has shape (N, T, ...); ``integrals`` (N, T, 2) holds the
+    running ``int |e|^2`` and ``int |V_wo|^2``; ``stop[i]`` is ``(index, reason)``
+    or None.  Items that stop are frozen; their records after the stop are cut
+    by the caller.
+    """
+    K_c, K_e = np.asarray(K_c, dtype=float), np.asarray(K_e, dtype=float)
+    N = K_c.shape[0]
+    p_d = np.broadcast_to(np.asarray(p_d, dtype=float), (N, 3)).copy()
+    for p in p_d:
+        as_pose_position(p)
+    R_d = np.broadcast_to(np.eye(3) if R_d is None else R_d, (N, 3, 3)).copy()
+    loop = _Loop(K_c, K_e, p_d, R_d, scenario, cfg)
+    Rc, pc, Rb, pb = _initial(N, cfg, init)
+    q = np.zeros((N, 2))
+    sampled = cfg.frame_rate is not None
+    if sampled:
+        frame = 1.0 / cfg.frame_rate
+        sub = max(1, int(math.ceil(frame / cfg.step - 1e-9)))
+        n_frames = int(math.ceil(scenario.duration / frame - 1e-9))
+        t_grid = np.arange(n_frames * sub + 1) * (frame / sub)
+    else:
+        t_grid = _time_grid(scenario.duration, cfg.step, scenario.breakpoints)
+    T = len(t_grid)
+    rec = {}
+    integrals = np.zeros((N, T, 2))
+    alive = np.ones(N, dtype=bool)
+    stop = [None] * N
+
+    def store(k, ev):
+        for name in _RECORD:
+            v = ev[name]
+            if name not in rec:
+                rec[name] = np.zeros((N, T) + v.shape[1:])
+            rec[name][alive, k] = v[alive]
+        integrals[alive, k] = q[alive]
+
+    def check(k, ev, t):
+        for i, why in enumerate(loop.problems(ev, t)):
+            if why and alive[i]:
+                alive[i] = False
+                stop[i] = (k, why)
+
+    held = None
+    for k, t in enumerate(t_grid):
+        if sampled:
+            new_frame = k % sub == 0
+            ev = loop.evaluate(t, Rc, pc, Rb, pb, noise=new_frame)
+            if new_frame:
+                held = (ev["u_c"], ev["u_e"], ev["e_e_meas"])
+            else:  # the controller still holds the last frame's values
+                ev["u_c"], ev["u_e"], ev["e_e_meas"] = held
+        else:
+            ev = loop.evaluate(t, Rc, pc, Rb, pb)
+        store(k, ev)
+        check(k, ev, t)
+        if progress is not None:
+            progress(k, T)
+        if k == T - 1 or not alive.any():
+            break
+        h = t_grid[k + 1] - t
+        if sampled:
+            Rc, pc, Rb, pb, q = _held_step(loop, Rc, pc, Rb, pb, q, ev, h, t, alive)
+        else:
+            Rc, pc, Rb, pb, q = _rkmk4_step(loop, Rc, pc, Rb, pb, q, ev, h, t, alive)
+    for i in range(N):
+        if stop[i] is None and alive[i] is False:
+            stop[i] = (k, "stopped")
+    last = k
+    return t_grid[:last + 1], {n: v[:, :last + 1] for n, v in rec.items()}, integrals[:, :last + 1], stop
+
+
+def _freeze(alive, new, old):
+    shape = (-1,) + (1,) * (new.ndim - 1)
+    return np.where(alive.reshape(shape), new, old)
+
+
+def _rkmk4_step(loop, Rc, pc, Rb, pb, q, ev1, h, t, alive):
+    """One RKMK4 step: RK4 in so(3) with exact dexp^-1 for R_wc and R_bar, RK4 for vectors."""
+    stages = [loop.rates(Rc, pb, Rb, ev1)]
+    for c in (0.5, 0.5, 1.0):
+        dpc, wRc, dpb, wRb, _ = stages[-1]
+        # Lie-algebra coordinates of this stage, from the previous stage's (dexp^-1
+        # corrected) rates: R = exp(u) R0
+        uc, ub = c * h * wRc, c * h * wRb
+        Rc_s, Rb_s = exp(uc) @ Rc, exp(ub) @ Rb
+        pc_s, pb_s = pc + c * h * dpc, pb + c * h * dpb
+        ev = loop.evaluate(t + c * h, Rc_s, pc_s, Rb_s, pb_s, full=False, left=True)
+        s = loop.rates(Rc_s, pb_s, Rb_s, ev)
+        stages.append((s[0], dexp_inv(uc, s[1]), s[2], dexp_inv(ub, s[3]), s[4]))
+    comb = [(stages[0][j] + 2 * stages[1][j] + 2 * stages[2][j] + stages[3][j]) * (h / 6) for j in range(5)]
+    Rc_n, Rb_n = exp(comb[1]) @ Rc, exp(comb[3]) @ Rb
+    return (_freeze(alive, Rc_n, Rc), _freeze(alive, pc + comb[0], pc), _freeze(alive, Rb_n, Rb),
+            _freeze(alive, pb + comb[2], pb), _freeze(alive, q + comb[4], q))
+
+
+def _held_step(loop, Rc, pc, Rb, pb, q, ev, h, t, alive):
+    """Exact flow over h with u held: camera T exp(h xi), observer (21) in closed form."""
+    uc, ue = ev["u_c"], ev["u_e"]
+    vc, wc = uc[:, :3], uc[:, 3:]
+    Rc_n = Rc @ exp(h * wc)
+    pc_n = pc + _bmv(Rc, _bmv(left_jacobian(h * wc), h * vc))
+    Rb_n = exp(-h * wc) @ Rb @ exp(h * ue[:, 3:])
+    pb_n = _bmv(exp(-h * wc), pb) + _bmv(left_jacobian(-h * wc), h * (ue[:, :3] - vc))
+    # integrals by the trapezoid rule on the record grid (the true e between frames)
+    ev_n = loop.evaluate(t + h, Rc_n, pc_n, Rb_n, pb_n, full=False, left=True)
+    e0 = np.concatenate([ev["e_c"], ev["e_e"]], 1)
+    e1 = np.concatenate([ev_n["e_c"], ev_n["e_e"]], 1)
+    dq = 0.5 * h * np.stack([np.sum(e0 ** 2, 1) + np.sum(e1 ** 2, 1),
+                             np.sum(ev["V_wo"] ** 2, 1) + np.sum(ev_n["V_wo"] ** 2, 1)], 1)
+    return (_freeze(alive, Rc_n, Rc), _freeze(alive, pc_n, pc), _freeze(alive, Rb_n, Rb),
+            _freeze(alive, pb_n, pb), _freeze(alive, q + dq, q))

@@ -1,0 +1,216 @@
+"""Target motions: the paper's Section 6, worst-case, sinusoid, static, and CSV trajectories.
+
+A scenario gives, at time t, the object's pose ``(p_wo, R_wo)`` and body velocity
+``V_wo = [v_wo; w_wo]`` (10), batched over a leading axis of size N (or 1, which
+broadcasts), and the times where the velocity jumps (``breakpoints``) so the
+integrator can split there.
+
+References
+----------
+.. [1] The paper, Section 6; DESIGN §4-5.
+"""
+
+from dataclasses import dataclass
+import csv
+
+import numpy as np
+
+from certify.errors import InvalidInputError
+from .se3 import exp, log, right_jacobian, se3_exp, se3_log
+
+__all__ = ["Scenario", "PaperScenario", "ConstantTwistScenario", "SinusoidScenario",
+           "StaticScenario", "TrajectoryScenario", "worst_case_direction", "worst_case",
+           "load_trajectory_csv"]
+
+
+class Scenario:
+    """Interface: ``state(t) -> (p_wo (N,3), R_wo (N,3,3), V_wo (N,6))``."""
+
+    name = "scenario"
+    duration = 8.0
+    breakpoints = ()
+    moving_until = None  # time after which the target is static (settling time), if any
+
+    def state(self, t, left=False):
+        """Pose and body velocity at t; ``left`` gives the left limit at a breakpoint."""
+        raise NotImplementedError
+
+    def params(self):
+        return {"name": self.name, "duration": self.duration}
+
+
+@dataclass
+class PaperScenario(Scenario):
+    """Section 6: sinusoidal motion on 0 <= t < 4, static on 4 <= t <= 8 (DESIGN §5)."""
+
+    duration: float = 8.0
+    name = "paper"
+    breakpoints = (4.0,)
+    moving_until = 4.0
+
+    def state(self, t, left=False):
+        if t < 4.0 or (left and t == 4.0):
+            s, c = np.sin(2 * np.pi * t), np.cos(2 * np.pi * t)
+            p = np.array([0.25 * s, 0.25 * s, 1 + 0.25 * s])
+            pdot = 0.5 * np.pi * c * np.ones(3)
+            xi = np.pi / 8 * np.array([s, c, c])
+            xidot = np.pi / 8 * 2 * np.pi * np.array([c, -s, -s])
+        else:
+            p, pdot = np.array([0.0, 0.0, 1.0]), np.zeros(3)
+            xi, xidot = np.array([0.0, np.pi / 8, np.pi / 8]), np.zeros(3)
+        R = exp(xi)
+        V = np.concatenate([R.T @ pdot, right_jacobian(xi) @ xidot])
+        return p[None], R[None], V[None]
+
+    def params(self):
+        return {"name": self.name, "duration": self.duration, "switch_time": 4.0}
+
+
+@dataclass
+class ConstantTwistScenario(Scenario):
+    """Constant body velocity ``V_wo = twist`` from pose ``(p0, R0)``: exact SE(3) flow."""
+
+    twist: np.ndarray
+    duration: float = 8.0
+    p0: np.ndarray = None
+    R0: np.ndarray = None
+    name: str = "constant-twist"
+
+    def __post_init__(self):
+        self.twist = np.atleast_2d(np.asarray(self.twist, dtype=float))
+        N = self.twist.shape[0]
+        self.p0 = np.broadcast_to(np.array([0, 0, 1.0]) if self.p0 is None else self.p0, (N, 3)).copy()
+        self.R0 = np.broadcast_to(np.eye(3) if self.R0 is None else self.R0, (N, 3, 3)).copy()
+
+    def state(self, t, left=False):
+        dR, dp = se3_exp(t * self.twist)
+        return (self.p0 + np.einsum("nij,nj->ni", self.R0, dp), self.R0 @ dR, self.twist)
+
+    def params(self):
+        return {"name": self.name, "duration": self.duration, "twist": self.twist.tolist()}
+
+
+def worst_case_direction(K_mat):
+    """Top right singular vector of ``K^-1 E0`` and the gain it attains (DESIGN §4)."""
+    from certify.model import E0
+    U, s, Vt = np.linalg.svd(np.linalg.solve(K_mat, E0()))
+    v = Vt[0]
+    return (v if v[np.argmax(np.abs(v))] > 0 else -v), float(s[0])
+
+
+def worst_case(K_mats, eps=0.05, duration=8.0):
+    """Constant target twist ``eps v1`` per gain set (batched over K_mats (N,12,12))."""
+    K_mats = np.asarray(K_mats).reshape(-1, 12, 12)
+    twists = np.array([eps * worst_case_direction(Km)[0] for Km in K_mats])
+    sc = ConstantTwistScenario(twists, duration=duration, name="worst-case")
+    sc.eps = eps
+    return sc
+
+
+@dataclass
+class SinusoidScenario(Scenario):
+    """Translation ``p0 + amplitude sin(2 pi f t) axis`` (world frame), fixed rotation."""
+
+    axis: np.ndarray = None
+    amplitude: float = 0.1
+    frequency: float = 0.5
+    duration: float = 8.0
+    name = "sinusoid"
+
+    def __post_init__(self):
+        a = np.array([1.0, 0, 0]) if self.axis is None else np.asarray(self.axis, dtype=float)
+        if a.shape != (3,) or not np.all(np.isfinite(a)) or np.linalg.norm(a) == 0:
+            raise InvalidInputError("sinusoid axis must be a finite non-zero 3-vector")
+        self.axis = a / np.linalg.norm(a)
+
+    def state(self, t, left=False):
+        w = 2 * np.pi * self.frequency
+        p = np.array([0, 0, 1.0]) + self.amplitude * np.sin(w * t) * self.axis
+        v = self.amplitude * w * np.cos(w * t) * self.axis
+        return p[None], np.eye(3)[None], np.concatenate([v, np.zeros(3)])[None]
+
+    def params(self):
+        return {"name": self.name, "duration": self.duration, "axis": self.axis.tolist(),
+                "amplitude": self.amplitude, "frequency": self.frequency}
+
+
+@dataclass
+class StaticScenario(Scenario):
+    """The target at rest at the paper's final pose: Theorem 1's setting (V_wo = 0)."""
+
+    duration: float = 8.0
+    name = "static"
+
+    def state(self, t, left=False):
+        return (np.array([[0, 0, 1.0]]), exp(np.array([0, np.pi / 8, np.pi / 8]))[None],
+                np.zeros((1, 6)))
+
+
+class TrajectoryScenario(Scenario):
+    """Time-stamped poses interpolated on SE(3): constant body twist between samples."""
+
+    name = "trajectory"
+
+    def __init__(self, t, p, R, source=""):
+        self.t, self.p, self.R, self.source = t, p, R, source
+        self.duration = float(t[-1])
+        self.breakpoints = tuple(float(x) for x in t[1:-1])
+        dR = np.einsum("nji,njk->nik", R[:-1], R[1:])
+        dp = np.einsum("nji,nj->ni", R[:-1], p[1:] - p[:-1])
+        self.twists = se3_log(dR, dp) / np.diff(t)[:, None]
+
+    def state(self, t, left=False):
+        k = int(np.clip(np.searchsorted(self.t, t, side="left" if left else "right") - 1, 0, len(self.t) - 2))
+        dR, dp = se3_exp((t - self.t[k]) * self.twists[k])
+        return ((self.p[k] + self.R[k] @ dp)[None], (self.R[k] @ dR)[None], self.twists[k][None])
+
+    def params(self):
+        return {"name": self.name, "duration": self.duration, "source": self.source,
+                "samples": int(len(self.t))}
+
+
+def load_trajectory_csv(path):
+    """Read ``t,x,y,z,rx,ry,rz`` (rotation vector) or ``t,x,y,z,qw,qx,qy,qz`` rows.
+
+    A header row is allowed; times must start at 0 and strictly increase.
+    """
+    try:
+        with open(path, newline="") as fh:
+            rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+    except OSError as exc:
+        raise InvalidInputError(f"cannot read trajectory {path}: {exc.strerror}") from None
+    if rows and not _is_number(rows[0][0]):
+        rows = rows[1:]
+    if len(rows) < 2:
+        raise InvalidInputError(f"trajectory {path}: need at least two time-stamped poses")
+    width = {len(r) for r in rows}
+    if width not in ({7}, {8}):
+        raise InvalidInputError(f"trajectory {path}: every row must have 7 columns (t,x,y,z,rx,ry,rz) "
+                                f"or 8 (t,x,y,z,qw,qx,qy,qz); found {sorted(width)}")
+    try:
+        data = np.array([[float(v) for v in r] for r in rows])
+    except ValueError as exc:
+        raise InvalidInputError(f"trajectory {path}: {exc}") from None
+    if not np.all(np.isfinite(data)):
+        raise InvalidInputError(f"trajectory {path}: non-finite value")
+    t = data[:, 0]
+    if t[0] != 0 or np.any(np.diff(t) <= 0):
+        raise InvalidInputError(f"trajectory {path}: times must start at 0 and strictly increase")
+    if data.shape[1] == 7:
+        R = exp(data[:, 4:7])
+    else:
+        q = data[:, 4:8]
+        nq = np.linalg.norm(q, axis=1)
+        if np.any(np.abs(nq - 1) > 1e-6):
+            raise InvalidInputError(f"trajectory {path}: quaternions must have unit norm")
+        from scipy.spatial.transform import Rotation
+        R = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()
+    return TrajectoryScenario(t, data[:, 1:4], R, source=str(path))
+
+
+def _is_number(s):
+    try:
+        float(s)
+        return True
+    except ValueError:
+        return False

@@ -1,0 +1,125 @@
+"""Simulator: SE(3) helpers, convergence order, Theorem 1, (52) on the paper scenario, worst case."""
+
+import numpy as np
+import pytest
+from scipy.linalg import expm, logm
+
+from certify import certify_gains, K
+from certify.errors import InvalidInputError
+from sim import (LoopConfig, PaperScenario, StaticScenario, check_l2, simulate, simulate_batch,
+                 worst_case, load_trajectory_csv)
+from sim.se3 import exp, log, hat, right_jacobian, dexp_inv, left_jacobian, se3_exp, se3_log
+from conftest import PAPER_PD
+
+I6 = np.eye(6)
+ANGLES = [0.0, 1e-9, 1e-5, 0.3, 2.0, np.pi - 1e-7, np.pi]
+
+
+@pytest.mark.parametrize("theta", ANGLES)
+def test_exp_log_against_scipy(theta):
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    w = theta * axis
+    R = exp(w)
+    np.testing.assert_allclose(R, expm(hat(w)), atol=1e-14)
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-14)
+    back = log(R)
+    if theta < np.pi:
+        np.testing.assert_allclose(back, w, atol=1e-9)
+    else:  # at pi, w and -w are the same rotation
+        np.testing.assert_allclose(exp(back), R, atol=1e-12)
+    if 0 < theta < 3:
+        np.testing.assert_allclose(hat(back), logm(R).real, atol=1e-9)
+
+
+def test_jacobians_by_finite_differences(rng):
+    for w in rng.normal(size=(4, 3)):
+        xi_dot, h = rng.normal(size=3), 1e-6
+        R = exp(w)
+        Rdot = (exp(w + h * xi_dot) - exp(w - h * xi_dot)) / (2 * h)
+        body = R.T @ Rdot
+        np.testing.assert_allclose(np.array([body[2, 1], body[0, 2], body[1, 0]]), right_jacobian(w) @ xi_dot, atol=1e-8)
+        np.testing.assert_allclose(dexp_inv(w, left_jacobian(w) @ xi_dot), xi_dot, atol=1e-12)
+    xi = rng.normal(size=(3, 6))
+    np.testing.assert_allclose(se3_log(*se3_exp(xi)), xi, atol=1e-12)
+
+
+def test_shape_errors_name_the_shape():
+    with pytest.raises(InvalidInputError, match=r"\(\.\.\., 3, 3\)"):
+        log(np.eye(4))
+
+
+@pytest.fixture(scope="module")
+def paper_runs():
+    Kc = np.stack([24 * I6, 72 * I6])
+    Ke = np.stack([2.4 * I6, 24 * I6])
+    return simulate_batch(Kc, Ke, PAPER_PD, PaperScenario(), LoopConfig(step=4e-3))
+
+
+def test_paper_scenario_satisfies_52_for_both_gain_sets(paper_runs):
+    for r, (kc, ke) in zip(paper_runs, [(24, 2.4), (72, 24)]):
+        assert r.ok
+        c = certify_gains(kc * I6, ke * I6, PAPER_PD)
+        for kind in ("theorem2", "tight"):
+            chk = check_l2(r, c, kind)
+            assert chk.holds and chk.min_slack > 0
+        # V(0) = phi(R_ee(0)) with R_ee(0) = R_wo(0) (DESIGN §5)
+        assert r.summary["V0"] == pytest.approx(0.5 * (3 - np.trace(exp(np.pi / 8 * np.array([0, 1, 1.0])))), rel=1e-12)
+        assert r.summary["int_w2"] == pytest.approx(paper_runs[0].summary["int_w2"], rel=1e-12)
+    # the higher gains track better (Fig. 7)
+    assert paper_runs[1].summary["int_e2"] < paper_runs[0].summary["int_e2"]
+
+
+def test_rotations_stay_orthogonal_and_runs_converge_at_fourth_order():
+    sc = PaperScenario(duration=2.0)
+    vals = [simulate(72 * I6, 24 * I6, PAPER_PD, sc, LoopConfig(step=h)).summary["int_e2"] for h in (8e-3, 4e-3, 2e-3)]
+    ratio = (vals[0] - vals[1]) / (vals[1] - vals[2])
+    assert 10 < ratio < 22  # 2^4 = 16 for a fourth-order method
+
+
+def test_batch_equals_single_runs(paper_runs):
+    single = simulate(72 * I6, 24 * I6, PAPER_PD, PaperScenario(), LoopConfig(step=4e-3))
+    assert single.summary["int_e2"] == pytest.approx(paper_runs[1].summary["int_e2"], rel=1e-12)
+
+
+def test_theorem1_static_target_converges():
+    r = simulate(24 * I6, 2.4 * I6, PAPER_PD, StaticScenario(), LoopConfig(step=4e-3))
+    assert r.ok and r.summary["int_w2"] == 0
+    assert r.summary["final_error"] < 1e-5
+
+
+def test_worst_case_approaches_gamma_linear_from_below():
+    Kc, Ke = 24 * I6, 2.4 * I6
+    c = certify_gains(Kc, Ke, PAPER_PD)
+    r = simulate(Kc, Ke, PAPER_PD, worst_case(K(Kc, Ke, PAPER_PD), eps=0.02, duration=8), LoopConfig(step=4e-3))
+    g = r.summary["empirical_gain"]
+    assert g <= c.gamma_tight and g == pytest.approx(c.gamma_linear, rel=0.06)
+
+
+def test_sampled_large_gains_low_frame_rate_reported_unstable():
+    r = simulate(100 * I6, 100 * I6, PAPER_PD, PaperScenario(), LoopConfig(step=2e-3, frame_rate=30))
+    assert not r.ok and "t =" in r.status
+    assert np.all(np.isfinite(r.series["integrals"]))
+
+
+def test_trajectory_csv_rejects_malformed(tmp_path):
+    bad = tmp_path / "t.csv"
+    for text, msg in [("t,x,y,z,rx,ry,rz\n0,0,0,1,0,0,0\n", "two"),
+                      ("0,0,0,1,0,0,0\n1,0,0,1,0,0\n", "columns"),
+                      ("0,0,0,1,0,0,0\n0,0,0,1,0,0,0\n", "increase"),
+                      ("0,0,0,1,0,0,0\n1,0,0,x,0,0,0\n", "could not convert"),
+                      ("0,0,0,1,2,0,0,0\n1,0,0,1,1,0,0,0\n", "unit norm")]:
+        bad.write_text(text)
+        with pytest.raises(InvalidInputError, match=msg):
+            load_trajectory_csv(bad)
+    good = tmp_path / "g.csv"
+    good.write_text("t,x,y,z,rx,ry,rz\n0,0,0,1,0,0,0\n1,0.05,0,1,0,0,0.1\n2,0,0,1,0,0,0\n")
+    r = simulate(24 * I6, 2.4 * I6, PAPER_PD, load_trajectory_csv(good), LoopConfig(step=4e-3))
+    assert r.ok and r.summary["int_w2"] == pytest.approx(2 * (0.05 ** 2 + 0.1 ** 2), rel=1e-3)
+
+
+def test_result_round_trip(tmp_path, paper_runs):
+    path = paper_runs[0].save(tmp_path / "run.npz")
+    from sim import SimResult
+    back = SimResult.load(path)
+    assert back.summary == paper_runs[0].summary
+    np.testing.assert_array_equal(back.series["e_c"], paper_runs[0].series["e_c"])
