@@ -57,6 +57,9 @@ def atomic_write(path, data, mode="w"):
     try:
         with os.fdopen(fd, mode) as fh:
             fh.write(data)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 is not what a saved file should have
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -1,0 +1,158 @@
+"""Matplotlib figures of a study; each function takes the Study and returns a Figure."""
+
+import numpy as np
+
+__all__ = ["all_figures"]
+
+_COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple"]
+
+
+def _fig(h=3.4):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt.figure(figsize=(7.5, h), layout="constrained")
+
+
+def fig_relative_errors(study):
+    """Fig. 5/6: components of p_er and e_R(R_er) for the paper's gain sets."""
+    rows = [r for r in study.rows if r["name"].startswith("paper")]
+    fig = _fig(2.6 * len(rows) + 0.4)
+    axes = fig.subplots(len(rows), 2, squeeze=False, sharex=True)
+    for i, r in enumerate(rows):
+        t, er = np.array(r["series"]["t"]), np.array(r["series"]["e_r"])
+        g = r["certificate"]["gamma_theorem2"]
+        for j, (lab, sl) in enumerate((("p_er [m]", slice(0, 3)), ("e_R(R_er)", slice(3, 6)))):
+            ax = axes[i, j]
+            for k, comp in enumerate("xyz"):
+                ax.plot(t, er[:, sl][:, k], label=comp, lw=1)
+            ax.set_title(f"{lab}, γ = {g:.3g} ({r['name'].split(',')[0]})", fontsize=9)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7, loc="upper right")
+        axes[i, 0].set_ylabel("error")
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    return fig
+
+
+def fig_error_norm(study):
+    """Fig. 7: ||e|| over time for every gain set."""
+    fig = _fig()
+    ax = fig.subplots()
+    for i, r in enumerate(study.rows):
+        ax.plot(r["series"]["t"], r["series"]["e_norm"], color=_COLORS[i % 5], lw=1,
+                label=f"{r['name']} (γ_Th2 = {r['certificate']['gamma_theorem2']:.3g})")
+    ax.set_xlabel("t [s]"), ax.set_ylabel("‖e‖"), ax.grid(alpha=0.3), ax.legend(fontsize=7)
+    ax.set_title("Norm of the error e = [e_c; e_e] on the paper scenario", fontsize=9)
+    return fig
+
+
+def fig_l2_budget(study):
+    """(52) over time: ∫|e|² against γ²∫|V_wo|² + 2V(0) for both certificates."""
+    fig = _fig(3.8)
+    ax = fig.subplots()
+    for i, r in enumerate(study.rows):
+        s, c = r["series"], _COLORS[i % 5]
+        ax.plot(s["t"], s["int_e2"], color=c, lw=1.6, label=f"∫|e|², {r['name']}")
+        ax.plot(s["t"], s["budget_theorem2"], color=c, ls="--", lw=1, label="budget, Theorem 2")
+        ax.plot(s["t"], s["budget_tight"], color=c, ls=":", lw=1, label="budget, tight")
+    ax.set_yscale("log"), ax.set_xlabel("T [s]"), ax.set_ylabel("[m², rad² s]")
+    ax.set_title("L2 budget (52): ∫₀ᵀ|e|² ≤ γ²∫₀ᵀ|V_wo|² + 2V(0)", fontsize=9)
+    ax.grid(alpha=0.3, which="both"), ax.legend(fontsize=6, ncol=3)
+    return fig
+
+
+def fig_worst_case(study):
+    """Running ratio √(∫|e|²/∫|w|²) under the worst-case target, with the γ levels."""
+    fig = _fig()
+    ax = fig.subplots()
+    for i, r in enumerate(study.rows):
+        c, col = r["certificate"], _COLORS[i % 5]
+        ax.plot(r["series"]["t_worst"], r["series"]["ratio_worst"], color=col, lw=1.4, label=r["name"])
+        ax.axhline(c["gamma_linear"], color=col, ls=":", lw=0.9)
+        ax.axhline(c["gamma_theorem2"], color=col, ls="--", lw=0.9)
+    ax.set_yscale("log"), ax.set_xlabel("T [s]"), ax.set_ylabel("√(∫|e|² / ∫|V_wo|²)")
+    ax.set_title("Worst-case target: running ratio (solid), γ_linear (dotted), γ_Theorem 2 (dashed)", fontsize=9)
+    ax.grid(alpha=0.3, which="both"), ax.legend(fontsize=7)
+    return fig
+
+
+def fig_sigma(study):
+    """Singular values of the linearised closed loop over frequency, with the three γ."""
+    fig = _fig()
+    ax = fig.subplots()
+    for i, r in enumerate(study.rows):
+        s, c, col = r["series"], r["certificate"], _COLORS[i % 5]
+        sig = np.array(s["sigma"])
+        ax.loglog(s["omega"], sig[:, 0], color=col, lw=1.4, label=f"σ_max, {r['name']}")
+        ax.loglog(s["omega"], sig[:, 1:], color=col, lw=0.5, alpha=0.5)
+        for g, ls in ((c["gamma_theorem2"], "--"), (c["gamma_tight"], "-."), (c["gamma_linear"], ":")):
+            ax.axhline(g, color=col, ls=ls, lw=0.8)
+    ax.set_xlabel("ω [rad/s]"), ax.set_ylabel("σ(G(jω))")
+    ax.set_title("Linearised loop e' = -K e + E0 w: singular values; γ Theorem 2 (--), tight (-.), linear (:)", fontsize=8)
+    ax.grid(alpha=0.3, which="both"), ax.legend(fontsize=7)
+    return fig
+
+
+def fig_sweep(study):
+    """Best Theorem 2 γ over reference positions (x, z), y = 0, scalar gains ≤ (24, 2.4)."""
+    fig = _fig(3.6)
+    ax = fig.subplots()
+    sw = study.sweep
+    x, z = np.array(sw["x"]), np.array(sw["z"])
+    g = np.array([np.nan if v is None else v for v in sw["gamma"]])
+    xs, zs = np.unique(x), np.unique(z)
+    G = np.full((len(zs), len(xs)), np.nan)
+    for xi, zi, gi in zip(x, z, g):
+        G[np.searchsorted(zs, zi), np.searchsorted(xs, xi)] = gi
+    im = ax.pcolormesh(xs, zs, G, shading="nearest", cmap="viridis")
+    fig.colorbar(im, ax=ax, label="best γ (Theorem 2)")
+    ax.set_xlabel("x_d [m]"), ax.set_ylabel("z_d [m]")
+    ax.set_title("Best certified γ over reference positions (y_d = 0; K_c ≤ 24 I, K_e ≤ 2.4 I)", fontsize=9)
+    return fig
+
+
+def fig_image_plane(study):
+    """Image-plane trajectories of the feature points (paper scenario)."""
+    rows = study.rows[:2]
+    fig = _fig(3.6)
+    axes = fig.subplots(1, len(rows), squeeze=False)[0]
+    for ax, r in zip(axes, rows):
+        f = np.array(r["series"]["f"])
+        for k in range(f.shape[1] // 2):
+            ax.plot(f[:, 2 * k], f[:, 2 * k + 1], lw=0.7)
+            ax.plot(f[0, 2 * k], f[0, 2 * k + 1], "k.", ms=3)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("f_x [px]"), ax.set_ylabel("f_y [px]"), ax.grid(alpha=0.3)
+        ax.set_title(f"features, {r['name']} (dots: t = 0)", fontsize=8)
+    return fig
+
+
+def fig_measurement(study):
+    """What Assumption 1 costs: |e_e measured − e_e true| over time."""
+    fig = _fig()
+    ax = fig.subplots()
+    for i, r in enumerate(study.rows):
+        ax.semilogy(r["series"]["t"], np.maximum(r["series"]["measurement_error"], 1e-16),
+                    color=_COLORS[i % 5], lw=1, label=r["name"])
+    ax.set_xlabel("t [s]"), ax.set_ylabel("‖e_e measured − e_e true‖")
+    ax.set_title("Measured (32) against true estimation error: the cost of Assumption 1", fontsize=9)
+    ax.grid(alpha=0.3, which="both"), ax.legend(fontsize=7)
+    return fig
+
+
+FIGURES = [
+    ("relative-errors", "Fig. 5/6 reproduced: p_er and e_R(R_er), paper gain sets", fig_relative_errors),
+    ("error-norm", "Fig. 7 reproduced: ‖e‖ over 0–8 s", fig_error_norm),
+    ("l2-budget", "The L2 budget (52) over time", fig_l2_budget),
+    ("worst-case", "Worst-case experiment: running ratio against the γ levels", fig_worst_case),
+    ("sigma", "Singular values of the linearised closed loop", fig_sigma),
+    ("sweep", "Best certified γ over reference positions", fig_sweep),
+    ("image-plane", "Image-plane trajectories of the feature points", fig_image_plane),
+    ("measurement", "Measured against true estimation error", fig_measurement),
+]
+
+
+def all_figures(study):
+    """``[(key, caption, Figure)]`` in report order."""
+    return [(k, cap, f(study)) for k, cap, f in FIGURES]

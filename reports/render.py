@@ -1,0 +1,111 @@
+"""Renderers of a :class:`reports.study.Study`: self-contained HTML (Jinja2) and PDF (matplotlib)."""
+
+import io
+import os
+
+import numpy as np
+
+from certify.gainfile import atomic_write
+from .figures import all_figures
+from .fmt import fmt, summary_table, verdict
+
+__all__ = ["render_html", "render_pdf", "render_terminal"]
+
+
+def _svg(fig):
+    buf = io.StringIO()
+    fig.savefig(buf, format="svg")
+    text = buf.getvalue()
+    return text[text.index("<svg"):]
+
+
+def _context(study, figures):
+    headers, rows = summary_table(study)
+    cfg = dict(study.params["config"])
+    cfg.pop("features", None)
+    return {
+        "p_d": study.params["p_d"], "eps": fmt(study.params["eps"]), "duration": fmt(study.params["duration"]),
+        "headers": headers, "rows": rows, "verdicts": [(r["name"], verdict(r)) for r in study.rows],
+        "gainsets": [(r["name"], r["origin"],
+                      ", ".join(fmt(v) for v in np.diag(r["certificate"]["K_c"])),
+                      ", ".join(fmt(v) for v in np.diag(r["certificate"]["K_e"]))) for r in study.rows],
+        "figures": figures, "command": study.provenance.get("command", "vfcert report"),
+        "created": study.provenance.get("created"),
+        "versions": ", ".join(f"{k} {v}" for k, v in study.provenance.get("versions", {}).items()),
+        "config": ", ".join(f"{k} = {v}" for k, v in cfg.items()) + "; features: 3x3 grid, pitch 0.1 m",
+        "assumptions": study.provenance.get("assumptions", []),
+    }
+
+
+def render_html(study, path):
+    """One self-contained HTML file: inline SVG figures, no network access."""
+    import jinja2
+    import matplotlib.pyplot as plt
+    figs = all_figures(study)
+    from markupsafe import Markup
+    figures = [(k, cap, Markup(_svg(f))) for k, cap, f in figs]  # our own SVG: not escaped
+    for _, _, f in figs:
+        plt.close(f)
+    env = jinja2.Environment(loader=jinja2.PackageLoader("reports", "templates"),
+                             autoescape=jinja2.select_autoescape(["html"]))
+    html = env.get_template("report.html").render(**_context(study, figures))
+    atomic_write(path, html)
+    return path
+
+
+def render_pdf(study, path):
+    """Paginated PDF: summary page with the table and verdicts, one page per figure, provenance."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_pdf import PdfPages
+    matplotlib.rcParams["pdf.fonttype"] = 42  # TrueType: the text stays extractable
+    ctx = _context(study, [])
+    buf = io.BytesIO()
+    with PdfPages(buf) as pdf:
+        fig = plt.figure(figsize=(11.69, 8.27))
+        fig.text(0.04, 0.95, "vfcert report: certified against simulated L2-gain", fontsize=15, weight="bold")
+        fig.text(0.04, 0.91, f"p_d = {ctx['p_d']} m; paper scenario (Section 6) and worst-case target (eps = {ctx['eps']})", fontsize=9)
+        ax = fig.add_axes([0.02, 0.45, 0.96, 0.42])
+        ax.axis("off")
+        tab = ax.table(cellText=ctx["rows"], colLabels=[h.replace(" (paper)", "\n(paper)").replace("worst-case ", "worst-case\n") for h in ctx["headers"]],
+                       loc="upper center", cellLoc="right")
+        tab.auto_set_font_size(False), tab.set_fontsize(7.5), tab.scale(1, 2.2)
+        for (r, c), cell in tab.get_celld().items():
+            if r == 0:
+                cell.set_facecolor("#f2f4f7")
+        tab.auto_set_column_width(list(range(len(ctx["headers"]))))
+        y = 0.42
+        for name, v in ctx["verdicts"]:
+            fig.text(0.04, y, f"{name}: {v}", fontsize=8.5, wrap=True)
+            y -= 0.04
+        y -= 0.02
+        for g in ctx["gainsets"]:
+            fig.text(0.04, y, f"{g[0]}: {g[1]}; diag K_c = {g[2]}; diag K_e = {g[3]}", fontsize=7.5, wrap=True)
+            y -= 0.035
+        pdf.savefig(fig)
+        plt.close(fig)
+        for i, (key, cap, f) in enumerate(all_figures(study), 1):
+            f.set_size_inches(11.69, 8.27)
+            f.suptitle(f"Figure {i}. {cap}", fontsize=11)
+            pdf.savefig(f)
+            plt.close(f)
+        fig = plt.figure(figsize=(11.69, 8.27))
+        lines = ["Provenance", f"Command: {ctx['command']}", f"Created: {ctx['created']}",
+                 f"Versions: {ctx['versions']}", f"Loop: {ctx['config']}"] + \
+                [f"Assumption: {a}" for a in ctx["assumptions"]]
+        y = 0.94
+        for i, line in enumerate(lines):
+            fig.text(0.04, y, line, fontsize=12 if i == 0 else 8.5, weight="bold" if i == 0 else None, wrap=True)
+            y -= 0.06
+        pdf.savefig(fig)
+        plt.close(fig)
+    atomic_write(path, buf.getvalue(), mode="wb")
+    return path
+
+
+def render_terminal(study):
+    """The summary table as plain text."""
+    from certify.cli import format_table
+    headers, rows = summary_table(study)
+    return format_table(rows, headers)

@@ -1,0 +1,169 @@
+"""The default study: certified against simulated for three gain sets (the expensive part).
+
+A :class:`Study` holds every number and (down-sampled) series the renderers
+need, and saves to / loads from JSON so that a report re-renders without
+recomputing.
+"""
+
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+import json
+import math
+import sys
+
+import numpy as np
+
+from certify import certify_gains, K
+from certify.design import Limits, design
+from certify.errors import InvalidInputError
+from certify.gainfile import atomic_write, load_gainset, package_versions
+from certify.sweep import sweep
+from sim import LoopConfig, PaperScenario, check_l2, simulate_batch, worst_case
+
+__all__ = ["Study", "run_study", "DEFAULT_LIMITS", "PAPER_SETS"]
+
+PAPER_SETS = [("paper, gamma = 0.61", 24.0, 2.4), ("paper, gamma = 0.21", 72.0, 24.0)]
+DEFAULT_LIMITS = Limits(kc_max=100.0, ke_max=100.0, rate_max=60.0)
+SCHEMA = "vfcert.study/1"
+_KEEP = 600  # points kept per series for the figures
+
+
+def _thin(t, *arrays):
+    idx = np.unique(np.linspace(0, len(t) - 1, min(_KEEP, len(t))).round().astype(int))
+    return [np.asarray(t)[idx].tolist()] + [np.asarray(a)[idx].tolist() for a in arrays]
+
+
+@dataclass
+class Study:
+    """All results of a report, JSON-serialisable."""
+
+    rows: list
+    sweep: dict
+    params: dict
+    provenance: dict = field(default_factory=dict)
+
+    def save(self, path):
+        atomic_write(path, json.dumps({"schema": SCHEMA, "rows": self.rows, "sweep": self.sweep,
+                                       "params": self.params, "provenance": self.provenance},
+                                      allow_nan=True) + "\n")
+
+    @classmethod
+    def load(cls, path):
+        try:
+            with open(path, encoding="utf-8") as fh:
+                d = json.load(fh)
+        except (OSError, ValueError) as exc:
+            raise InvalidInputError(f"cannot load results {path}: {exc}") from None
+        if not isinstance(d, dict) or d.get("schema") != SCHEMA:
+            raise InvalidInputError(f"{path} is not a vfcert study results file (schema {SCHEMA})")
+        return cls(rows=d["rows"], sweep=d["sweep"], params=d["params"], provenance=d["provenance"])
+
+
+def _sigma_response(Kmat, omegas):
+    import control
+    sys_ = control.ss(-Kmat, np.vstack([np.zeros((6, 6)), np.eye(6)]), np.eye(12), np.zeros((12, 6)))
+    return np.array([np.linalg.svd(sys_(1j * w), compute_uv=False) for w in omegas])
+
+
+def _row(name, cert, origin, paper_run, worst_run, eps):
+    l2 = {k: check_l2(paper_run, cert, k).to_dict() for k in ("theorem2", "tight")}
+    lw = {k: check_l2(worst_run, cert, k).to_dict() for k in ("theorem2", "tight")}
+    s, w = paper_run.series, worst_run.series
+    I = w["integrals"]
+    ratio = np.sqrt(np.divide(I[:, 0], I[:, 1], out=np.zeros(len(I)), where=I[:, 1] > 0))
+    e_norm = np.linalg.norm(np.concatenate([s["e_c"], s["e_e"]], 1), axis=1)
+    budget_t2 = cert.gamma_theorem2 ** 2 * s["integrals"][:, 1] + 2 * l2["theorem2"]["V0"]
+    budget_tt = cert.gamma_tight ** 2 * s["integrals"][:, 1] + 2 * l2["tight"]["V0"]
+    meas_err = np.linalg.norm(s["e_e_meas"] - s["e_e"], axis=1)
+    t, e_r, en, ie, b2, bt, me, fx = _thin(paper_run.t, s["e_r"], e_norm, s["integrals"][:, 0],
+                                           budget_t2, budget_tt, meas_err, s["f"])
+    tw, rw = _thin(worst_run.t, ratio)
+    omegas = np.logspace(-1, 3, 120)
+    sig = _sigma_response(K(cert.K_c, cert.K_e_certified, cert.p_d), omegas)
+    return {
+        "name": name, "origin": origin, "certificate": cert.to_dict(),
+        "paper": {"summary": paper_run.summary, "status": paper_run.status, "l2": l2},
+        "worst": {"summary": worst_run.summary, "status": worst_run.status, "l2": lw, "eps": eps,
+                  "ratio_final": float(ratio[-1])},
+        "series": {"t": t, "e_r": e_r, "e_norm": en, "int_e2": ie, "budget_theorem2": b2,
+                   "budget_tight": bt, "measurement_error": me, "f": fx,
+                   "t_worst": tw, "ratio_worst": rw,
+                   "omega": omegas.tolist(), "sigma": sig[:, :6].tolist()},
+    }
+
+
+def run_study(gain_files=(), p_d=(0.0, 0.0, 1.0), limits=DEFAULT_LIMITS, config=None,
+              eps=0.02, duration=8.0, progress=True, sweep_grid=(7, 6)):
+    """Certify, design and simulate the report's gain sets.
+
+    Parameters
+    ----------
+    gain_files : sequence of paths
+        Extra (or, when given, replacing the designed) gain sets from files.
+    p_d : reference position.
+    limits : Limits for the designed gain set.
+    config : sim.LoopConfig
+    eps : float
+        Size of the worst-case target twist.
+    progress : bool
+        Progress on stderr.
+    """
+    config = config or LoopConfig(step=4e-3)
+    p_d = np.asarray(p_d, dtype=float)
+    steps = ["certify", "design", "paper scenario", "worst case", "sweep"]
+
+    def say(i):
+        if progress:
+            sys.stderr.write(f"[{i + 1}/{len(steps)}] {steps[i]}...\n")
+            sys.stderr.flush()
+
+    say(0)
+    sets = []
+    for name, kc, ke in PAPER_SETS:
+        sets.append((name, certify_gains(kc * np.eye(6), ke * np.eye(6), p_d), f"K_c = {kc:g} I, K_e = {ke:g} I (Section 6)"))
+    say(1)
+    if gain_files:
+        for path in gain_files:
+            content, cert = load_gainset(path)
+            if not np.allclose(cert.p_d, p_d):
+                raise InvalidInputError(f"{path} is certified at p_d = {cert.p_d.tolist()}, the report uses {p_d.tolist()}")
+            sets.append((f"file {path}", cert, f"gain set from {path}"))
+    else:
+        d = design(p_d, "diagonal", limits, certificate="tight")
+        sets.append(("designed (rate <= 60 1/s)", d.certificate,
+                     f"vfcert design: diagonal, tight certificate, kc_max = {limits.kc_max:g}, "
+                     f"ke_max = {limits.ke_max:g}, rate_max = {limits.rate_max:g} 1/s"))
+    Kc = np.stack([c.K_c for _, c, _ in sets])
+    Ke = np.stack([c.K_e for _, c, _ in sets])
+    say(2)
+    paper_runs = simulate_batch(Kc, Ke, p_d, PaperScenario(duration=duration), config, progress=progress)
+    say(3)
+    Ks = np.stack([K(c.K_c, c.K_e, p_d) for _, c, _ in sets])
+    worst_runs = simulate_batch(Kc, Ke, p_d, worst_case(Ks, eps=eps, duration=duration), config,
+                                init={"p_wc": np.zeros(3), "R_wc": np.eye(3), "p_bar": p_d, "R_bar": np.eye(3)},
+                                progress=progress)
+    say(4)
+    xs = np.linspace(-0.6, 0.6, sweep_grid[0])
+    zs = np.linspace(0.4, 2.0, sweep_grid[1])
+    sw = sweep(xs, [0.0], zs, "scalar", Limits(kc_max=24.0, ke_max=2.4))
+    rows = [_row(n, c, o, pr, wr, eps) for (n, c, o), pr, wr in zip(sets, paper_runs, worst_runs)]
+    params = {"p_d": p_d.tolist(), "R_d": np.eye(3).tolist(), "limits": limits.to_dict(),
+              "config": config.params(), "eps": eps, "duration": duration,
+              "scenario": PaperScenario(duration=duration).params(),
+              "sweep": {"x": xs.tolist(), "y": [0.0], "z": zs.tolist(), "structure": "scalar",
+                        "limits": {"kc_max": 24.0, "ke_max": 2.4}}}
+    argv = " ".join(sys.argv[1:]) if sys.argv and sys.argv[0].endswith("vfcert") else "report"
+    prov = {"versions": package_versions(), "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "command": "vfcert " + (argv or "report"),
+            "assumptions": [
+                "Fig. 4 (the nine feature points) is not in the paper's text: a planar 3x3 grid, "
+                "pitch 0.1 m, in the object's x-y plane, centred on the object origin.",
+                "The image Jacobian uses the corrected L_i of (31) (DESIGN.md §2).",
+                "The target's body velocity is computed from the closed-form pose, "
+                "omega_wo = J_r(xi) xi_dot.",
+                "Continuous-time loop (no frame rate, no pixel noise) unless stated.",
+                "The worst-case target moves with the constant body twist eps*v1, v1 the top right "
+                "singular vector of K^-1 E0, from e(0) = 0."]}
+    return Study(rows=rows, sweep={"x": sw.positions[:, 0].tolist(), "z": sw.positions[:, 2].tolist(),
+                                   "gamma": [g if math.isfinite(g) else None for g in sw.gamma_theorem2.tolist()]},
+                 params=params, provenance=prov)
