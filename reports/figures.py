@@ -26,9 +26,9 @@ def fig_relative_errors(study):
             ax = axes[i, j]
             for k, comp in enumerate("xyz"):
                 ax.plot(t, er[:, sl][:, k], label=comp, lw=1)
-            ax.set_title(f"{lab}, γ = {g:.3g} ({r['name'].split(',')[0]})", fontsize=9)
+            ax.set_title(f"{lab}, γ = {g:.3g} ({r['name'].split(',')[0]})", fontsize="medium")
             ax.grid(alpha=0.3)
-            ax.legend(fontsize=7, loc="upper right")
+            ax.legend(fontsize="x-small", loc="upper right")
         axes[i, 0].set_ylabel("error")
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
@@ -42,8 +42,8 @@ def fig_error_norm(study):
     for i, r in enumerate(study.rows):
         ax.plot(r["series"]["t"], r["series"]["e_norm"], color=_COLORS[i % 5], lw=1,
                 label=f"{r['name']} (γ_Th2 = {r['certificate']['gamma_theorem2']:.3g})")
-    ax.set_xlabel("t [s]"), ax.set_ylabel("‖e‖"), ax.grid(alpha=0.3), ax.legend(fontsize=7)
-    ax.set_title("Norm of the error e = [e_c; e_e] on the paper scenario", fontsize=9)
+    ax.set_xlabel("t [s]"), ax.set_ylabel("‖e‖"), ax.grid(alpha=0.3), ax.legend(fontsize="small")
+    ax.set_title("Norm of the error e = [e_c; e_e] on the paper scenario", fontsize="medium")
     return fig
 
 
@@ -56,9 +56,9 @@ def fig_l2_budget(study):
         ax.plot(s["t"], s["int_e2"], color=c, lw=1.6, label=f"∫|e|², {r['name']}")
         ax.plot(s["t"], s["budget_theorem2"], color=c, ls="--", lw=1, label="budget, Theorem 2")
         ax.plot(s["t"], s["budget_tight"], color=c, ls=":", lw=1, label="budget, tight")
-    ax.set_yscale("log"), ax.set_xlabel("T [s]"), ax.set_ylabel("[m², rad² s]")
-    ax.set_title("L2 budget (52): ∫₀ᵀ|e|² ≤ γ²∫₀ᵀ|V_wo|² + 2V(0)", fontsize=9)
-    ax.grid(alpha=0.3, which="both"), ax.legend(fontsize=6, ncol=3)
+    ax.set_yscale("log"), ax.set_xlabel("T [s]"), ax.set_ylabel("[m² s and rad² s]")
+    ax.set_title("L2 budget (52): ∫₀ᵀ|e|² ≤ γ²∫₀ᵀ|V_wo|² + 2V(0)", fontsize="medium")
+    ax.grid(alpha=0.3, which="both"), ax.legend(fontsize="x-small", ncol=3)
     return fig
 
 
@@ -72,8 +72,8 @@ def fig_worst_case(study):
         ax.axhline(c["gamma_linear"], color=col, ls=":", lw=0.9)
         ax.axhline(c["gamma_theorem2"], color=col, ls="--", lw=0.9)
     ax.set_yscale("log"), ax.set_xlabel("T [s]"), ax.set_ylabel("√(∫|e|² / ∫|V_wo|²)")
-    ax.set_title("Worst-case target: running ratio (solid), γ_linear (dotted), γ_Theorem 2 (dashed)", fontsize=9)
-    ax.grid(alpha=0.3, which="both"), ax.legend(fontsize=7)
+    ax.set_title("Worst-case target: running ratio (solid), γ_linear (dotted), γ_Theorem 2 (dashed)", fontsize="medium")
+    ax.grid(alpha=0.3, which="both"), ax.legend(fontsize="small")
     return fig
 
 
@@ -89,8 +89,8 @@ def fig_sigma(study):
         for g, ls in ((c["gamma_theorem2"], "--"), (c["gamma_tight"], "-."), (c["gamma_linear"], ":")):
             ax.axhline(g, color=col, ls=ls, lw=0.8)
     ax.set_xlabel("ω [rad/s]"), ax.set_ylabel("σ(G(jω))")
-    ax.set_title("Linearised loop e' = -K e + E0 w: singular values; γ Theorem 2 (--), tight (-.), linear (:)", fontsize=8)
-    ax.grid(alpha=0.3, which="both"), ax.legend(fontsize=7)
+    ax.set_title("Linearised loop e' = -K e + E0 w: singular values; γ Theorem 2 (--), tight (-.), linear (:)", fontsize="small")
+    ax.grid(alpha=0.3, which="both"), ax.legend(fontsize="small")
     return fig
 
 
@@ -108,7 +108,7 @@ def fig_sweep(study):
     im = ax.pcolormesh(xs, zs, G, shading="nearest", cmap="viridis")
     fig.colorbar(im, ax=ax, label="best γ (Theorem 2)")
     ax.set_xlabel("x_d [m]"), ax.set_ylabel("z_d [m]")
-    ax.set_title("Best certified γ over reference positions (y_d = 0; K_c ≤ 24 I, K_e ≤ 2.4 I)", fontsize=9)
+    ax.set_title("Best certified γ over reference positions (y_d = 0; K_c ≤ 24 I, K_e ≤ 2.4 I)", fontsize="medium")
     return fig
 
 
@@ -124,7 +124,7 @@ def fig_image_plane(study):
             ax.plot(f[0, 2 * k], f[0, 2 * k + 1], "k.", ms=3)
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("f_x [px]"), ax.set_ylabel("f_y [px]"), ax.grid(alpha=0.3)
-        ax.set_title(f"features, {r['name']} (dots: t = 0)", fontsize=8)
+        ax.set_title(f"features, {r['name']} (dots: t = 0)", fontsize="small")
     return fig
 
 
@@ -136,8 +136,8 @@ def fig_measurement(study):
         ax.semilogy(r["series"]["t"], np.maximum(r["series"]["measurement_error"], 1e-16),
                     color=_COLORS[i % 5], lw=1, label=r["name"])
     ax.set_xlabel("t [s]"), ax.set_ylabel("‖e_e measured − e_e true‖")
-    ax.set_title("Measured (32) against true estimation error: the cost of Assumption 1", fontsize=9)
-    ax.grid(alpha=0.3, which="both"), ax.legend(fontsize=7)
+    ax.set_title("Measured (32) against true estimation error: the cost of Assumption 1", fontsize="medium")
+    ax.grid(alpha=0.3, which="both"), ax.legend(fontsize="small")
     return fig
 
 
@@ -153,6 +153,8 @@ FIGURES = [
 ]
 
 
-def all_figures(study):
-    """``[(key, caption, Figure)]`` in report order."""
-    return [(k, cap, f(study)) for k, cap, f in FIGURES]
+def all_figures(study, font_size=9.0):
+    """``[(key, caption, Figure)]`` in report order, text at ``font_size`` points."""
+    import matplotlib
+    with matplotlib.rc_context({"font.size": font_size}):
+        return [(k, cap, f(study)) for k, cap, f in FIGURES]

@@ -2,6 +2,7 @@
 
 import io
 import os
+import re
 
 import numpy as np
 
@@ -16,6 +17,7 @@ def _svg(fig):
     buf = io.StringIO()
     fig.savefig(buf, format="svg")
     text = buf.getvalue()
+    text = re.sub(r"<metadata>.*?</metadata>", "", text, flags=re.S)  # RDF boilerplate
     return text[text.index("<svg"):]
 
 
@@ -66,26 +68,31 @@ def render_pdf(study, path):
         fig = plt.figure(figsize=(11.69, 8.27))
         fig.text(0.04, 0.95, "vfcert report: certified against simulated L2-gain", fontsize=15, weight="bold")
         fig.text(0.04, 0.91, f"p_d = {ctx['p_d']} m; paper scenario (Section 6) and worst-case target (eps = {ctx['eps']})", fontsize=9)
-        ax = fig.add_axes([0.02, 0.45, 0.96, 0.42])
+        ax = fig.add_axes([0.02, 0.52, 0.96, 0.36])
         ax.axis("off")
         tab = ax.table(cellText=ctx["rows"], colLabels=[h.replace(" (paper)", "\n(paper)").replace("worst-case ", "worst-case\n") for h in ctx["headers"]],
                        loc="upper center", cellLoc="right")
-        tab.auto_set_font_size(False), tab.set_fontsize(7.5), tab.scale(1, 2.2)
+        tab.auto_set_font_size(False), tab.set_fontsize(9.5), tab.scale(1, 2.6)
         for (r, c), cell in tab.get_celld().items():
             if r == 0:
                 cell.set_facecolor("#f2f4f7")
         tab.auto_set_column_width(list(range(len(ctx["headers"]))))
-        y = 0.42
+        y = 0.50
         for name, v in ctx["verdicts"]:
-            fig.text(0.04, y, f"{name}: {v}", fontsize=8.5, wrap=True)
+            fig.text(0.04, y, f"{name}: {v}", fontsize=10, wrap=True)
             y -= 0.04
         y -= 0.02
         for g in ctx["gainsets"]:
-            fig.text(0.04, y, f"{g[0]}: {g[1]}; diag K_c = {g[2]}; diag K_e = {g[3]}", fontsize=7.5, wrap=True)
-            y -= 0.035
+            fig.text(0.04, y, f"{g[0]}: {g[1]}", fontsize=9, wrap=True)
+            fig.text(0.06, y - 0.03, f"diag K_c = {g[2]};  diag K_e = {g[3]}", fontsize=9, wrap=True)
+            y -= 0.075
+        fig.text(0.04, 0.06, "γ Theorem 2: smallest γ with P(γ) ⪰ 0 (48). γ tight: weighted storage (DESIGN §4). "
+                 "γ linear: H∞ norm of the linearised loop (a floor). Min slack: smallest γ²∫|V_wo|² + 2V(0) − ∫|e|² over T > 0 (52).",
+                 fontsize=8, wrap=True)
         pdf.savefig(fig)
         plt.close(fig)
-        for i, (key, cap, f) in enumerate(all_figures(study), 1):
+        # A4 landscape pages; the figures are drawn at that size with larger text
+        for i, (key, cap, f) in enumerate(all_figures(study, font_size=13), 1):
             f.set_size_inches(11.69, 8.27)
             f.suptitle(f"Figure {i}. {cap}", fontsize=11)
             pdf.savefig(f)

@@ -130,7 +130,7 @@ def run_study(gain_files=(), p_d=(0.0, 0.0, 1.0), limits=DEFAULT_LIMITS, config=
             sets.append((f"file {path}", cert, f"gain set from {path}"))
     else:
         d = design(p_d, "diagonal", limits, certificate="tight")
-        sets.append(("designed (rate <= 60 1/s)", d.certificate,
+        sets.append(("designed (rate ≤ 60 1/s)", d.certificate,
                      f"vfcert design: diagonal, tight certificate, kc_max = {limits.kc_max:g}, "
                      f"ke_max = {limits.ke_max:g}, rate_max = {limits.rate_max:g} 1/s"))
     Kc = np.stack([c.K_c for _, c, _ in sets])

@@ -1,0 +1,111 @@
+"""Reports, tested as a reader would: numbers against the library, figures, PDF text, Chromium."""
+
+import os
+import re
+import shutil
+import subprocess
+
+import numpy as np
+from markupsafe import escape
+import pytest
+
+from certify import certify_gains
+from reports.fmt import fmt, summary_table
+from reports.render import render_html, render_pdf
+from reports.study import Study, run_study
+from sim import check_l2
+from conftest import PAPER_PD
+
+N_FIGURES = 8
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    study = run_study(progress=False)
+    study.save(out / "results.json")
+    return study, out, render_html(study, out / "report.html"), render_pdf(study, out / "report.pdf")
+
+
+def test_numbers_come_from_the_library(built):
+    study = built[0]
+    for row, (kc, ke) in zip(study.rows[:2], [(24, 2.4), (72, 24)]):
+        c = certify_gains(kc * np.eye(6), ke * np.eye(6), PAPER_PD)
+        assert row["certificate"]["gamma_theorem2"] == c.gamma_theorem2
+        assert row["certificate"]["gamma_tight"] == pytest.approx(c.gamma_tight, rel=1e-6)
+        assert row["certificate"]["gamma_linear"] == c.gamma_linear
+        assert row["paper"]["l2"]["theorem2"]["holds"]
+        assert row["worst"]["ratio_final"] <= c.gamma_tight
+    headers, rows = summary_table(study)
+    assert rows[0][1] == fmt(certify_gains(24 * np.eye(6), 2.4 * np.eye(6), PAPER_PD).gamma_theorem2)
+
+
+def test_html_is_self_contained_with_every_figure_and_the_table(built):
+    study, out, html_path, _ = built
+    html = open(html_path, encoding="utf-8").read()
+    assert len(re.findall(r'<figure id="fig-[a-z0-9-]+"><svg', html)) == N_FIGURES
+    # nothing is fetched: no external src/href/url() (xmlns namespace names are not fetches)
+    assert not re.search(r"""(src|href)\s*=\s*["'](https?:|//)|url\(\s*["']?https?:|@import""", html)
+    assert "<table" in html and "<script" not in html
+    for row in summary_table(study)[1]:
+        for cell in row:
+            assert f"<td>{escape(cell)}</td>" in html
+
+
+def test_pdf_pages_and_text(built):
+    from pypdf import PdfReader
+    study, out, _, pdf_path = built
+    reader = PdfReader(pdf_path)
+    assert len(reader.pages) == 1 + N_FIGURES + 1
+    text = reader.pages[0].extract_text()
+    for row in summary_table(study)[1]:
+        for cell in row[1:6]:
+            assert cell in text, cell
+    assert "Provenance" in reader.pages[-1].extract_text()
+
+
+def test_load_rerenders_the_same_table(built, tmp_path):
+    study, out, _, _ = built
+    again = Study.load(out / "results.json")
+    assert summary_table(again) == summary_table(study)
+    from reports.cli import main
+    assert main(["report", "--load", str(out / "results.json"), "--out", str(tmp_path), "--format", "html", "--quiet"]) == 0
+    assert (tmp_path / "report.html").exists() and not (tmp_path / "report.pdf").exists()
+
+
+def test_report_errors(tmp_path, capsys):
+    from reports.cli import main
+    bad = tmp_path / "r.json"
+    bad.write_text("{}")
+    assert main(["report", "--load", str(bad), "--out", str(tmp_path / "o")]) == 2
+    assert "not a vfcert study" in capsys.readouterr().err
+    assert main(["report", "--format", "docx", "--out", str(tmp_path / "o")]) == 2
+
+
+def _chromium():
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    if os.environ.get("CI"):
+        pytest.fail("Chromium is required in CI (.ci/run installs Debian's chromium)")
+    pytest.skip("no Chromium on this machine")
+
+
+@pytest.mark.parametrize("width,height", [(1280, 2400), (390, 2400)])  # desktop and phone
+def test_html_in_headless_chromium(built, tmp_path, width, height):
+    import matplotlib.image as mpimg
+    browser = _chromium()
+    shot = tmp_path / "shot.png"
+    proc = subprocess.run(
+        [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         f"--user-data-dir={tmp_path / 'profile'}", "--enable-logging=stderr", "--v=0",
+         f"--window-size={width},{height}", f"--screenshot={shot}", f"file://{built[2]}"],
+        capture_output=True, text=True, timeout=120)
+    assert shot.exists(), proc.stderr[-2000:]
+    console = [l for l in proc.stderr.splitlines() if "CONSOLE" in l or "Uncaught" in l]
+    assert not console, console
+    img = mpimg.imread(shot)[..., :3]
+    ink = (img.mean(axis=2) < 0.9).mean()
+    assert ink > 0.03, f"page looks blank ({ink:.3%} non-white pixels)"
