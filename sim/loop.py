@@ -199,13 +199,15 @@ def _time_grid(duration, step, breakpoints):
     return np.concatenate(ts)
 
 
-def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=None):
+def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=None,
+                    compiled=True):
     """Run the loop for a batch; returns ``(t, records, integrals, stop)``.
 
     ``records[name]`` has shape (N, T, ...); ``integrals`` (N, T, 2) holds the
     running ``int |e|^2`` and ``int |V_wo|^2``; ``stop[i]`` is ``(index, reason)``
     or None.  Items that stop are frozen; their records after the stop are cut
-    by the caller.
+    by the caller.  The continuous-time loop runs in :mod:`sim.kernel` unless
+    ``compiled=False`` (this module's numpy code, the reference).
     """
     K_c, K_e = np.asarray(K_c, dtype=float), np.asarray(K_e, dtype=float)
     N = K_c.shape[0]
@@ -215,6 +217,8 @@ def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=
     R_d = np.broadcast_to(np.eye(3) if R_d is None else R_d, (N, 3, 3)).copy()
     loop = _Loop(K_c, K_e, p_d, R_d, scenario, cfg)
     Rc, pc, Rb, pb = _initial(N, cfg, init)
+    if cfg.frame_rate is None and compiled:
+        return _simulate_compiled(loop, Rc, pc, Rb, pb, progress)
     q = np.zeros((N, 2))
     sampled = cfg.frame_rate is not None
     if sampled:
@@ -313,3 +317,60 @@ def _held_step(loop, Rc, pc, Rb, pb, q, ev, h, t, alive):
                              np.sum(ev["V_wo"] ** 2, 1) + np.sum(ev_n["V_wo"] ** 2, 1)], 1)
     return (_freeze(alive, Rc_n, Rc), _freeze(alive, pc_n, pc), _freeze(alive, Rb_n, Rb),
             _freeze(alive, pb_n, pb), _freeze(alive, q + dq, q))
+
+
+_STOP_TEXT = {1: "feature {k} behind the camera", 2: "estimated feature behind the camera",
+              3: "image Jacobian J lost rank (condition number {c:.3g})",
+              4: "diverged (|e| = {e:.3g})"}
+
+
+def _simulate_compiled(loop, Rc, pc, Rb, pb, progress):
+    """Continuous-time run of the whole batch in one compiled call (sim.kernel)."""
+    from .kernel import N_REC, run_rkmk4
+    sc, cfg, N = loop.sc, loop.cfg, loop.N
+    t = _time_grid(sc.duration, cfg.step, sc.breakpoints)
+    mid = 0.5 * (t[:-1] + t[1:])
+
+    def full(a):  # C-contiguous, writable float64: one compiled signature for every call
+        return np.array(np.broadcast_to(a, a.shape[:1] + (N,) + a.shape[2:]), dtype=np.float64, order="C")
+    S0 = [full(a) for a in sc.states(t, left=False)]
+    Sm = [full(a) for a in sc.states(mid, left=False)]
+    S1 = [full(a) for a in sc.states(t[1:], left=True)]
+    n = loop.po.shape[0]
+    T = len(t)
+    rec = np.zeros((N, T, N_REC + 2 * n))
+    integ = np.zeros((N, T, 2))
+    stop_idx = np.full(N, -1, dtype=np.int64)
+    code = np.zeros(N, dtype=np.int64)
+    c = lambda a: np.array(a, dtype=np.float64, order="C")  # noqa: E731
+    run_rkmk4(t, *S0, *Sm, *S1, c(Rc), c(pc), c(Rb), c(pb), c(loop.KcB), c(loop.Ke), c(loop.pd),
+              c(loop.Rd), c(loop.po), float(cfg.focal_length), float(cfg.cond_max),
+              float(cfg.error_max), rec, integ, stop_idx, code)
+    if progress is not None:
+        progress(T - 1, T)
+    stop = [None] * N
+    for i in range(N):
+        k_img = _first_out_of_image(rec[i, :, N_REC:], cfg.image_size)
+        if stop_idx[i] >= 0 and (k_img is None or stop_idx[i] <= k_img):
+            k = int(stop_idx[i])
+            r = rec[i, k]
+            why = _STOP_TEXT[int(code[i])].format(k=int(r[48]) + 1, c=r[46],
+                                                   e=float(np.sqrt(np.sum(r[:12] ** 2))))
+            stop[i] = (k, f"{why} at t = {t[k]:.4f} s")
+        elif k_img is not None:
+            f = rec[i, k_img, N_REC:]
+            j = int(np.argmax(np.maximum(np.abs(f[0::2]) / cfg.image_size[0], np.abs(f[1::2]) / cfg.image_size[1])))
+            stop[i] = (k_img, f"feature {j + 1} left the image at t = {t[k_img]:.4f} s")
+    names = [("e_c", 0, 6), ("e_e", 6, 12), ("e_e_meas", 12, 18), ("e_r", 18, 24), ("u_c", 24, 30),
+             ("u_e", 30, 36), ("V_wo", 36, 42), ("storage", 42, 46), ("cond", 46, 47), ("z_min", 47, 48)]
+    records = {name: rec[:, :, a:b] if b - a > 1 else rec[:, :, a] for name, a, b in names}
+    records["f"] = rec[:, :, N_REC:]
+    return t, records, integ, stop
+
+
+def _first_out_of_image(f, image_size):
+    if image_size is None:
+        return None
+    out = (np.abs(f[:, 0::2]).max(1) > image_size[0] / 2) | (np.abs(f[:, 1::2]).max(1) > image_size[1] / 2)
+    idx = np.flatnonzero(out)
+    return int(idx[0]) if idx.size else None

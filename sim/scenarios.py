@@ -35,6 +35,11 @@ class Scenario:
         """Pose and body velocity at t; ``left`` gives the left limit at a breakpoint."""
         raise NotImplementedError
 
+    def states(self, ts, left=False):
+        """:meth:`state` at many times: arrays with leading axes (len(ts), N)."""
+        out = [self.state(float(t), left) for t in ts]
+        return tuple(np.stack([o[j] for o in out]) for j in range(3))
+
     def params(self):
         return {"name": self.name, "duration": self.duration}
 
@@ -62,6 +67,21 @@ class PaperScenario(Scenario):
         V = np.concatenate([R.T @ pdot, right_jacobian(xi) @ xidot])
         return p[None], R[None], V[None]
 
+    def states(self, ts, left=False):
+        ts = np.asarray(ts, dtype=float)
+        moving = (ts < 4.0) | (left & (ts == 4.0))
+        s, c = np.sin(2 * np.pi * ts) * moving, np.cos(2 * np.pi * ts)
+        one = np.ones_like(ts)
+        p = np.stack([0.25 * s, 0.25 * s, 1 + 0.25 * s], -1)
+        pdot = (0.5 * np.pi * c * moving)[:, None] * np.ones(3)
+        xi = np.where(moving[:, None], np.pi / 8 * np.stack([s, c, c], -1),
+                      np.array([0.0, np.pi / 8, np.pi / 8]) * one[:, None])
+        xidot = (np.pi ** 2 / 4 * moving)[:, None] * np.stack([c, -s, -s], -1)
+        R = exp(xi)
+        V = np.concatenate([np.einsum("tji,tj->ti", R, pdot),
+                            np.einsum("tij,tj->ti", right_jacobian(xi), xidot)], -1)
+        return p[:, None], R[:, None], V[:, None]
+
     def params(self):
         return {"name": self.name, "duration": self.duration, "switch_time": 4.0}
 
@@ -85,6 +105,14 @@ class ConstantTwistScenario(Scenario):
     def state(self, t, left=False):
         dR, dp = se3_exp(t * self.twist)
         return (self.p0 + np.einsum("nij,nj->ni", self.R0, dp), self.R0 @ dR, self.twist)
+
+    def states(self, ts, left=False):
+        ts = np.asarray(ts, dtype=float)
+        dR, dp = se3_exp(ts[:, None, None] * self.twist[None])
+        T = len(ts)
+        return (self.p0[None] + np.einsum("nij,tnj->tni", self.R0, dp),
+                np.einsum("nij,tnjk->tnik", self.R0, dR),
+                np.broadcast_to(self.twist, (T,) + self.twist.shape).copy())
 
     def params(self):
         return {"name": self.name, "duration": self.duration, "twist": self.twist.tolist()}

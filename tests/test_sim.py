@@ -123,3 +123,26 @@ def test_result_round_trip(tmp_path, paper_runs):
     back = SimResult.load(path)
     assert back.summary == paper_runs[0].summary
     np.testing.assert_array_equal(back.series["e_c"], paper_runs[0].series["e_c"])
+
+
+def test_compiled_kernel_matches_numpy_reference():
+    from sim.loop import simulate_arrays
+    Kc = np.stack([24 * I6, np.diag([30, 40, 50, 20, 25, 35.0])])
+    Ke = np.stack([2.4 * I6, np.diag([5, 6, 7, 8, 8, 8.0])])
+    args = (Kc, Ke, [0.05, 0.0, 0.9], PaperScenario(duration=1.0), LoopConfig(step=4e-3))
+    t1, rec1, int1, stop1 = simulate_arrays(*args, init=None)
+    t2, rec2, int2, stop2 = simulate_arrays(*args, init=None, compiled=False)
+    np.testing.assert_array_equal(t1, t2)
+    assert stop1 == stop2 == [None, None]
+    np.testing.assert_allclose(int1, int2, rtol=1e-12, atol=1e-15)
+    for name in ("e_c", "e_e", "e_e_meas", "e_r", "u_c", "u_e", "V_wo", "storage", "f"):
+        np.testing.assert_allclose(rec1[name], rec2[name], rtol=1e-10, atol=1e-12, err_msg=name)
+
+
+def test_compiled_and_reference_agree_on_a_stop():
+    from sim.loop import simulate_arrays
+    args = (np.stack([400 * I6]), np.stack([400 * I6]), PAPER_PD, PaperScenario(duration=1.0),
+            LoopConfig(step=2e-2))
+    s1 = simulate_arrays(*args)[3][0]
+    s2 = simulate_arrays(*args, compiled=False)[3][0]
+    assert s1 is not None and s1 == s2

@@ -1,0 +1,287 @@
+"""Compiled core of the continuous-time loop: a whole RKMK4 run in one numba call.
+
+The scenario does not depend on the loop's state, so its pose and velocity are
+evaluated beforehand (vectorised) at every stage time; the integration itself,
+over all steps and batch items, then runs as machine code.  The arithmetic is
+that of :mod:`sim.loop` (which remains the readable reference and runs the
+sampled-data mode); tests hold the two to 1e-12.
+
+References
+----------
+.. [1] The paper, eqs. (5), (21), (22)-(23), (30)-(32), (46); DESIGN §2.
+"""
+
+import numpy as np
+from numba import njit
+
+__all__ = ["run_rkmk4"]
+
+# record layout: e_c e_e e_e_meas e_r u_c u_e V_wo (6 each), storage (4), cond, z_min,
+# feature of z_min, then f (2n)
+N_REC = 7 * 6 + 4 + 3
+STOP_BEHIND, STOP_ESTIMATE_BEHIND, STOP_RANK, STOP_DIVERGED = 1, 2, 3, 4
+
+
+@njit(cache=True)
+def _hat(a):
+    H = np.zeros((3, 3))
+    H[0, 1], H[0, 2], H[1, 0] = -a[2], a[1], a[2]
+    H[1, 2], H[2, 0], H[2, 1] = -a[0], -a[1], a[0]
+    return H
+
+
+@njit(cache=True)
+def _vee_sk(R):
+    return 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+
+
+@njit(cache=True)
+def _cross(a, b):
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+@njit(cache=True)
+def _mv(A, x):
+    """A @ x for small dense A, without a BLAS call (whose overhead dominates at 3x3)."""
+    m, n = A.shape
+    out = np.zeros(m)
+    for i in range(m):
+        acc = 0.0
+        for j in range(n):
+            acc += A[i, j] * x[j]
+        out[i] = acc
+    return out
+
+
+@njit(cache=True)
+def _mtv(A, x):
+    """A.T @ x without BLAS."""
+    m, n = A.shape
+    out = np.zeros(n)
+    for j in range(n):
+        acc = 0.0
+        for i in range(m):
+            acc += A[i, j] * x[i]
+        out[j] = acc
+    return out
+
+
+@njit(cache=True)
+def _mm(A, B):
+    """A @ B without BLAS."""
+    m, k = A.shape
+    n = B.shape[1]
+    out = np.zeros((m, n))
+    for i in range(m):
+        for j in range(n):
+            acc = 0.0
+            for l in range(k):
+                acc += A[i, l] * B[l, j]
+            out[i, j] = acc
+    return out
+
+
+@njit(cache=True)
+def _mtm(A, B):
+    """A.T @ B without BLAS."""
+    return _mm(A.T.copy(), B)
+
+
+@njit(cache=True)
+def _solve_spd6(G, b):
+    """Cholesky solve of the 6x6 normal equations J^T J x = J^T r."""
+    n = 6
+    L = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            acc = G[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            if i == j:
+                L[i, i] = np.sqrt(acc) if acc > 0 else np.nan
+            else:
+                L[i, j] = acc / L[j, j]
+    y = np.zeros(n)
+    for i in range(n):
+        acc = b[i]
+        for k in range(i):
+            acc -= L[i, k] * y[k]
+        y[i] = acc / L[i, i]
+    x = np.zeros(n)
+    for i in range(n - 1, -1, -1):
+        acc = y[i]
+        for k in range(i + 1, n):
+            acc -= L[k, i] * x[k]
+        x[i] = acc / L[i, i]
+    return x
+
+
+@njit(cache=True)
+def _exp(w):
+    t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    th = np.sqrt(t2)
+    if th < 1e-4:
+        a = 1 - t2 / 6 + t2 * t2 / 120
+        b = 0.5 - t2 / 24 + t2 * t2 / 720
+    else:
+        a = np.sin(th) / th
+        b = (1 - np.cos(th)) / t2
+    W = _hat(w)
+    return np.eye(3) + a * W + b * _mm(W, W)
+
+
+@njit(cache=True)
+def _dexp_inv(u, w):
+    t2 = u[0] * u[0] + u[1] * u[1] + u[2] * u[2]
+    th = np.sqrt(t2)
+    if th < 1e-4:
+        d = 1.0 / 12 + t2 / 720
+    else:
+        d = (1 - 0.5 * th / np.tan(0.5 * th)) / t2
+    uxw = _cross(u, w)
+    return w - 0.5 * uxw + d * _cross(u, uxw)
+
+
+@njit(cache=True)
+def _evaluate(pwo, Rwo, V, Rc, pc, Rb, pb, KcB, Ke, pd, Rd, po, lam, rec):
+    """Rates of the loop at one state; fills ``rec`` (length N_REC + 2n) when it has length."""
+    n = po.shape[0]
+    p = _mtv(Rc, pwo - pc)
+    R = _mtm(Rc, Rwo)
+    JtJ = np.zeros((6, 6))
+    Jtr = np.zeros(6)
+    zmin, zarg = 1e300, 0
+    row = np.zeros(6)
+    for i in range(n):
+        # scalar arithmetic: this loop is the hot spot, and small-array temporaries cost
+        # more than the flops here
+        ox, oy, oz = po[i, 0], po[i, 1], po[i, 2]
+        cx = p[0] + R[0, 0] * ox + R[0, 1] * oy + R[0, 2] * oz      # p_ci = p + R p_oi (22)
+        cy = p[1] + R[1, 0] * ox + R[1, 1] * oy + R[1, 2] * oz
+        cz = p[2] + R[2, 0] * ox + R[2, 1] * oy + R[2, 2] * oz
+        bx = pb[0] + Rb[0, 0] * ox + Rb[0, 1] * oy + Rb[0, 2] * oz  # p_bar_ci
+        by = pb[1] + Rb[1, 0] * ox + Rb[1, 1] * oy + Rb[1, 2] * oz
+        bz = pb[2] + Rb[2, 0] * ox + Rb[2, 1] * oy + Rb[2, 2] * oz
+        if cz < zmin:
+            zmin, zarg = cz, i
+        f0, f1 = lam * cx / cz, lam * cy / cz                        # (23)
+        for k in range(2):
+            # row k of L_i (31): dk^T [I, -R_bar hat(p_oi)], dk^T(-R_bar hat(o)) = o x (R_bar^T dk)
+            d0 = lam / bz if k == 0 else 0.0
+            d1 = lam / bz if k == 1 else 0.0
+            d2 = -lam * (bx if k == 0 else by) / (bz * bz)
+            g0 = Rb[0, 0] * d0 + Rb[1, 0] * d1 + Rb[2, 0] * d2
+            g1 = Rb[0, 1] * d0 + Rb[1, 1] * d1 + Rb[2, 1] * d2
+            g2 = Rb[0, 2] * d0 + Rb[1, 2] * d1 + Rb[2, 2] * d2
+            row[0], row[1], row[2] = d0, d1, d2
+            row[3], row[4], row[5] = oy * g2 - oz * g1, oz * g0 - ox * g2, ox * g1 - oy * g0
+            rk = (f0 - lam * bx / bz) if k == 0 else (f1 - lam * by / bz)
+            for a in range(6):
+                Jtr[a] += row[a] * rk
+                for b in range(a, 6):
+                    JtJ[a, b] += row[a] * row[b]
+        if rec.shape[0] > 0:
+            rec[N_REC + 2 * i] = f0
+            rec[N_REC + 2 * i + 1] = f1
+    for a in range(6):
+        for b in range(a):
+            JtJ[a, b] = JtJ[b, a]
+    ee_meas = _solve_spd6(JtJ, Jtr)
+    Rec = _mm(Rb, Rd.T.copy())
+    ec = np.zeros(6)
+    ec[:3] = pb - pd
+    ec[3:] = _vee_sk(Rec)
+    Ree = _mtm(Rb, R)
+    ee = np.zeros(6)
+    ee[:3] = p - pb
+    ee[3:] = _vee_sk(Ree)
+    uc = _mv(KcB, ec)
+    r1t = np.zeros(6)
+    r1t[:3] = ec[:3]
+    r1t[3:] = _mtv(Rb, ec[3:])
+    ue = _mv(Ke, ee_meas - r1t)
+    vc, wc = uc[:3], uc[3:]
+    dpc = _mv(Rc, vc)
+    wRc = _mv(Rc, wc)
+    dpb = -vc + _cross(pb, wc) + ue[:3]
+    wRb = -wc + _mv(Rb, ue[3:])
+    e2 = 0.0
+    for a in range(6):
+        e2 += ec[a] * ec[a] + ee[a] * ee[a]
+    dq = np.array([e2, V[0] ** 2 + V[1] ** 2 + V[2] ** 2 + V[3] ** 2 + V[4] ** 2 + V[5] ** 2])
+    if rec.shape[0] > 0:
+        rec[0:6], rec[6:12], rec[12:18] = ec, ee, ee_meas
+        rec[18:21] = p - pd
+        rec[21:24] = _vee_sk(_mm(R, Rd.T.copy()))
+        rec[24:30], rec[30:36], rec[36:42] = uc, ue, V
+        rec[42] = 0.5 * (ec[0] ** 2 + ec[1] ** 2 + ec[2] ** 2)
+        rec[43] = 0.5 * (3.0 - Rec[0, 0] - Rec[1, 1] - Rec[2, 2])
+        rec[44] = 0.5 * (ee[0] ** 2 + ee[1] ** 2 + ee[2] ** 2)
+        rec[45] = 0.5 * (3.0 - Ree[0, 0] - Ree[1, 1] - Ree[2, 2])
+        w = np.linalg.eigvalsh(JtJ)
+        rec[46] = np.sqrt(w[5] / max(w[0], 1e-300))
+        rec[47] = zmin
+        rec[48] = zarg
+    return dpc, wRc, dpb, wRb, dq
+
+
+@njit(cache=True)
+def run_rkmk4(t, P0, R0, V0, Pm, Rm, Vm, P1, R1, V1, Rc, pc, Rb, pb, KcB, Ke, pd, Rd, po, lam,
+              cond_max, err_max, rec, integ, stop, code):
+    """Integrate every item over the grid ``t``; records into ``rec`` (N, T, N_REC + 2n).
+
+    Scenario arrays: ``*0`` at t_k (right limits), ``*m`` at t_k + h/2, ``*1`` at
+    t_{k+1} (left limits).  ``stop[i]`` is the index at which item i stopped (a
+    feature at or behind the camera, J above ``cond_max``, |e| above ``err_max``
+    or non-finite), or -1.
+    """
+    N, T = Rc.shape[0], t.shape[0]
+    empty = np.zeros(0)
+    for i in range(N):
+        Rci, pci, Rbi, pbi = Rc[i].copy(), pc[i].copy(), Rb[i].copy(), pb[i].copy()
+        q = np.zeros(2)
+        stop[i] = -1
+        for k in range(T):
+            r = rec[i, k]
+            k1 = _evaluate(P0[k, i], R0[k, i], V0[k, i], Rci, pci, Rbi, pbi, KcB[i], Ke[i], pd[i],
+                           Rd[i], po, lam, r)
+            integ[i, k, 0], integ[i, k, 1] = q[0], q[1]
+            e2 = k1[4][0]
+            code[i] = 0
+            if not (r[47] > 0):
+                code[i] = STOP_BEHIND
+            elif not (r[46] <= cond_max):
+                code[i] = STOP_RANK
+            elif not (e2 <= err_max * err_max):
+                code[i] = STOP_DIVERGED
+            for a in range(po.shape[0]):  # the estimate's features must stay in front too
+                if code[i] == 0 and (pbi + _mv(Rbi, po[a]))[2] <= 0:
+                    code[i] = STOP_ESTIMATE_BEHIND
+            if code[i] != 0:
+                stop[i] = k
+                break
+            if k == T - 1:
+                break
+            h = t[k + 1] - t[k]
+            ks = [k1]
+            for s in range(3):
+                c = 0.5 if s < 2 else 1.0
+                prev = ks[s]
+                uc, ub = c * h * prev[1], c * h * prev[3]
+                Rcs, Rbs = _mm(_exp(uc), Rci), _mm(_exp(ub), Rbi)
+                pcs, pbs = pci + c * h * prev[0], pbi + c * h * prev[2]
+                if s < 2:
+                    ev = _evaluate(Pm[k, i], Rm[k, i], Vm[k, i], Rcs, pcs, Rbs, pbs, KcB[i], Ke[i],
+                                   pd[i], Rd[i], po, lam, empty)
+                else:
+                    ev = _evaluate(P1[k, i], R1[k, i], V1[k, i], Rcs, pcs, Rbs, pbs, KcB[i], Ke[i],
+                                   pd[i], Rd[i], po, lam, empty)
+                ks.append((ev[0], _dexp_inv(uc, ev[1]), ev[2], _dexp_inv(ub, ev[3]), ev[4]))
+            w6 = h / 6.0
+            dpc = w6 * (ks[0][0] + 2 * ks[1][0] + 2 * ks[2][0] + ks[3][0])
+            uRc = w6 * (ks[0][1] + 2 * ks[1][1] + 2 * ks[2][1] + ks[3][1])
+            dpb = w6 * (ks[0][2] + 2 * ks[1][2] + 2 * ks[2][2] + ks[3][2])
+            uRb = w6 * (ks[0][3] + 2 * ks[1][3] + 2 * ks[2][3] + ks[3][3])
+            q = q + w6 * (ks[0][4] + 2 * ks[1][4] + 2 * ks[2][4] + ks[3][4])
+            Rci, Rbi = _mm(_exp(uRc), Rci), _mm(_exp(uRb), Rbi)
+            pci, pbi = pci + dpc, pbi + dpb
