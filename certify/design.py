@@ -243,22 +243,23 @@ def compiled_theorem2_problem(structure, limits, objective):
     return prob, B_param, s_target, variables
 
 
+@lru_cache(maxsize=64)
+def pose_solver(structure, limits, objective):
+    """The resident :class:`certify.dpp.PoseSolver` of a compiled design problem."""
+    from .dpp import PoseSolver
+    return PoseSolver(*compiled_theorem2_problem(structure, limits, objective))
+
+
 def solve_theorem2(p_d, structure, limits, objective="gamma", target_gamma=None):
-    """Solve the cached Theorem 2 design at one reference position.
+    """Solve the Theorem 2 design at one reference position (cached DPP data, Clarabel).
 
     Returns ``(K_c, K_e, s, solver_info)`` straight from the solver (unverified).
     """
-    import cvxpy as cp
-    prob, B_param, s_target, v = compiled_theorem2_problem(structure, limits, objective)
-    B_param.value = B(p_d)
+    s_target = 2.0
     if objective == "effort":
         # a hair above the target so the verified gamma lands at or below it
-        s_target.value = s_from_gamma(target_gamma) * (1 + 1e-7)
-    info = solve_clarabel(prob, "theorem2 design")
-    if info["status"] != cp.OPTIMAL:
-        raise status_error(info["status"], "theorem2 design")
-    return (np.asarray(v["K_c"].value, dtype=float), np.asarray(v["K_e"].value, dtype=float),
-            float(v["s"].value), info)
+        s_target = s_from_gamma(target_gamma) * (1 + 1e-7)
+    return pose_solver(structure, limits, objective).solve(p_d, s_target)
 
 
 # --- verification of a solver's gains -------------------------------------------

@@ -6,7 +6,7 @@ from hypothesis import given, settings, strategies as st
 
 from certify import certify_gains, gamma_theorem2
 from certify.design import Limits, design, check_limits
-from certify.errors import InfeasibleLimitsError, InvalidInputError
+from certify.errors import InfeasibleLimitsError, InvalidInputError, NotCertifiableError
 from certify.model import K
 from conftest import PAPER_PD
 
@@ -27,8 +27,14 @@ def test_upper_bounds_only_give_the_bounds(structure):
 @given(x=st.floats(-0.5, 0.5), z=st.floats(0.4, 2.0), kc=st.floats(5, 100), ke=st.floats(1, 50))
 def test_property_scalar_design_matches_closed_form(x, z, kc, ke):
     p = np.array([x, 0.1, z])
+    try:
+        exact = gamma_theorem2(kc * I6, ke * I6, p)
+    except NotCertifiableError:  # then the bounds admit no finite gamma either
+        with pytest.raises(InfeasibleLimitsError):
+            design(p, "scalar", Limits(kc_max=kc, ke_max=ke))
+        return
     d = design(p, "scalar", Limits(kc_max=kc, ke_max=ke))
-    assert d.gamma == pytest.approx(gamma_theorem2(kc * I6, ke * I6, p), rel=1e-5)
+    assert d.gamma == pytest.approx(exact, rel=1e-5)
 
 
 def test_rate_limit_trades_gains_and_is_respected():
