@@ -72,6 +72,14 @@ def main():
     for p in poses[:n_rebuild]:
         _rebuilt_design(p, limits)
     t_rebuild = (time.perf_counter() - t) / n_rebuild
+    # cvxpy's own DPP re-solve: set the parameter, call solve
+    t = time.perf_counter()
+    for p in poses[:n_rebuild]:
+        Bp.value = B(p)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            prob.solve(solver="CLARABEL")
+    t_cvxpy_dpp = (time.perf_counter() - t) / n_rebuild
     solver_time = 0.0
     t = time.perf_counter()
     for p in poses:
@@ -79,8 +87,9 @@ def main():
         solver_time += info["solve_time"]
     t_dpp = (time.perf_counter() - t) / args.poses
     t_clarabel = solver_time / args.poses
-    print(f"design over {args.poses} poses: DPP {t_dpp * 1e3:.2f} ms/pose, rebuilt per pose "
-          f"{t_rebuild * 1e3:.2f} ms/pose ({n_rebuild} poses), ratio {t_rebuild / t_dpp:.1f}x (target >= 4x)")
+    print(f"design over {args.poses} poses: DPP data fed to Clarabel {t_dpp * 1e3:.2f} ms/pose; cvxpy DPP "
+          f"re-solve {t_cvxpy_dpp * 1e3:.2f} ms/pose; rebuilt per pose {t_rebuild * 1e3:.2f} ms/pose "
+          f"({n_rebuild} poses each); ratio rebuild/DPP {t_rebuild / t_dpp:.1f}x (target >= 4x)")
     print(f"per-pose time against Clarabel's own solve time: {t_dpp * 1e3:.2f} ms vs "
           f"{t_clarabel * 1e3:.2f} ms, ratio {t_dpp / t_clarabel:.2f}x (target <= 1.5x)")
 

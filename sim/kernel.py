@@ -226,22 +226,25 @@ def _evaluate(pwo, Rwo, V, Rc, pc, Rb, pb, KcB, Ke, pd, Rd, po, lam, rec):
 
 
 @njit(cache=True)
-def run_rkmk4(t, P0, R0, V0, Pm, Rm, Vm, P1, R1, V1, Rc, pc, Rb, pb, KcB, Ke, pd, Rd, po, lam,
-              cond_max, err_max, rec, integ, stop, code):
-    """Integrate every item over the grid ``t``; records into ``rec`` (N, T, N_REC + 2n).
+def run_rkmk4(t, k_begin, k_end, P0, R0, V0, Pm, Rm, Vm, P1, R1, V1, Rc, pc, Rb, pb, q_all,
+              KcB, Ke, pd, Rd, po, lam, cond_max, err_max, rec, integ, stop, code):
+    """Record t_k and step to t_{k+1} for k_begin <= k < k_end, for every live item.
 
-    Scenario arrays: ``*0`` at t_k (right limits), ``*m`` at t_k + h/2, ``*1`` at
-    t_{k+1} (left limits).  ``stop[i]`` is the index at which item i stopped (a
-    feature at or behind the camera, J above ``cond_max``, |e| above ``err_max``
-    or non-finite), or -1.
+    Records go into ``rec`` (N, T, N_REC + 2n); the state ``Rc, pc, Rb, pb`` and the
+    running integrals ``q_all`` are updated in place, so a run is a sequence of
+    calls (the progress bar advances between them).  Scenario arrays: ``*0`` at
+    t_k (right limits), ``*m`` at t_k + h/2, ``*1`` at t_{k+1} (left limits).
+    ``stop[i]`` is the index at which item i stopped (a feature at or behind the
+    camera, J above ``cond_max``, |e| above ``err_max`` or non-finite), else -1.
     """
     N, T = Rc.shape[0], t.shape[0]
     empty = np.zeros(0)
     for i in range(N):
+        if stop[i] >= 0:
+            continue
         Rci, pci, Rbi, pbi = Rc[i].copy(), pc[i].copy(), Rb[i].copy(), pb[i].copy()
-        q = np.zeros(2)
-        stop[i] = -1
-        for k in range(T):
+        q = q_all[i].copy()
+        for k in range(k_begin, k_end):
             r = rec[i, k]
             k1 = _evaluate(P0[k, i], R0[k, i], V0[k, i], Rci, pci, Rbi, pbi, KcB[i], Ke[i], pd[i],
                            Rd[i], po, lam, r)
@@ -285,3 +288,4 @@ def run_rkmk4(t, P0, R0, V0, Pm, Rm, Vm, P1, R1, V1, Rc, pc, Rb, pb, KcB, Ke, pd
             q = q + w6 * (ks[0][4] + 2 * ks[1][4] + 2 * ks[2][4] + ks[3][4])
             Rci, Rbi = _mm(_exp(uRc), Rci), _mm(_exp(uRb), Rbi)
             pci, pbi = pci + dpc, pbi + dpb
+        Rc[i], pc[i], Rb[i], pb[i], q_all[i] = Rci, pci, Rbi, pbi, q

@@ -343,11 +343,14 @@ def _simulate_compiled(loop, Rc, pc, Rb, pb, progress):
     stop_idx = np.full(N, -1, dtype=np.int64)
     code = np.zeros(N, dtype=np.int64)
     c = lambda a: np.array(a, dtype=np.float64, order="C")  # noqa: E731
-    run_rkmk4(t, *S0, *Sm, *S1, c(Rc), c(pc), c(Rb), c(pb), c(loop.KcB), c(loop.Ke), c(loop.pd),
-              c(loop.Rd), c(loop.po), float(cfg.focal_length), float(cfg.cond_max),
-              float(cfg.error_max), rec, integ, stop_idx, code)
-    if progress is not None:
-        progress(T - 1, T)
+    state = [c(Rc), c(pc), c(Rb), c(pb), np.zeros((N, 2))]
+    fixed = [c(loop.KcB), c(loop.Ke), c(loop.pd), c(loop.Rd), c(loop.po), float(cfg.focal_length),
+             float(cfg.cond_max), float(cfg.error_max)]
+    edges = np.unique(np.linspace(0, T, 41).astype(int))  # 40 calls: a live progress bar
+    for k0, k1 in zip(edges[:-1], edges[1:]):
+        run_rkmk4(t, int(k0), int(k1), *S0, *Sm, *S1, *state, *fixed, rec, integ, stop_idx, code)
+        if progress is not None:
+            progress(int(k1) - 1, T)
     stop = [None] * N
     for i in range(N):
         k_img = _first_out_of_image(rec[i, :, N_REC:], cfg.image_size)

@@ -1,5 +1,13 @@
+import os
+
 import numpy as np
 import pytest
+from hypothesis import settings
+
+# CI runs the same examples every time; locally hypothesis explores
+settings.register_profile("ci", derandomize=True, deadline=None)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 PAPER_PD = np.array([0.0, 0.0, 1.0])
 # Section 6 of the paper: (K_c, K_e, the gamma the paper reports)
