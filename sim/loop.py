@@ -53,6 +53,9 @@ class LoopConfig:
         |e| above this is declared divergence.
     seed : int
         Noise seed.
+    compiled : bool
+        Run the continuous-time loop in the compiled kernel (:mod:`sim.kernel`);
+        False runs this module's numpy code, the reference (same numbers to 1e-12).
     """
 
     features: np.ndarray = field(default_factory=grid_features)
@@ -64,6 +67,7 @@ class LoopConfig:
     cond_max: float = 1e6
     error_max: float = 1e3
     seed: int = 0
+    compiled: bool = True
 
     def __post_init__(self):
         f = np.asarray(self.features, dtype=float)
@@ -84,7 +88,9 @@ class LoopConfig:
         return {"features": np.asarray(self.features).tolist(), "focal_length": self.focal_length,
                 "step": self.step, "frame_rate": self.frame_rate, "noise_px": self.noise_px,
                 "image_size": list(self.image_size) if self.image_size else None,
-                "cond_max": self.cond_max, "error_max": self.error_max, "seed": self.seed}
+                "cond_max": self.cond_max, "error_max": self.error_max, "seed": self.seed,
+                "integrator": "RKMK4 (compiled)" if self.compiled and self.frame_rate is None
+                else "RKMK4 (numpy)" if self.frame_rate is None else "held input, exact flows"}
 
 
 def _bmv(A, x):
@@ -200,7 +206,7 @@ def _time_grid(duration, step, breakpoints):
 
 
 def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=None,
-                    compiled=True):
+                    compiled=None):
     """Run the loop for a batch; returns ``(t, records, integrals, stop)``.
 
     ``records[name]`` has shape (N, T, ...); ``integrals`` (N, T, 2) holds the
@@ -217,7 +223,7 @@ def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=
     R_d = np.broadcast_to(np.eye(3) if R_d is None else R_d, (N, 3, 3)).copy()
     loop = _Loop(K_c, K_e, p_d, R_d, scenario, cfg)
     Rc, pc, Rb, pb = _initial(N, cfg, init)
-    if cfg.frame_rate is None and compiled:
+    if cfg.frame_rate is None and (cfg.compiled if compiled is None else compiled):
         return _simulate_compiled(loop, Rc, pc, Rb, pb, progress)
     q = np.zeros((N, 2))
     sampled = cfg.frame_rate is not None
