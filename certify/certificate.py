@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from .errors import InvalidInputError, NotCertifiableError, SolverError
+from .errors import NotCertifiableError, SolverError
 from .solver import solve_clarabel, status_error
 from .model import (B, E0, K, P, as_gain, as_pose_position, as_rotation,
                     gamma_from_s, storage_weights)

@@ -2,14 +2,13 @@
 
 import json
 import math
-import sys
 
 import numpy as np
 
 from .certificate import certify_gains
 from .design import STRUCTURES, Limits, design
 from .errors import InvalidInputError
-from .gainfile import gainset_content, load_gainset, save_gainset, atomic_write
+from .gainfile import gainset_content, load_gainset, save_gainset
 from .sweep import grid_axis, sweep
 
 __all__ = ["add_subcommands", "parse_gain_spec", "format_table", "emit"]

@@ -20,7 +20,6 @@ References
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 import math
-import time
 
 import numpy as np
 
@@ -28,7 +27,7 @@ from .certificate import Certificate, certify_gains, classify_invariance, gamma_
 from .errors import (InfeasibleLimitsError, InvalidInputError, NotCertifiableError,
                      SolverError)
 from .model import B, K, P, as_pose_position, s_from_gamma
-from .solver import solve_clarabel, status_error
+from .solver import solve_clarabel
 
 __all__ = [
     "STRUCTURES", "OBJECTIVES", "CERTIFICATES",
@@ -174,6 +173,17 @@ def _bound_constraints(free, lo, hi):
     return cons
 
 
+def limit_constraints(gains, K_expr, effort, limits):
+    """Constraints of the engineering limits on the gains (shared by every design SDP)."""
+    cons = _bound_constraints(gains["c"], limits.kc_min, limits.kc_max)
+    cons += _bound_constraints(gains["e"], limits.ke_min, limits.ke_max)
+    if limits.rate_max is not None:
+        cons.append(limits.rate_max * np.eye(12) - 0.5 * (K_expr + K_expr.T) >> 0)
+    if limits.budget is not None:
+        cons.append(effort <= limits.budget)
+    return cons
+
+
 def _closed_loop_K(A, K_e):
     """``K`` at R_bar = I from ``A = B^T K_c B`` (exact for admissible K_e, DESIGN §3)."""
     import cvxpy as cp
@@ -214,12 +224,7 @@ def theorem2_lmi(B_param, structure, limits):
     # s >= 1: below it no finite gamma exists, and with it infeasible limits are
     # detected as such instead of driving s to -inf
     cons = [Y == Kc @ B_param, 0.5 * (P + P.T) >> 0, s >= 1]
-    cons += _bound_constraints(gains["c"], limits.kc_min, limits.kc_max)
-    cons += _bound_constraints(gains["e"], limits.ke_min, limits.ke_max)
-    if limits.rate_max is not None:
-        cons.append(limits.rate_max * np.eye(12) - 0.5 * (Kmat + Kmat.T) >> 0)
-    if limits.budget is not None:
-        cons.append(effort <= limits.budget)
+    cons += limit_constraints(gains, Kmat, effort, limits)
     return {"K_c": Kc, "K_e": Ke, "K": Kmat, "s": s, "effort": effort, "gains": gains}, cons
 
 
@@ -421,12 +426,7 @@ def _gain_step(p_d, structure, limits, alpha, objective, target):
     wc, we = limits.budget_weights
     effort = wc * cp.trace(Kc) + we * cp.trace(Ke)
     cons = tight_lmi_constraints(Kmat, cp.Constant(alpha), g2)
-    cons += _bound_constraints(gains["c"], limits.kc_min, limits.kc_max)
-    cons += _bound_constraints(gains["e"], limits.ke_min, limits.ke_max)
-    if limits.rate_max is not None:
-        cons.append(limits.rate_max * np.eye(12) - 0.5 * (Kmat + Kmat.T) >> 0)
-    if limits.budget is not None:
-        cons.append(effort <= limits.budget)
+    cons += limit_constraints(gains, Kmat, effort, limits)
     if objective == "gamma":
         prob = cp.Problem(cp.Minimize(g2), cons)
     else:

@@ -36,7 +36,6 @@ class PoseSolver:
     """
 
     def __init__(self, problem, B_param, s_target, variables):
-        import cvxpy as cp
         from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
         self._outputs = [variables["K_c"], variables["K_e"], variables["s"]]
         thetas = [np.zeros(4)] + [np.eye(4)[k] for k in range(4)]

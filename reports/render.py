@@ -1,7 +1,6 @@
 """Renderers of a :class:`reports.study.Study`: self-contained HTML (Jinja2) and PDF (matplotlib)."""
 
 import io
-import os
 import re
 
 import numpy as np

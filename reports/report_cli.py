@@ -1,9 +1,7 @@
 """The ``report`` subcommand: compute (or ``--load``) a study, then render HTML and PDF."""
 
 import os
-import sys
 
-import numpy as np
 
 from certify.errors import InvalidInputError
 from .render import render_html, render_pdf, render_terminal

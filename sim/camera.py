@@ -7,7 +7,6 @@ References
 
 import numpy as np
 
-from certify.errors import InvalidInputError
 from certify.model import hat
 
 __all__ = ["grid_features", "feature_points_camera", "project", "image_jacobian",

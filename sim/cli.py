@@ -1,6 +1,5 @@
 """The ``simulate`` subcommand (thin over :mod:`sim.api`)."""
 
-import json
 
 import numpy as np
 

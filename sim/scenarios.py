@@ -16,7 +16,7 @@ import csv
 import numpy as np
 
 from certify.errors import InvalidInputError
-from .se3 import exp, log, right_jacobian, se3_exp, se3_log
+from .se3 import exp, right_jacobian, se3_exp, se3_log
 
 __all__ = ["Scenario", "PaperScenario", "ConstantTwistScenario", "SinusoidScenario",
            "StaticScenario", "TrajectoryScenario", "worst_case_direction", "worst_case",

@@ -4,9 +4,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from certify import certify_gains, gamma_theorem2, K, P, B
-from certify.certificate import (classify_invariance, gamma_tight_for_alpha, tight_lmi,
-                                 gamma_linear)
+from certify import certify_gains, gamma_theorem2, K, P
+from certify.certificate import (gamma_tight_for_alpha, tight_lmi)
 from certify.errors import NotCertifiableError, InvalidInputError
 from certify.model import hat, vee, E0
 from conftest import PAPER_PD, PAPER_GAINS, random_rotation

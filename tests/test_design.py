@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from certify import certify_gains, gamma_theorem2
+from certify import gamma_theorem2
 from certify.design import Limits, design, check_limits
 from certify.errors import InfeasibleLimitsError, InvalidInputError, NotCertifiableError
 from certify.model import K

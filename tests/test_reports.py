@@ -13,7 +13,6 @@ from certify import certify_gains
 from reports.fmt import fmt, summary_table
 from reports.render import render_html, render_pdf
 from reports.study import Study, run_study
-from sim import check_l2
 from conftest import PAPER_PD
 
 N_FIGURES = 8
