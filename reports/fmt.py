@@ -28,7 +28,9 @@ def verdict(row):
     held = p["l2"]["theorem2"]["holds"] and p["l2"]["tight"]["holds"]
     return (f"certified {fmt(c['gamma_tight'], 3)} (Theorem 2: {fmt(c['gamma_theorem2'], 3)}), "
             f"attained {fmt(w['ratio_final'], 3)} in the worst-case run; "
-            + ("(52) held along the paper scenario" if held else "(52) FAILED on the paper scenario"))
+            + ("(52) held along the paper scenario" if held else "(52) FAILED on the paper scenario")
+            + f", using at most {fmt(100 * p['l2']['theorem2']['max_budget_used'], 3)} % of the Theorem 2 "
+            f"budget and {fmt(100 * p['l2']['tight']['max_budget_used'], 3)} % of the tight one")
 
 
 def summary_table(study):

@@ -57,7 +57,9 @@ def cmd_simulate(args):
         lt = check_l2(r, cert, "tight")
         out.update({"gamma_theorem2": cert.gamma_theorem2, "gamma_tight": cert.gamma_tight,
                     "gamma_linear": cert.gamma_linear, "l2_min_slack": l2.min_slack,
-                    "l2_min_slack_time": l2.at_time, "l2_min_slack_tight": lt.min_slack})
+                    "l2_min_slack_time": l2.at_time, "l2_min_slack_tight": lt.min_slack,
+                    "l2_max_budget_used": l2.max_budget_used,
+                    "l2_max_budget_used_tight": lt.max_budget_used})
     if args.out:
         r.save(args.out)
         out["file"] = args.out

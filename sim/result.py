@@ -29,6 +29,7 @@ class L2Check:
     min_slack: float
     at_time: float
     holds: bool
+    max_budget_used: float = None  # max over T of int|e|^2 / (gamma^2 int|w|^2 + 2 V(0))
 
     def to_dict(self):
         return dict(self.__dict__)
@@ -139,5 +140,8 @@ def check_l2(result, certificate, kind="theorem2"):
     slack = gamma ** 2 * I[:, 1] + 2 * V0 - I[:, 0]
     # T = 0 gives 2 V(0) >= 0 trivially: the smallest slack is sought over T > 0
     k = 1 + int(np.argmin(slack[1:])) if len(slack) > 1 else 0
+    budget = gamma ** 2 * I[:, 1] + 2 * V0
+    used = np.divide(I[:, 0], budget, out=np.zeros(len(budget)), where=budget > 0)
     return L2Check(gamma=float(gamma), storage=kind, V0=V0, min_slack=float(slack[k]),
-                   at_time=float(result.t[k]), holds=bool(slack[k] >= 0))
+                   at_time=float(result.t[k]), holds=bool(slack[k] >= 0),
+                   max_budget_used=float(used.max()))

@@ -87,12 +87,17 @@ def test_theorem1_static_target_converges():
     assert r.summary["final_error"] < 1e-5
 
 
-def test_worst_case_approaches_gamma_linear_from_below():
-    Kc, Ke = 24 * I6, 2.4 * I6
+@pytest.mark.parametrize("kc,ke,rel", [(24, 2.4, 0.06), (72, 24, 0.015)])
+def test_worst_case_approaches_gamma_linear_from_below(kc, ke, rel):
+    # the constant twist eps v1 drives e towards K^-1 E0 w (DESIGN §4): the running ratio
+    # rises towards gamma_linear and stays below the certificate
+    Kc, Ke = kc * I6, ke * I6
     c = certify_gains(Kc, Ke, PAPER_PD)
     r = simulate(Kc, Ke, PAPER_PD, worst_case(K(Kc, Ke, PAPER_PD), eps=0.02, duration=8), LoopConfig(step=4e-3))
-    g = r.summary["empirical_gain"]
-    assert g <= c.gamma_tight and g == pytest.approx(c.gamma_linear, rel=0.06)
+    I = r.series["integrals"]
+    ratio = np.sqrt(I[1:, 0] / I[1:, 1])
+    assert ratio[-1] <= c.gamma_tight and ratio[-1] == pytest.approx(c.gamma_linear, rel=rel)
+    assert ratio[len(ratio) // 2] < ratio[-1]  # still rising with T
 
 
 def test_sampled_large_gains_low_frame_rate_reported_unstable():
@@ -146,3 +151,14 @@ def test_compiled_and_reference_agree_on_a_stop():
     s1 = simulate_arrays(*args)[3][0]
     s2 = simulate_arrays(*args, compiled=False)[3][0]
     assert s1 is not None and s1 == s2
+
+
+def test_l2_check_detects_a_violation(paper_runs):
+    # a gamma below the one certified must fail (52) somewhere on the paper scenario
+    from dataclasses import replace
+    c = certify_gains(24 * I6, 2.4 * I6, PAPER_PD)
+    too_small = replace(c, gamma_theorem2=0.05)
+    chk = check_l2(paper_runs[0], too_small, "theorem2")
+    assert not chk.holds and chk.min_slack < 0 and chk.max_budget_used > 1
+    ok = check_l2(paper_runs[0], c, "theorem2")
+    assert ok.holds and 0 < ok.max_budget_used < 1
