@@ -2,6 +2,7 @@
 
 import io
 import re
+import textwrap
 
 import numpy as np
 
@@ -76,10 +77,11 @@ def render_pdf(study, path):
             if r == 0:
                 cell.set_facecolor("#f2f4f7")
         tab.auto_set_column_width(list(range(len(ctx["headers"]))))
-        y = 0.50
+        y = 0.62
         for name, v in ctx["verdicts"]:
-            fig.text(0.04, y, f"{name}: {v}", fontsize=10, wrap=True)
-            y -= 0.04
+            text = textwrap.fill(f"{name}: {v}", width=150, subsequent_indent="    ")
+            fig.text(0.04, y, text, fontsize=9.5, va="top")
+            y -= 0.03 * (text.count("\n") + 1) + 0.012
         y -= 0.02
         for g in ctx["gainsets"]:
             fig.text(0.04, y, f"{g[0]}: {g[1]}", fontsize=9, wrap=True)
