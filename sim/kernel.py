@@ -17,8 +17,8 @@ from numba import njit
 __all__ = ["run_rkmk4"]
 
 # record layout: e_c e_e e_e_meas e_r u_c u_e V_wo (6 each), storage (4), cond, z_min,
-# feature of z_min, then f (2n)
-N_REC = 7 * 6 + 4 + 3
+# feature of z_min, orthogonality error of R_wc and R_bar, then f (2n)
+N_REC = 7 * 6 + 4 + 4
 STOP_BEHIND, STOP_ESTIMATE_BEHIND, STOP_RANK, STOP_DIVERGED = 1, 2, 3, 4
 
 
@@ -114,6 +114,19 @@ def _solve_spd6(G, b):
             acc -= L[k, i] * x[k]
         x[i] = acc / L[i, i]
     return x
+
+
+@njit(cache=True)
+def _orth_err(R):
+    """max |R^T R - I|: how far a propagated rotation is from SO(3)."""
+    worst = 0.0
+    for i in range(3):
+        for j in range(3):
+            acc = -1.0 if i == j else 0.0
+            for k in range(3):
+                acc += R[k, i] * R[k, j]
+            worst = max(worst, abs(acc))
+    return worst
 
 
 @njit(cache=True)
@@ -222,6 +235,7 @@ def _evaluate(pwo, Rwo, V, Rc, pc, Rb, pb, KcB, Ke, pd, Rd, po, lam, rec):
         rec[46] = np.sqrt(w[5] / max(w[0], 1e-300))
         rec[47] = zmin
         rec[48] = zarg
+        rec[49] = max(_orth_err(Rc), _orth_err(Rb))
     return dpc, wRc, dpb, wRb, dq
 
 

@@ -137,9 +137,12 @@ class _Loop:
         er = np.concatenate([p - self.pd, e_R(Rer)], axis=1)
         storage = np.stack([0.5 * np.sum(ec[:, :3] ** 2, 1), phi(Rec),
                             0.5 * np.sum(ee_true[:, :3] ** 2, 1), phi(Ree)], axis=1)
+        I3 = np.eye(3)
+        orth = np.maximum(np.abs(np.swapaxes(Rc, -1, -2) @ Rc - I3).max((1, 2)),
+                          np.abs(np.swapaxes(Rb, -1, -2) @ Rb - I3).max((1, 2)))
         return dict(p_wo=p_wo, V_wo=V_wo, p=p, R=R, f=f, e_c=ec, e_e_meas=ee_meas, e_e=ee_true,
                     e_r=er, u_c=uc, u_e=ue, cond=cond, z_min=pc_true[..., 2].min(1),
-                    zbar_min=zbar, storage=storage)
+                    zbar_min=zbar, storage=storage, orthogonality_error=orth)
 
     def rates(self, Rc, pb, Rb, ev):
         """Time derivatives: camera (5), observer (21); rotations as spatial rates."""
@@ -183,7 +186,8 @@ class _Loop:
         return out
 
 
-_RECORD = ("e_c", "e_e", "e_e_meas", "e_r", "u_c", "u_e", "V_wo", "storage", "cond", "z_min", "f")
+_RECORD = ("e_c", "e_e", "e_e_meas", "e_r", "u_c", "u_e", "V_wo", "storage", "cond", "z_min", "f",
+           "orthogonality_error")
 
 
 def _initial(N, cfg, init):
@@ -371,7 +375,8 @@ def _simulate_compiled(loop, Rc, pc, Rb, pb, progress):
             j = int(np.argmax(np.maximum(np.abs(f[0::2]) / cfg.image_size[0], np.abs(f[1::2]) / cfg.image_size[1])))
             stop[i] = (k_img, f"feature {j + 1} left the image at t = {t[k_img]:.4f} s")
     names = [("e_c", 0, 6), ("e_e", 6, 12), ("e_e_meas", 12, 18), ("e_r", 18, 24), ("u_c", 24, 30),
-             ("u_e", 30, 36), ("V_wo", 36, 42), ("storage", 42, 46), ("cond", 46, 47), ("z_min", 47, 48)]
+             ("u_e", 30, 36), ("V_wo", 36, 42), ("storage", 42, 46), ("cond", 46, 47), ("z_min", 47, 48),
+             ("orthogonality_error", 49, 50)]
     records = {name: rec[:, :, a:b] if b - a > 1 else rec[:, :, a] for name, a, b in names}
     records["f"] = rec[:, :, N_REC:]
     return t, records, integ, stop

@@ -107,6 +107,7 @@ def summarise(t, series, integrals, moving_until=None):
         "settling_time": _settling_time(t, e_norm, moving_until),
         "max_measurement_error": float(np.abs(series["e_e_meas"] - series["e_e"]).max()),
         "max_cond_J": float(series["cond"].max()), "duration": float(t[-1]),
+        "max_orthogonality_error": float(series["orthogonality_error"].max()),
     }
 
 

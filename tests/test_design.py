@@ -97,3 +97,17 @@ def test_lower_bounds_hold():
     d = design(PAPER_PD, "diagonal", Limits(kc_min=30, kc_max=100, ke_min=5, ke_max=100, rate_max=100))
     assert np.diag(d.certificate.K_c).min() >= 30 * (1 - 1e-6)
     check_limits(d.certificate.K_c, d.certificate.K_e, PAPER_PD, d.limits)
+
+
+@pytest.mark.parametrize("status,cls,msg", [
+    ("optimal_inaccurate", "SolverError", "not optimal"),
+    ("infeasible", "InfeasibleLimitsError", "admit no gain set"),
+    ("unbounded", "SolverError", "arbitrarily small"),
+    ("solver_error", "SolverError", "not optimal"),
+])
+def test_every_non_optimal_status_is_a_specific_error(status, cls, msg):
+    import certify.errors as errors
+    from certify.solver import status_error
+    exc = status_error(status, "theorem2 design")
+    assert type(exc).__name__ == cls and isinstance(exc, errors.SolverError)
+    assert msg in str(exc) and exc.status == status

@@ -162,3 +162,52 @@ def test_l2_check_detects_a_violation(paper_runs):
     assert not chk.holds and chk.min_slack < 0 and chk.max_budget_used > 1
     ok = check_l2(paper_runs[0], c, "theorem2")
     assert ok.holds and 0 < ok.max_budget_used < 1
+
+
+def test_rotations_stay_on_SO3(paper_runs):
+    for r in paper_runs:
+        assert r.summary["max_orthogonality_error"] <= 1e-10
+
+
+def test_world_frame_integration_agrees_with_relative_model_11():
+    """(p, R) from the camera and target poses (3)-(4) against integrating (11) directly.
+
+    The run integrates the camera pose in the world frame; here the relative pose obeys
+    p' = -v_c + hat(p) w_c + R v_wo, R' = -hat(w_c) R + R hat(w_wo) with the run's own
+    recorded inputs (linear in t between samples, so the agreement is O(h^2)).
+    """
+    from sim.se3 import exp as so3_exp, e_R
+    h = 1e-3
+    r = simulate(24 * I6, 2.4 * I6, PAPER_PD, PaperScenario(duration=1.0), LoopConfig(step=h))
+    uc, V, er = r.series["u_c"], r.series["V_wo"], r.series["e_r"]
+    p = PAPER_PD + er[0, :3]
+    R = so3_exp(np.pi / 8 * np.array([0.0, 1.0, 1.0]))  # R(0) = R_wo(0), camera at identity
+
+    def rates(p, R, u, w):
+        dp = -u[:3] + np.cross(p, u[3:]) + R @ w[:3]
+        Om = -u[3:] + R @ w[3:]  # R' = hat(Om) R
+        return dp, Om
+
+    worst = 0.0
+    for k in range(len(r.t) - 1):
+        um, wm = 0.5 * (uc[k] + uc[k + 1]), 0.5 * (V[k] + V[k + 1])
+        k1 = rates(p, R, uc[k], V[k])
+        k2 = rates(p + 0.5 * h * k1[0], so3_exp(0.5 * h * k1[1]) @ R, um, wm)
+        k3 = rates(p + 0.5 * h * k2[0], so3_exp(0.5 * h * k2[1]) @ R, um, wm)
+        k4 = rates(p + h * k3[0], so3_exp(h * k3[1]) @ R, uc[k + 1], V[k + 1])
+        p = p + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        R = so3_exp(h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])) @ R
+        worst = max(worst, np.abs(p - PAPER_PD - er[k + 1, :3]).max(), np.abs(e_R(R) - er[k + 1, 3:]).max())
+    assert worst < 2e-4
+
+
+def test_sampled_data_at_60_hz_with_noise_tracks():
+    cfg = LoopConfig(step=2e-3, frame_rate=60, noise_px=0.5, focal_length=800.0)
+    r = simulate(24 * I6, 2.4 * I6, PAPER_PD, PaperScenario(), cfg)
+    cont = simulate(24 * I6, 2.4 * I6, PAPER_PD, PaperScenario(), LoopConfig(step=2e-3))
+    # 0.5 px at lambda = 800 px and 1 m is ~6e-4 m per feature: a noise floor, not drift
+    assert r.ok and r.summary["final_error"] < 2e-2
+    assert r.summary["int_e2"] == pytest.approx(cont.summary["int_e2"], rel=0.1)
+    assert r.summary["max_orthogonality_error"] <= 1e-10
+    quiet = simulate(24 * I6, 2.4 * I6, PAPER_PD, PaperScenario(), LoopConfig(step=2e-3, frame_rate=60))
+    assert quiet.ok and quiet.summary["final_error"] < 1e-3
