@@ -6,10 +6,10 @@ parameters are ``B(p_d) = I + [[0, 0], [hat(p_d), 0]]`` (linear in p_d) and, for
 the effort objective, ``s_target``.  So the data at any pose is
 ``A(theta) = A_0 + sum_k theta_k A_k`` with ``theta = (p_x, p_y, p_z, s_target)``,
 sampled once from cvxpy at the basis points and checked at a random point.
-Each solve then only fills the nonzeros of a fixed sparsity pattern, updates
-one resident Clarabel solver in place (no new KKT structure) and reads the
-gains off ``x`` through a linear map obtained from cvxpy's own solution
-inversion.  Statuses follow :mod:`certify.solver`.
+Each solve then only fills the nonzeros of a fixed sparsity pattern, hands the
+data straight to Clarabel and reads the gains off ``x`` through a linear map
+obtained once from cvxpy's own solution inversion: what remains per pose is
+Clarabel's setup and solve.  Statuses follow :mod:`certify.solver`.
 """
 
 from types import SimpleNamespace
@@ -27,7 +27,7 @@ _AFFINE_CHECK = 1e-10
 
 
 class PoseSolver:
-    """Resident Clarabel solver of one (structure, limits, objective) design over poses.
+    """One (structure, limits, objective) Theorem 2 design, solved at any pose.
 
     Parameters
     ----------
@@ -49,8 +49,8 @@ class PoseSolver:
             raise SolverError("pose solver: the objective depends on the pose, not supported")
         # one sparsity pattern for every pose: the union of the basis patterns
         mask = np.any([np.abs(A) > 0 for A in self._A_basis], axis=0)
-        rows, cols = np.nonzero(mask.T)  # column-major order = CSC order
-        self._rows, self._cols = cols, rows
+        cols_, rows_ = np.nonzero(mask.T)  # entries in column-major (CSC) order
+        self._rows, self._cols = rows_, cols_
         self._shape = dense[0].shape
         self._cones = dims_to_solver_cones(d0["dims"])
         # check the affine model against cvxpy at a random point

@@ -190,7 +190,7 @@ _RECORD = ("e_c", "e_e", "e_e_meas", "e_r", "u_c", "u_e", "V_wo", "storage", "co
            "orthogonality_error")
 
 
-def _initial(N, cfg, init):
+def _initial(N, init):
     init = init or {}
     Rc = np.broadcast_to(init.get("R_wc", np.eye(3)), (N, 3, 3)).copy()
     pc = np.broadcast_to(init.get("p_wc", np.zeros(3)), (N, 3)).copy()
@@ -226,7 +226,7 @@ def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=
         as_pose_position(p)
     R_d = np.broadcast_to(np.eye(3) if R_d is None else R_d, (N, 3, 3)).copy()
     loop = _Loop(K_c, K_e, p_d, R_d, scenario, cfg)
-    Rc, pc, Rb, pb = _initial(N, cfg, init)
+    Rc, pc, Rb, pb = _initial(N, init)
     if cfg.frame_rate is None and (cfg.compiled if compiled is None else compiled):
         return _simulate_compiled(loop, Rc, pc, Rb, pb, progress)
     q = np.zeros((N, 2))
@@ -280,11 +280,7 @@ def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=
             Rc, pc, Rb, pb, q = _held_step(loop, Rc, pc, Rb, pb, q, ev, h, t, alive)
         else:
             Rc, pc, Rb, pb, q = _rkmk4_step(loop, Rc, pc, Rb, pb, q, ev, h, t, alive)
-    for i in range(N):
-        if stop[i] is None and alive[i] is False:
-            stop[i] = (k, "stopped")
-    last = k
-    return t_grid[:last + 1], {n: v[:, :last + 1] for n, v in rec.items()}, integrals[:, :last + 1], stop
+    return t_grid[:k + 1], {n: v[:, :k + 1] for n, v in rec.items()}, integrals[:, :k + 1], stop
 
 
 def _freeze(alive, new, old):
