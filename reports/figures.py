@@ -26,7 +26,7 @@ def fig_relative_errors(study):
             ax = axes[i, j]
             for k, comp in enumerate("xyz"):
                 ax.plot(t, er[:, sl][:, k], label=comp, lw=1)
-            ax.set_title(f"{lab}, γ = {g:.3g} ({r['name'].split(',')[0]})", fontsize="medium")
+            ax.set_title(f"{lab}: {r['name']} (Theorem 2: {g:.3g})", fontsize="medium")
             ax.grid(alpha=0.3)
             ax.legend(fontsize="x-small", loc="upper right")
         axes[i, 0].set_ylabel("error")

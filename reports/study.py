@@ -22,7 +22,7 @@ from sim import LoopConfig, PaperScenario, check_l2, simulate_batch, worst_case
 
 __all__ = ["Study", "run_study", "DEFAULT_LIMITS", "PAPER_SETS"]
 
-PAPER_SETS = [("paper, gamma = 0.61", 24.0, 2.4), ("paper, gamma = 0.21", 72.0, 24.0)]
+PAPER_SETS = [("paper, γ = 0.61", 24.0, 2.4), ("paper, γ = 0.21", 72.0, 24.0)]
 DEFAULT_LIMITS = Limits(kc_max=100.0, ke_max=100.0, rate_max=60.0)
 SCHEMA = "vfcert.study/1"
 _KEEP = 600  # points kept per series for the figures
