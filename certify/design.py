@@ -6,7 +6,8 @@ reference position entering through a ``cp.Parameter`` holding ``B(p_d)``: the
 product ``B^T K_c B`` is written ``B^T Y`` with the linear constraint
 ``Y = K_c B`` so that the problem stays DPP and repeated solves skip
 recompilation.  The weighted-storage (``tight``) design alternates gain SDPs at
-fixed storage weights with the weight SDP at fixed gains (DESIGN §4), starting
+fixed storage weights with the weight SDP at fixed gains (DESIGN §4, in
+:mod:`certify.codesign`), starting
 from the Theorem 2 design, so it is never worse than that design tightened.
 
 Every returned design is re-certified by :func:`certify.certify_gains` from the
@@ -27,7 +28,6 @@ from .certificate import Certificate, certify_gains, classify_invariance, gamma_
 from .errors import (InfeasibleLimitsError, InvalidInputError, NotCertifiableError,
                      SolverError)
 from .model import B, K, P, as_pose_position, s_from_gamma
-from .solver import solve_clarabel
 
 __all__ = [
     "STRUCTURES", "OBJECTIVES", "CERTIFICATES",
@@ -414,64 +414,6 @@ def _theorem2_design(p_d, R_d, structure, limits, objective, target):
         raise _diagnose(p_d, structure, limits, f"theorem2 design ({exc})") from None
 
 
-def _gain_step(p_d, structure, limits, alpha, objective, target):
-    """Best gains for fixed storage weights alpha: one SDP (not DPP: alpha multiplies K)."""
-    import cvxpy as cp
-    from .certificate import tight_lmi_constraints
-    Bd = B(p_d)
-    gains, Kc, Ke = _gain_variables(structure)
-    A = Bd.T @ Kc @ Bd
-    Kmat = _closed_loop_K(0.5 * (A + A.T), Ke)
-    g2 = cp.Variable(name="gamma2")
-    wc, we = limits.budget_weights
-    effort = wc * cp.trace(Kc) + we * cp.trace(Ke)
-    cons = tight_lmi_constraints(Kmat, cp.Constant(alpha), g2)
-    cons += limit_constraints(gains, Kmat, effort, limits)
-    if objective == "gamma":
-        prob = cp.Problem(cp.Minimize(g2), cons)
-    else:
-        prob = cp.Problem(cp.Minimize(effort), cons + [g2 <= (target * (1 - 1e-7)) ** 2])
-    info = solve_clarabel(prob, "tight design (gain step)")
-    if info["status"] != cp.OPTIMAL:
-        return None, info
-    return (np.asarray(Kc.value, dtype=float), np.asarray(Ke.value, dtype=float)), info
-
-
-def _tight_design(p_d, R_d, structure, limits, objective, target, max_iter=8, rtol=1e-4):
-    """Alternate gain SDPs (alpha fixed) and weight SDPs (gains fixed), keeping the best."""
-    try:
-        best = _theorem2_design(p_d, R_d, structure, limits, objective, target)
-    except InfeasibleLimitsError:
-        if objective != "effort":
-            raise
-        start = _tight_design(p_d, R_d, structure, limits, "gamma", None, max_iter, rtol)
-        if start.gamma > target:
-            raise InfeasibleLimitsError(
-                f"no gains within the limits certify gamma <= {target:g}: the best tight "
-                f"gamma under them is {start.gamma:.6g}") from None
-        best = start
-    score = (lambda d: d.gamma) if objective == "gamma" else (lambda d: d.effort)
-    history = [best.gamma if objective == "gamma" else best.effort]
-    it = 0
-    for it in range(1, max_iter + 1):
-        gains, info = _gain_step(p_d, structure, limits, best.certificate.alpha, objective, target)
-        if gains is None:
-            break
-        try:
-            cand = _verified_design(*gains, p_d, R_d, structure, limits, objective, "tight",
-                                    target, info)
-        except (SolverError, NotCertifiableError):
-            break
-        history.append(score(cand))
-        if score(cand) >= score(best) * (1 - rtol):
-            if score(cand) < score(best):
-                best = cand
-            break
-        best = cand
-    return Design(**{**best.__dict__, "certificate_kind": "tight", "objective": objective,
-                     "iterations": it, "history": tuple(history)})
-
-
 def design(p_d, structure="scalar", limits=None, objective="gamma", target_gamma=None,
            certificate="theorem2", R_d=None):
     """Design gains that certify the smallest gamma, or the least effort for a target gamma.
@@ -519,5 +461,6 @@ def design(p_d, structure="scalar", limits=None, objective="gamma", target_gamma
     elif target_gamma is not None:
         raise InvalidInputError("a target gamma goes with objective 'effort'")
     if certificate == "tight":
-        return _tight_design(p_d, R_d, structure, limits, objective, target_gamma)
+        from .codesign import tight_design
+        return tight_design(p_d, R_d, structure, limits, objective, target_gamma)
     return _theorem2_design(p_d, R_d, structure, limits, objective, target_gamma)

@@ -1,0 +1,75 @@
+"""Co-design of gains and storage weights for the weighted-storage certificate (DESIGN §4).
+
+For fixed storage weights alpha the weighted LMI is linear in the gains, and for
+fixed gains it is linear in alpha: alternating the two SDPs, starting from the
+Theorem 2 design tightened, never returns a certificate worse than that start,
+and every candidate is re-certified from its gains alone before it is kept.
+"""
+
+import numpy as np
+
+from .design import (Design, _closed_loop_K, _gain_variables, _theorem2_design,
+                     _verified_design, limit_constraints)
+from .errors import InfeasibleLimitsError, NotCertifiableError, SolverError
+from .model import B
+from .solver import solve_clarabel
+
+__all__ = ["tight_design"]
+
+
+def _gain_step(p_d, structure, limits, alpha, objective, target):
+    """Best gains for fixed storage weights alpha: one SDP (not DPP: alpha multiplies K)."""
+    import cvxpy as cp
+    from .certificate import tight_lmi_constraints
+    Bd = B(p_d)
+    gains, Kc, Ke = _gain_variables(structure)
+    A = Bd.T @ Kc @ Bd
+    Kmat = _closed_loop_K(0.5 * (A + A.T), Ke)
+    g2 = cp.Variable(name="gamma2")
+    wc, we = limits.budget_weights
+    effort = wc * cp.trace(Kc) + we * cp.trace(Ke)
+    cons = tight_lmi_constraints(Kmat, cp.Constant(alpha), g2)
+    cons += limit_constraints(gains, Kmat, effort, limits)
+    if objective == "gamma":
+        prob = cp.Problem(cp.Minimize(g2), cons)
+    else:
+        prob = cp.Problem(cp.Minimize(effort), cons + [g2 <= (target * (1 - 1e-7)) ** 2])
+    info = solve_clarabel(prob, "tight design (gain step)")
+    if info["status"] != cp.OPTIMAL:
+        return None, info
+    return (np.asarray(Kc.value, dtype=float), np.asarray(Ke.value, dtype=float)), info
+
+
+def tight_design(p_d, R_d, structure, limits, objective, target, max_iter=8, rtol=1e-4):
+    """Alternate gain SDPs (alpha fixed) and weight SDPs (gains fixed), keeping the best."""
+    try:
+        best = _theorem2_design(p_d, R_d, structure, limits, objective, target)
+    except InfeasibleLimitsError:
+        if objective != "effort":
+            raise
+        start = tight_design(p_d, R_d, structure, limits, "gamma", None, max_iter, rtol)
+        if start.gamma > target:
+            raise InfeasibleLimitsError(
+                f"no gains within the limits certify gamma <= {target:g}: the best tight "
+                f"gamma under them is {start.gamma:.6g}") from None
+        best = start
+    score = (lambda d: d.gamma) if objective == "gamma" else (lambda d: d.effort)
+    history = [best.gamma if objective == "gamma" else best.effort]
+    it = 0
+    for it in range(1, max_iter + 1):
+        gains, info = _gain_step(p_d, structure, limits, best.certificate.alpha, objective, target)
+        if gains is None:
+            break
+        try:
+            cand = _verified_design(*gains, p_d, R_d, structure, limits, objective, "tight",
+                                    target, info)
+        except (SolverError, NotCertifiableError):
+            break
+        history.append(score(cand))
+        if score(cand) >= score(best) * (1 - rtol):
+            if score(cand) < score(best):
+                best = cand
+            break
+        best = cand
+    return Design(**{**best.__dict__, "certificate_kind": "tight", "objective": objective,
+                     "iterations": it, "history": tuple(history)})
