@@ -36,6 +36,7 @@ __all__ = [
     "tight_lmi_constraints",
     "solve_tight",
     "gamma_linear",
+    "linearised_system",
     "round_up_verified",
     "certify_gains",
 ]
@@ -234,6 +235,12 @@ def solve_tight(K_mat, tie_rotation=False):
     return np.asarray(alpha.value, dtype=float), info
 
 
+def linearised_system(K_mat):
+    """The loop linearised at e = 0, ``e' = -K e + E0 w``, output e, as a python-control system."""
+    import control
+    return control.ss(-K_mat, E0(), np.eye(12), np.zeros((12, 6)))
+
+
 def gamma_linear(K_mat):
     """H-infinity norm of ``e' = -K e + E0 w, y = e`` with python-control (DESIGN §4).
 
@@ -241,8 +248,7 @@ def gamma_linear(K_mat):
     positive definite, so the peak is at omega = 0).
     """
     import control
-    sys = control.ss(-K_mat, E0(), np.eye(12), np.zeros((12, 6)))
-    norm = float(control.norm(sys, "inf"))
+    norm = float(control.norm(linearised_system(K_mat), "inf"))
     closed = float(np.linalg.svd(np.linalg.solve(K_mat, E0()), compute_uv=False)[0])
     if not abs(norm - closed) <= 1e-6 * closed:
         raise SolverError(

@@ -14,6 +14,7 @@ import sys
 import numpy as np
 
 from certify import certify_gains, K
+from certify.certificate import linearised_system
 from certify.design import Limits, design
 from certify.errors import InvalidInputError
 from certify.gainfile import atomic_write, load_gainset, package_versions
@@ -60,8 +61,8 @@ class Study:
 
 
 def _sigma_response(Kmat, omegas):
-    import control
-    sys_ = control.ss(-Kmat, np.vstack([np.zeros((6, 6)), np.eye(6)]), np.eye(12), np.zeros((12, 6)))
+    """Singular values of the linearised loop's frequency response (python-control)."""
+    sys_ = linearised_system(Kmat)
     return np.array([np.linalg.svd(sys_(1j * w), compute_uv=False) for w in omegas])
 
 
