@@ -48,8 +48,11 @@ def cmd_simulate(args):
             cert = certify_gains(Kc, Ke, p_d)
         except VfcertError:
             cert = None  # simulate anyway: nothing certified, no slack reported
-    sc = make_scenario(args.scenario, K(Kc, Ke, p_d), args.duration, trajectory=args.trajectory)
-    cfg = LoopConfig(step=args.step, frame_rate=args.frame_rate, noise_px=args.noise or 0.0)
+    sc = make_scenario(args.scenario, K(Kc, Ke, p_d), args.duration, eps=args.eps,
+                       trajectory=args.trajectory)
+    cfg = LoopConfig(step=args.step, frame_rate=args.frame_rate, noise_px=args.noise or 0.0,
+                     focal_length=args.focal_length,
+                     image_size=tuple(args.image_size) if args.image_size else None)
     r = simulate(Kc, Ke, p_d, sc, cfg, progress=not args.quiet)
     out = {**r.summary, "status": r.status, "scenario": sc.name}
     if cert is not None:
@@ -79,6 +82,10 @@ def add_subcommands(sub, pd_type):
     p.add_argument("--frame-rate", type=pd_type, help="camera frame rate [Hz] (sampled-data mode)")
     p.add_argument("--noise", type=pd_type, help="pixel noise sigma [px] (needs --frame-rate)")
     p.add_argument("--duration", type=pd_type, help="seconds (default 8)")
+    p.add_argument("--eps", type=pd_type, default=0.02, help="worst-case twist size (default 0.02)")
+    p.add_argument("--focal-length", type=pd_type, default=800.0, help="lambda [px] (default 800)")
+    p.add_argument("--image-size", nargs=2, type=pd_type, metavar=("W", "H"),
+                   help="finite image [px]: a feature leaving it stops the run")
     p.add_argument("--step", type=pd_type, default=2e-3, help="integration step [s]")
     p.add_argument("--out", help="save the run (FILE.npz + FILE.json)")
     p.add_argument("--quiet", action="store_true")

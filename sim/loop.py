@@ -79,6 +79,9 @@ class LoopConfig:
                 raise InvalidInputError(f"{name} must be finite and positive, got {v!r}")
         if self.frame_rate is not None and not (math.isfinite(self.frame_rate) and self.frame_rate > 0):
             raise InvalidInputError(f"frame rate must be a positive number of Hz, got {self.frame_rate!r}")
+        if self.image_size is not None and (len(self.image_size) != 2 or not all(
+                math.isfinite(v) and v > 0 for v in self.image_size)):
+            raise InvalidInputError(f"image size must be two positive numbers of pixels, got {self.image_size!r}")
         if not (math.isfinite(self.noise_px) and self.noise_px >= 0):
             raise InvalidInputError(f"noise must be >= 0 pixels, got {self.noise_px!r}")
         if self.noise_px > 0 and self.frame_rate is None:

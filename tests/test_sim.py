@@ -211,3 +211,26 @@ def test_sampled_data_at_60_hz_with_noise_tracks():
     assert r.summary["max_orthogonality_error"] <= 1e-10
     quiet = simulate(24 * I6, 2.4 * I6, PAPER_PD, PaperScenario(), LoopConfig(step=2e-3, frame_rate=60))
     assert quiet.ok and quiet.summary["final_error"] < 1e-3
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_feature_leaving_a_finite_image_stops_the_run(compiled):
+    # at lambda = 800 px the 0.25 m swing of the paper's target leaves a 300 px image
+    cfg = LoopConfig(step=4e-3, image_size=(300, 300), compiled=compiled)
+    r = simulate(24 * I6, 2.4 * I6, PAPER_PD, PaperScenario(duration=2.0), cfg)
+    assert not r.ok and "left the image" in r.status
+    assert np.abs(r.series["f"][-1]).max() > 150 and np.abs(r.series["f"][:-1]).max() <= 150
+
+
+def test_simulate_cli_json_and_errors(tmp_path, capsys):
+    import json
+    from reports.cli import main
+    assert main(["simulate", "--kc", "24", "--ke", "2.4", "--duration", "1", "--step", "4e-3",
+                 "--quiet", "--json", "--out", str(tmp_path / "run.npz")]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("int_e2", "int_w2", "V0", "empirical_gain", "final_error", "l2_min_slack"):
+        assert key in out
+    assert (tmp_path / "run.npz").exists() and (tmp_path / "run.json").exists()
+    assert main(["simulate", "--kc", "24", "--ke", "2.4", "--noise", "1", "--quiet"]) == 2
+    assert "frame rate" in capsys.readouterr().err
+    assert main(["simulate", "--kc", "24", "--ke", "2.4", "--image-size", "0", "10", "--quiet"]) == 2
