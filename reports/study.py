@@ -34,9 +34,9 @@ def _thin(t, *arrays):
     return [np.asarray(t)[idx].tolist()] + [np.asarray(a)[idx].tolist() for a in arrays]
 
 
-@dataclass
+@dataclass(frozen=True)
 class Study:
-    """All results of a report, JSON-serialisable."""
+    """All results of a report, JSON-serialisable (rows are the JSON records of each gain set)."""
 
     rows: list
     sweep: dict
