@@ -250,7 +250,7 @@ def compiled_theorem2_problem(structure, limits, objective):
 
 @lru_cache(maxsize=64)
 def pose_solver(structure, limits, objective):
-    """The resident :class:`certify.dpp.PoseSolver` of a compiled design problem."""
+    """The cached :class:`certify.dpp.PoseSolver` of a compiled design problem."""
     from .dpp import PoseSolver
     return PoseSolver(*compiled_theorem2_problem(structure, limits, objective))
 

@@ -82,10 +82,8 @@ class PoseSolver:
 
     def _A_csc(self, th):
         import scipy.sparse as sp
-        vals = self._A_basis[0][self._rows, self._cols].copy()
-        for k in range(4):
-            vals += th[k] * self._A_basis[k + 1][self._rows, self._cols]
-        return sp.csc_matrix((vals, (self._rows, self._cols)), shape=self._shape), vals
+        vals = self._A_dense(th)[self._rows, self._cols]
+        return sp.csc_matrix((vals, (self._rows, self._cols)), shape=self._shape)
 
     def _output_map(self, problem, chain, inverse, n):
         """Linear map from Clarabel's x to (vec K_c, vec K_e, s), via cvxpy's own inversion."""
@@ -120,7 +118,7 @@ class PoseSolver:
         import clarabel
         t0 = time.perf_counter()
         th = np.r_[np.asarray(p_d, dtype=float), s_target]
-        A, _ = self._A_csc(th)
+        A = self._A_csc(th)
         b = self._b(th)
         solve_time = 0.0
         for tol in SOLVER_TOLERANCES:

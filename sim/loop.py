@@ -166,27 +166,44 @@ class _Loop:
         e2 = np.sum(ev["e_c"] ** 2, 1) + np.sum(ev["e_e"] ** 2, 1)
         bad = (ev["z_min"] <= 0) | (ev["zbar_min"] <= 0) | ~np.isfinite(ev["cond"]) \
             | (ev["cond"] > cfg.cond_max) | ~np.isfinite(e2) | (e2 > cfg.error_max ** 2)
-        if cfg.image_size is not None:
-            bad |= (np.abs(ev["f"][:, 0::2]).max(1) > cfg.image_size[0] / 2) \
-                | (np.abs(ev["f"][:, 1::2]).max(1) > cfg.image_size[1] / 2)
-        for i in np.flatnonzero(bad):
-            e_norm = math.sqrt(float(np.sum(ev["e_c"][i] ** 2) + np.sum(ev["e_e"][i] ** 2)))
+        outside = _outside_image(ev["f"], cfg.image_size)
+        for i in np.flatnonzero(bad | outside):
             if ev["z_min"][i] <= 0:
                 k = int(np.argmin(feature_points_camera(ev["p"][i:i + 1], ev["R"][i:i + 1], self.po)[0, :, 2]))
-                out[i] = f"feature {k + 1} behind the camera at t = {t:.4f} s"
+                out[i] = _stop_text("behind", t, k=k)
             elif ev["zbar_min"][i] <= 0:
-                out[i] = f"estimated feature behind the camera at t = {t:.4f} s"
-            elif cfg.image_size is not None and (
-                    np.abs(ev["f"][i, 0::2]).max() > cfg.image_size[0] / 2
-                    or np.abs(ev["f"][i, 1::2]).max() > cfg.image_size[1] / 2):
-                fx, fy = np.abs(ev["f"][i, 0::2]), np.abs(ev["f"][i, 1::2])
-                k = int(np.argmax(np.maximum(fx / cfg.image_size[0], fy / cfg.image_size[1])))
-                out[i] = f"feature {k + 1} left the image at t = {t:.4f} s"
+                out[i] = _stop_text("estimate behind", t)
+            elif outside[i]:
+                out[i] = _stop_text("image", t, k=_worst_image_feature(ev["f"][i], cfg.image_size))
             elif not np.isfinite(ev["cond"][i]) or ev["cond"][i] > cfg.cond_max:
-                out[i] = f"image Jacobian J lost rank (condition number {ev['cond'][i]:.3g}) at t = {t:.4f} s"
-            elif not math.isfinite(e_norm) or e_norm > cfg.error_max:
-                out[i] = f"diverged (|e| = {e_norm:.3g}) at t = {t:.4f} s"
+                out[i] = _stop_text("rank", t, c=ev["cond"][i])
+            else:
+                out[i] = _stop_text("diverged", t, e=math.sqrt(e2[i]))
         return out
+
+
+# one wording for every stop, whichever path (numpy or compiled) detected it
+_STOP_TEXT = {"behind": "feature {k} behind the camera",
+              "estimate behind": "estimated feature behind the camera",
+              "image": "feature {k} left the image",
+              "rank": "image Jacobian J lost rank (condition number {c:.3g})",
+              "diverged": "diverged (|e| = {e:.3g})"}
+
+
+def _stop_text(kind, t, k=0, c=0.0, e=0.0):
+    return f"{_STOP_TEXT[kind].format(k=k + 1, c=c, e=e)} at t = {t:.4f} s"
+
+
+def _outside_image(f, image_size):
+    """Rows of image coordinates f (M, 2n) with a feature outside a (width, height) image."""
+    if image_size is None:
+        return np.zeros(f.shape[0], dtype=bool)
+    return (np.abs(f[:, 0::2]).max(1) > image_size[0] / 2) | (np.abs(f[:, 1::2]).max(1) > image_size[1] / 2)
+
+
+def _worst_image_feature(f, image_size):
+    """Index of the feature furthest outside the image, for one row f (2n,)."""
+    return int(np.argmax(np.maximum(np.abs(f[0::2]) / image_size[0], np.abs(f[1::2]) / image_size[1])))
 
 
 _RECORD = ("e_c", "e_e", "e_e_meas", "e_r", "u_c", "u_e", "V_wo", "storage", "cond", "z_min", "f",
@@ -328,11 +345,6 @@ def _held_step(loop, Rc, pc, Rb, pb, q, ev, h, t, alive):
             _freeze(alive, pb_n, pb), _freeze(alive, q + dq, q))
 
 
-_STOP_TEXT = {1: "feature {k} behind the camera", 2: "estimated feature behind the camera",
-              3: "image Jacobian J lost rank (condition number {c:.3g})",
-              4: "diverged (|e| = {e:.3g})"}
-
-
 def _simulate_compiled(loop, Rc, pc, Rb, pb, progress):
     """Continuous-time run of the whole batch in one compiled call (sim.kernel)."""
     from .kernel import N_REC, run_rkmk4
@@ -360,30 +372,25 @@ def _simulate_compiled(loop, Rc, pc, Rb, pb, progress):
         run_rkmk4(t, int(k0), int(k1), *S0, *Sm, *S1, *state, *fixed, rec, integ, stop_idx, code)
         if progress is not None:
             progress(int(k1) - 1, T)
+    from .kernel import STOP_BEHIND, STOP_DIVERGED, STOP_ESTIMATE_BEHIND, STOP_RANK
+    kinds = {STOP_BEHIND: "behind", STOP_ESTIMATE_BEHIND: "estimate behind", STOP_RANK: "rank",
+             STOP_DIVERGED: "diverged"}
     stop = [None] * N
     for i in range(N):
-        k_img = _first_out_of_image(rec[i, :, N_REC:], cfg.image_size)
+        # the kernel does not know the image size: the first record outside it ends the run
+        outside = np.flatnonzero(_outside_image(rec[i, :, N_REC:], cfg.image_size))
+        k_img = int(outside[0]) if outside.size else None
         if stop_idx[i] >= 0 and (k_img is None or stop_idx[i] <= k_img):
             k = int(stop_idx[i])
             r = rec[i, k]
-            why = _STOP_TEXT[int(code[i])].format(k=int(r[48]) + 1, c=r[46],
-                                                   e=float(np.sqrt(np.sum(r[:12] ** 2))))
-            stop[i] = (k, f"{why} at t = {t[k]:.4f} s")
+            stop[i] = (k, _stop_text(kinds[int(code[i])], t[k], k=int(r[48]), c=r[46],
+                                     e=float(np.sqrt(np.sum(r[:12] ** 2)))))
         elif k_img is not None:
-            f = rec[i, k_img, N_REC:]
-            j = int(np.argmax(np.maximum(np.abs(f[0::2]) / cfg.image_size[0], np.abs(f[1::2]) / cfg.image_size[1])))
-            stop[i] = (k_img, f"feature {j + 1} left the image at t = {t[k_img]:.4f} s")
+            stop[i] = (k_img, _stop_text("image", t[k_img],
+                                         k=_worst_image_feature(rec[i, k_img, N_REC:], cfg.image_size)))
     names = [("e_c", 0, 6), ("e_e", 6, 12), ("e_e_meas", 12, 18), ("e_r", 18, 24), ("u_c", 24, 30),
              ("u_e", 30, 36), ("V_wo", 36, 42), ("storage", 42, 46), ("cond", 46, 47), ("z_min", 47, 48),
              ("orthogonality_error", 49, 50)]
     records = {name: rec[:, :, a:b] if b - a > 1 else rec[:, :, a] for name, a, b in names}
     records["f"] = rec[:, :, N_REC:]
     return t, records, integ, stop
-
-
-def _first_out_of_image(f, image_size):
-    if image_size is None:
-        return None
-    out = (np.abs(f[:, 0::2]).max(1) > image_size[0] / 2) | (np.abs(f[:, 1::2]).max(1) > image_size[1] / 2)
-    idx = np.flatnonzero(out)
-    return int(idx[0]) if idx.size else None
