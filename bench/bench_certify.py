@@ -14,7 +14,7 @@ import numpy as np
 def _plain_sdp_gamma(Kc, Ke, p_d):
     """Straightforward: build and solve a cvxpy SDP for gamma on every call."""
     import cvxpy as cp
-    from certify.model import K
+    from vfcert.certify.model import K
     s = cp.Variable()
     D = cp.hstack([np.zeros(6), 0.5 * s * np.ones(6)])
     Km = K(Kc, Ke, p_d) - 0.5 * np.diag(np.r_[np.ones(6), np.zeros(6)])
@@ -28,8 +28,8 @@ def _plain_sdp_gamma(Kc, Ke, p_d):
 def _rebuilt_design(p_d, limits):
     """Straightforward: build the Theorem 2 design problem from scratch for each pose."""
     import cvxpy as cp
-    from certify.design import theorem2_lmi
-    from certify.model import B
+    from vfcert.certify.lmi import theorem2_lmi
+    from vfcert.certify.model import B
     v, cons = theorem2_lmi(B(p_d), "scalar", limits)
     prob = cp.Problem(cp.Maximize(v["s"]), cons)
     with warnings.catch_warnings():
@@ -43,9 +43,10 @@ def main():
     ap.add_argument("--poses", type=int, default=1000)
     ap.add_argument("--calls", type=int, default=50)
     args = ap.parse_args()
-    from certify import gamma_theorem2
-    from certify.design import Limits, compiled_theorem2_problem, solve_theorem2
-    from certify.model import B
+    from vfcert.certify import gamma_theorem2
+    from vfcert.certify import Limits
+    from vfcert.certify.design_theorem2 import compiled_theorem2_problem, solve_theorem2
+    from vfcert.certify.model import B
 
     Kc, Ke, pd = 24 * np.eye(6), 2.4 * np.eye(6), np.array([0, 0, 1.0])
     _plain_sdp_gamma(Kc, Ke, pd)

@@ -14,9 +14,9 @@ import time
 
 
 def main():
-    from reports.render import render_html, render_pdf
-    from reports.study import run_study
-    from sim import LoopConfig
+    from vfcert.reports.render import render_html, render_pdf
+    from vfcert.reports.study import run_study
+    from vfcert.sim import LoopConfig
 
     with tempfile.TemporaryDirectory() as out:
         t = time.perf_counter()

@@ -19,9 +19,9 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(__file__))
 import straightforward  # noqa: E402
 
-from sim import LoopConfig, PaperScenario, simulate, simulate_batch  # noqa: E402
-from sim.camera import grid_features  # noqa: E402
-from sim.loop import simulate_arrays  # noqa: E402
+from vfcert.sim import LoopConfig, PaperScenario, simulate, simulate_batch  # noqa: E402
+from vfcert.sim.camera import grid_features  # noqa: E402
+from vfcert.sim.loop import simulate_arrays  # noqa: E402
 
 I6 = np.eye(6)
 TARGET = 1e-6

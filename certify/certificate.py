@@ -4,8 +4,8 @@ Three numbers per gain set, always ordered ``gamma_linear <= gamma_tight <=
 gamma_theorem2``:
 
 * ``gamma_theorem2``: the smallest gamma with ``P(gamma) >= 0`` (48), in closed
-  form (a Schur complement, DESIGN §3), no solver involved;
-* ``gamma_tight``: the weighted-storage certificate of DESIGN §4, an SDP in
+  form (a Schur complement, docs/theory.rst *Theorem 2 in closed form*), no solver involved;
+* ``gamma_tight``: the weighted-storage certificate (docs/theory.rst *Weighted storage*), an SDP in
   ``(alpha, gamma^2)`` whose answer is re-derived in closed form for the returned
   ``alpha`` and verified by the eigenvalues of the full LMI;
 * ``gamma_linear``: the H-infinity norm of the linearised loop
@@ -22,10 +22,11 @@ import math
 
 import numpy as np
 
-from .errors import NotCertifiableError, SolverError
+from vfcert.errors import NotCertifiableError, SolverError
+from .lmi import tight_lmi_constraints
 from .solver import solve_clarabel, status_error
-from .model import (B, E0, K, P, as_gain, as_pose_position, as_rotation,
-                    gamma_from_s, storage_weights)
+from .model import B, E0, K, P, gamma_from_s, storage_weights
+from vfcert.validate import as_gain, as_pose_position, as_rotation
 
 __all__ = [
     "Certificate",
@@ -33,10 +34,10 @@ __all__ = [
     "gamma_theorem2",
     "gamma_tight_for_alpha",
     "tight_lmi",
-    "tight_lmi_constraints",
     "solve_tight",
     "gamma_linear",
     "linearised_system",
+    "sigma_response",
     "round_up_verified",
     "certify_gains",
 ]
@@ -95,7 +96,7 @@ def classify_invariance(K_e, tol=_INVARIANCE_TOL):
         ``"exact"`` when ``K_e = diag(K_ep, k I3)`` (the spectrum of P is the same
         for every R_bar); ``"isotropic-floor"`` for a block-diagonal K_e with an
         anisotropic rotation block, certified with that block replaced by
-        ``lambda_min I3`` (sound for every R_bar, DESIGN §3).
+        ``lambda_min I3`` (sound for every R_bar: docs/theory.rst *Invariance in the estimate*).
 
     Raises
     ------
@@ -121,7 +122,7 @@ def classify_invariance(K_e, tol=_INVARIANCE_TOL):
 def gamma_theorem2(K_c, K_e, p_d):
     """Smallest gamma with ``P(gamma) >= 0`` for R_bar-invariant gains, no solver.
 
-    With ``A = B^T K_c B``, ``C = A - I/2`` and ``X = K_e`` (DESIGN §3),
+    With ``A = B^T K_c B``, ``C = A - I/2`` and ``X = K_e`` (docs/theory.rst *Theorem 2 in closed form*),
     ``P(gamma) >= 0`` iff ``C > 0`` and ``s = 1 + 1/gamma^2 <= 2 / lambda_max(X^-1 + C^-1)``.
 
     Parameters
@@ -160,7 +161,7 @@ def gamma_theorem2(K_c, K_e, p_d):
 
 
 def tight_lmi(K_mat, alpha, gamma):
-    """The weighted-storage LMI of DESIGN §4 as a numeric 18x18 matrix.
+    """The weighted-storage LMI (docs/theory.rst *Weighted storage*) as a numeric 18x18 matrix.
 
     ``[[sym(W K) - I/2, -W E0/2], [-E0^T W/2, gamma^2/2 I6]]``; PSD implies L2-gain
     <= gamma with storage ``V_alpha``.
@@ -187,30 +188,6 @@ def gamma_tight_for_alpha(K_mat, alpha):
     WE = W @ E0()
     g2 = 0.5 * np.linalg.eigvalsh(_sym(WE.T @ np.linalg.solve(S, WE)))[-1]
     return float(np.sqrt(g2))
-
-
-def tight_lmi_constraints(K_expr, alpha, g2, tie_rotation=False):
-    """cvxpy form of the weighted LMI: a pure function to ``constraints``.
-
-    Parameters
-    ----------
-    K_expr : cvxpy expression or ndarray, shape (12, 12)
-    alpha : cvxpy expression, shape (4,)
-    g2 : cvxpy expression, gamma squared
-    tie_rotation : bool
-        Add ``alpha_2 == alpha_4``, which keeps the LMI monotone in the rotation
-        block of K_e so that the isotropic floor stays sound.
-    """
-    import cvxpy as cp
-    W = cp.diag(cp.hstack([alpha[i] * np.ones(3) for i in range(4)]))
-    WK = W @ K_expr
-    WE = W @ E0()
-    L = cp.bmat([[0.5 * (WK + WK.T) - 0.5 * np.eye(12), -0.5 * WE],
-                 [-0.5 * WE.T, 0.5 * g2 * np.eye(6)]])
-    cons = [0.5 * (L + L.T) >> 0, alpha >= 0]
-    if tie_rotation:
-        cons.append(alpha[1] == alpha[3])
-    return cons
 
 
 def solve_tight(K_mat, tie_rotation=False):
@@ -241,20 +218,30 @@ def linearised_system(K_mat):
     return control.ss(-K_mat, E0(), np.eye(12), np.zeros((12, 6)))
 
 
-def gamma_linear(K_mat):
-    """H-infinity norm of ``e' = -K e + E0 w, y = e`` with python-control (DESIGN §4).
+def sigma_response(K_mat, omegas):
+    """Singular values (descending) of the linearised loop's frequency response, (len(omegas), 6)."""
+    sys_ = linearised_system(K_mat)
+    return np.array([np.linalg.svd(sys_(1j * w), compute_uv=False) for w in np.asarray(omegas)])
 
-    Cross-checked against the closed form ``sigma_max(K^-1 E0)`` (K symmetric
-    positive definite, so the peak is at omega = 0).
+
+def gamma_linear(K_mat):
+    """H-infinity norm of the linearised loop ``e' = -K e + E0 w``, output e.
+
+    For symmetric positive definite K the norm is reached at omega = 0 and equals
+    ``sigma_max(K^-1 E0)`` (proof in ``docs/theory.rst``, *The linear floor*), so no
+    Hamiltonian bisection is needed; the tests cross-check it against
+    python-control's ``norm(sys, "inf")`` where slycot is installed.
+
+    Raises
+    ------
+    NotCertifiableError
+        When K is not positive definite (the linearised loop is not stable).
     """
-    import control
-    norm = float(control.norm(linearised_system(K_mat), "inf"))
-    closed = float(np.linalg.svd(np.linalg.solve(K_mat, E0()), compute_uv=False)[0])
-    if not abs(norm - closed) <= 1e-6 * closed:
-        raise SolverError(
-            f"H-infinity norm from python-control ({norm:.9g}) disagrees with "
-            f"sigma_max(K^-1 E0) = {closed:.9g}")
-    return max(norm, closed)
+    lam = np.linalg.eigvalsh(_sym(K_mat))
+    if not lam[0] > 0:
+        raise NotCertifiableError(
+            f"the linearised loop is not stable (lambda_min(K) = {lam[0]:.3g}); no finite gain")
+    return float(np.linalg.svd(np.linalg.solve(K_mat, E0()), compute_uv=False)[0])
 
 
 @dataclass(frozen=True, eq=False)
@@ -310,6 +297,51 @@ class Certificate:
             "verified": self.verified,
         }
 
+    def summary_rows(self):
+        """``[(quantity, value)]`` as the command line and the notebook show them."""
+        return [
+            ("gamma_theorem2", f"{self.gamma_theorem2:.10g}"),
+            ("gamma_tight", f"{self.gamma_tight:.10g}"),
+            ("gamma_linear", f"{self.gamma_linear:.10g}"),
+            ("alpha", ", ".join(f"{a:.6g}" for a in self.alpha)),
+            ("R_bar invariance", self.invariance),
+            ("margin lambda_min P(gamma_theorem2)", f"{self.margin_theorem2:.3g}"),
+            ("margin lambda_min tight LMI", f"{self.margin_tight:.3g}"),
+            ("verified", "yes" if self.verified else "NO"),
+        ]
+
+    def __repr__(self):
+        return (f"Certificate(p_d={self.p_d.tolist()}, gamma_theorem2={self.gamma_theorem2:.10g}, "
+                f"gamma_tight={self.gamma_tight:.10g}, gamma_linear={self.gamma_linear:.10g}, "
+                f"invariance={self.invariance!r}, verified={self.verified})")
+
+    def _repr_html_(self):
+        from html import escape
+        rows = "".join(f"<tr><td>{escape(k)}</td><td>{escape(v)}</td></tr>"
+                       for k, v in self.summary_rows())
+        return (f"<table><caption>L2-gain certificate at p_d = {escape(str(self.p_d.tolist()))}"
+                f"</caption>{rows}</table>")
+
+    def plot_sigma(self, ax=None, omegas=None):
+        """Singular values of the linearised loop over frequency, with the three gammas.
+
+        Draws on ``ax`` (a new figure's axes when None) and returns the axes; the
+        user's matplotlib backend is never changed.
+        """
+        if ax is None:
+            from matplotlib.figure import Figure
+            ax = Figure(figsize=(6.4, 3.6), layout="constrained").subplots()
+        omegas = np.logspace(-1, 3, 200) if omegas is None else np.asarray(omegas, dtype=float)
+        sig = sigma_response(K(self.K_c, self.K_e_certified, self.p_d), omegas)
+        ax.loglog(omegas, sig[:, 0], lw=1.4, label="σ_max")
+        ax.loglog(omegas, sig[:, 1:6], lw=0.5, alpha=0.5, color="gray")
+        for g, ls, lab in ((self.gamma_theorem2, "--", "γ Theorem 2"),
+                           (self.gamma_tight, "-.", "γ tight"), (self.gamma_linear, ":", "γ linear")):
+            ax.axhline(g, ls=ls, lw=0.8, color="k", label=lab)
+        ax.set_xlabel("ω [rad/s]"), ax.set_ylabel("σ(G(jω))"), ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize="small")
+        return ax
+
 
 def certify_gains(K_c, K_e, p_d, R_d=None, tight=True):
     """Certify the L2-gain of the loop with gains ``(K_c, K_e)`` at reference ``p_d``.
@@ -337,7 +369,7 @@ def certify_gains(K_c, K_e, p_d, R_d=None, tight=True):
 
     References
     ----------
-    Theorem 2, eqs. (47), (48); DESIGN §3-4.
+    Theorem 2, eqs. (47), (48); docs/theory.rst.
     """
     p_d = as_pose_position(p_d)
     R_d = np.eye(3) if R_d is None else as_rotation(R_d)

@@ -1,18 +1,21 @@
 """The ``gamma``, ``design``, ``check`` and ``sweep`` subcommands (thin over the library)."""
 
+import argparse
 import json
 import math
 
 import numpy as np
 
+from vfcert.cli import finite, positive
+from vfcert.errors import InvalidInputError
+from vfcert.io import check_extension
 from .certificate import certify_gains
-from .design import STRUCTURES, Limits, design
-from .errors import InvalidInputError
-from .gainfile import gainset_content, load_gainset, save_gainset
+from .design import CERTIFICATES, STRUCTURES, design
+from .gainfile import GainSet, check_gainset_path, load_gainset
+from .limits import Limits
 from .sweep import grid_axis, sweep
 
 __all__ = ["add_subcommands", "parse_gain_spec", "format_table", "emit"]
-
 
 def parse_gain_spec(spec, name):
     """``"24"`` -> 24 I6; ``"1,2,3,4,5,6"`` -> diag(1..6)."""
@@ -40,23 +43,11 @@ def format_table(rows, headers=("quantity", "value")):
 
 
 def emit(obj, as_json, table_rows):
+    """Print ``obj`` as strict JSON, or ``table_rows`` as a table."""
     if as_json:
-        print(json.dumps(obj, indent=2, sort_keys=True, default=float))
+        print(json.dumps(obj, indent=2, sort_keys=True, allow_nan=False))
     else:
         print(format_table(table_rows))
-
-
-def _cert_rows(cert):
-    return [
-        ("gamma_theorem2", f"{cert.gamma_theorem2:.10g}"),
-        ("gamma_tight", f"{cert.gamma_tight:.10g}"),
-        ("gamma_linear", f"{cert.gamma_linear:.10g}"),
-        ("alpha", ", ".join(f"{a:.6g}" for a in cert.alpha)),
-        ("R_bar invariance", cert.invariance),
-        ("margin lambda_min P(gamma_theorem2)", f"{cert.margin_theorem2:.3g}"),
-        ("margin lambda_min tight LMI", f"{cert.margin_tight:.3g}"),
-        ("verified", "yes" if cert.verified else "NO"),
-    ]
 
 
 def _limits(args):
@@ -73,25 +64,21 @@ def cmd_gamma(args):
         if args.kc is None or args.ke is None or args.pd is None:
             raise InvalidInputError("give --pd X Y Z with --kc SPEC --ke SPEC, or --gains FILE")
         cert = certify_gains(parse_gain_spec(args.kc, "--kc"), parse_gain_spec(args.ke, "--ke"), args.pd)
-    emit(cert.to_dict(), args.json, _cert_rows(cert))
+    emit(cert.to_dict(), args.json, cert.summary_rows())
     return 0
 
 
 def cmd_design(args):
+    check_gainset_path(args.out)  # before the solve, not after
     limits = _limits(args)
     objective = "effort" if args.target_gamma is not None else "gamma"
     d = design(args.pd, args.structure, limits, objective, args.target_gamma, args.certificate)
-    content = gainset_content(d.certificate, d.structure, d.limits, d.solver,
-                              design={"objective": d.objective, "certificate": d.certificate_kind,
-                                      "target_gamma": d.target_gamma, "effort": d.effort,
-                                      "rate": d.rate, "iterations": d.iterations,
-                                      "limit_slacks": d.limit_slacks})
-    save_gainset(args.out, content)
+    GainSet.from_design(d).save(args.out)
     out = {**d.certificate.to_dict(), "structure": d.structure, "objective": d.objective,
            "certificate": d.certificate_kind, "effort": d.effort, "rate": d.rate,
            "limit_slacks": d.limit_slacks, "solver": d.solver, "file": args.out}
     rows = [("structure", d.structure), ("objective", d.objective),
-            ("certificate optimised", d.certificate_kind)] + _cert_rows(d.certificate) + [
+            ("certificate optimised", d.certificate_kind)] + d.certificate.summary_rows() + [
         ("effort w_c tr K_c + w_e tr K_e", f"{d.effort:.6g}"),
         ("rate lambda_max(K) [1/s]", f"{d.rate:.6g}"),
         ("diag K_c", ", ".join(f"{v:.6g}" for v in np.diag(d.certificate.K_c))),
@@ -105,12 +92,13 @@ def cmd_design(args):
 def cmd_check(args):
     content, cert = load_gainset(args.file)
     rows = [("file", args.file), ("sha256", content["sha256"][:16] + "..."),
-            ("structure", content.get("structure"))] + _cert_rows(cert)
+            ("structure", content.get("structure"))] + cert.summary_rows()
     emit({**cert.to_dict(), "file": args.file, "sha256": content["sha256"]}, args.json, rows)
     return 0
 
 
 def cmd_sweep(args):
+    check_extension(args.out, (".csv",), "sweep output")
     xs = grid_axis(*args.x, "--x")
     ys = grid_axis(*args.y, "--y")
     zs = grid_axis(*args.z, "--z")
@@ -124,45 +112,74 @@ def cmd_sweep(args):
     return 0
 
 
+_PD_HELP = "reference position p_d of the object in the camera frame [m], z > 0"
+_GAIN_HELP = "{}: one number k (k I6), six comma-separated numbers (the diagonal) [1/s]"
+
+
 def _add_limits(p, required=True):
-    p.add_argument("--kc-max", type=float, required=required, help="upper bound on K_c's eigenvalues")
-    p.add_argument("--ke-max", type=float, required=required, help="upper bound on K_e's eigenvalues")
-    p.add_argument("--kc-min", type=float, help="lower bound on K_c's eigenvalues")
-    p.add_argument("--ke-min", type=float, help="lower bound on K_e's eigenvalues")
-    p.add_argument("--rate-max", type=float, help="closed-loop rate limit lambda_max(K) [1/s]")
-    p.add_argument("--budget", type=float, help="effort budget tr(K_c) + tr(K_e)")
-    p.add_argument("--structure", choices=STRUCTURES, default="scalar")
+    g = p.add_argument_group("limits (eigenvalue bounds on the gains, in 1/s)")
+    g.add_argument("--kc-max", type=positive, required=required, metavar="K",
+                   help="upper bound on K_c's eigenvalues")
+    g.add_argument("--ke-max", type=positive, required=required, metavar="K",
+                   help="upper bound on K_e's eigenvalues")
+    g.add_argument("--kc-min", type=positive, metavar="K", help="lower bound on K_c's eigenvalues")
+    g.add_argument("--ke-min", type=positive, metavar="K", help="lower bound on K_e's eigenvalues")
+    g.add_argument("--rate-max", type=positive, metavar="R",
+                   help="closed-loop rate limit lambda_max(K) [1/s]")
+    g.add_argument("--budget", type=positive, metavar="B",
+                   help="effort budget tr(K_c) + tr(K_e) [1/s]")
+    p.add_argument("--structure", choices=STRUCTURES, default="scalar",
+                   help="gain structure: scalar (k I6), diagonal, block (3x3 blocks) or full "
+                        "(K_c any SPD); K_e's rotation block is always k I3 (default scalar)")
 
 
-def add_subcommands(sub, pd_type):
-    p = sub.add_parser("gamma", help="gamma certified by given gains")
-    p.add_argument("--pd", nargs=3, type=pd_type, metavar=("X", "Y", "Z"))
-    p.add_argument("--kc", help="K_c: one number (k I6) or six diagonal entries")
-    p.add_argument("--ke", help="K_e: one number (k I6) or six diagonal entries")
-    p.add_argument("--gains", help="a gain-set file instead of --pd/--kc/--ke")
-    p.add_argument("--json", action="store_true")
+def _sub(sub, name, help_, example):
+    return sub.add_parser(name, help=help_, description=help_ + ".",
+                          epilog="example:\n  " + example,
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
+def add_subcommands(sub):
+    """Register ``gamma``, ``design``, ``check`` and ``sweep``."""
+    p = _sub(sub, "gamma", "the gamma that given gains certify (Theorem 2, tight, linear floor)",
+             "vfcert gamma --pd 0 0 1 --kc 24 --ke 2.4")
+    p.add_argument("--pd", nargs=3, type=finite, metavar=("X", "Y", "Z"), help=_PD_HELP)
+    p.add_argument("--kc", metavar="SPEC", help=_GAIN_HELP.format("control gain K_c"))
+    p.add_argument("--ke", metavar="SPEC", help=_GAIN_HELP.format("estimation gain K_e"))
+    p.add_argument("--gains", metavar="FILE", help="a gain-set file instead of --pd/--kc/--ke")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=cmd_gamma)
 
-    p = sub.add_parser("design", help="gains that certify the smallest gamma (or least effort)")
-    p.add_argument("--pd", nargs=3, type=pd_type, metavar=("X", "Y", "Z"), required=True)
+    p = _sub(sub, "design", "gains that certify the smallest gamma (or the least effort for a target)",
+             "vfcert design --pd 0 0 1 --structure diagonal --kc-max 100 --ke-max 100 "
+             "--rate-max 60 --out gains.json")
+    p.add_argument("--pd", nargs=3, type=finite, metavar=("X", "Y", "Z"), required=True, help=_PD_HELP)
     _add_limits(p)
-    p.add_argument("--target-gamma", type=float, help="minimise effort subject to gamma <= this")
-    p.add_argument("--certificate", choices=("theorem2", "tight"), default="theorem2")
-    p.add_argument("--out", required=True, help="gain-set file (.json, .csv or .npz)")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--target-gamma", type=positive, metavar="G",
+                   help="minimise the effort subject to gamma <= G (instead of minimising gamma)")
+    p.add_argument("--certificate", choices=CERTIFICATES, default="theorem2",
+                   help="the certificate the design optimises: theorem2 (one SDP) or tight "
+                        "(weighted storage, alternating SDPs) (default theorem2)")
+    p.add_argument("--out", required=True, metavar="FILE",
+                   help="gain-set file: .json (the certificate), .yaml (ROS 2 parameters), "
+                        ".mat (MATLAB), .npz or .csv")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=cmd_design)
 
-    p = sub.add_parser("check", help="re-verify a gain-set file")
-    p.add_argument("file")
-    p.add_argument("--json", action="store_true")
+    p = _sub(sub, "check", "re-verify a gain-set file (.json, .yaml, .mat or .npz)",
+             "vfcert check gains.json    # exit 0 when it re-verifies, 2 with the reason")
+    p.add_argument("file", help="the gain-set file")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=cmd_check)
 
-    p = sub.add_parser("sweep", help="best gamma over a grid of reference positions, to CSV")
-    p.add_argument("--x", nargs=3, type=float, default=[0.0, 0.0, 1], metavar=("LO", "HI", "N"))
-    p.add_argument("--y", nargs=3, type=float, default=[0.0, 0.0, 1], metavar=("LO", "HI", "N"))
-    p.add_argument("--z", nargs=3, type=float, default=[0.5, 2.0, 4], metavar=("LO", "HI", "N"))
+    p = _sub(sub, "sweep", "best Theorem 2 gamma over a grid of reference positions, to CSV",
+             "vfcert sweep --x -0.5 0.5 5 --z 0.5 2 4 --kc-max 24 --ke-max 2.4 --out grid.csv")
+    for axis, default in (("x", [0.0, 0.0, 1]), ("y", [0.0, 0.0, 1]), ("z", [0.5, 2.0, 4])):
+        p.add_argument(f"--{axis}", nargs=3, type=finite, default=default, metavar=("LO", "HI", "N"),
+                       help=f"grid of {axis}_d [m]: N values from LO to HI (default "
+                            f"{default[0]:g} {default[1]:g} {default[2]:g})")
     _add_limits(p)
-    p.add_argument("--out", required=True, help="CSV file")
+    p.add_argument("--out", required=True, metavar="FILE.csv", help="CSV file of the grid")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_sweep)

@@ -1,4 +1,4 @@
-"""Co-design of gains and storage weights for the weighted-storage certificate (DESIGN §4).
+"""Co-design of gains and storage weights for the weighted-storage certificate.
 
 For fixed storage weights alpha the weighted LMI is linear in the gains, and for
 fixed gains it is linear in alpha: alternating the two SDPs, starting from the
@@ -8,9 +8,10 @@ and every candidate is re-certified from its gains alone before it is kept.
 
 import numpy as np
 
-from .design import (Design, _closed_loop_K, _gain_variables, _theorem2_design,
-                     _verified_design, limit_constraints)
-from .errors import InfeasibleLimitsError, NotCertifiableError, SolverError
+from .design_theorem2 import theorem2_design
+from .lmi import closed_loop_K, gain_variables, limit_constraints, tight_lmi_constraints
+from .verify import Design, verified_design
+from vfcert.errors import InfeasibleLimitsError, NotCertifiableError, SolverError
 from .model import B
 from .solver import solve_clarabel
 
@@ -20,11 +21,10 @@ __all__ = ["tight_design"]
 def _gain_step(p_d, structure, limits, alpha, objective, target):
     """Best gains for fixed storage weights alpha: one SDP (not DPP: alpha multiplies K)."""
     import cvxpy as cp
-    from .certificate import tight_lmi_constraints
     Bd = B(p_d)
-    gains, Kc, Ke = _gain_variables(structure)
+    gains, Kc, Ke = gain_variables(structure)
     A = Bd.T @ Kc @ Bd
-    Kmat = _closed_loop_K(0.5 * (A + A.T), Ke)
+    Kmat = closed_loop_K(0.5 * (A + A.T), Ke)
     g2 = cp.Variable(name="gamma2")
     wc, we = limits.budget_weights
     effort = wc * cp.trace(Kc) + we * cp.trace(Ke)
@@ -43,7 +43,7 @@ def _gain_step(p_d, structure, limits, alpha, objective, target):
 def tight_design(p_d, R_d, structure, limits, objective, target, max_iter=8, rtol=1e-4):
     """Alternate gain SDPs (alpha fixed) and weight SDPs (gains fixed), keeping the best."""
     try:
-        best = _theorem2_design(p_d, R_d, structure, limits, objective, target)
+        best = theorem2_design(p_d, R_d, structure, limits, objective, target)
     except InfeasibleLimitsError:
         if objective != "effort":
             raise
@@ -61,7 +61,7 @@ def tight_design(p_d, R_d, structure, limits, objective, target, max_iter=8, rto
         if gains is None:
             break
         try:
-            cand = _verified_design(*gains, p_d, R_d, structure, limits, objective, "tight",
+            cand = verified_design(*gains, p_d, R_d, structure, limits, objective, "tight",
                                     target, info)
         except (SolverError, NotCertifiableError):
             break

@@ -1,6 +1,6 @@
 """The Theorem 2 design at many reference positions, at the solver's own speed.
 
-The DPP problem of :func:`certify.design.compiled_theorem2_problem` has conic
+The DPP problem of :func:`vfcert.certify.design_theorem2.compiled_theorem2_problem` has conic
 data (what Clarabel receives) that is affine in its parameters, and the only
 parameters are ``B(p_d) = I + [[0, 0], [hat(p_d), 0]]`` (linear in p_d) and, for
 the effort objective, ``s_target``.  So the data at any pose is
@@ -9,7 +9,7 @@ sampled once from cvxpy at the basis points and checked at a random point.
 Each solve then only fills the nonzeros of a fixed sparsity pattern, hands the
 data straight to Clarabel and reads the gains off ``x`` through a linear map
 obtained once from cvxpy's own solution inversion: what remains per pose is
-Clarabel's setup and solve.  Statuses follow :mod:`certify.solver`.
+Clarabel's setup and solve.  Statuses follow :mod:`vfcert.certify.solver`.
 """
 
 from types import SimpleNamespace
@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from .errors import SolverError
+from vfcert.errors import SolverError
 from .model import B
 from .solver import SOLVER_TOLERANCES, status_error
 
@@ -32,7 +32,7 @@ class PoseSolver:
     Parameters
     ----------
     problem, B_param, s_target, variables
-        As returned by :func:`certify.design.compiled_theorem2_problem`.
+        As returned by :func:`vfcert.certify.design_theorem2.compiled_theorem2_problem`.
     """
 
     def __init__(self, problem, B_param, s_target, variables):

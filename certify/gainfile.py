@@ -4,67 +4,66 @@ The JSON file is the certificate: schema version, reference pose, the full gain
 matrices, structure, limits, the three gammas, storage weights, margins, solver
 record, package versions, creation time and a SHA-256 over the canonical content
 (``json.dumps(sort_keys=True, separators=(",", ":"))`` of everything but the
-hash).  Loading re-verifies: the hash, the structure, the limits and the gammas
-are all recomputed from the gains, and any disagreement is an error with the
-reason.  CSV and ``.npz`` are exports for other tools; ``.npz`` embeds the JSON
-and so loads (and re-verifies) like it.  Every file is written to a temporary
-file in the target folder and renamed, so no half-written file is ever left.
+hash).  Loading re-verifies: the hash, every field's type, the structure, the
+limits and the gammas are all checked against the gains, and any disagreement is
+an error naming the file and the field.
+
+Exports, chosen by the file's ending:
+
+* ``.json``: the certificate itself (its JSON Schema ships as
+  ``vfcert/schemas/gainset.schema.json``);
+* ``.npz`` and ``.mat`` (MATLAB, ``scipy.io.loadmat``): the matrices plus the
+  embedded JSON, so they load and re-verify like it;
+* ``.yaml``: a ROS 2 parameter file (``/**: ros__parameters:``) with the gains as
+  row-major double arrays, which ``yaml.safe_load`` reads back to the same
+  numbers; it embeds the JSON too;
+* ``.csv``: a rectangular table for spreadsheets (export only).
+
+Every file is written to a temporary file in the target folder and renamed.
 """
 
-import csv
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
+import csv
 import hashlib
 import io
 import json
 import math
 import os
-import tempfile
 
 import numpy as np
 
-from .certificate import certify_gains, tight_lmi
-from .errors import GainFileError, InvalidInputError, VfcertError
+from vfcert.errors import GainFileError, InvalidInputError, MissingDependencyError, VfcertError
+from vfcert.io import atomic_write, check_extension, package_versions
+from .certificate import Certificate, certify_gains, tight_lmi
 from .model import K, P
 
-__all__ = ["SCHEMA", "gainset_content", "save_gainset", "load_gainset", "atomic_write",
-           "package_versions", "structure_of", "canonical_sha256"]
+__all__ = ["SCHEMA", "EXTENSIONS", "GainSet", "gainset_content", "save_gainset", "load_gainset",
+           "structure_of", "canonical_sha256", "check_gainset_path"]
 
 SCHEMA = "vfcert.gainset/1"
+EXTENSIONS = (".json", ".yaml", ".yml", ".mat", ".npz", ".csv")
 _REL = 1e-9
 # scalar gains are diagonal, diagonal ones block, block ones full
 _NESTING = {"scalar": 0, "diagonal": 1, "block": 2, "full": 3, "general": 4}
 
 
-def package_versions():
-    """Versions of vfcert's numerical dependencies, for provenance."""
-    from importlib import metadata
-    out = {}
-    for name in ("vfcert", "numpy", "scipy", "cvxpy", "clarabel", "control", "slycot"):
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = None
-    return out
-
-
-def atomic_write(path, data, mode="w"):
-    """Write ``data`` to ``path`` through a temporary file in the same folder, then rename."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise InvalidInputError(f"cannot write {path}: folder {folder} does not exist")
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".vfcert-", suffix=".tmp")
+def _matrix_field(content, name, shape, path):
+    value = content.get(name)
     try:
-        with os.fdopen(fd, mode) as fh:
-            fh.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 is not what a saved file should have
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise GainFileError(f"{path}: field {name!r} must be a {shape} array of numbers") from None
+    if a.shape != shape or not np.all(np.isfinite(a)):
+        raise GainFileError(f"{path}: field {name!r} must be a finite {shape} array, got shape {a.shape}")
+    return a
+
+
+def _number_field(content, name, path):
+    value = content.get(name)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise GainFileError(f"{path}: field {name!r} must be a finite number, got {value!r}")
+    return float(value)
 
 
 def canonical_sha256(content):
@@ -78,7 +77,9 @@ def structure_of(K_c, K_e, tol=1e-12):
     """The narrowest gain structure that the matrices have, or ``"general"``."""
     def offdiag(G):
         return np.abs(G - np.diag(np.diag(G))).max()
-    blockdiag = lambda G: np.abs(G[:3, 3:]).max() == 0
+
+    def blockdiag(G):
+        return np.abs(G[:3, 3:]).max() == 0
     ke_ok = blockdiag(K_e) and np.abs(K_e[3:, 3:] - K_e[3, 3] * np.eye(3)).max() <= tol * K_e[3, 3]
     if not ke_ok:
         return "general"
@@ -112,70 +113,224 @@ def gainset_content(certificate, structure=None, limits=None, solver=None, desig
     return content
 
 
+# --- writers ---------------------------------------------------------------------
+
 def _csv_text(content):
+    """A rectangular CSV: every row has the same eight fields."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["quantity", "row", "c1", "c2", "c3", "c4", "c5", "c6"])
+
+    def row(name, i, values):
+        cells = [name, i] + list(values)
+        w.writerow(cells + [""] * (8 - len(cells)))
+    row("quantity", "row", ["c1", "c2", "c3", "c4", "c5", "c6"])
     for name in ("K_c", "K_e"):
-        for i, row in enumerate(content[name]):
-            w.writerow([name, i + 1] + [repr(float(x)) for x in row])
-    w.writerow(["p_d", 1] + [repr(float(x)) for x in content["p_d"]])
+        for i, r in enumerate(content[name]):
+            row(name, i + 1, [repr(float(x)) for x in r])
+    row("p_d", 1, [repr(float(x)) for x in content["p_d"]])
     for name in ("gamma_theorem2", "gamma_tight", "gamma_linear"):
-        w.writerow([name, 1, repr(float(content[name]))])
-    w.writerow(["alpha", 1] + [repr(float(x)) for x in content["alpha"]])
-    w.writerow(["sha256", 1, content["sha256"]])
+        row(name, 1, [repr(float(content[name]))])
+    row("alpha", 1, [repr(float(x)) for x in content["alpha"]])
+    row("sha256", 1, [content["sha256"]])
     return buf.getvalue()
 
 
-def save_gainset(path, content):
-    """Write a gain set as ``.json``, ``.csv`` or ``.npz`` (by the file's ending), atomically."""
+def _yaml_float(x):
+    """A float YAML 1.1 (PyYAML) reads back as the same float: always with a '.'."""
+    s = repr(float(x))
+    if "e" in s and "." not in s.split("e")[0]:
+        m, e = s.split("e")
+        s = f"{m}.0e{e}"
+    elif "." not in s and "e" not in s:
+        s += ".0"
+    return s
+
+
+def _yaml_text(content):
+    """A ROS 2 parameter file for every node (``/**``), matrices row-major."""
+    def arr(values):
+        return "[" + ", ".join(_yaml_float(v) for v in values) + "]"
+    lines = ["# vfcert certified gain set: K_c and K_e are 6x6, row-major; re-verify with",
+             "# `vfcert check` on this file (it embeds the certificate's JSON).",
+             "/**:", "  ros__parameters:", "    vfcert:"]
+    for name in ("K_c", "K_e"):
+        lines.append(f"      {name}: {arr(np.ravel(content[name]))}")
+    lines.append(f"      p_d: {arr(content['p_d'])}")
+    lines.append(f"      R_d: {arr(np.ravel(content['R_d']))}")
+    for name in ("gamma_theorem2", "gamma_tight", "gamma_linear"):
+        lines.append(f"      {name}: {_yaml_float(content[name])}")
+    lines.append(f"      alpha: {arr(content['alpha'])}")
+    lines.append(f"      structure: {json.dumps(content['structure'])}")
+    lines.append(f"      sha256: {json.dumps(content['sha256'])}")
+    lines.append(f"      certificate_json: {json.dumps(json.dumps(content, sort_keys=True))}")
+    return "\n".join(lines) + "\n"
+
+
+def _mat_bytes(content):
+    from scipy.io import savemat
+    buf = io.BytesIO()
+    savemat(buf, {"K_c": np.array(content["K_c"]), "K_e": np.array(content["K_e"]),
+                  "p_d": np.array(content["p_d"]), "R_d": np.array(content["R_d"]),
+                  "gamma_theorem2": content["gamma_theorem2"], "gamma_tight": content["gamma_tight"],
+                  "gamma_linear": content["gamma_linear"], "alpha": np.array(content["alpha"]),
+                  "sha256": content["sha256"],
+                  "certificate_json": json.dumps(content, sort_keys=True)}, do_compression=True)
+    return buf.getvalue()
+
+
+def _npz_bytes(content):
+    buf = io.BytesIO()
+    np.savez(buf, K_c=np.array(content["K_c"]), K_e=np.array(content["K_e"]),
+             p_d=np.array(content["p_d"]), R_d=np.array(content["R_d"]),
+             gamma=np.array([content["gamma_theorem2"], content["gamma_tight"], content["gamma_linear"]]),
+             alpha=np.array(content["alpha"]),
+             certificate_json=np.array(json.dumps(content, sort_keys=True)))
+    return buf.getvalue()
+
+
+def check_gainset_path(path):
+    """Refuse an output path vfcert cannot write, before any solve."""
+    return check_extension(path, EXTENSIONS, "gain-set file")
+
+
+def save_gainset(path, gainset):
+    """Write a gain set by the file's ending (``.json .yaml .mat .npz .csv``), atomically.
+
+    Parameters
+    ----------
+    path : str or path-like
+    gainset : GainSet, Design, Certificate or dict
+        A dict is the content of :func:`gainset_content`.
+    """
     path = os.fspath(path)
+    content = GainSet.coerce(gainset).content() if not isinstance(gainset, dict) else gainset
+    ext = check_gainset_path(path)
     if not content.get("verified"):
         raise GainFileError("refusing to write a gain set whose certificate is not verified")
-    ext = os.path.splitext(path)[1].lower()
     if ext == ".json":
         atomic_write(path, json.dumps(content, indent=2, sort_keys=True, allow_nan=False) + "\n")
     elif ext == ".csv":
         atomic_write(path, _csv_text(content))
-    elif ext == ".npz":
-        buf = io.BytesIO()
-        np.savez(buf, K_c=np.array(content["K_c"]), K_e=np.array(content["K_e"]),
-                 p_d=np.array(content["p_d"]), R_d=np.array(content["R_d"]),
-                 gamma=np.array([content["gamma_theorem2"], content["gamma_tight"],
-                                 content["gamma_linear"]]),
-                 alpha=np.array(content["alpha"]),
-                 certificate_json=np.array(json.dumps(content, sort_keys=True)))
-        atomic_write(path, buf.getvalue(), mode="wb")
+    elif ext in (".yaml", ".yml"):
+        atomic_write(path, _yaml_text(content))
+    elif ext == ".mat":
+        atomic_write(path, _mat_bytes(content), mode="wb")
     else:
-        raise InvalidInputError(f"unknown gain-set file type {ext or '(none)'!r}; use .json, .csv or .npz")
+        atomic_write(path, _npz_bytes(content), mode="wb")
     return path
 
 
+# --- readers ---------------------------------------------------------------------
+
+def _embedded(path, content, arrays):
+    """The embedded JSON must match the arrays stored beside it."""
+    for key, value in arrays.items():
+        if not np.array_equal(np.array(content.get(key), dtype=float).ravel(), np.ravel(value)):
+            raise GainFileError(f"{path}: array {key} differs from the embedded certificate")
+    return content
+
+
 def _read(path):
-    path = os.fspath(path)
     ext = os.path.splitext(path)[1].lower()
     try:
         if ext == ".npz":
             with np.load(path, allow_pickle=False) as z:
                 content = json.loads(str(z["certificate_json"]))
-                for key in ("K_c", "K_e", "p_d"):
-                    if not np.array_equal(np.array(content[key]), z[key]):
-                        raise GainFileError(f"{path}: array {key} differs from the embedded certificate")
-            return content
+                return _embedded(path, content, {k: z[k] for k in ("K_c", "K_e", "p_d")})
+        if ext == ".mat":
+            from scipy.io import loadmat
+            m = loadmat(path)
+            content = json.loads(str(np.ravel(m["certificate_json"])[0]))
+            return _embedded(path, content, {k: m[k] for k in ("K_c", "K_e", "p_d")})
+        if ext in (".yaml", ".yml"):
+            try:
+                import yaml
+            except ImportError:
+                raise MissingDependencyError("pyyaml", f"reading {path}") from None
+            with open(path, encoding="utf-8") as fh:
+                params = yaml.safe_load(fh)["/**"]["ros__parameters"]["vfcert"]
+            content = json.loads(params["certificate_json"])
+            return _embedded(path, content, {k: params[k] for k in ("K_c", "K_e", "p_d")})
         if ext == ".csv":
-            raise GainFileError(f"{path}: CSV is an export only; check the .json or .npz gain set")
+            raise GainFileError(f"{path}: CSV is an export only; check the .json, .yaml, .mat or .npz gain set")
         with open(path, encoding="utf-8") as fh:
             return json.load(fh)
-    except GainFileError:
+    except (GainFileError, MissingDependencyError):
         raise
     except FileNotFoundError:
         raise GainFileError(f"{path}: no such file") from None
-    except (OSError, ValueError, KeyError) as exc:
+    except IsADirectoryError:
+        raise GainFileError(f"{path}: is a folder, not a gain-set file") from None
+    except RecursionError:
+        raise GainFileError(f"{path}: unreadable gain set (nested too deeply)") from None
+    except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError) as exc:
         raise GainFileError(f"{path}: unreadable gain set ({type(exc).__name__}: {exc})") from None
 
 
 def _close(a, b, rel=_REL):
     return math.isclose(float(a), float(b), rel_tol=rel, abs_tol=0.0)
+
+
+def _verify_content(content, path):
+    """Re-verify a gain set's content from its gains; returns the fresh Certificate."""
+    if not isinstance(content, dict) or content.get("schema") != SCHEMA:
+        found = content.get("schema") if isinstance(content, dict) else None
+        raise GainFileError(f"{path}: not a vfcert gain set (schema {found!r}, expected {SCHEMA!r})")
+    try:
+        digest = canonical_sha256(content)
+    except (TypeError, ValueError) as exc:
+        raise GainFileError(f"{path}: content is not canonical JSON ({exc})") from None
+    if digest != content.get("sha256"):
+        raise GainFileError(f"{path}: SHA-256 mismatch, the file was edited after it was certified")
+    K_c = _matrix_field(content, "K_c", (6, 6), path)
+    K_e = _matrix_field(content, "K_e", (6, 6), path)
+    p_d = _matrix_field(content, "p_d", (3,), path)
+    R_d = _matrix_field(content, "R_d", (3, 3), path)
+    alpha = _matrix_field(content, "alpha", (4,), path)
+    g2, gt, gl = (_number_field(content, k, path) for k in ("gamma_theorem2", "gamma_tight", "gamma_linear"))
+    margins = content.get("margins")
+    if not isinstance(margins, dict):
+        raise GainFileError(f"{path}: field 'margins' must be an object with 'theorem2' and 'tight'")
+    stored_margins = {k: _number_field(margins, k, f"{path}: margins") for k in ("theorem2", "tight")}
+    for key in ("structure", "invariance"):
+        if not isinstance(content.get(key), str):
+            raise GainFileError(f"{path}: field {key!r} must be a string, got {content.get(key)!r}")
+    try:
+        cert = certify_gains(K_c, K_e, p_d, R_d)
+    except VfcertError as exc:
+        raise GainFileError(f"{path}: gains do not certify: {exc}") from None
+    structure, stored_structure = structure_of(cert.K_c, cert.K_e), content["structure"]
+    if _NESTING.get(structure, 9) > _NESTING.get(stored_structure, -1):
+        raise GainFileError(f"{path}: structure {stored_structure!r} does not match the gains ({structure})")
+    if content["invariance"] != cert.invariance:
+        raise GainFileError(f"{path}: invariance {content['invariance']!r} does not match the gains "
+                            f"({cert.invariance})")
+    K_cert = K(cert.K_c, cert.K_e_certified, cert.p_d)
+    m2 = float(np.linalg.eigvalsh(P(cert.K_c, cert.K_e_certified, cert.p_d, g2))[0])
+    if m2 < 0:
+        raise GainFileError(f"{path}: P(gamma_theorem2 = {g2:.10g}) is not positive semidefinite")
+    mt = float(np.linalg.eigvalsh(tight_lmi(K_cert, alpha, gt))[0])
+    if mt < 0:
+        raise GainFileError(f"{path}: the weighted LMI fails at the stored alpha and gamma_tight = {gt:.10g}")
+    for key, recomputed in (("theorem2", m2), ("tight", mt)):
+        if not math.isclose(stored_margins[key], recomputed, rel_tol=1e-6, abs_tol=1e-9):
+            raise GainFileError(f"{path}: stored margin {key} = {stored_margins[key]!r} disagrees with "
+                                f"the recomputed {recomputed!r}")
+    for key, value in (("gamma_theorem2", g2), ("gamma_linear", gl)):
+        if not _close(value, getattr(cert, key)):
+            raise GainFileError(f"{path}: stored {key} = {value!r} disagrees with the "
+                                f"recomputed {getattr(cert, key)!r}")
+    if not gl <= gt <= g2:
+        raise GainFileError(f"{path}: stored gammas are out of order (linear <= tight <= theorem2)")
+    if content.get("limits") is not None:
+        from .limits import Limits, check_limits
+        try:
+            check_limits(cert.K_c, cert.K_e, cert.p_d, Limits.from_dict(content["limits"]))
+        except VfcertError as exc:
+            raise GainFileError(f"{path}: field 'limits': {exc}") from None
+    # the stored numbers, verified above, are what the file certifies
+    return Certificate(**{**cert.__dict__, "gamma_theorem2": g2, "gamma_tight": gt,
+                          "alpha": alpha, "margin_theorem2": m2, "margin_tight": mt})
 
 
 def load_gainset(path):
@@ -184,50 +339,88 @@ def load_gainset(path):
     Returns
     -------
     (content, certificate)
-        The file's content and a freshly computed :class:`certify.Certificate`.
+        The file's content and the :class:`vfcert.certify.Certificate` of the stored
+        numbers, each re-checked by eigenvalues.
 
     Raises
     ------
     GainFileError
-        With the reason: unreadable, wrong schema, hash mismatch (edited),
-        structure or limits inconsistent with the gains, or a gamma that does not
-        verify.
+        With the file and the field: unreadable, wrong schema, hash mismatch
+        (edited), a field of the wrong type, structure or limits inconsistent with
+        the gains, or a gamma or margin that does not verify.
     """
+    path = os.fspath(path)
     content = _read(path)
-    if not isinstance(content, dict) or content.get("schema") != SCHEMA:
-        raise GainFileError(f"{path}: not a vfcert gain set (schema {content.get('schema') if isinstance(content, dict) else None!r}, expected {SCHEMA!r})")
-    try:
-        digest = canonical_sha256(content)
-    except (TypeError, ValueError) as exc:
-        raise GainFileError(f"{path}: content is not canonical JSON ({exc})") from None
-    if digest != content.get("sha256"):
-        raise GainFileError(f"{path}: SHA-256 mismatch, the file was edited after it was certified")
-    try:
-        K_c, K_e = np.array(content["K_c"], dtype=float), np.array(content["K_e"], dtype=float)
-        cert = certify_gains(K_c, K_e, content["p_d"], content["R_d"])
-    except KeyError as exc:
-        raise GainFileError(f"{path}: missing field {exc}") from None
-    except VfcertError as exc:
-        raise GainFileError(f"{path}: gains do not certify: {exc}") from None
-    structure, stored_structure = structure_of(cert.K_c, cert.K_e), content.get("structure")
-    if _NESTING.get(structure, 9) > _NESTING.get(stored_structure, -1):
-        raise GainFileError(f"{path}: structure {stored_structure!r} does not match the gains ({structure})")
-    K_cert = K(cert.K_c, cert.K_e_certified, cert.p_d)
-    g2, gt = float(content["gamma_theorem2"]), float(content["gamma_tight"])
-    if np.linalg.eigvalsh(P(cert.K_c, cert.K_e_certified, cert.p_d, g2))[0] < 0:
-        raise GainFileError(f"{path}: P(gamma_theorem2 = {g2:.10g}) is not positive semidefinite")
-    if np.linalg.eigvalsh(tight_lmi(K_cert, np.array(content["alpha"], dtype=float), gt))[0] < 0:
-        raise GainFileError(f"{path}: the weighted LMI fails at the stored alpha and gamma_tight = {gt:.10g}")
-    for key in ("gamma_theorem2", "gamma_linear"):
-        if not _close(content[key], getattr(cert, key)):
-            raise GainFileError(f"{path}: stored {key} = {content[key]!r} disagrees with the "
-                                f"recomputed {getattr(cert, key)!r}")
-    if not content["gamma_linear"] <= gt <= g2:
-        raise GainFileError(f"{path}: stored gammas are out of order (linear <= tight <= theorem2)")
-    if content.get("limits"):
-        from .design import Limits, check_limits
-        try:
-            check_limits(cert.K_c, cert.K_e, cert.p_d, Limits.from_dict(content["limits"]))
-        except VfcertError as exc:
-            raise GainFileError(f"{path}: gains break the stored limits ({exc})") from None
-    return content, cert
+    return content, _verify_content(content, path)
+
+
+@dataclass(frozen=True, eq=False)
+class GainSet:
+    """A verified gain set as a file holds it: certificate, structure, limits, provenance.
+
+    Build one with :meth:`from_design` or :meth:`from_certificate`; :meth:`save`
+    writes any of the formats of this module; :meth:`load` re-verifies.
+    """
+
+    certificate: Certificate
+    structure: str | None = None
+    limits: object = None
+    solver: dict | None = None
+    design: dict | None = None
+    created: str | None = None
+    versions: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_certificate(cls, certificate):
+        return cls(certificate=certificate)
+
+    @classmethod
+    def from_design(cls, d):
+        return cls(certificate=d.certificate, structure=d.structure, limits=d.limits,
+                   solver=d.solver, design=d.record())
+
+    @classmethod
+    def coerce(cls, obj):
+        """A GainSet from a GainSet, a Design or a Certificate."""
+        from .verify import Design
+        if isinstance(obj, GainSet):
+            return obj
+        if isinstance(obj, Design):
+            return cls.from_design(obj)
+        if isinstance(obj, Certificate):
+            return cls.from_certificate(obj)
+        raise InvalidInputError(f"cannot save a {type(obj).__name__} as a gain set; give a Design, "
+                                "a Certificate or a GainSet")
+
+    def content(self):
+        """The file's JSON content, with its SHA-256."""
+        return gainset_content(self.certificate, self.structure, self.limits, self.solver, self.design)
+
+    def to_dict(self):
+        return self.content()
+
+    @classmethod
+    def from_dict(cls, content, source="<dict>"):
+        """Re-verify a content dict (as :meth:`to_dict` gives) and return the GainSet."""
+        cert = _verify_content(content, source)
+        from .limits import Limits
+        return cls(certificate=cert, structure=content.get("structure"),
+                   limits=Limits.from_dict(content["limits"]) if content.get("limits") else None,
+                   solver=content.get("solver"), design=content.get("design"),
+                   created=content.get("created"), versions=content.get("versions") or {})
+
+    def save(self, path):
+        return save_gainset(path, self.content())
+
+    @classmethod
+    def load(cls, path):
+        path = os.fspath(path)
+        return cls.from_dict(_read(path), path)
+
+    def __repr__(self):
+        c = self.certificate
+        return (f"GainSet({self.structure or structure_of(c.K_c, c.K_e)}, p_d={c.p_d.tolist()}, "
+                f"gamma_theorem2={c.gamma_theorem2:.10g}, gamma_tight={c.gamma_tight:.10g})")
+
+    def _repr_html_(self):
+        return self.certificate._repr_html_()

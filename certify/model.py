@@ -1,9 +1,9 @@
 """Model matrices of the passivity-based visual feedback loop.
 
-One definition of each object of the paper, in the conventions of DESIGN.md §1:
-twists translation first, ``hat(a) b = a x b``, error vectors stacked
-``e = [e_c; e_e]``.  Every function is pure numpy; ``hat`` and ``vee`` accept a
-leading batch axis.
+One definition of each object of the paper, in the conventions of
+``docs/theory.rst``: twists translation first, ``hat(a) b = a x b``
+(:mod:`vfcert.lie`), error vectors stacked ``e = [e_c; e_e]``.  Every function is
+pure numpy.
 
 References
 ----------
@@ -14,11 +14,10 @@ References
 
 import numpy as np
 
-from .errors import InvalidInputError
+from vfcert.lie import hat
+from vfcert.validate import as_shape
 
 __all__ = [
-    "hat",
-    "vee",
     "B",
     "R1",
     "M",
@@ -28,57 +27,9 @@ __all__ = [
     "storage_weights",
     "s_from_gamma",
     "gamma_from_s",
-    "as_pose_position",
-    "as_rotation",
-    "as_gain",
 ]
 
-_I3 = np.eye(3)
 _I6 = np.eye(6)
-
-
-def _check_last(a, shape, name):
-    a = np.asarray(a, dtype=float)
-    if a.shape[a.ndim - len(shape):] != shape:
-        raise InvalidInputError(
-            f"{name} must have shape (..., {', '.join(map(str, shape))}), got {a.shape}")
-    return a
-
-
-def hat(a):
-    """Skew matrix of a 3-vector, ``hat(a) @ b == cross(a, b)`` (Section 2.1).
-
-    Parameters
-    ----------
-    a : array_like, shape (..., 3)
-
-    Returns
-    -------
-    ndarray, shape (..., 3, 3)
-    """
-    a = _check_last(a, (3,), "hat: a")
-    out = np.zeros(a.shape + (3,))
-    out[..., 0, 1], out[..., 0, 2] = -a[..., 2], a[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = a[..., 2], -a[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -a[..., 1], a[..., 0]
-    return out
-
-
-def vee(S):
-    """Inverse of :func:`hat` on the skew part of ``S``.
-
-    Parameters
-    ----------
-    S : array_like, shape (..., 3, 3)
-
-    Returns
-    -------
-    ndarray, shape (..., 3)
-    """
-    S = _check_last(S, (3, 3), "vee: S")
-    return 0.5 * np.stack([S[..., 2, 1] - S[..., 1, 2],
-                           S[..., 0, 2] - S[..., 2, 0],
-                           S[..., 1, 0] - S[..., 0, 1]], axis=-1)
 
 
 def B(a):
@@ -93,7 +44,7 @@ def B(a):
     ndarray, shape (6, 6)
     """
     out = np.eye(6)
-    out[3:, :3] = hat(_check_last(a, (3,), "B: a"))
+    out[3:, :3] = hat(as_shape(a, (3,), "B: a"))
     return out
 
 
@@ -101,7 +52,7 @@ def R1(R_bar=None):
     """``R1 = diag(I, R_bar)``, eq. (35); ``R_bar = I`` when omitted."""
     out = np.eye(6)
     if R_bar is not None:
-        out[3:, 3:] = _check_last(R_bar, (3, 3), "R1: R_bar")
+        out[3:, 3:] = as_shape(R_bar, (3, 3), "R1: R_bar")
     return out
 
 
@@ -134,7 +85,7 @@ def K(K_c, K_e, p_d, R_bar=None):
 
 
 def E0():
-    """Disturbance input matrix ``[0; I6]`` of the linearised loop (DESIGN §4)."""
+    """Disturbance input matrix ``[0; I6]`` of the linearised loop (``docs/theory.rst``)."""
     return np.vstack([np.zeros((6, 6)), _I6])
 
 
@@ -159,54 +110,6 @@ def P(K_c, K_e, p_d, gamma, R_bar=None):
 
 
 def storage_weights(alpha):
-    """``W = diag(alpha kron 1_3)`` of the weighted storage ``V_alpha`` (DESIGN §4)."""
-    alpha = _check_last(alpha, (4,), "storage_weights: alpha")
+    """``W = diag(alpha kron 1_3)`` of the weighted storage ``V_alpha``."""
+    alpha = as_shape(alpha, (4,), "storage_weights: alpha")
     return np.diag(np.repeat(alpha, 3))
-
-
-# --- input validation shared by the library and the command line -----------------
-
-def as_pose_position(p_d):
-    """Validate a reference position: finite, shape (3,), z > 0 (in front of the camera)."""
-    try:
-        p = np.asarray(p_d, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"p_d must be three numbers, got {p_d!r}") from None
-    if p.shape != (3,):
-        raise InvalidInputError(f"p_d must have shape (3,), got shape {p.shape}")
-    if not np.all(np.isfinite(p)):
-        raise InvalidInputError(f"p_d must be finite, got {p.tolist()}")
-    if p[2] <= 0:
-        raise InvalidInputError(
-            f"p_d must lie in front of the camera (z > 0), got z = {p[2]:g}")
-    return p
-
-
-def as_rotation(R, name="R_d", tol=1e-9):
-    """Validate a rotation matrix: shape (3, 3), finite, orthogonal, det +1."""
-    R = np.asarray(R, dtype=float)
-    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
-        raise InvalidInputError(f"{name} must be a finite 3x3 rotation matrix, got shape {R.shape}")
-    if np.abs(R.T @ R - _I3).max() > tol or np.linalg.det(R) <= 0:
-        raise InvalidInputError(f"{name} is not a rotation matrix (R^T R != I or det <= 0)")
-    return R
-
-
-def as_gain(Kx, name, sym_tol=1e-9):
-    """Validate a gain: finite, 6x6, symmetric (to ``sym_tol`` relative) and positive definite."""
-    try:
-        G = np.asarray(Kx, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"{name} must be a 6x6 matrix of numbers") from None
-    if G.shape != (6, 6):
-        raise InvalidInputError(f"{name} must have shape (6, 6), got {G.shape}")
-    if not np.all(np.isfinite(G)):
-        raise InvalidInputError(f"{name} must be finite")
-    scale = max(1.0, np.abs(G).max())
-    if np.abs(G - G.T).max() > sym_tol * scale:
-        raise InvalidInputError(f"{name} must be symmetric (max |G - G^T| = {np.abs(G - G.T).max():.3g})")
-    G = 0.5 * (G + G.T)
-    lam = np.linalg.eigvalsh(G)[0]
-    if lam <= 0:
-        raise InvalidInputError(f"{name} must be positive definite (smallest eigenvalue {lam:.6g})")
-    return G

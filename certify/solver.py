@@ -12,7 +12,7 @@ vfcert reports is re-derived from the gains and checked by eigenvalues.
 import time
 import warnings
 
-from .errors import InfeasibleLimitsError, SolverError
+from vfcert.errors import InfeasibleLimitsError, SolverError
 
 __all__ = ["SOLVER_TOLERANCES", "solve_clarabel", "status_error"]
 

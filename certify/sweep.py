@@ -11,10 +11,12 @@ import itertools
 
 import numpy as np
 
-from .design import Limits, _tidy, solve_theorem2, verify_theorem2
-from .errors import InvalidInputError, VfcertError
-from .gainfile import atomic_write
-from .model import as_pose_position
+from .design_theorem2 import solve_theorem2
+from .limits import Limits
+from .verify import tidy_gains, verify_theorem2
+from vfcert.errors import InvalidInputError, VfcertError
+from vfcert.io import atomic_write
+from vfcert.validate import as_pose_position
 
 __all__ = ["SweepResult", "sweep", "grid_axis"]
 
@@ -78,7 +80,7 @@ def sweep(xs, ys, zs, structure="scalar", limits=None, progress=False):
     for p in it:
         try:
             Kc, Ke, _, info = solve_theorem2(p, structure, limits)
-            Kc, Ke = _tidy(Kc, Ke, structure, limits)
+            Kc, Ke = tidy_gains(Kc, Ke, structure, limits)
             g, _ = verify_theorem2(Kc, Ke, p)
             gam.append(g)
             kcs.append(np.linalg.eigvalsh(Kc)[0])

@@ -8,10 +8,9 @@ _COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple"]
 
 
 def _fig(h=3.4):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt.figure(figsize=(7.5, h), layout="constrained")
+    # a bare Figure (Agg canvas), not pyplot: the user's backend is never touched
+    from matplotlib.figure import Figure
+    return Figure(figsize=(7.5, h), layout="constrained")
 
 
 def fig_relative_errors(study):

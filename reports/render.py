@@ -1,4 +1,4 @@
-"""Renderers of a :class:`reports.study.Study`: self-contained HTML (Jinja2) and PDF (matplotlib)."""
+"""Renderers of a :class:`vfcert.reports.study.Study`: self-contained HTML (Jinja2) and PDF (matplotlib)."""
 
 import io
 import re
@@ -6,7 +6,7 @@ import textwrap
 
 import numpy as np
 
-from certify.gainfile import atomic_write
+from vfcert.io import atomic_write
 from .figures import all_figures
 from .fmt import fmt, summary_table, verdict
 
@@ -42,13 +42,9 @@ def _context(study, figures):
 def render_html(study, path):
     """One self-contained HTML file: inline SVG figures, no network access."""
     import jinja2
-    import matplotlib.pyplot as plt
-    figs = all_figures(study)
     from markupsafe import Markup
-    figures = [(k, cap, Markup(_svg(f))) for k, cap, f in figs]  # our own SVG: not escaped
-    for _, _, f in figs:
-        plt.close(f)
-    env = jinja2.Environment(loader=jinja2.PackageLoader("reports", "templates"),
+    figures = [(k, cap, Markup(_svg(f))) for k, cap, f in all_figures(study)]  # our own SVG
+    env = jinja2.Environment(loader=jinja2.PackageLoader("vfcert.reports", "templates"),
                              autoescape=jinja2.select_autoescape(["html"]))
     html = env.get_template("report.html").render(**_context(study, figures))
     atomic_write(path, html)
@@ -58,14 +54,13 @@ def render_html(study, path):
 def render_pdf(study, path):
     """Paginated PDF: summary page with the table and verdicts, one page per figure, provenance."""
     import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.backends.backend_pdf import PdfPages
-    matplotlib.rcParams["pdf.fonttype"] = 42  # TrueType: the text stays extractable
+    from matplotlib.figure import Figure
     ctx = _context(study, [])
     buf = io.BytesIO()
-    with PdfPages(buf) as pdf:
-        fig = plt.figure(figsize=(11.69, 8.27))
+    # TrueType fonts keep the text extractable; rc_context leaves the user's settings alone
+    with matplotlib.rc_context({"pdf.fonttype": 42}), PdfPages(buf) as pdf:
+        fig = Figure(figsize=(11.69, 8.27))
         fig.text(0.04, 0.95, "vfcert report: certified against simulated L2-gain", fontsize=15, weight="bold")
         fig.text(0.04, 0.91, f"p_d = {ctx['p_d']} m; paper scenario (Section 6) and worst-case target (eps = {ctx['eps']})", fontsize=9)
         ax = fig.add_axes([0.02, 0.52, 0.96, 0.36])
@@ -87,18 +82,16 @@ def render_pdf(study, path):
             fig.text(0.04, y, f"{g[0]}: {g[1]}", fontsize=9, wrap=True)
             fig.text(0.06, y - 0.03, f"diag K_c = {g[2]};  diag K_e = {g[3]}", fontsize=9, wrap=True)
             y -= 0.075
-        fig.text(0.04, 0.06, "γ Theorem 2: smallest γ with P(γ) ⪰ 0 (48). γ tight: weighted storage (DESIGN §4). "
+        fig.text(0.04, 0.06, "γ Theorem 2: smallest γ with P(γ) ⪰ 0 (48). γ tight: weighted storage (vfcert docs, theory). "
                  "γ linear: H∞ norm of the linearised loop (a floor). Min slack: smallest γ²∫|V_wo|² + 2V(0) − ∫|e|² over T > 0 (52).",
                  fontsize=8, wrap=True)
         pdf.savefig(fig)
-        plt.close(fig)
         # A4 landscape pages; the figures are drawn at that size with larger text
         for i, (key, cap, f) in enumerate(all_figures(study, font_size=13), 1):
             f.set_size_inches(11.69, 8.27)
             f.suptitle(f"Figure {i}. {cap}", fontsize=11)
             pdf.savefig(f)
-            plt.close(f)
-        fig = plt.figure(figsize=(11.69, 8.27))
+        fig = Figure(figsize=(11.69, 8.27))
         lines = ["Provenance", f"Command: {ctx['command']}", f"Created: {ctx['created']}",
                  f"Versions: {ctx['versions']}", f"Loop: {ctx['config']}"] + \
                 [f"Assumption: {a}" for a in ctx["assumptions"]]
@@ -107,13 +100,12 @@ def render_pdf(study, path):
             fig.text(0.04, y, line, fontsize=12 if i == 0 else 8.5, weight="bold" if i == 0 else None, wrap=True)
             y -= 0.06
         pdf.savefig(fig)
-        plt.close(fig)
     atomic_write(path, buf.getvalue(), mode="wb")
     return path
 
 
 def render_terminal(study):
     """The summary table as plain text."""
-    from certify.cli import format_table
+    from vfcert.certify.cli import format_table
     headers, rows = summary_table(study)
     return format_table(rows, headers)

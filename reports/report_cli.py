@@ -1,9 +1,10 @@
 """The ``report`` subcommand: compute (or ``--load``) a study, then render HTML and PDF."""
 
+import argparse
 import os
 
-
-from certify.errors import InvalidInputError
+from vfcert.cli import finite
+from vfcert.errors import InvalidInputError
 from .render import render_html, render_pdf, render_terminal
 from .study import Study, run_study
 
@@ -15,10 +16,10 @@ def cmd_report(args):
     bad = [f for f in formats if f not in ("html", "pdf")]
     if bad or not formats:
         raise InvalidInputError(f"--format takes html, pdf or both, got {args.format!r}")
-    os.makedirs(args.out, exist_ok=True)
     if args.load:
-        study = Study.load(args.load)
-    else:
+        study = Study.load(args.load)  # before the folder exists: a failed load leaves nothing
+    os.makedirs(args.out, exist_ok=True)
+    if not args.load:
         study = run_study(args.gains or (), p_d=args.pd or (0.0, 0.0, 1.0), progress=not args.quiet)
         study.save(os.path.join(args.out, "results.json"))
     written = []
@@ -32,14 +33,21 @@ def cmd_report(args):
     return 0
 
 
-def add_subcommands(sub, pd_type):
-    p = sub.add_parser("report", help="certified against simulated: HTML and PDF report")
-    p.add_argument("--gains", nargs="*", help="gain-set files (replace the designed gain set)")
-    p.add_argument("--pd", nargs=3, type=pd_type, metavar=("X", "Y", "Z"))
-    p.add_argument("--scenario", choices=("paper",), default="paper",
-                   help="the study runs the paper scenario and the worst case")
-    p.add_argument("--out", default="vfcert-report", help="output folder (default vfcert-report/)")
-    p.add_argument("--format", default="html,pdf")
-    p.add_argument("--load", help="re-render a saved results.json without recomputing")
-    p.add_argument("--quiet", action="store_true")
+def add_subcommands(sub):
+    """Register ``report``."""
+    help_ = "certified against simulated: the study of the paper's gain sets as HTML and PDF"
+    p = sub.add_parser("report", help=help_, description=help_ + ".",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog="examples:\n  vfcert report\n"
+                              "  vfcert report --load vfcert-report/results.json --format html")
+    p.add_argument("--gains", nargs="*", metavar="FILE",
+                   help="gain-set files to report (they replace the designed gain set)")
+    p.add_argument("--pd", nargs=3, type=finite, metavar=("X", "Y", "Z"),
+                   help="reference position p_d [m] (default 0 0 1)")
+    p.add_argument("--out", default="vfcert-report", metavar="DIR",
+                   help="output folder (default vfcert-report/)")
+    p.add_argument("--format", default="html,pdf", help="html, pdf or html,pdf (default both)")
+    p.add_argument("--load", metavar="RESULTS.json",
+                   help="re-render a saved results.json without recomputing")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=cmd_report)

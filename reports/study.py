@@ -13,13 +13,14 @@ import sys
 
 import numpy as np
 
-from certify import certify_gains, K
-from certify.certificate import linearised_system
-from certify.design import Limits, design
-from certify.errors import InvalidInputError
-from certify.gainfile import atomic_write, load_gainset, package_versions
-from certify.sweep import sweep
-from sim import LoopConfig, PaperScenario, check_l2, simulate_batch, worst_case
+from vfcert.certify import certify_gains, K
+from vfcert.certify.certificate import sigma_response
+from vfcert.certify import Limits, design
+from vfcert.errors import InvalidInputError
+from vfcert.certify.gainfile import load_gainset
+from vfcert.io import atomic_write, package_versions
+from vfcert.certify.sweep import sweep
+from vfcert.sim import LoopConfig, PaperScenario, check_l2, simulate_batch, worst_case
 
 __all__ = ["Study", "run_study", "DEFAULT_LIMITS", "PAPER_SETS"]
 
@@ -60,12 +61,6 @@ class Study:
         return cls(rows=d["rows"], sweep=d["sweep"], params=d["params"], provenance=d["provenance"])
 
 
-def _sigma_response(Kmat, omegas):
-    """Singular values of the linearised loop's frequency response (python-control)."""
-    sys_ = linearised_system(Kmat)
-    return np.array([np.linalg.svd(sys_(1j * w), compute_uv=False) for w in omegas])
-
-
 def _row(name, cert, origin, paper_run, worst_run, eps):
     l2 = {k: check_l2(paper_run, cert, k).to_dict() for k in ("theorem2", "tight")}
     lw = {k: check_l2(worst_run, cert, k).to_dict() for k in ("theorem2", "tight")}
@@ -80,7 +75,7 @@ def _row(name, cert, origin, paper_run, worst_run, eps):
                                            budget_t2, budget_tt, meas_err, s["f"])
     tw, rw = _thin(worst_run.t, ratio)
     omegas = np.logspace(-1, 3, 120)
-    sig = _sigma_response(K(cert.K_c, cert.K_e_certified, cert.p_d), omegas)
+    sig = sigma_response(K(cert.K_c, cert.K_e_certified, cert.p_d), omegas)
     return {
         "name": name, "origin": origin, "certificate": cert.to_dict(),
         "paper": {"summary": paper_run.summary, "status": paper_run.status, "l2": l2},
@@ -103,7 +98,7 @@ def run_study(gain_files=(), p_d=(0.0, 0.0, 1.0), limits=DEFAULT_LIMITS, config=
         Extra (or, when given, replacing the designed) gain sets from files.
     p_d : reference position.
     limits : Limits for the designed gain set.
-    config : sim.LoopConfig
+    config : vfcert.sim.LoopConfig
     eps : float
         Size of the worst-case target twist.
     progress : bool
@@ -159,7 +154,7 @@ def run_study(gain_files=(), p_d=(0.0, 0.0, 1.0), limits=DEFAULT_LIMITS, config=
             "assumptions": [
                 "Fig. 4 (the nine feature points) is not in the paper's text: a planar 3x3 grid, "
                 "pitch 0.1 m, in the object's x-y plane, centred on the object origin.",
-                "The image Jacobian uses the corrected L_i of (31) (DESIGN.md §2).",
+                "The image Jacobian uses the corrected L_i of (31) (vfcert docs, theory: the closed loop).",
                 "The target's body velocity is computed from the closed-form pose, "
                 "omega_wo = J_r(xi) xi_dot.",
                 "Continuous-time loop (no frame rate, no pixel noise) unless stated.",

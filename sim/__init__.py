@@ -3,9 +3,9 @@
 from .api import simulate, simulate_batch, PAPER_INITIAL
 from .loop import LoopConfig
 from .result import SimResult, check_l2
-from .scenarios import (PaperScenario, ConstantTwistScenario, SinusoidScenario, StaticScenario,
-                        worst_case, load_trajectory_csv)
+from .scenarios import (SCENARIOS, make_scenario, PaperScenario, ConstantTwistScenario,
+                        SinusoidScenario, StaticScenario, worst_case, load_trajectory_csv)
 
 __all__ = ["simulate", "simulate_batch", "PAPER_INITIAL", "LoopConfig", "SimResult", "check_l2",
-           "PaperScenario", "ConstantTwistScenario", "SinusoidScenario", "StaticScenario",
-           "worst_case", "load_trajectory_csv"]
+           "SCENARIOS", "make_scenario", "PaperScenario", "ConstantTwistScenario",
+           "SinusoidScenario", "StaticScenario", "worst_case", "load_trajectory_csv"]

@@ -1,9 +1,11 @@
-"""Run the loop: single runs, batches in lock-step, with results and a progress bar."""
+"""Run the loop: single runs and batches in lock-step, with results and a progress bar."""
+
+import sys
 
 import numpy as np
 
-from certify.errors import InvalidInputError
-from certify.model import as_gain
+from vfcert.errors import InvalidInputError
+from vfcert.validate import as_gain
 from .loop import LoopConfig, simulate_arrays
 from .result import SimResult, summarise
 
@@ -12,13 +14,20 @@ __all__ = ["simulate", "simulate_batch", "PAPER_INITIAL"]
 # Section 6: p_wc(0) = 0, R_wc(0) = I, p_bar(0) = [0, 0, 1], R_bar(0) = I
 PAPER_INITIAL = {"p_wc": np.zeros(3), "R_wc": np.eye(3), "p_bar": np.array([0, 0, 1.0]),
                  "R_bar": np.eye(3)}
+_compile_announced = False
 
 
-def _bar(progress, total_desc):
+def _bar(progress, desc, compiled):
+    global _compile_announced
     if not progress:
         return None, None
-    from tqdm import tqdm
-    bar = tqdm(total=100, desc=total_desc, unit="%", leave=False)
+    if compiled and not _compile_announced:
+        # numba compiles the kernel on an install's first run (about 20 s) and loads
+        # it from its cache afterwards: say so rather than show a bar that stalls
+        sys.stderr.write("preparing the compiled simulator (compiled once per install)...\n")
+        _compile_announced = True
+    from tqdm.auto import tqdm
+    bar = tqdm(total=100, desc=desc, unit="%", leave=False)
     state = {"last": 0}
 
     def update(k, T):
@@ -29,30 +38,51 @@ def _bar(progress, total_desc):
     return update, bar
 
 
-def simulate_batch(K_c, K_e, p_d, scenario, config=None, R_d=None, init=None, progress=False):
+def _scenario(scenario, K_c, K_e, p_d, duration=None):
+    if not isinstance(scenario, str):
+        return scenario
+    from vfcert.certify.model import K
+    from .scenarios import make_scenario
+    Ks = np.stack([K(a, b, p) for a, b, p in zip(K_c, K_e, np.broadcast_to(p_d, (len(K_c), 3)))])
+    return make_scenario(scenario, Ks, duration)
+
+
+def simulate_batch(K_c, K_e, p_d=(0.0, 0.0, 1.0), scenario="paper", config=None, R_d=None,
+                   init=None, progress=False):
     """Run N loops in lock-step (vectorised over the leading axis of the gains).
 
     Parameters
     ----------
     K_c, K_e : array_like, shape (N, 6, 6)
     p_d : array_like, shape (3,) or (N, 3)
-    scenario : sim.scenarios.Scenario (batched or broadcasting)
-    config : LoopConfig
+        Reference position [m] (default the paper's ``[0, 0, 1]``).
+    scenario : str or vfcert.sim.scenarios.Scenario
+        A name of :data:`vfcert.sim.scenarios.SCENARIOS` (default ``"paper"``) or
+        a scenario object (batched or broadcasting).
+    config : LoopConfig | None
+    R_d : array_like (3, 3), optional
     init : dict, optional
         Initial ``p_wc, R_wc, p_bar, R_bar`` (default: the paper's).
+    progress : bool
+        A progress bar on stderr (tqdm, notebook-aware).
 
     Returns
     -------
     list of SimResult
     """
     config = config or LoopConfig()
-    K_c = np.asarray(K_c, dtype=float).reshape(-1, 6, 6)
-    K_e = np.asarray(K_e, dtype=float).reshape(-1, 6, 6)
+    try:
+        K_c = np.asarray(K_c, dtype=float).reshape(-1, 6, 6)
+        K_e = np.asarray(K_e, dtype=float).reshape(-1, 6, 6)
+    except (TypeError, ValueError):
+        raise InvalidInputError("K_c and K_e batches must have shape (N, 6, 6)") from None
     if K_c.shape != K_e.shape:
         raise InvalidInputError("K_c and K_e batches must have the same length")
     for i in range(K_c.shape[0]):
         as_gain(K_c[i], "K_c"), as_gain(K_e[i], "K_e")
-    update, bar = _bar(progress, f"simulate {scenario.name}")
+    scenario = _scenario(scenario, K_c, K_e, p_d)
+    compiled = config.frame_rate is None and config.compiled
+    update, bar = _bar(progress, f"simulate {scenario.name}", compiled)
     try:
         t, rec, integrals, stop = simulate_arrays(K_c, K_e, p_d, scenario, config, R_d,
                                                   init or PAPER_INITIAL, update)
@@ -74,7 +104,19 @@ def simulate_batch(K_c, K_e, p_d, scenario, config=None, R_d=None, init=None, pr
     return out
 
 
-def simulate(K_c, K_e, p_d, scenario, config=None, R_d=None, init=None, progress=False):
-    """One run; see :func:`simulate_batch`."""
-    return simulate_batch(np.asarray(K_c)[None], np.asarray(K_e)[None], p_d, scenario, config,
-                          R_d, init, progress)[0]
+def simulate(K_c, K_e, p_d=(0.0, 0.0, 1.0), scenario="paper", config=None, R_d=None, init=None,
+             progress=False):
+    """One run of the nonlinear loop; see :func:`simulate_batch`.
+
+    Parameters
+    ----------
+    K_c, K_e : float, six numbers or array_like (6, 6)
+        Gains of the control law (46): ``k`` is ``k I6``, six numbers the diagonal.
+
+    Examples
+    --------
+    >>> run = simulate(24, 2.4)                      # doctest: +SKIP
+    >>> run.summary["empirical_gain"]                 # doctest: +SKIP
+    """
+    K_c, K_e = as_gain(K_c, "K_c"), as_gain(K_e, "K_e")
+    return simulate_batch(K_c[None], K_e[None], p_d, scenario, config, R_d, init, progress)[0]

@@ -2,19 +2,19 @@
 
 References
 ----------
-.. [1] The paper, eqs. (22)-(24), (28)-(32); DESIGN §2 for the corrected (31).
+.. [1] The paper, eqs. (22)-(24), (28)-(32); the corrected (31) is in docs/theory.rst *The closed loop*.
 """
 
 import numpy as np
 
-from certify.model import hat
+from vfcert.lie import hat
 
 __all__ = ["grid_features", "feature_points_camera", "project", "image_jacobian",
            "measured_estimation_error"]
 
 
 def grid_features(n_side=3, pitch=0.1):
-    """Planar ``n_side x n_side`` grid in the object's x-y plane, centred (DESIGN §5 default)."""
+    """Planar ``n_side x n_side`` grid in the object's x-y plane, centred (the default: the paper's Fig. 4 is not in its text)."""
     c = (np.arange(n_side) - (n_side - 1) / 2) * pitch
     X, Y = np.meshgrid(c, c, indexing="xy")
     return np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], axis=1)

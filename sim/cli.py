@@ -1,41 +1,27 @@
-"""The ``simulate`` subcommand (thin over :mod:`sim.api`)."""
+"""The ``simulate`` subcommand (thin over :mod:`vfcert.sim.api`)."""
 
+import argparse
 
 import numpy as np
 
-from certify.certificate import certify_gains
-from certify.cli import emit, parse_gain_spec
-from certify.errors import InvalidInputError, VfcertError
-from certify.gainfile import load_gainset
-from certify.model import K
+from vfcert.certify.certificate import certify_gains
+from vfcert.certify.cli import emit, parse_gain_spec
+from vfcert.certify.gainfile import load_gainset
+from vfcert.certify.model import K
+from vfcert.cli import finite, positive
+from vfcert.errors import InvalidInputError, VfcertError
 from .api import simulate
 from .loop import LoopConfig
 from .result import check_l2
-from .scenarios import (PaperScenario, SinusoidScenario, StaticScenario, load_trajectory_csv,
-                        worst_case)
+from .scenarios import SCENARIOS, load_trajectory_csv, make_scenario
 
-__all__ = ["add_subcommands", "make_scenario"]
-
-
-def make_scenario(name, K_mat, duration=None, eps=0.02, trajectory=None):
-    if trajectory:
-        return load_trajectory_csv(trajectory)
-    d = 8.0 if duration is None else duration
-    if d <= 0:
-        raise InvalidInputError(f"duration must be positive, got {d:g}")
-    if name == "paper":
-        return PaperScenario(duration=d)
-    if name == "worst-case":
-        return worst_case(K_mat, eps=eps, duration=d)
-    if name == "sinusoid":
-        return SinusoidScenario(duration=d)
-    if name == "static":
-        return StaticScenario(duration=d)
-    raise InvalidInputError(f"unknown scenario {name!r}")
+__all__ = ["add_subcommands"]
 
 
 def cmd_simulate(args):
     if args.gains:
+        if args.kc or args.ke:
+            raise InvalidInputError("give either --gains FILE or --kc/--ke, not both")
         content, cert = load_gainset(args.gains)
         Kc, Ke, p_d = cert.K_c, cert.K_e, cert.p_d
     else:
@@ -43,13 +29,14 @@ def cmd_simulate(args):
             raise InvalidInputError("give --gains FILE or --kc SPEC --ke SPEC")
         Kc, Ke = parse_gain_spec(args.kc, "--kc"), parse_gain_spec(args.ke, "--ke")
         p_d = np.array(args.pd if args.pd else [0.0, 0.0, 1.0])
-        cert = None
         try:
             cert = certify_gains(Kc, Ke, p_d)
         except VfcertError:
             cert = None  # simulate anyway: nothing certified, no slack reported
-    sc = make_scenario(args.scenario, K(Kc, Ke, p_d), args.duration, eps=args.eps,
-                       trajectory=args.trajectory)
+    if args.trajectory:
+        sc = load_trajectory_csv(args.trajectory)
+    else:
+        sc = make_scenario(args.scenario, K(Kc, Ke, p_d), args.duration, eps=args.eps)
     cfg = LoopConfig(step=args.step, frame_rate=args.frame_rate, noise_px=args.noise or 0.0,
                      focal_length=args.focal_length,
                      image_size=tuple(args.image_size) if args.image_size else None)
@@ -67,27 +54,41 @@ def cmd_simulate(args):
         r.save(args.out)
         out["file"] = args.out
     rows = [(k, f"{v:.6g}" if isinstance(v, float) else v) for k, v in out.items()]
-    emit(out, args.json, rows)
+    emit(r.json_safe(out), args.json, rows)
     return 0 if r.ok else 3
 
 
-def add_subcommands(sub, pd_type):
-    p = sub.add_parser("simulate", help="simulate the nonlinear loop with the real camera")
-    p.add_argument("--gains", help="gain-set file")
-    p.add_argument("--kc", help="K_c SPEC (one number or six)")
-    p.add_argument("--ke", help="K_e SPEC (one number or six)")
-    p.add_argument("--pd", nargs=3, type=pd_type, metavar=("X", "Y", "Z"))
-    p.add_argument("--scenario", choices=("paper", "worst-case", "sinusoid", "static"), default="paper")
-    p.add_argument("--trajectory", help="CSV of t,x,y,z,rx,ry,rz or t,x,y,z,qw,qx,qy,qz")
-    p.add_argument("--frame-rate", type=pd_type, help="camera frame rate [Hz] (sampled-data mode)")
-    p.add_argument("--noise", type=pd_type, help="pixel noise sigma [px] (needs --frame-rate)")
-    p.add_argument("--duration", type=pd_type, help="seconds (default 8)")
-    p.add_argument("--eps", type=pd_type, default=0.02, help="worst-case twist size (default 0.02)")
-    p.add_argument("--focal-length", type=pd_type, default=800.0, help="lambda [px] (default 800)")
-    p.add_argument("--image-size", nargs=2, type=pd_type, metavar=("W", "H"),
+def add_subcommands(sub):
+    """Register ``simulate``."""
+    help_ = "simulate the nonlinear loop with the real camera and check (52) along the run"
+    p = sub.add_parser("simulate", help=help_, description=help_ + ".",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog="examples:\n  vfcert simulate --kc 24 --ke 2.4\n"
+                              "  vfcert simulate --gains gains.json --frame-rate 60 --json\n"
+                              "exit code 3: the run stopped (the reason is in the output)")
+    p.add_argument("--gains", metavar="FILE", help="gain-set file (instead of --kc/--ke)")
+    p.add_argument("--kc", metavar="SPEC", help="K_c: one number (k I6) or six diagonal entries [1/s]")
+    p.add_argument("--ke", metavar="SPEC", help="K_e: one number (k I6) or six diagonal entries [1/s]")
+    p.add_argument("--pd", nargs=3, type=finite, metavar=("X", "Y", "Z"),
+                   help="reference position p_d [m] (default 0 0 1)")
+    p.add_argument("--scenario", choices=tuple(SCENARIOS), default="paper",
+                   help="target motion: " + "; ".join(f"{k}: {v[1]}" for k, v in SCENARIOS.items())
+                        + " (default paper)")
+    p.add_argument("--trajectory", metavar="CSV",
+                   help="target poses from a CSV of t,x,y,z,rx,ry,rz or t,x,y,z,qw,qx,qy,qz [s, m, rad]")
+    p.add_argument("--frame-rate", type=positive, metavar="HZ",
+                   help="camera frame rate [Hz]: the image is sampled and the inputs held (ZOH); "
+                        "default: the paper's continuous-time loop")
+    p.add_argument("--noise", type=finite, metavar="PX", help="pixel noise sigma [px] (needs --frame-rate)")
+    p.add_argument("--duration", type=positive, metavar="S", help="simulated time [s] (default 8)")
+    p.add_argument("--eps", type=positive, default=0.02, metavar="EPS",
+                   help="worst-case twist size [m/s, rad/s] (default 0.02)")
+    p.add_argument("--focal-length", type=positive, default=800.0, metavar="PX",
+                   help="focal length lambda [px] (default 800)")
+    p.add_argument("--image-size", nargs=2, type=positive, metavar=("W", "H"),
                    help="finite image [px]: a feature leaving it stops the run")
-    p.add_argument("--step", type=pd_type, default=2e-3, help="integration step [s]")
-    p.add_argument("--out", help="save the run (FILE.npz + FILE.json)")
-    p.add_argument("--quiet", action="store_true")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--step", type=positive, default=2e-3, metavar="S", help="integration step [s] (default 0.002)")
+    p.add_argument("--out", metavar="FILE", help="save the run (FILE.npz + FILE.json)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=cmd_simulate)

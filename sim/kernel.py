@@ -3,22 +3,35 @@
 The scenario does not depend on the loop's state, so its pose and velocity are
 evaluated beforehand (vectorised) at every stage time; the integration itself,
 over all steps and batch items, then runs as machine code.  The arithmetic is
-that of :mod:`sim.loop` (which remains the readable reference and runs the
+that of :mod:`vfcert.sim.loop` (which remains the readable reference and runs the
 sampled-data mode); tests hold the two to 1e-12.
 
 References
 ----------
-.. [1] The paper, eqs. (5), (21), (22)-(23), (30)-(32), (46); DESIGN §2.
+.. [1] The paper, eqs. (5), (21), (22)-(23), (30)-(32), (46); docs/theory.rst *The closed loop*.
 """
 
 import numpy as np
 from numba import njit
 
-__all__ = ["run_rkmk4"]
+__all__ = ["run_rkmk4", "RECORD_LAYOUT", "RECORD_SLICES", "N_REC"]
 
-# record layout: e_c e_e e_e_meas e_r u_c u_e V_wo (6 each), storage (4), cond, z_min,
-# feature of z_min, orthogonality error of R_wc and R_bar, then f (2n)
-N_REC = 7 * 6 + 4 + 4
+# The record of one time step, named once: (name, width); the image coordinates f
+# (2n values) follow the fixed part.  vfcert.sim.loop reads the records by these names.
+RECORD_LAYOUT = (("e_c", 6), ("e_e", 6), ("e_e_meas", 6), ("e_r", 6), ("u_c", 6), ("u_e", 6),
+                 ("V_wo", 6), ("storage", 4), ("cond", 1), ("z_min", 1), ("z_min_feature", 1),
+                 ("orthogonality_error", 1))
+RECORD_SLICES = {}
+_offset = 0
+for _name, _width in RECORD_LAYOUT:
+    RECORD_SLICES[_name] = (_offset, _offset + _width)
+    _offset += _width
+N_REC = _offset
+# offsets as module constants: numba folds them into the compiled code
+R_EC, R_EE, R_EEM, R_ER = (RECORD_SLICES[k][0] for k in ("e_c", "e_e", "e_e_meas", "e_r"))
+R_UC, R_UE, R_V, R_STORE = (RECORD_SLICES[k][0] for k in ("u_c", "u_e", "V_wo", "storage"))
+R_COND, R_ZMIN, R_ZARG, R_ORTH = (RECORD_SLICES[k][0] for k in ("cond", "z_min", "z_min_feature",
+                                                               "orthogonality_error"))
 STOP_BEHIND, STOP_ESTIMATE_BEHIND, STOP_RANK, STOP_DIVERGED = 1, 2, 3, 4
 
 
@@ -223,19 +236,19 @@ def _evaluate(pwo, Rwo, V, Rc, pc, Rb, pb, KcB, Ke, pd, Rd, po, lam, rec):
         e2 += ec[a] * ec[a] + ee[a] * ee[a]
     dq = np.array([e2, V[0] ** 2 + V[1] ** 2 + V[2] ** 2 + V[3] ** 2 + V[4] ** 2 + V[5] ** 2])
     if rec.shape[0] > 0:
-        rec[0:6], rec[6:12], rec[12:18] = ec, ee, ee_meas
-        rec[18:21] = p - pd
-        rec[21:24] = _vee_sk(_mm(R, Rd.T.copy()))
-        rec[24:30], rec[30:36], rec[36:42] = uc, ue, V
-        rec[42] = 0.5 * (ec[0] ** 2 + ec[1] ** 2 + ec[2] ** 2)
-        rec[43] = 0.5 * (3.0 - Rec[0, 0] - Rec[1, 1] - Rec[2, 2])
-        rec[44] = 0.5 * (ee[0] ** 2 + ee[1] ** 2 + ee[2] ** 2)
-        rec[45] = 0.5 * (3.0 - Ree[0, 0] - Ree[1, 1] - Ree[2, 2])
+        rec[R_EC:R_EC + 6], rec[R_EE:R_EE + 6], rec[R_EEM:R_EEM + 6] = ec, ee, ee_meas
+        rec[R_ER:R_ER + 3] = p - pd
+        rec[R_ER + 3:R_ER + 6] = _vee_sk(_mm(R, Rd.T.copy()))
+        rec[R_UC:R_UC + 6], rec[R_UE:R_UE + 6], rec[R_V:R_V + 6] = uc, ue, V
+        rec[R_STORE] = 0.5 * (ec[0] ** 2 + ec[1] ** 2 + ec[2] ** 2)
+        rec[R_STORE + 1] = 0.5 * (3.0 - Rec[0, 0] - Rec[1, 1] - Rec[2, 2])
+        rec[R_STORE + 2] = 0.5 * (ee[0] ** 2 + ee[1] ** 2 + ee[2] ** 2)
+        rec[R_STORE + 3] = 0.5 * (3.0 - Ree[0, 0] - Ree[1, 1] - Ree[2, 2])
         w = np.linalg.eigvalsh(JtJ)
-        rec[46] = np.sqrt(w[5] / max(w[0], 1e-300))
-        rec[47] = zmin
-        rec[48] = zarg
-        rec[49] = max(_orth_err(Rc), _orth_err(Rb))
+        rec[R_COND] = np.sqrt(w[5] / max(w[0], 1e-300))
+        rec[R_ZMIN] = zmin
+        rec[R_ZARG] = zarg
+        rec[R_ORTH] = max(_orth_err(Rc), _orth_err(Rb))
     return dpc, wRc, dpb, wRb, dq
 
 
@@ -265,9 +278,9 @@ def run_rkmk4(t, k_begin, k_end, P0, R0, V0, Pm, Rm, Vm, P1, R1, V1, Rc, pc, Rb,
             integ[i, k, 0], integ[i, k, 1] = q[0], q[1]
             e2 = k1[4][0]
             code[i] = 0
-            if not (r[47] > 0):
+            if not (r[R_ZMIN] > 0):
                 code[i] = STOP_BEHIND
-            elif not (r[46] <= cond_max):
+            elif not (r[R_COND] <= cond_max):
                 code[i] = STOP_RANK
             elif not (e2 <= err_max * err_max):
                 code[i] = STOP_DIVERGED

@@ -14,7 +14,7 @@ exponentials.
 
 References
 ----------
-.. [1] The paper, eqs. (5), (21), (32), (33)-(36), (41), (46); DESIGN §2.
+.. [1] The paper, eqs. (5), (21), (32), (33)-(36), (41), (46); docs/theory.rst *The closed loop*.
 """
 
 from dataclasses import dataclass, field
@@ -22,10 +22,11 @@ import math
 
 import numpy as np
 
-from certify.errors import InvalidInputError
-from certify.model import B, as_pose_position
+from vfcert.errors import InvalidInputError
+from vfcert.certify.model import B
+from vfcert.validate import as_pose_position
 from .camera import feature_points_camera, grid_features, measured_estimation_error, project
-from .se3 import dexp_inv, e_R, exp, left_jacobian, phi
+from vfcert.lie import dexp_inv, e_R, exp, left_jacobian, phi
 
 __all__ = ["LoopConfig", "simulate_arrays"]
 
@@ -54,7 +55,7 @@ class LoopConfig:
     seed : int
         Noise seed.
     compiled : bool
-        Run the continuous-time loop in the compiled kernel (:mod:`sim.kernel`);
+        Run the continuous-time loop in the compiled kernel (:mod:`vfcert.sim.kernel`);
         False runs this module's numpy code, the reference (same numbers to 1e-12).
     """
 
@@ -236,7 +237,7 @@ def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=
     ``records[name]`` has shape (N, T, ...); ``integrals`` (N, T, 2) holds the
     running ``int |e|^2`` and ``int |V_wo|^2``; ``stop[i]`` is ``(index, reason)``
     or None.  Items that stop are frozen; their records after the stop are cut
-    by the caller.  The continuous-time loop runs in :mod:`sim.kernel` unless
+    by the caller.  The continuous-time loop runs in :mod:`vfcert.sim.kernel` unless
     ``compiled=False`` (this module's numpy code, the reference).
     """
     K_c, K_e = np.asarray(K_c, dtype=float), np.asarray(K_e, dtype=float)
@@ -346,8 +347,8 @@ def _held_step(loop, Rc, pc, Rb, pb, q, ev, h, t, alive):
 
 
 def _simulate_compiled(loop, Rc, pc, Rb, pb, progress):
-    """Continuous-time run of the whole batch in one compiled call (sim.kernel)."""
-    from .kernel import N_REC, run_rkmk4
+    """Continuous-time run of the whole batch in one compiled call (vfcert.sim.kernel)."""
+    from .kernel import N_REC, RECORD_SLICES, run_rkmk4
     sc, cfg, N = loop.sc, loop.cfg, loop.N
     t = _time_grid(sc.duration, cfg.step, sc.breakpoints)
     mid = 0.5 * (t[:-1] + t[1:])
@@ -383,14 +384,13 @@ def _simulate_compiled(loop, Rc, pc, Rb, pb, progress):
         if stop_idx[i] >= 0 and (k_img is None or stop_idx[i] <= k_img):
             k = int(stop_idx[i])
             r = rec[i, k]
-            stop[i] = (k, _stop_text(kinds[int(code[i])], t[k], k=int(r[48]), c=r[46],
-                                     e=float(np.sqrt(np.sum(r[:12] ** 2)))))
+            e = np.concatenate([r[slice(*RECORD_SLICES["e_c"])], r[slice(*RECORD_SLICES["e_e"])]])
+            stop[i] = (k, _stop_text(kinds[int(code[i])], t[k], k=int(r[RECORD_SLICES["z_min_feature"][0]]),
+                                     c=r[RECORD_SLICES["cond"][0]], e=float(np.sqrt(np.sum(e ** 2)))))
         elif k_img is not None:
             stop[i] = (k_img, _stop_text("image", t[k_img],
                                          k=_worst_image_feature(rec[i, k_img, N_REC:], cfg.image_size)))
-    names = [("e_c", 0, 6), ("e_e", 6, 12), ("e_e_meas", 12, 18), ("e_r", 18, 24), ("u_c", 24, 30),
-             ("u_e", 30, 36), ("V_wo", 36, 42), ("storage", 42, 46), ("cond", 46, 47), ("z_min", 47, 48),
-             ("orthogonality_error", 49, 50)]
-    records = {name: rec[:, :, a:b] if b - a > 1 else rec[:, :, a] for name, a, b in names}
+    records = {name: rec[:, :, a:b] if b - a > 1 else rec[:, :, a]
+               for name, (a, b) in RECORD_SLICES.items() if name in _RECORD}
     records["f"] = rec[:, :, N_REC:]
     return t, records, integ, stop

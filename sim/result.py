@@ -2,7 +2,7 @@
 
 References
 ----------
-.. [1] The paper, eq. (52); DESIGN §4-5.
+.. [1] The paper, eq. (52); docs/theory.rst.
 """
 
 from dataclasses import dataclass, field
@@ -13,10 +13,25 @@ import os
 
 import numpy as np
 
-from certify.errors import InvalidInputError
-from certify.gainfile import atomic_write
+from vfcert.errors import InvalidInputError, MissingDependencyError
+from vfcert.io import atomic_write
 
-__all__ = ["SimResult", "L2Check", "check_l2", "summarise"]
+__all__ = ["SimResult", "L2Check", "check_l2", "summarise", "json_safe"]
+
+
+def json_safe(obj):
+    """``obj`` with every non-finite float replaced by None (strict JSON), recursively."""
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist())
+    return obj
 
 
 @dataclass(frozen=True)
@@ -54,16 +69,100 @@ class SimResult:
     def ok(self):
         return self.status == "ok"
 
+    json_safe = staticmethod(json_safe)
+
+    def to_dict(self):
+        """Everything as JSON-ready lists (strict: a non-finite number becomes None)."""
+        return json_safe({"t": self.t, "series": {k: np.asarray(v) for k, v in self.series.items()},
+                          "summary": self.summary, "status": self.status, "params": self.params})
+
+    @classmethod
+    def from_dict(cls, d, source="<dict>"):
+        """Inverse of :meth:`to_dict`; every missing or mistyped field is named."""
+        if not isinstance(d, dict):
+            raise InvalidInputError(f"{source}: a simulation run must be an object")
+        for key, kind in (("t", list), ("series", dict), ("summary", dict), ("status", str)):
+            if not isinstance(d.get(key), kind):
+                raise InvalidInputError(f"{source}: field {key!r} must be a {kind.__name__}")
+        try:
+            t = np.array(d["t"], dtype=float)
+            series = {k: np.array(v, dtype=float) for k, v in d["series"].items()}
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"{source}: field 't' or 'series' holds something that is not a number") from None
+        for k, v in series.items():
+            if v.shape[:1] != t.shape:
+                raise InvalidInputError(f"{source}: series {k!r} has {v.shape[:1]} samples, t has {t.shape}")
+        return cls(t=t, series=series, summary=d["summary"], status=d["status"],
+                   params=d.get("params") or {})
+
+    def to_pandas(self):
+        """The series as a pandas DataFrame indexed by t, one named column per component.
+
+        Columns: ``e_c_px ... e_c_wz``, ``e_e_*``, ``e_e_meas_*``, ``e_r_*``, ``u_c_*``,
+        ``u_e_*``, ``V_wo_*`` (translation x, y, z then rotation x, y, z),
+        ``storage_p_ec, storage_phi_ec, storage_p_ee, storage_phi_ee``, ``int_e2``,
+        ``int_w2``, ``cond``, ``z_min``, ``orthogonality_error``, ``f1_x, f1_y, ...``.
+        """
+        try:
+            import pandas as pd
+        except ImportError:
+            raise MissingDependencyError("pandas", "SimResult.to_pandas", extra="pandas") from None
+        comps = ("px", "py", "pz", "wx", "wy", "wz")
+        cols = {}
+        for name, v in self.series.items():
+            v = np.asarray(v)
+            if name == "integrals":
+                cols["int_e2"], cols["int_w2"] = v[:, 0], v[:, 1]
+            elif name == "storage":
+                for j, c in enumerate(("p_ec", "phi_ec", "p_ee", "phi_ee")):
+                    cols[f"storage_{c}"] = v[:, j]
+            elif name == "f":
+                for j in range(v.shape[1]):
+                    cols[f"f{j // 2 + 1}_{'xy'[j % 2]}"] = v[:, j]
+            elif v.ndim == 2 and v.shape[1] == 6:
+                for j, c in enumerate(comps):
+                    cols[f"{name}_{c}"] = v[:, j]
+            else:
+                cols[name] = v.reshape(len(self.t), -1)[:, 0]
+        return pd.DataFrame(cols, index=pd.Index(self.t, name="t"))
+
+    def plot(self, ax=None):
+        """Norm of the true error ``e = [e_c; e_e]`` over time, on ``ax`` (or a new figure).
+
+        The user's matplotlib backend is never changed; returns the axes.
+        """
+        if ax is None:
+            from matplotlib.figure import Figure
+            ax = Figure(figsize=(6.4, 3.2), layout="constrained").subplots()
+        e = np.concatenate([self.series["e_c"], self.series["e_e"]], axis=1)
+        ax.plot(self.t, np.linalg.norm(e, axis=1), lw=1.2, label="‖e‖")
+        ax.set_xlabel("t [s]"), ax.set_ylabel("‖e‖"), ax.grid(alpha=0.3)
+        ax.set_title(f"{self.params.get('scenario', {}).get('name', 'run')}: {self.status}", fontsize="medium")
+        return ax
+
+    def __repr__(self):
+        s = self.summary
+        g = s.get("empirical_gain")
+        return (f"SimResult({self.params.get('scenario', {}).get('name', 'run')}, status={self.status!r}, "
+                f"t = 0..{self.t[-1]:.4g} s, empirical_gain={'n/a' if g is None else f'{g:.4g}'}, "
+                f"final_error={s.get('final_error', float('nan')):.3g})")
+
+    def _repr_html_(self):
+        from html import escape
+        rows = "".join(f"<tr><td>{escape(str(k))}</td><td>{escape(f'{v:.6g}' if isinstance(v, float) else str(v))}</td></tr>"
+                       for k, v in {"status": self.status, **self.summary}.items())
+        return f"<table><caption>simulation run</caption>{rows}</table>"
+
     def save(self, path):
         """``path.npz`` (series) and ``path.json`` (summary, status, parameters), atomically."""
         path = os.fspath(path)
         base = path[:-4] if path.endswith(".npz") else path
-        meta = {"summary": self.summary, "status": self.status, "params": self.params}
+        meta = json_safe({"summary": self.summary, "status": self.status, "params": self.params})
         buf = io.BytesIO()
-        np.savez_compressed(buf, t=self.t, meta=np.array(json.dumps(meta, default=float)),
+        np.savez_compressed(buf, t=self.t, meta=np.array(json.dumps(meta, allow_nan=False)),
                             **{f"series_{k}": v for k, v in self.series.items()})
         atomic_write(base + ".npz", buf.getvalue(), mode="wb")
-        atomic_write(base + ".json", json.dumps(meta, indent=2, default=float) + "\n")
+        atomic_write(base + ".json", json.dumps(meta, indent=2, allow_nan=False) + "\n")
         return base + ".npz"
 
     @classmethod
@@ -75,8 +174,8 @@ class SimResult:
                 t = z["t"]
         except (OSError, KeyError, ValueError) as exc:
             raise InvalidInputError(f"{path}: not a vfcert simulation result ({exc})") from None
-        return cls(t=t, series=series, summary=meta["summary"], status=meta["status"],
-                   params=meta.get("params", {}))
+        return cls.from_dict({"t": t.tolist(), "series": {k: v.tolist() for k, v in series.items()},
+                              **meta}, os.fspath(path))
 
 
 def _settling_time(t, e_norm, t_stop, rel=0.02, floor=1e-3):
@@ -117,7 +216,7 @@ def check_l2(result, certificate, kind="theorem2"):
     Parameters
     ----------
     result : SimResult
-    certificate : certify.Certificate
+    certificate : vfcert.certify.Certificate
     kind : {"theorem2", "tight"}
         Theorem 2's V (alpha = 1) or the weighted ``V_alpha`` of the tight certificate.
 

@@ -7,7 +7,7 @@ integrator can split there.
 
 References
 ----------
-.. [1] The paper, Section 6; DESIGN §4-5.
+.. [1] The paper, Section 6; docs/theory.rst.
 """
 
 from dataclasses import dataclass
@@ -15,10 +15,11 @@ import csv
 
 import numpy as np
 
-from certify.errors import InvalidInputError
-from .se3 import exp, right_jacobian, se3_exp, se3_log
+from vfcert.errors import InvalidInputError
+from vfcert.validate import as_positive
+from vfcert.lie import exp, right_jacobian, se3_exp, se3_log
 
-__all__ = ["Scenario", "PaperScenario", "ConstantTwistScenario", "SinusoidScenario",
+__all__ = ["SCENARIOS", "make_scenario", "Scenario", "PaperScenario", "ConstantTwistScenario", "SinusoidScenario",
            "StaticScenario", "TrajectoryScenario", "worst_case_direction", "worst_case",
            "load_trajectory_csv"]
 
@@ -46,7 +47,7 @@ class Scenario:
 
 @dataclass
 class PaperScenario(Scenario):
-    """Section 6: sinusoidal motion on 0 <= t < 4, static on 4 <= t <= 8 (DESIGN §5)."""
+    """Section 6: sinusoidal motion on 0 <= t < 4, static on 4 <= t <= 8 (docs/theory.rst *The Section 6 scenario*)."""
 
     duration: float = 8.0
     name = "paper"
@@ -119,8 +120,9 @@ class ConstantTwistScenario(Scenario):
 
 
 def worst_case_direction(K_mat):
-    """Top right singular vector of ``K^-1 E0`` and the gain it attains (DESIGN §4)."""
-    from certify.model import E0
+    """Top right singular vector of ``K^-1 E0`` and the gain it attains (docs/theory.rst *The linear floor*)."""
+    from vfcert.certify.model import E0
+    K_mat = np.asarray(K_mat, dtype=float)
     U, s, Vt = np.linalg.svd(np.linalg.solve(K_mat, E0()))
     v = Vt[0]
     return (v if v[np.argmax(np.abs(v))] > 0 else -v), float(s[0])
@@ -242,3 +244,44 @@ def _is_number(s):
         return True
     except ValueError:
         return False
+
+
+def _needs_K(name, K_mat):
+    if K_mat is None:
+        raise InvalidInputError(f"scenario {name!r} depends on the gains: give K_mat (the K of (47))")
+    return np.asarray(K_mat, dtype=float)
+
+
+# name -> (factory(K_mat, duration, eps), one-line description): the one table the
+# command line, the report and the notebook API share
+SCENARIOS = {
+    "paper": (lambda K_mat, duration, eps: PaperScenario(duration=duration),
+              "Section 6: sinusoidal target motion for 4 s, then at rest"),
+    "worst-case": (lambda K_mat, duration, eps: worst_case(_needs_K("worst-case", K_mat), eps=eps,
+                                                           duration=duration),
+                   "constant target twist eps v1, v1 the top right singular vector of K^-1 E0"),
+    "sinusoid": (lambda K_mat, duration, eps: SinusoidScenario(duration=duration),
+                 "translation 0.1 sin(pi t) along x, fixed rotation"),
+    "static": (lambda K_mat, duration, eps: StaticScenario(duration=duration),
+               "the target at rest at the paper's final pose (Theorem 1's setting)"),
+}
+
+
+def make_scenario(name="paper", K_mat=None, duration=None, eps=0.02):
+    """A scenario from :data:`SCENARIOS` by name.
+
+    Parameters
+    ----------
+    name : str
+    K_mat : array_like (12, 12) or (N, 12, 12), optional
+        The closed-loop K (47); needed by ``worst-case``.
+    duration : float | None
+        Seconds (default 8).
+    eps : float
+        Size of the worst-case twist (> 0).
+    """
+    if name not in SCENARIOS:
+        raise InvalidInputError(f"unknown scenario {name!r}; choose one of {', '.join(SCENARIOS)}")
+    duration = 8.0 if duration is None else as_positive(duration, "duration [s]")
+    eps = as_positive(eps, "eps (worst-case twist size)")
+    return SCENARIOS[name][0](K_mat, duration, eps)

@@ -4,15 +4,16 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from certify import certify_gains, gamma_theorem2, K, P
-from certify.certificate import (gamma_tight_for_alpha, tight_lmi)
-from certify.errors import NotCertifiableError, InvalidInputError
-from certify.model import hat, vee, E0
+from vfcert.certify import certify_gains, gamma_theorem2, K, P
+from vfcert.certify.certificate import (gamma_tight_for_alpha, tight_lmi)
+from vfcert.errors import NotCertifiableError, InvalidInputError
+from vfcert.certify.model import E0
+from vfcert.lie import hat, vee
 from conftest import PAPER_PD, PAPER_GAINS, random_rotation
 
 I6 = np.eye(6)
 
-# Exact minima of gamma with P(gamma) >= 0 at p_d = [0, 0, 1] (closed form of DESIGN §3,
+# Exact minima of gamma with P(gamma) >= 0 at p_d = [0, 0, 1] (closed form of docs/theory.rst,
 # 2/s = 1/k_e + 1/(k_c (3 - sqrt 5)/2 - 1/2)); the paper rounds them up to 0.61 and 0.21.
 EXACT = {(24.0, 2.4): 0.6020290851506674, (72.0, 24.0): 0.20239244407704157}
 
@@ -79,7 +80,7 @@ def test_closed_form_against_sdp_and_bisection(rng):
         Km = K(kc * I6, ke * I6, p)
         D = cp.hstack([np.zeros(6), 0.5 * s * np.ones(6)])
         prob = cp.Problem(cp.Maximize(s), [Km - 0.5 * np.diag(np.r_[np.ones(6), np.zeros(6)]) - cp.diag(D) >> 0])
-        from certify.solver import solve_clarabel
+        from vfcert.certify.solver import solve_clarabel
         assert solve_clarabel(prob, "plain SDP")["status"] == cp.OPTIMAL
         assert 1 / np.sqrt(s.value - 1) == pytest.approx(g, rel=1e-6)
         # bisection on the smallest eigenvalue

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from certify import gamma_theorem2
-from certify.design import Limits, design, check_limits
-from certify.errors import InfeasibleLimitsError, InvalidInputError, NotCertifiableError
-from certify.model import K
+from vfcert.certify import gamma_theorem2
+from vfcert.certify import Limits, design, check_limits
+from vfcert.errors import InfeasibleLimitsError, InvalidInputError, NotCertifiableError
+from vfcert.certify.model import K
 from conftest import PAPER_PD
 
 I6 = np.eye(6)
@@ -106,8 +106,8 @@ def test_lower_bounds_hold():
     ("solver_error", "SolverError", "not optimal"),
 ])
 def test_every_non_optimal_status_is_a_specific_error(status, cls, msg):
-    import certify.errors as errors
-    from certify.solver import status_error
+    import vfcert.errors as errors
+    from vfcert.certify.solver import status_error
     exc = status_error(status, "theorem2 design")
     assert type(exc).__name__ == cls and isinstance(exc, errors.SolverError)
     assert msg in str(exc) and exc.status == status

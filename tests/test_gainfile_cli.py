@@ -8,10 +8,10 @@ import sys
 import numpy as np
 import pytest
 
-from certify.design import Limits, design
-from certify.errors import GainFileError
-from certify.gainfile import gainset_content, load_gainset, save_gainset, canonical_sha256
-from reports.cli import main
+from vfcert.certify import Limits, design
+from vfcert.errors import GainFileError
+from vfcert.certify.gainfile import gainset_content, load_gainset, save_gainset, canonical_sha256
+from vfcert.cli import main
 from conftest import PAPER_PD
 
 
@@ -97,7 +97,7 @@ def test_sweep_command(tmp_path, capsys):
     rows = out.read_text().splitlines()
     assert len(rows) == 1 + 4
     gam = [float(r.split(",")[3]) for r in rows[1:]]
-    from certify import gamma_theorem2
+    from vfcert.certify import gamma_theorem2
     x, y, z = (float(v) for v in rows[1].split(",")[:3])
     assert gam[0] == pytest.approx(gamma_theorem2(24 * np.eye(6), 2.4 * np.eye(6), [x, y, z]), rel=1e-6)
 
@@ -118,7 +118,7 @@ def test_cli_errors_one_line_exit_2(tmp_path, argv, msg):
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
     argv = [str(tmp_path / "o.json") if a == "OUT" else str(bad) if a == "UNREADABLE" else a for a in argv]
-    proc = subprocess.run([sys.executable, "-m", "reports.cli", *argv], capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, "-m", "vfcert", *argv], capture_output=True, text=True,
                           cwd=tmp_path, env={**os.environ, "PYTHONPATH": os.getcwd()})
     assert proc.returncode == 2
     err = proc.stderr.strip().splitlines()

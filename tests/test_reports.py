@@ -9,10 +9,10 @@ import numpy as np
 from markupsafe import escape
 import pytest
 
-from certify import certify_gains
-from reports.fmt import fmt, summary_table
-from reports.render import render_html, render_pdf
-from reports.study import Study, run_study
+from vfcert.certify import certify_gains
+from vfcert.reports.fmt import fmt, summary_table
+from vfcert.reports.render import render_html, render_pdf
+from vfcert.reports.study import Study, run_study
 from conftest import PAPER_PD
 
 N_FIGURES = 8
@@ -67,13 +67,13 @@ def test_load_rerenders_the_same_table(built, tmp_path):
     study, out, _, _ = built
     again = Study.load(out / "results.json")
     assert summary_table(again) == summary_table(study)
-    from reports.cli import main
+    from vfcert.cli import main
     assert main(["report", "--load", str(out / "results.json"), "--out", str(tmp_path), "--format", "html", "--quiet"]) == 0
     assert (tmp_path / "report.html").exists() and not (tmp_path / "report.pdf").exists()
 
 
 def test_report_errors(tmp_path, capsys):
-    from reports.cli import main
+    from vfcert.cli import main
     bad = tmp_path / "r.json"
     bad.write_text("{}")
     assert main(["report", "--load", str(bad), "--out", str(tmp_path / "o")]) == 2

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from scipy.linalg import expm, logm
 
-from certify import certify_gains, K
-from certify.errors import InvalidInputError
-from sim import (LoopConfig, PaperScenario, StaticScenario, check_l2, simulate, simulate_batch,
+from vfcert.certify import certify_gains, K
+from vfcert.errors import InvalidInputError
+from vfcert.sim import (LoopConfig, PaperScenario, StaticScenario, check_l2, simulate, simulate_batch,
                  worst_case, load_trajectory_csv)
-from sim.se3 import exp, log, hat, right_jacobian, dexp_inv, left_jacobian, se3_exp, se3_log
+from vfcert.lie import exp, log, hat, right_jacobian, dexp_inv, left_jacobian, se3_exp, se3_log
 from conftest import PAPER_PD
 
 I6 = np.eye(6)
@@ -62,7 +62,7 @@ def test_paper_scenario_satisfies_52_for_both_gain_sets(paper_runs):
         for kind in ("theorem2", "tight"):
             chk = check_l2(r, c, kind)
             assert chk.holds and chk.min_slack > 0
-        # V(0) = phi(R_ee(0)) with R_ee(0) = R_wo(0) (DESIGN §5)
+        # V(0) = phi(R_ee(0)) with R_ee(0) = R_wo(0) (docs/theory.rst *The Section 6 scenario*)
         assert r.summary["V0"] == pytest.approx(0.5 * (3 - np.trace(exp(np.pi / 8 * np.array([0, 1, 1.0])))), rel=1e-12)
         assert r.summary["int_w2"] == pytest.approx(paper_runs[0].summary["int_w2"], rel=1e-12)
     # the higher gains track better (Fig. 7)
@@ -89,7 +89,7 @@ def test_theorem1_static_target_converges():
 
 @pytest.mark.parametrize("kc,ke,rel", [(24, 2.4, 0.06), (72, 24, 0.015)])
 def test_worst_case_approaches_gamma_linear_from_below(kc, ke, rel):
-    # the constant twist eps v1 drives e towards K^-1 E0 w (DESIGN §4): the running ratio
+    # the constant twist eps v1 drives e towards K^-1 E0 w (docs/theory.rst *The linear floor*): the running ratio
     # rises towards gamma_linear and stays below the certificate
     Kc, Ke = kc * I6, ke * I6
     c = certify_gains(Kc, Ke, PAPER_PD)
@@ -124,14 +124,14 @@ def test_trajectory_csv_rejects_malformed(tmp_path):
 
 def test_result_round_trip(tmp_path, paper_runs):
     path = paper_runs[0].save(tmp_path / "run.npz")
-    from sim import SimResult
+    from vfcert.sim import SimResult
     back = SimResult.load(path)
     assert back.summary == paper_runs[0].summary
     np.testing.assert_array_equal(back.series["e_c"], paper_runs[0].series["e_c"])
 
 
 def test_compiled_kernel_matches_numpy_reference():
-    from sim.loop import simulate_arrays
+    from vfcert.sim.loop import simulate_arrays
     Kc = np.stack([24 * I6, np.diag([30, 40, 50, 20, 25, 35.0])])
     Ke = np.stack([2.4 * I6, np.diag([5, 6, 7, 8, 8, 8.0])])
     args = (Kc, Ke, [0.05, 0.0, 0.9], PaperScenario(duration=1.0), LoopConfig(step=4e-3))
@@ -145,7 +145,7 @@ def test_compiled_kernel_matches_numpy_reference():
 
 
 def test_compiled_and_reference_agree_on_a_stop():
-    from sim.loop import simulate_arrays
+    from vfcert.sim.loop import simulate_arrays
     args = (np.stack([400 * I6]), np.stack([400 * I6]), PAPER_PD, PaperScenario(duration=1.0),
             LoopConfig(step=2e-2))
     s1 = simulate_arrays(*args)[3][0]
@@ -176,7 +176,7 @@ def test_world_frame_integration_agrees_with_relative_model_11():
     p' = -v_c + hat(p) w_c + R v_wo, R' = -hat(w_c) R + R hat(w_wo) with the run's own
     recorded inputs (linear in t between samples, so the agreement is O(h^2)).
     """
-    from sim.se3 import exp as so3_exp, e_R
+    from vfcert.lie import exp as so3_exp, e_R
     h = 1e-3
     r = simulate(24 * I6, 2.4 * I6, PAPER_PD, PaperScenario(duration=1.0), LoopConfig(step=h))
     uc, V, er = r.series["u_c"], r.series["V_wo"], r.series["e_r"]
@@ -224,7 +224,7 @@ def test_feature_leaving_a_finite_image_stops_the_run(compiled):
 
 def test_simulate_cli_json_and_errors(tmp_path, capsys):
     import json
-    from reports.cli import main
+    from vfcert.cli import main
     assert main(["simulate", "--kc", "24", "--ke", "2.4", "--duration", "1", "--step", "4e-3",
                  "--quiet", "--json", "--out", str(tmp_path / "run.npz")]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -233,4 +233,6 @@ def test_simulate_cli_json_and_errors(tmp_path, capsys):
     assert (tmp_path / "run.npz").exists() and (tmp_path / "run.json").exists()
     assert main(["simulate", "--kc", "24", "--ke", "2.4", "--noise", "1", "--quiet"]) == 2
     assert "frame rate" in capsys.readouterr().err
-    assert main(["simulate", "--kc", "24", "--ke", "2.4", "--image-size", "0", "10", "--quiet"]) == 2
+    with pytest.raises(SystemExit) as exit_:  # refused by the parser, before any work
+        main(["simulate", "--kc", "24", "--ke", "2.4", "--image-size", "0", "10", "--quiet"])
+    assert exit_.value.code == 2

@@ -1,0 +1,71 @@
+"""vfcert: certify, design and validate the L2-gain of passivity-based 3-D visual feedback control.
+
+The notebook API is at the top::
+
+    import vfcert
+    cert = vfcert.certify_gains(24, 2.4, [0, 0, 1])     # gains: k, six numbers or 6x6
+    d = vfcert.design([0, 0, 1], "diagonal", vfcert.Limits(kc_max=100, ke_max=100, rate_max=60))
+    d.save("gains.json")                               # .json .yaml .mat .csv .npz
+    run = vfcert.simulate(d.certificate.K_c, d.certificate.K_e, [0, 0, 1])  # paper scenario
+    run.plot()
+
+Subpackages: :mod:`vfcert.certify` (certificates, design, gain-set files),
+:mod:`vfcert.sim` (the nonlinear loop with the real camera), :mod:`vfcert.reports`
+(the study, figures, HTML and PDF); the bottom layer that both use is
+:mod:`vfcert.lie`, :mod:`vfcert.errors`, :mod:`vfcert.io` and :mod:`vfcert.validate`.
+Names are imported on first use, so ``import vfcert`` stays fast.
+"""
+
+from importlib import import_module
+
+from vfcert._version import __version__
+from vfcert.errors import (GainFileError, InfeasibleLimitsError, InvalidInputError,
+                           MissingDependencyError, NotCertifiableError, SolverError, VfcertError)
+
+# name -> module that defines it (imported lazily, PEP 562)
+_LAZY = {
+    "certify_gains": "vfcert.certify.certificate",
+    "Certificate": "vfcert.certify.certificate",
+    "gamma_theorem2": "vfcert.certify.certificate",
+    "gamma_linear": "vfcert.certify.certificate",
+    "design": "vfcert.certify.design",
+    "Design": "vfcert.certify.verify",
+    "Limits": "vfcert.certify.limits",
+    "GainSet": "vfcert.certify.gainfile",
+    "load_gainset": "vfcert.certify.gainfile",
+    "save_gainset": "vfcert.certify.gainfile",
+    "sweep": "vfcert.certify.sweep",
+    "simulate": "vfcert.sim.api",
+    "simulate_batch": "vfcert.sim.api",
+    "LoopConfig": "vfcert.sim.loop",
+    "SimResult": "vfcert.sim.result",
+    "check_l2": "vfcert.sim.result",
+    "SCENARIOS": "vfcert.sim.scenarios",
+    "make_scenario": "vfcert.sim.scenarios",
+    "PaperScenario": "vfcert.sim.scenarios",
+    "ConstantTwistScenario": "vfcert.sim.scenarios",
+    "SinusoidScenario": "vfcert.sim.scenarios",
+    "StaticScenario": "vfcert.sim.scenarios",
+    "worst_case": "vfcert.sim.scenarios",
+    "load_trajectory_csv": "vfcert.sim.scenarios",
+    "Study": "vfcert.reports.study",
+    "run_study": "vfcert.reports.study",
+    "render_html": "vfcert.reports.render",
+    "render_pdf": "vfcert.reports.render",
+}
+
+__all__ = ["__version__", "VfcertError", "InvalidInputError", "NotCertifiableError", "SolverError",
+           "InfeasibleLimitsError", "GainFileError", "MissingDependencyError", *_LAZY]
+
+
+def __getattr__(name):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'vfcert' has no attribute {name!r}")
+    value = getattr(import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

@@ -1,0 +1,7 @@
+"""``python -m vfcert``: the same command line as ``vfcert``."""
+
+import sys
+
+from vfcert.cli import main
+
+sys.exit(main())

@@ -1,0 +1,99 @@
+"""The ``vfcert`` command: one parser, subcommands registered by each subpackage.
+
+Exit codes follow :mod:`vfcert.errors`: 0 done, 2 a user error (one line on
+stderr), 3 a simulation that stopped (the diagnosis in the output), 1 a bug
+(one line; the traceback with ``--debug``).
+"""
+
+import argparse
+import math
+import os
+import sys
+import traceback
+
+from vfcert._version import __version__
+from vfcert.errors import VfcertError
+
+__all__ = ["main", "build_parser", "finite", "positive"]
+
+EXAMPLES = """examples:
+  vfcert gamma --pd 0 0 1 --kc 24 --ke 2.4
+  vfcert design --pd 0 0 1 --structure diagonal --kc-max 100 --ke-max 100 --rate-max 60 --out g.json
+  vfcert check g.json
+  vfcert simulate --gains g.json --frame-rate 60
+  vfcert report                       # the paper's study as HTML and PDF in vfcert-report/
+"""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, no usage dump
+        sub = self.prog.split()[-1] if " " in self.prog else None
+        sys.stderr.write(f"vfcert: error: {message}" + (f" (see vfcert {sub} --help)\n" if sub else "\n"))
+        sys.exit(2)
+
+
+def finite(text):
+    """argparse type: a finite real number."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return v
+
+
+def positive(text):
+    """argparse type: a finite number > 0."""
+    v = finite(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return v
+
+
+def build_parser():
+    """The whole command line; each subpackage adds its subcommands."""
+    from vfcert.certify.cli import add_subcommands as add_certify
+    from vfcert.reports.report_cli import add_subcommands as add_report
+    from vfcert.sim.cli import add_subcommands as add_sim
+    parser = _Parser(prog="vfcert", epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter,
+                     description="Certify, design and validate the L2-gain of passivity-based 3-D "
+                                 "visual feedback control.")
+    parser.add_argument("--version", action="version", version=f"vfcert {__version__}")
+    parser.add_argument("--debug", action="store_true",
+                        help="on an internal error, print the traceback")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
+                                metavar="COMMAND")
+    add_certify(sub)
+    add_sim(sub)
+    add_report(sub)
+    return parser
+
+
+def main(argv=None):
+    """Run the command line; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args) or 0
+    except BrokenPipeError:  # e.g. piped into head: stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+    except (VfcertError, OSError) as exc:
+        msg = " ".join(str(exc).split())
+        sys.stderr.write(f"vfcert: error: {msg}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("vfcert: interrupted\n")
+        return 130
+    except Exception as exc:  # a bug: say so, in one line unless asked for the traceback
+        if args.debug:
+            traceback.print_exc()
+        sys.stderr.write(f"vfcert: internal error ({type(exc).__name__}: "
+                         f"{' '.join(str(exc).split())[:200]}); please report it with the command "
+                         f"line{'' if args.debug else ' and the output of --debug'}\n")
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,67 @@
+"""Exceptions raised by vfcert, and the exit-code policy of the command line.
+
+Every exception subclasses a built-in so that callers can catch it without
+importing vfcert, and carries a one-line message that says what is wrong and
+what to do.
+
+The command line maps them to exit codes once (:func:`vfcert.cli.main`):
+
+* **2, a user error**: any :class:`VfcertError` or ``OSError`` (bad input, a
+  limit that admits no gains, a file that does not re-verify, a path that cannot
+  be written).  One line on stderr naming the input and the accepted range.
+* **3, a stopped run**: a simulation that stopped (a feature behind the camera,
+  J losing rank, divergence); the diagnosis is printed with the results.
+* **1, a bug**: anything else.  One line asking to report it; the traceback
+  only with ``--debug``.
+
+A foreign exception from a dependency is translated where the dependency is
+called, with what was being computed, into one of these classes.
+"""
+
+__all__ = [
+    "VfcertError",
+    "InvalidInputError",
+    "NotCertifiableError",
+    "SolverError",
+    "InfeasibleLimitsError",
+    "GainFileError",
+    "MissingDependencyError",
+]
+
+
+class VfcertError(Exception):
+    """Base class of every error vfcert raises on purpose."""
+
+
+class InvalidInputError(VfcertError, ValueError):
+    """A pose, gain matrix or option is malformed (shape, finiteness, symmetry, sign)."""
+
+
+class NotCertifiableError(VfcertError, ValueError):
+    """The gains are valid but no finite gamma can be certified for them."""
+
+
+class SolverError(VfcertError, RuntimeError):
+    """The SDP solver returned anything but an OPTIMAL status."""
+
+    def __init__(self, message, status=None):
+        super().__init__(message)
+        self.status = status
+
+
+class InfeasibleLimitsError(SolverError):
+    """The engineering limits admit no gain set (or none with a finite gamma)."""
+
+
+class GainFileError(VfcertError, ValueError):
+    """A gain-set file is unreadable, inconsistent, edited or does not re-verify."""
+
+
+class MissingDependencyError(VfcertError, ImportError):
+    """An optional dependency that this feature needs is not installed."""
+
+    def __init__(self, package, feature, extra=None):
+        hint = f"pip install 'vfcert[{extra}]'" if extra else f"pip install {package}"
+        super().__init__(f"{feature} needs the package {package!r}, which is not installed ({hint})")
+        self.package = package
+

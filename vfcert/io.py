@@ -1,0 +1,79 @@
+"""Files: atomic writes, strict JSON and the provenance every saved artefact carries.
+
+Every file vfcert writes goes to a temporary file in the target folder and is
+renamed into place, so a killed process leaves either the old file or the new
+one, never half of one.  JSON is strict (``allow_nan=False``): a non-finite
+number is written as ``null`` by the caller, with a reason beside it.
+"""
+
+import json
+import os
+import tempfile
+
+from vfcert.errors import InvalidInputError
+
+__all__ = ["atomic_write", "dumps", "package_versions", "check_extension"]
+
+
+def atomic_write(path, data, mode="w"):
+    """Write ``data`` to ``path`` through a temporary file in the same folder, then rename.
+
+    Raises
+    ------
+    InvalidInputError
+        When the folder does not exist or ``path`` is a folder.
+    OSError
+        When the folder is not writable; the message names ``path``, never the
+        temporary file.
+    """
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise InvalidInputError(f"cannot write {path}: folder {folder} does not exist")
+    if os.path.isdir(path):
+        raise InvalidInputError(f"cannot write {path}: it is a folder; give a file name")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".vfcert-", suffix=".tmp")
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot write {path}: {exc.strerror}") from None
+    try:
+        with os.fdopen(fd, mode) as fh:
+            fh.write(data)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 is not what a saved file should have
+        os.replace(tmp, path)
+    except OSError as exc:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise OSError(exc.errno, f"cannot write {path}: {exc.strerror}") from None
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def dumps(obj, indent=2):
+    """Strict JSON text (sorted keys, no NaN or infinity: those are a bug here)."""
+    return json.dumps(obj, indent=indent, sort_keys=True, allow_nan=False)
+
+
+def check_extension(path, allowed, what):
+    """Refuse an output path whose ending is not one of ``allowed`` (before any work)."""
+    ext = os.path.splitext(os.fspath(path))[1].lower()
+    if ext not in allowed:
+        raise InvalidInputError(f"{what} {path!r}: unknown file type {ext or '(none)'!r}; "
+                                f"use {', '.join(allowed)}")
+    return ext
+
+
+def package_versions():
+    """Versions of vfcert and its numerical dependencies, for provenance."""
+    from importlib import metadata
+    out = {}
+    for name in ("vfcert", "numpy", "scipy", "cvxpy", "clarabel", "control", "slycot"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out

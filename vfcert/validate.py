@@ -1,0 +1,111 @@
+"""Input validation shared by the library and the command line.
+
+Each function returns the validated value as a float array (or float) and raises
+:class:`vfcert.errors.InvalidInputError` with one line naming the input, what was
+wrong and the accepted form.  Gains are accepted as the command line accepts them:
+one number ``k`` (``k I6``), six numbers (the diagonal) or a 6x6 matrix.
+"""
+
+import math
+import numbers
+
+import numpy as np
+
+from vfcert.errors import InvalidInputError
+
+__all__ = ["as_real_array", "as_shape", "as_pose_position", "as_rotation", "as_gain", "as_positive"]
+
+_I3 = np.eye(3)
+
+
+def as_real_array(x, name):
+    """``x`` as a float array; complex, boolean-free strings and objects are refused."""
+    try:
+        a = np.asarray(x)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name} must be real numbers, got {x!r}") from None
+    if np.iscomplexobj(a):
+        if np.any(np.imag(a) != 0):
+            raise InvalidInputError(f"{name} must be real, got a complex value")
+        a = np.real(a)
+    if a.dtype == object or a.dtype.kind in "USV":
+        try:
+            a = a.astype(float)
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"{name} must be real numbers, got {x!r}") from None
+    return np.array(a, dtype=float)
+
+
+def as_shape(x, shape, name):
+    """``x`` as a finite float array of exactly ``shape``."""
+    a = as_real_array(x, name)
+    if a.shape != tuple(shape):
+        raise InvalidInputError(f"{name} must have shape {tuple(shape)}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise InvalidInputError(f"{name} must be finite")
+    return a
+
+
+def as_positive(value, name, allow_none=False):
+    """A finite positive real number (numpy scalars included) as a float."""
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+        raise InvalidInputError(f"{name} must be a finite positive number, got {value!r}")
+    v = float(value)
+    if not (math.isfinite(v) and v > 0):
+        raise InvalidInputError(f"{name} must be a finite positive number, got {value!r}")
+    return v
+
+
+def as_pose_position(p_d, name="p_d"):
+    """A reference position: finite, shape (3,), ``z > 0`` (in front of the camera)."""
+    p = as_real_array(p_d, name)
+    if p.shape != (3,):
+        raise InvalidInputError(f"{name} must have shape (3,), got shape {p.shape}")
+    if not np.all(np.isfinite(p)):
+        raise InvalidInputError(f"{name} must be finite, got {p.tolist()}")
+    if p[2] <= 0:
+        raise InvalidInputError(f"{name} must lie in front of the camera (z > 0), got z = {p[2]:g}")
+    return p
+
+
+def as_rotation(R, name="R_d", tol=1e-9):
+    """A rotation matrix: shape (3, 3), finite, ``R^T R = I`` to ``tol``, ``det R = +1``."""
+    R = as_real_array(R, name)
+    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+        raise InvalidInputError(f"{name} must be a finite 3x3 rotation matrix, got shape {R.shape}")
+    if np.abs(R.T @ R - _I3).max() > tol or np.linalg.det(R) <= 0:
+        raise InvalidInputError(f"{name} is not a rotation matrix (R^T R != I or det <= 0)")
+    return R
+
+
+def as_gain(Kx, name, sym_tol=1e-9):
+    """A gain matrix: symmetric (to ``sym_tol`` relative) positive definite 6x6.
+
+    Parameters
+    ----------
+    Kx : float, sequence of 6 floats or array_like (6, 6)
+        ``k`` means ``k I6``; six numbers are the diagonal.
+    name : str
+        How the error message names the input (``"K_c"``, ``"--kc"``).
+    """
+    G = as_real_array(Kx, name)
+    if G.ndim == 0:
+        G = float(G) * np.eye(6)
+    elif G.shape == (6,):
+        G = np.diag(G)
+    if G.shape != (6, 6):
+        raise InvalidInputError(
+            f"{name} must be one number, six numbers (the diagonal) or a matrix of shape (6, 6), got shape {G.shape}")
+    if not np.all(np.isfinite(G)):
+        raise InvalidInputError(f"{name} must be finite")
+    scale = max(1.0, np.abs(G).max())
+    asym = np.abs(G - G.T).max()
+    if asym > sym_tol * scale:
+        raise InvalidInputError(f"{name} must be symmetric (max |G - G^T| = {asym:.3g})")
+    G = 0.5 * (G + G.T)
+    lam = np.linalg.eigvalsh(G)[0]
+    if lam <= 0:
+        raise InvalidInputError(f"{name} must be positive definite (smallest eigenvalue {lam:.6g})")
+    return G
