@@ -313,6 +313,8 @@ class Certificate:
     def __repr__(self):
         return (f"Certificate(p_d={self.p_d.tolist()}, gamma_theorem2={self.gamma_theorem2:.10g}, "
                 f"gamma_tight={self.gamma_tight:.10g}, gamma_linear={self.gamma_linear:.10g}, "
+                f"alpha=[{', '.join(f'{a:.4g}' for a in self.alpha)}], "
+                f"margins=({self.margin_theorem2:.2g}, {self.margin_tight:.2g}), "
                 f"invariance={self.invariance!r}, verified={self.verified})")
 
     def _repr_html_(self):

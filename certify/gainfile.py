@@ -34,7 +34,7 @@ import os
 import numpy as np
 
 from vfcert.errors import GainFileError, InvalidInputError, MissingDependencyError, VfcertError
-from vfcert.io import atomic_write, check_extension, package_versions
+from vfcert.io import atomic_write, check_extension, package_versions, validate_schema
 from .certificate import Certificate, certify_gains, tight_lmi
 from .model import K, P
 
@@ -282,6 +282,10 @@ def _verify_content(content, path):
         raise GainFileError(f"{path}: content is not canonical JSON ({exc})") from None
     if digest != content.get("sha256"):
         raise GainFileError(f"{path}: SHA-256 mismatch, the file was edited after it was certified")
+    try:
+        validate_schema(content, "gainset", path)
+    except InvalidInputError as exc:
+        raise GainFileError(str(exc)) from None
     K_c = _matrix_field(content, "K_c", (6, 6), path)
     K_e = _matrix_field(content, "K_e", (6, 6), path)
     p_d = _matrix_field(content, "p_d", (3,), path)

@@ -70,8 +70,10 @@ class Design:
         return GainSet.from_design(self).save(path)
 
     def __repr__(self):
-        return (f"Design({self.structure}, {self.objective}, certificate={self.certificate_kind}: "
-                f"gamma = {self.gamma:.6g}, effort = {self.effort:.4g}, rate = {self.rate:.4g} 1/s)")
+        c = self.certificate
+        return (f"Design({self.structure}, objective={self.objective}, optimised={self.certificate_kind}, "
+                f"gamma_theorem2={c.gamma_theorem2:.10g}, gamma_tight={c.gamma_tight:.10g}, "
+                f"gamma_linear={c.gamma_linear:.10g}, effort={self.effort:.4g}, rate={self.rate:.4g} 1/s)")
 
     def _repr_html_(self):
         return (f"<p><b>Design</b> ({self.structure}, {self.objective}, {self.certificate_kind}): "

@@ -18,7 +18,8 @@ from vfcert.certify.certificate import sigma_response
 from vfcert.certify import Limits, design
 from vfcert.errors import InvalidInputError
 from vfcert.certify.gainfile import load_gainset
-from vfcert.io import atomic_write, package_versions
+from vfcert.io import atomic_write, package_versions, validate_schema
+from vfcert.sim.result import json_safe
 from vfcert.certify.sweep import sweep
 from vfcert.sim import LoopConfig, PaperScenario, check_l2, simulate_batch, worst_case
 
@@ -44,21 +45,33 @@ class Study:
     params: dict
     provenance: dict = field(default_factory=dict)
 
+    def to_dict(self):
+        """The ``results.json`` content (strict JSON: a non-finite number becomes null)."""
+        return json_safe({"schema": SCHEMA, "rows": self.rows, "sweep": self.sweep,
+                          "params": self.params, "provenance": self.provenance})
+
+    @classmethod
+    def from_dict(cls, d, source="<dict>"):
+        """A Study from :meth:`to_dict`'s form, checked against ``study.schema.json``."""
+        if not isinstance(d, dict) or d.get("schema") != SCHEMA:
+            raise InvalidInputError(f"{source} is not a vfcert study results file (schema {SCHEMA})")
+        validate_schema(d, "study", source)
+        return cls(rows=d["rows"], sweep=d["sweep"], params=d["params"], provenance=d["provenance"])
+
     def save(self, path):
-        atomic_write(path, json.dumps({"schema": SCHEMA, "rows": self.rows, "sweep": self.sweep,
-                                       "params": self.params, "provenance": self.provenance},
-                                      allow_nan=True) + "\n")
+        atomic_write(path, json.dumps(self.to_dict(), allow_nan=False) + "\n")
 
     @classmethod
     def load(cls, path):
         try:
             with open(path, encoding="utf-8") as fh:
                 d = json.load(fh)
-        except (OSError, ValueError) as exc:
+        except (OSError, ValueError, RecursionError) as exc:
             raise InvalidInputError(f"cannot load results {path}: {exc}") from None
-        if not isinstance(d, dict) or d.get("schema") != SCHEMA:
-            raise InvalidInputError(f"{path} is not a vfcert study results file (schema {SCHEMA})")
-        return cls(rows=d["rows"], sweep=d["sweep"], params=d["params"], provenance=d["provenance"])
+        return cls.from_dict(d, str(path))
+
+    def __repr__(self):
+        return f"Study({len(self.rows)} gain sets: {', '.join(r['name'] for r in self.rows)})"
 
 
 def _row(name, cert, origin, paper_run, worst_run, eps):

@@ -192,6 +192,10 @@ def _settling_time(t, e_norm, t_stop, rel=0.02, floor=1e-3):
     return float(t[i0 + above[-1] + 1] - t_stop)
 
 
+def _finite_or_none(x):
+    return None if x is None or not math.isfinite(x) else x
+
+
 def summarise(t, series, integrals, moving_until=None):
     """Summary numbers of a run (all with the true e)."""
     e = np.concatenate([series["e_c"], series["e_e"]], axis=1)
@@ -203,7 +207,8 @@ def summarise(t, series, integrals, moving_until=None):
         "int_e2": int_e2, "int_w2": int_w2, "V0": V0,
         "empirical_gain": math.sqrt(int_e2 / int_w2) if int_w2 > 0 else None,
         "final_error": float(e_norm[-1]), "max_error_moving": float(e_norm[moving].max()),
-        "settling_time": _settling_time(t, e_norm, moving_until),
+        # None when the target never stops or |e| has not settled by the end of the run
+        "settling_time": _finite_or_none(_settling_time(t, e_norm, moving_until)),
         "max_measurement_error": float(np.abs(series["e_e_meas"] - series["e_e"]).max()),
         "max_cond_J": float(series["cond"].max()), "duration": float(t[-1]),
         "max_orthogonality_error": float(series["orthogonality_error"].max()),

@@ -12,7 +12,7 @@ import tempfile
 
 from vfcert.errors import InvalidInputError
 
-__all__ = ["atomic_write", "dumps", "package_versions", "check_extension"]
+__all__ = ["atomic_write", "dumps", "package_versions", "check_extension", "schema", "validate_schema"]
 
 
 def atomic_write(path, data, mode="w"):
@@ -77,3 +77,20 @@ def package_versions():
         except metadata.PackageNotFoundError:
             out[name] = None
     return out
+
+
+def schema(name):
+    """The JSON Schema shipped in ``vfcert/schemas/NAME.schema.json``."""
+    import json
+    from importlib import resources
+    return json.loads(resources.files("vfcert.schemas").joinpath(f"{name}.schema.json").read_text("utf-8"))
+
+
+def validate_schema(obj, name, source):
+    """Check ``obj`` against a shipped schema; one error naming ``source`` and the field."""
+    import jsonschema
+    validator = jsonschema.Draft202012Validator(schema(name))
+    error = jsonschema.exceptions.best_match(validator.iter_errors(obj))
+    if error is not None:
+        where = "/".join(str(p) for p in error.absolute_path) or "(top level)"
+        raise InvalidInputError(f"{source}: field {where}: {error.message[:200]}")

@@ -19,7 +19,7 @@ _I3 = np.eye(3)
 
 
 def as_real_array(x, name):
-    """``x`` as a float array; complex, boolean-free strings and objects are refused."""
+    """``x`` as a float array; text, complex values and non-numeric objects are refused."""
     try:
         a = np.asarray(x)
     except (TypeError, ValueError):
@@ -28,7 +28,9 @@ def as_real_array(x, name):
         if np.any(np.imag(a) != 0):
             raise InvalidInputError(f"{name} must be real, got a complex value")
         a = np.real(a)
-    if a.dtype == object or a.dtype.kind in "USV":
+    if a.dtype.kind in "USV":
+        raise InvalidInputError(f"{name} must be real numbers, got text {x!r}")
+    if a.dtype == object:
         try:
             a = a.astype(float)
         except (TypeError, ValueError):
