@@ -51,7 +51,7 @@ class LoopConfig:
     cond_max : float
         J is declared rank-deficient above this condition number.
     error_max : float
-        |e| above this is declared divergence.
+        ``|e|`` above this is declared divergence.
     seed : int
         Noise seed.
     compiled : bool

@@ -213,3 +213,16 @@ def test_built_wheel_installs_one_namespace(tmp_path):
     members = tarfile.open(sdist).getnames()
     assert any(m.endswith("tests/conftest.py") for m in members)
     assert any(m.endswith("docs/theory.rst") for m in members)
+
+
+@pytest.mark.slow
+def test_example_notebook_runs(tmp_path):
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    nb = nbformat.read(os.path.join(root, "docs", "examples", "quickstart.ipynb"), as_version=4)
+    nbclient.NotebookClient(nb, timeout=300, kernel_name="python3",
+                            resources={"metadata": {"path": str(tmp_path)}}).execute()
+    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
+              if o.get("output_type") == "error"]
+    assert not errors
