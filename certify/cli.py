@@ -13,9 +13,11 @@ from .certificate import certify_gains
 from .design import CERTIFICATES, STRUCTURES, design
 from .gainfile import GainSet, check_gainset_path, load_gainset
 from .limits import Limits
+from .model import K
+from .sampled import Camera, camera_verdict
 from .sweep import grid_axis, sweep
 
-__all__ = ["add_subcommands", "parse_gain_spec", "format_table", "emit"]
+__all__ = ["add_subcommands", "parse_gain_spec", "format_table", "emit", "whole_frames"]
 
 def parse_gain_spec(spec, name):
     """``"24"`` -> 24 I6; ``"1,2,3,4,5,6"`` -> diag(1..6)."""
@@ -64,15 +66,52 @@ def cmd_gamma(args):
         if args.kc is None or args.ke is None or args.pd is None:
             raise InvalidInputError("give --pd X Y Z with --kc SPEC --ke SPEC, or --gains FILE")
         cert = certify_gains(parse_gain_spec(args.kc, "--kc"), parse_gain_spec(args.ke, "--ke"), args.pd)
-    emit(cert.to_dict(), args.json, cert.summary_rows())
+    out, rows = cert.to_dict(), cert.summary_rows()
+    if args.frame_rate is not None:
+        cam = _camera(args)
+        v = camera_verdict(K(cert.K_c, cert.K_e_certified, cert.p_d), cam)
+        out.update(v)
+        rows += _camera_rows(v)
+    elif args.delay or args.jitter is not None:
+        raise InvalidInputError("--delay and --jitter go with --frame-rate F")
+    emit(out, args.json, rows)
     return 0
+
+
+def _camera(args):
+    if args.delay is not None and args.delay < 0:
+        raise InvalidInputError(f"--delay must be a whole number of frames >= 0, got {args.delay}")
+    return Camera(args.frame_rate, args.delay or 0, args.jitter)
+
+
+def _camera_rows(v):
+    def num(x, digits=10):
+        return "n/a (unstable)" if x is None else f"{x:.{digits}g}"
+    rows = [("camera", f"{v['frame_rate']:g} Hz, delay {v['delay']} frame(s)"),
+            ("F_min (d = 0 / d = 1) [Hz]", f"{v['min_frame_rate_d0']:.6g} / {v['min_frame_rate_d1']:.6g}"),
+            ("stable at this frame rate", "yes" if v["stable_at_frame_rate"] else "NO"),
+            ("gamma_sampled lower", num(v["gamma_sampled_lower"])),
+            ("gamma_sampled upper", num(v["gamma_sampled_upper"])),
+            ("verdict", v["verdict"])]
+    if "jitter_note" in v:
+        rows.append(("jitter", v["jitter_note"]))
+    return rows
 
 
 def cmd_design(args):
     check_gainset_path(args.out)  # before the solve, not after
     limits = _limits(args)
     objective = "effort" if args.target_gamma is not None else "gamma"
-    d = design(args.pd, args.structure, limits, objective, args.target_gamma, args.certificate)
+    camera = None
+    if args.frame_rate is not None:
+        camera = _camera(args)
+    elif args.delay or args.jitter is not None or args.stability_margin is not None:
+        raise InvalidInputError("--delay, --jitter and --stability-margin go with --frame-rate F")
+    mu = 0.8 if args.stability_margin is None else args.stability_margin
+    if not 0 < mu < 1:
+        raise InvalidInputError(f"--stability-margin must be in (0, 1), got {mu:g}")
+    d = design(args.pd, args.structure, limits, objective, args.target_gamma, args.certificate,
+               camera=camera, stability_margin=mu)
     GainSet.from_design(d).save(args.out)
     out = {**d.certificate.to_dict(), "structure": d.structure, "objective": d.objective,
            "certificate": d.certificate_kind, "effort": d.effort, "rate": d.rate,
@@ -85,6 +124,11 @@ def cmd_design(args):
         ("diag K_e", ", ".join(f"{v:.6g}" for v in np.diag(d.certificate.K_e))),
         ("solver", f"{d.solver['name']} {d.solver['status']} (tol {d.solver['tolerance']:g})"),
         ("written", args.out)]
+    if d.camera is not None:
+        out["camera"] = d.camera
+        rows[-1:-1] = [("camera rate bound mu c_d F [1/s]",
+                        f"{d.camera['rate_bound']:.6g} (mu = {d.camera['stability_margin']:g})")] \
+            + _camera_rows(d.camera)
     emit(out, args.json, rows)
     return 0
 
@@ -93,7 +137,11 @@ def cmd_check(args):
     content, cert = load_gainset(args.file)
     rows = [("file", args.file), ("sha256", content["sha256"][:16] + "..."),
             ("structure", content.get("structure"))] + cert.summary_rows()
-    emit({**cert.to_dict(), "file": args.file, "sha256": content["sha256"]}, args.json, rows)
+    out = {**cert.to_dict(), "file": args.file, "sha256": content["sha256"]}
+    if content.get("camera"):
+        out["camera"] = content["camera"]
+        rows += _camera_rows(content["camera"]) + [("camera record", "re-verified")]
+    emit(out, args.json, rows)
     return 0
 
 
@@ -133,6 +181,26 @@ def _add_limits(p, required=True):
                         "(K_c any SPD); K_e's rotation block is always k I3 (default scalar)")
 
 
+def whole_frames(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number of frames, got {text!r}") from None
+    if v < 0 or v > 10:
+        raise argparse.ArgumentTypeError(f"must be from 0 to 10 frames, got {text!r}")
+    return v
+
+
+def _add_camera(p):
+    g = p.add_argument_group("camera (the sampled loop a real camera runs)")
+    g.add_argument("--frame-rate", type=positive, metavar="HZ",
+                   help="camera frame rate F [Hz]: adds F_min, the verdict and gamma_sampled")
+    g.add_argument("--delay", type=whole_frames, metavar="D",
+                   help="latency in whole frames (default 0): frame k's inputs use the image of frame k - D")
+    g.add_argument("--jitter", type=positive, metavar="H_MAX",
+                   help="largest frame interval h_max [s] (>= 1/F) for aperiodic frames")
+
+
 def _sub(sub, name, help_, example):
     return sub.add_parser(name, help=help_, description=help_ + ".",
                           epilog="example:\n  " + example,
@@ -147,6 +215,7 @@ def add_subcommands(sub):
     p.add_argument("--kc", metavar="SPEC", help=_GAIN_HELP.format("control gain K_c"))
     p.add_argument("--ke", metavar="SPEC", help=_GAIN_HELP.format("estimation gain K_e"))
     p.add_argument("--gains", metavar="FILE", help="a gain-set file instead of --pd/--kc/--ke")
+    _add_camera(p)
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=cmd_gamma)
 
@@ -160,6 +229,9 @@ def add_subcommands(sub):
     p.add_argument("--certificate", choices=CERTIFICATES, default="theorem2",
                    help="the certificate the design optimises: theorem2 (one SDP) or tight "
                         "(weighted storage, alternating SDPs) (default theorem2)")
+    _add_camera(p)
+    p.add_argument("--stability-margin", type=positive, metavar="MU",
+                   help="with --frame-rate: lambda_max(K) <= MU c_d F, MU in (0, 1) (default 0.8)")
     p.add_argument("--out", required=True, metavar="FILE",
                    help="gain-set file: .json (the certificate), .yaml (ROS 2 parameters), "
                         ".mat (MATLAB), .npz or .csv")

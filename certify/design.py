@@ -20,6 +20,7 @@ from .codesign import tight_design
 from .design_theorem2 import theorem2_design
 from .limits import Limits
 from .lmi import STRUCTURES
+from .verify import Design
 
 __all__ = ["STRUCTURES", "OBJECTIVES", "CERTIFICATES", "design"]
 
@@ -28,7 +29,7 @@ CERTIFICATES = ("theorem2", "tight")
 
 
 def design(p_d, structure="scalar", limits=None, objective="gamma", target_gamma=None,
-           certificate="theorem2", R_d=None):
+           certificate="theorem2", R_d=None, camera=None, stability_margin=0.8):
     """Design gains that certify the smallest gamma, or the least effort for a target gamma.
 
     Parameters
@@ -48,6 +49,12 @@ def design(p_d, structure="scalar", limits=None, objective="gamma", target_gamma
     certificate : {"theorem2", "tight"}
         Which certificate the design optimises (``tight``: alternating SDPs).
     R_d : array_like, shape (3, 3), optional
+    camera : vfcert.certify.sampled.Camera | None
+        Design for this camera: every SDP gets ``lambda_max(K) <= mu c_d F`` (the
+        sampled loop's stability with margin ``mu``), and the result records F, d,
+        mu, F_min and the sampled-loop gain bracket.
+    stability_margin : float
+        ``mu`` in (0, 1), default 0.8.
 
     Returns
     -------
@@ -80,6 +87,26 @@ def design(p_d, structure="scalar", limits=None, objective="gamma", target_gamma
         target_gamma = float(target_gamma)
     elif target_gamma is not None:
         raise InvalidInputError("a target gamma goes with objective 'effort'")
+    if camera is not None:
+        return _camera_design(p_d, structure, limits, objective, target_gamma, certificate, R_d,
+                              camera, stability_margin)
     if certificate == "tight":
         return tight_design(p_d, R_d, structure, limits, objective, target_gamma)
     return theorem2_design(p_d, R_d, structure, limits, objective, target_gamma)
+
+
+def _camera_design(p_d, structure, limits, objective, target_gamma, certificate, R_d, camera, mu):
+    from .model import K
+    from .sampled import Camera, camera_verdict, delay_constant
+    if not isinstance(camera, Camera):
+        raise InvalidInputError(f"camera must be a vfcert.certify.sampled.Camera, got {type(camera).__name__}")
+    if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not 0 < mu < 1:
+        raise InvalidInputError(f"stability margin mu must be in (0, 1), got {mu!r}")
+    bound = float(mu) * delay_constant(camera.delay) * camera.frame_rate
+    rate = bound if limits.rate_max is None else min(bound, limits.rate_max)
+    limited = Limits(**{**limits.to_dict(), "rate_max": rate, "budget_weights": limits.budget_weights})
+    d = design(p_d, structure, limited, objective, target_gamma, certificate, R_d)
+    c = d.certificate
+    record = {"stability_margin": float(mu), "rate_bound": bound,
+              **camera_verdict(K(c.K_c, c.K_e_certified, c.p_d), camera)}
+    return Design(**{**d.__dict__, "camera": record})

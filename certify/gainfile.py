@@ -90,7 +90,7 @@ def structure_of(K_c, K_e, tol=1e-12):
     return "block" if blockdiag(K_c) else "full"
 
 
-def gainset_content(certificate, structure=None, limits=None, solver=None, design=None):
+def gainset_content(certificate, structure=None, limits=None, solver=None, design=None, camera=None):
     """The JSON content of a gain-set file (with its hash) for a verified certificate."""
     c = certificate
     content = {
@@ -105,6 +105,7 @@ def gainset_content(certificate, structure=None, limits=None, solver=None, desig
         "margins": {"theorem2": c.margin_theorem2, "tight": c.margin_tight},
         "verified": c.verified,
         "design": design,
+        "camera": camera,
         "solver": solver,
         "versions": package_versions(),
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
@@ -332,9 +333,40 @@ def _verify_content(content, path):
             check_limits(cert.K_c, cert.K_e, cert.p_d, Limits.from_dict(content["limits"]))
         except VfcertError as exc:
             raise GainFileError(f"{path}: field 'limits': {exc}") from None
+    if content.get("camera") is not None:
+        _verify_camera(content["camera"], K(cert.K_c, cert.K_e_certified, cert.p_d), gl, path)
     # the stored numbers, verified above, are what the file certifies
     return Certificate(**{**cert.__dict__, "gamma_theorem2": g2, "gamma_tight": gt,
                           "alpha": alpha, "margin_theorem2": m2, "margin_tight": mt})
+
+
+def _verify_camera(cam, K_mat, gamma_lin, path):
+    """Re-verify a gain file's camera record: F_min, the rate bound, the stability and the bracket."""
+    from .sampled import Camera, _GammaTest, delay_constant, min_frame_rate, spectral_radius
+    where = f"{path}: field 'camera'"
+    try:
+        camera = Camera(cam["frame_rate"], cam["delay"], cam.get("jitter"))
+        mu = float(cam["stability_margin"])
+    except (KeyError, TypeError, ValueError, VfcertError) as exc:
+        raise GainFileError(f"{where}: {exc}") from None
+    F_min = min_frame_rate(K_mat, camera.delay)
+    if not _close(cam.get("min_frame_rate", -1), F_min):
+        raise GainFileError(f"{where}: min_frame_rate = {cam.get('min_frame_rate')!r} disagrees with the "
+                            f"recomputed {F_min!r}")
+    bound = mu * delay_constant(camera.delay) * camera.frame_rate
+    if not 0 < mu < 1 or not _close(cam.get("rate_bound", -1), bound):
+        raise GainFileError(f"{where}: rate_bound does not match mu c_d F = {bound:.10g}")
+    if float(np.linalg.eigvalsh(K_mat)[-1]) > bound * (1 + 1e-6):
+        raise GainFileError(f"{where}: lambda_max(K) exceeds the camera's rate bound mu c_d F = {bound:.6g}")
+    stable = spectral_radius(K_mat, camera.frame_rate, camera.delay) < 1.0
+    if bool(cam.get("stable_at_frame_rate")) != stable:
+        raise GainFileError(f"{where}: stable_at_frame_rate disagrees with the recomputed spectral radius")
+    lo, hi = cam.get("gamma_sampled_lower"), cam.get("gamma_sampled_upper")
+    if stable:
+        if not (isinstance(lo, float) and isinstance(hi, float) and gamma_lin * (1 - 1e-12) <= lo <= hi):
+            raise GainFileError(f"{where}: the sampled-loop bracket [{lo!r}, {hi!r}] is not ordered above gamma_linear")
+        if not _GammaTest(K_mat, camera.period, camera.delay).passes(hi):
+            raise GainFileError(f"{where}: gamma_sampled_upper = {hi!r} does not pass the storage test")
 
 
 def load_gainset(path):
@@ -371,6 +403,7 @@ class GainSet:
     limits: object = None
     solver: dict | None = None
     design: dict | None = None
+    camera: dict | None = None
     created: str | None = None
     versions: dict = field(default_factory=dict)
 
@@ -381,7 +414,7 @@ class GainSet:
     @classmethod
     def from_design(cls, d):
         return cls(certificate=d.certificate, structure=d.structure, limits=d.limits,
-                   solver=d.solver, design=d.record())
+                   solver=d.solver, design=d.record(), camera=d.camera)
 
     @classmethod
     def coerce(cls, obj):
@@ -398,7 +431,8 @@ class GainSet:
 
     def content(self):
         """The file's JSON content, with its SHA-256."""
-        return gainset_content(self.certificate, self.structure, self.limits, self.solver, self.design)
+        return gainset_content(self.certificate, self.structure, self.limits, self.solver, self.design,
+                               self.camera)
 
     def to_dict(self):
         return self.content()
@@ -411,7 +445,7 @@ class GainSet:
         return cls(certificate=cert, structure=content.get("structure"),
                    limits=Limits.from_dict(content["limits"]) if content.get("limits") else None,
                    solver=content.get("solver"), design=content.get("design"),
-                   created=content.get("created"), versions=content.get("versions") or {})
+                   camera=content.get("camera"), created=content.get("created"), versions=content.get("versions") or {})
 
     def save(self, path):
         return save_gainset(path, self.content())

@@ -5,7 +5,7 @@ import argparse
 import numpy as np
 
 from vfcert.certify.certificate import certify_gains
-from vfcert.certify.cli import emit, parse_gain_spec
+from vfcert.certify.cli import emit, parse_gain_spec, whole_frames
 from vfcert.certify.gainfile import load_gainset
 from vfcert.certify.model import K
 from vfcert.cli import finite, positive
@@ -37,7 +37,8 @@ def cmd_simulate(args):
         sc = load_trajectory_csv(args.trajectory)
     else:
         sc = make_scenario(args.scenario, K(Kc, Ke, p_d), args.duration, eps=args.eps)
-    cfg = LoopConfig(step=args.step, frame_rate=args.frame_rate, noise_px=args.noise or 0.0,
+    cfg = LoopConfig(step=args.step, frame_rate=args.frame_rate, delay=args.delay or 0,
+                     noise_px=args.noise or 0.0,
                      focal_length=args.focal_length,
                      image_size=tuple(args.image_size) if args.image_size else None)
     r = simulate(Kc, Ke, p_d, sc, cfg, progress=not args.quiet)
@@ -79,6 +80,9 @@ def add_subcommands(sub):
     p.add_argument("--frame-rate", type=positive, metavar="HZ",
                    help="camera frame rate [Hz]: the image is sampled and the inputs held (ZOH); "
                         "default: the paper's continuous-time loop")
+    p.add_argument("--delay", type=whole_frames, metavar="D",
+                   help="latency in whole frames (needs --frame-rate): frame k's inputs use the image "
+                        "of frame k - D; zero inputs until the first image arrives (default 0)")
     p.add_argument("--noise", type=finite, metavar="PX", help="pixel noise sigma [px] (needs --frame-rate)")
     p.add_argument("--duration", type=positive, metavar="S", help="simulated time [s] (default 8)")
     p.add_argument("--eps", type=positive, default=0.02, metavar="EPS",

@@ -52,6 +52,9 @@ class LoopConfig:
         J is declared rank-deficient above this condition number.
     error_max : float
         ``|e|`` above this is declared divergence.
+    delay : int
+        Latency in whole frames (sampled mode): the inputs of frame k use the image of
+        frame k - delay; before the first image arrives the inputs are zero.
     seed : int
         Noise seed.
     compiled : bool
@@ -67,6 +70,7 @@ class LoopConfig:
     image_size: tuple = None
     cond_max: float = 1e6
     error_max: float = 1e3
+    delay: int = 0
     seed: int = 0
     compiled: bool = True
 
@@ -85,12 +89,18 @@ class LoopConfig:
             raise InvalidInputError(f"image size must be two positive numbers of pixels, got {self.image_size!r}")
         if not (math.isfinite(self.noise_px) and self.noise_px >= 0):
             raise InvalidInputError(f"noise must be >= 0 pixels, got {self.noise_px!r}")
+        if isinstance(self.delay, bool) or not isinstance(self.delay, (int, np.integer)) \
+                or not 0 <= self.delay <= 10:
+            raise InvalidInputError(f"delay must be a whole number of frames from 0 to 10, got {self.delay!r}")
+        if self.delay and self.frame_rate is None:
+            raise InvalidInputError("a delay in frames needs a frame rate (the image is sampled)")
         if self.noise_px > 0 and self.frame_rate is None:
             raise InvalidInputError("pixel noise needs a frame rate (the image is sampled)")
 
     def params(self):
         return {"features": np.asarray(self.features).tolist(), "focal_length": self.focal_length,
-                "step": self.step, "frame_rate": self.frame_rate, "noise_px": self.noise_px,
+                "step": self.step, "frame_rate": self.frame_rate, "delay": int(self.delay),
+                "noise_px": self.noise_px,
                 "image_size": list(self.image_size) if self.image_size else None,
                 "cond_max": self.cond_max, "error_max": self.error_max, "seed": self.seed,
                 "integrator": "RKMK4 (compiled)" if self.compiled and self.frame_rate is None
@@ -280,14 +290,19 @@ def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=
                 stop[i] = (k, why)
 
     held = None
+    waiting = []  # inputs computed from past frames, oldest first (latency)
     for k, t in enumerate(t_grid):
         if sampled:
             new_frame = k % sub == 0
             ev = loop.evaluate(t, Rc, pc, Rb, pb, noise=new_frame)
             if new_frame:
-                held = (ev["u_c"], ev["u_e"], ev["e_e_meas"])
-            else:  # the controller still holds the last frame's values
-                ev["u_c"], ev["u_e"], ev["e_e_meas"] = held
+                waiting.append((ev["u_c"], ev["u_e"], ev["e_e_meas"]))
+                if len(waiting) > cfg.delay:
+                    held = waiting.pop(0)  # computed from the image of frame k - delay
+                elif held is None:  # no image has reached the controller yet
+                    held = tuple(np.zeros_like(a) for a in waiting[0])
+            # the controller applies what it holds
+            ev["u_c"], ev["u_e"], ev["e_e_meas"] = held
         else:
             ev = loop.evaluate(t, Rc, pc, Rb, pb)
         store(k, ev)

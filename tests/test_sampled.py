@@ -1,0 +1,155 @@
+"""The loop a real camera runs: F_min, the sampled-loop gain bracket, design for a camera."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import vfcert
+from vfcert.certify import K
+from vfcert.certify.sampled import (Camera, delay_constant, gamma_fast_sampling_lower, gamma_sampled,
+                                    min_frame_rate, spectral_radius)
+from vfcert.errors import GainFileError, InvalidInputError
+
+PD = [0.0, 0.0, 1.0]
+PAPER = [(24.0, 2.4), (72.0, 24.0)]
+
+
+def _K(kc, ke):
+    return K(kc * np.eye(6), ke * np.eye(6), PD)
+
+
+def test_delay_constants():
+    # c_d = 2 sin(pi / (2 (2d + 1))): 2, 1, 2 sin(pi/10)
+    assert delay_constant(0) == pytest.approx(2.0, abs=1e-15)
+    assert delay_constant(1) == pytest.approx(1.0, abs=1e-15)
+    assert delay_constant(2) == pytest.approx(0.6180339887498949, abs=1e-15)
+
+
+@pytest.mark.parametrize("kc,ke", PAPER)
+@pytest.mark.parametrize("d", [0, 1, 2])
+def test_min_frame_rate_both_sides(kc, ke, d):
+    Km = _K(kc, ke)
+    F_min = min_frame_rate(Km, d)
+    assert spectral_radius(Km, F_min * (1 + 1e-3), d) < 1.0
+    assert spectral_radius(Km, F_min * (1 - 1e-3), d) > 1.0
+
+
+def test_paper_min_frame_rates():
+    # lambda_max(K) = 65.32 and 215.51 1/s at p_d = [0, 0, 1]
+    assert min_frame_rate(_K(24, 2.4), 0) == pytest.approx(65.32435421413349 / 2, rel=1e-12)
+    assert min_frame_rate(_K(72, 24), 1) == pytest.approx(215.506182977138, rel=1e-12)
+
+
+@pytest.mark.parametrize("kc,ke,F,d", [(24, 2.4, 60, 0), (24, 2.4, 34, 0), (72, 24, 110, 0),
+                                       (72, 24, 230, 1)])
+def test_bracket_against_the_fast_sampling_oracle(kc, ke, F, d):
+    Km = _K(kc, ke)
+    g = gamma_sampled(Km, F, d)
+    glin = vfcert.gamma_linear(Km)
+    assert g.stable and glin <= g.lower <= g.upper and g.upper / g.lower - 1 <= 1e-4
+    lbs = [gamma_fast_sampling_lower(Km, F, d, N) for N in (4, 8, 16, 32)]
+    assert all(a <= b * (1 + 1e-12) for a, b in zip(lbs, lbs[1:]))  # rises as N doubles
+    assert lbs[-1] <= g.upper
+    # and reaches the bracket's width: the oracle approaches the bracket from below
+    assert lbs[-1] >= g.lower * (1 - 2e-4)
+
+
+def test_bracket_tends_to_the_linear_floor():
+    Km = _K(24, 2.4)
+    glin = vfcert.gamma_linear(Km)
+    widths = [gamma_sampled(Km, F, 0).upper / glin - 1 for F in (40, 1000)]
+    assert widths[1] <= 2e-4 and widths[1] <= widths[0] + 1e-12
+
+
+def test_unstable_camera_gives_no_bracket():
+    g = gamma_sampled(_K(24, 2.4), 30, 1)
+    assert not g.stable and g.lower is None and g.upper is None
+
+
+@pytest.mark.parametrize("kwargs,msg", [({"frame_rate": 0}, "frame rate"), ({"frame_rate": math.nan}, "frame rate"),
+                                        ({"frame_rate": -30}, "frame rate"),
+                                        ({"frame_rate": 30, "delay": -1}, "delay"),
+                                        ({"frame_rate": 30, "delay": 1.5}, "delay"),
+                                        ({"frame_rate": 30, "jitter": 0.01}, "jitter")])
+def test_camera_bad_input(kwargs, msg):
+    with pytest.raises(InvalidInputError, match=msg):
+        Camera(**kwargs)
+
+
+def test_gamma_cli_camera_keys(capsys):
+    from vfcert.cli import main
+    assert main(["gamma", "--pd", "0", "0", "1", "--kc", "24", "--ke", "2.4", "--frame-rate", "30",
+                 "--delay", "1", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("frame_rate", "delay", "min_frame_rate", "stable_at_frame_rate", "gamma_sampled_lower",
+                "gamma_sampled_upper"):
+        assert key in out
+    assert out["stable_at_frame_rate"] is False and out["gamma_sampled_upper"] is None
+    assert out["min_frame_rate"] == pytest.approx(65.32435421413349, rel=1e-12)
+    assert main(["gamma", "--pd", "0", "0", "1", "--kc", "24", "--ke", "2.4", "--frame-rate", "60",
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["stable_at_frame_rate"] is True and out["gamma_sampled_lower"] <= out["gamma_sampled_upper"]
+
+
+@pytest.mark.parametrize("argv,msg", [(["--frame-rate", "0"], "must be > 0"), (["--frame-rate", "nan"], "finite"),
+                                      (["--frame-rate", "30", "--delay", "-1"], "0 to 10"),
+                                      (["--frame-rate", "30", "--delay", "1.5"], "whole number"),
+                                      (["--frame-rate", "30", "--jitter", "0.001"], "jitter")])
+def test_camera_options_refused(argv, msg, capsys):
+    from vfcert.cli import main
+    try:
+        code = main(["gamma", "--pd", "0", "0", "1", "--kc", "24", "--ke", "2.4", *argv])
+    except SystemExit as exc:
+        code = exc.code
+    assert code == 2 and msg in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_camera_design_runs_on_its_camera_and_rejects_edits(tmp_path):
+    from vfcert.certify.gainfile import canonical_sha256
+    cam = Camera(30, 1)
+    d = vfcert.design(PD, "diagonal", vfcert.Limits(kc_max=100, ke_max=100), certificate="tight",
+                      camera=cam)
+    assert d.rate <= 0.8 * 1.0 * 30 * (1 + 1e-6) and d.camera["stable_at_frame_rate"]
+    d.save(tmp_path / "g.json")
+    vfcert.GainSet.load(tmp_path / "g.json")
+    run = vfcert.simulate(d.certificate.K_c, d.certificate.K_e, PD,
+                          config=vfcert.LoopConfig(frame_rate=30, delay=1, step=1 / 60))
+    assert run.ok, run.status
+    content = json.loads((tmp_path / "g.json").read_text())
+    for field, value in (("frame_rate", 20.0), ("min_frame_rate", 1.0), ("gamma_sampled_upper", 0.5)):
+        bad = json.loads(json.dumps(content))
+        bad["camera"][field] = value
+        bad["sha256"] = canonical_sha256(bad)  # re-hashed: the content itself must be re-verified
+        (tmp_path / "bad.json").write_text(json.dumps(bad))
+        with pytest.raises(GainFileError, match="camera"):
+            vfcert.GainSet.load(tmp_path / "bad.json")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kc,ke", PAPER)
+@pytest.mark.parametrize("d", [0, 1])
+def test_nonlinear_sampled_loop_on_both_sides_of_F_min(kc, ke, d):
+    F_min = min_frame_rate(_K(kc, ke), d)
+    runs = {}
+    for factor in (1.25, 0.8):
+        F = factor * F_min
+        cfg = vfcert.LoopConfig(frame_rate=F, delay=d, step=1.0 / F)
+        runs[factor] = vfcert.simulate(kc, ke, PD, config=cfg)
+    assert runs[1.25].ok, runs[1.25].status
+    assert not runs[0.8].ok or runs[0.8].summary["final_error"] > 1.0
+
+
+@pytest.mark.slow
+def test_worst_case_sampled_run_attains_the_bracket():
+    Km = _K(24, 2.4)
+    g = gamma_sampled(Km, 60, 0)
+    run = vfcert.simulate(24, 2.4, PD, scenario="worst-case",
+                          config=vfcert.LoopConfig(frame_rate=60, step=1 / 240),
+                          init={"p_wc": np.zeros(3), "R_wc": np.eye(3), "p_bar": np.array(PD),
+                                "R_bar": np.eye(3)})
+    ratio = math.sqrt(run.summary["int_e2"] / run.summary["int_w2"])
+    assert run.ok and 0.9 * g.lower <= ratio <= g.upper * 1.01
