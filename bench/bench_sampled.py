@@ -1,0 +1,47 @@
+"""Benchmark: the sampled-loop gain and the design for a camera, against the straightforward ways.
+
+Prints, measured in this run:
+* gamma_sampled per gain set (target <= 50 ms) and its ratio against the fast-sampling
+  lower bound at N = 64 (the lifted system swept over frequency);
+* the design at a frame rate against the continuous design (target <= 1.5x its time).
+
+Run: ``python bench/bench_sampled.py``
+"""
+
+import time
+
+import numpy as np
+
+import vfcert
+from vfcert.certify import K
+from vfcert.certify.sampled import Camera, gamma_fast_sampling_lower, gamma_sampled
+
+
+def _best(f, repeat=3):
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = f()
+        times.append(time.perf_counter() - t0)
+    return min(times), out
+
+
+def main():
+    pd = [0.0, 0.0, 1.0]
+    cases = [("paper 24/2.4, 60 Hz d=0", 24, 2.4, 60, 0), ("paper 72/24, 230 Hz d=1", 72, 24, 230, 1)]
+    for name, kc, ke, F, d in cases:
+        Km = K(kc * np.eye(6), ke * np.eye(6), pd)
+        t_s, g = _best(lambda: gamma_sampled(Km, F, d))
+        t_f, lb = _best(lambda: gamma_fast_sampling_lower(Km, F, d, N=64), repeat=1)
+        print(f"gamma_sampled {name}: [{g.lower:.8g}, {g.upper:.8g}] in {1e3 * t_s:.0f} ms "
+              f"(target <= 50 ms); fast sampling N=64: {lb:.8g} in {1e3 * t_f:.0f} ms: {t_f / t_s:.2g}x")
+    limits = vfcert.Limits(kc_max=100, ke_max=100)
+    vfcert.design(pd, "diagonal", limits)  # compile once
+    t_c, _ = _best(lambda: vfcert.design(pd, "diagonal", limits))
+    t_cam, _ = _best(lambda: vfcert.design(pd, "diagonal", limits, camera=Camera(30, 1)))
+    print(f"design diagonal: continuous {1e3 * t_c:.0f} ms, for a 30 Hz d=1 camera {1e3 * t_cam:.0f} ms: "
+          f"{t_cam / t_c:.2g}x (target <= 1.5x)")
+
+
+if __name__ == "__main__":
+    main()
