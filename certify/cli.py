@@ -9,7 +9,7 @@ import numpy as np
 from vfcert.cli import finite, positive
 from vfcert.errors import InvalidInputError
 from vfcert.io import check_extension
-from .certificate import certify_gains
+from .certificate import certify_gains, with_camera
 from .design import CERTIFICATES, STRUCTURES, design
 from .gainfile import GainSet, check_gainset_path, load_gainset
 from .limits import Limits
@@ -58,22 +58,28 @@ def _limits(args):
 
 
 def cmd_gamma(args):
+    camera = None
+    if args.frame_rate is not None:
+        camera = _camera(args)
+    elif args.delay or args.jitter is not None:
+        raise InvalidInputError("--delay and --jitter go with --frame-rate F")
     if args.gains:
         if args.kc or args.ke:
             raise InvalidInputError("give either --gains FILE or --kc/--ke, not both")
-        content, cert = load_gainset(args.gains)
+        _, cert = load_gainset(args.gains)
+        if camera is not None:
+            cert = with_camera(cert, camera)
     else:
         if args.kc is None or args.ke is None or args.pd is None:
             raise InvalidInputError("give --pd X Y Z with --kc SPEC --ke SPEC, or --gains FILE")
-        cert = certify_gains(parse_gain_spec(args.kc, "--kc"), parse_gain_spec(args.ke, "--ke"), args.pd)
+        cert = certify_gains(parse_gain_spec(args.kc, "--kc"), parse_gain_spec(args.ke, "--ke"), args.pd,
+                             camera=camera)
     out, rows = cert.to_dict(), cert.summary_rows()
-    if args.frame_rate is not None:
-        cam = _camera(args)
-        v = camera_verdict(K(cert.K_c, cert.K_e_certified, cert.p_d), cam)
+    if camera is not None:
+        v = camera_verdict(K(cert.K_c, cert.K_e, cert.p_d, cert.R_d if cert.invariance != "exact" else None),
+                           camera, cert.bounds["sampled"])
         out.update(v)
         rows += _camera_rows(v)
-    elif args.delay or args.jitter is not None:
-        raise InvalidInputError("--delay and --jitter go with --frame-rate F")
     emit(out, args.json, rows)
     return 0
 
@@ -125,10 +131,12 @@ def cmd_design(args):
         ("solver", f"{d.solver['name']} {d.solver['status']} (tol {d.solver['tolerance']:g})"),
         ("written", args.out)]
     if d.camera is not None:
-        out["camera"] = d.camera
+        c = d.certificate
+        v = camera_verdict(K(c.K_c, c.K_e, c.p_d), c.camera, c.bounds["sampled"])
+        out.update({"camera": d.camera, **v})
         rows[-1:-1] = [("camera rate bound mu c_d F [1/s]",
                         f"{d.camera['rate_bound']:.6g} (mu = {d.camera['stability_margin']:g})")] \
-            + _camera_rows(d.camera)
+            + _camera_rows(v)
     emit(out, args.json, rows)
     return 0
 
@@ -140,7 +148,7 @@ def cmd_check(args):
     out = {**cert.to_dict(), "file": args.file, "sha256": content["sha256"]}
     if content.get("camera"):
         out["camera"] = content["camera"]
-        rows += _camera_rows(content["camera"]) + [("camera record", "re-verified")]
+        rows += [("camera record", "re-verified")]
     emit(out, args.json, rows)
     return 0
 

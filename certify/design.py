@@ -96,8 +96,8 @@ def design(p_d, structure="scalar", limits=None, objective="gamma", target_gamma
 
 
 def _camera_design(p_d, structure, limits, objective, target_gamma, certificate, R_d, camera, mu):
-    from .model import K
-    from .sampled import Camera, camera_verdict, delay_constant
+    from .certificate import with_camera
+    from .sampled import Camera, delay_constant
     if not isinstance(camera, Camera):
         raise InvalidInputError(f"camera must be a vfcert.certify.sampled.Camera, got {type(camera).__name__}")
     if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not 0 < mu < 1:
@@ -106,7 +106,7 @@ def _camera_design(p_d, structure, limits, objective, target_gamma, certificate,
     rate = bound if limits.rate_max is None else min(bound, limits.rate_max)
     limited = Limits(**{**limits.to_dict(), "rate_max": rate, "budget_weights": limits.budget_weights})
     d = design(p_d, structure, limited, objective, target_gamma, certificate, R_d)
-    c = d.certificate
-    record = {"stability_margin": float(mu), "rate_bound": bound,
-              **camera_verdict(K(c.K_c, c.K_e_certified, c.p_d), camera)}
-    return Design(**{**d.__dict__, "camera": record})
+    cert = with_camera(d.certificate, camera)
+    record = {"frame_rate": camera.frame_rate, "delay": camera.delay, "jitter": camera.jitter,
+              "stability_margin": float(mu), "rate_bound": bound}
+    return Design(**{**d.__dict__, "certificate": cert, "camera": record})

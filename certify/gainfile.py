@@ -33,15 +33,15 @@ import os
 
 import numpy as np
 
-from vfcert.errors import GainFileError, InvalidInputError, MissingDependencyError, VfcertError
+from vfcert.errors import (GainFileError, InvalidInputError, MissingDependencyError,
+                           NotCertifiableError, VfcertError)
 from vfcert.io import atomic_write, check_extension, package_versions, validate_schema
-from .certificate import Certificate, certify_gains, tight_lmi
-from .model import K, P
+from .certificate import Certificate
 
 __all__ = ["SCHEMA", "EXTENSIONS", "GainSet", "gainset_content", "save_gainset", "load_gainset",
            "structure_of", "canonical_sha256", "check_gainset_path"]
 
-SCHEMA = "vfcert.gainset/1"
+SCHEMA = "vfcert.gainset/2"
 EXTENSIONS = (".json", ".yaml", ".yml", ".mat", ".npz", ".csv")
 _REL = 1e-9
 # scalar gains are diagonal, diagonal ones block, block ones full
@@ -57,13 +57,6 @@ def _matrix_field(content, name, shape, path):
     if a.shape != shape or not np.all(np.isfinite(a)):
         raise GainFileError(f"{path}: field {name!r} must be a finite {shape} array, got shape {a.shape}")
     return a
-
-
-def _number_field(content, name, path):
-    value = content.get(name)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise GainFileError(f"{path}: field {name!r} must be a finite number, got {value!r}")
-    return float(value)
 
 
 def canonical_sha256(content):
@@ -91,8 +84,14 @@ def structure_of(K_c, K_e, tol=1e-12):
 
 
 def gainset_content(certificate, structure=None, limits=None, solver=None, design=None, camera=None):
-    """The JSON content of a gain-set file (with its hash) for a verified certificate."""
+    """The JSON content of a gain-set file (with its hash) for a verified certificate.
+
+    ``bounds`` records which certificate kinds the file holds, each with its gamma,
+    margin, status and data (:meth:`vfcert.certify.kinds.Bound.to_dict`).
+    """
     c = certificate
+    if camera is None and c.camera is not None:
+        camera = {"frame_rate": c.camera.frame_rate, "delay": c.camera.delay, "jitter": c.camera.jitter}
     content = {
         "schema": SCHEMA,
         "p_d": c.p_d.tolist(), "R_d": c.R_d.tolist(),
@@ -100,9 +99,7 @@ def gainset_content(certificate, structure=None, limits=None, solver=None, desig
         "structure": structure or structure_of(c.K_c, c.K_e),
         "limits": limits.to_dict() if limits is not None else None,
         "invariance": c.invariance,
-        "gamma_theorem2": c.gamma_theorem2, "gamma_tight": c.gamma_tight,
-        "gamma_linear": c.gamma_linear, "alpha": c.alpha.tolist(),
-        "margins": {"theorem2": c.margin_theorem2, "tight": c.margin_tight},
+        "bounds": {n: b.to_dict() for n, b in c.bounds.items()},
         "verified": c.verified,
         "design": design,
         "camera": camera,
@@ -112,6 +109,16 @@ def gainset_content(certificate, structure=None, limits=None, solver=None, desig
     }
     content["sha256"] = canonical_sha256(content)
     return content
+
+
+def _gammas(content):
+    """``{kind: gamma}`` of the bounds a file holds (for the exports)."""
+    return {n: b.get("gamma") for n, b in content["bounds"].items()}
+
+
+def _alpha(content):
+    tight = content["bounds"].get("tight") or {}
+    return (tight.get("data") or {}).get("alpha") or [1.0] * 4
 
 
 # --- writers ---------------------------------------------------------------------
@@ -129,9 +136,9 @@ def _csv_text(content):
         for i, r in enumerate(content[name]):
             row(name, i + 1, [repr(float(x)) for x in r])
     row("p_d", 1, [repr(float(x)) for x in content["p_d"]])
-    for name in ("gamma_theorem2", "gamma_tight", "gamma_linear"):
-        row(name, 1, [repr(float(content[name]))])
-    row("alpha", 1, [repr(float(x)) for x in content["alpha"]])
+    for kind, gamma in _gammas(content).items():
+        row(f"gamma_{kind}", 1, ["" if gamma is None else repr(float(gamma))])
+    row("alpha", 1, [repr(float(x)) for x in _alpha(content)])
     row("sha256", 1, [content["sha256"]])
     return buf.getvalue()
 
@@ -158,9 +165,10 @@ def _yaml_text(content):
         lines.append(f"      {name}: {arr(np.ravel(content[name]))}")
     lines.append(f"      p_d: {arr(content['p_d'])}")
     lines.append(f"      R_d: {arr(np.ravel(content['R_d']))}")
-    for name in ("gamma_theorem2", "gamma_tight", "gamma_linear"):
-        lines.append(f"      {name}: {_yaml_float(content[name])}")
-    lines.append(f"      alpha: {arr(content['alpha'])}")
+    for kind, gamma in _gammas(content).items():
+        if gamma is not None:
+            lines.append(f"      gamma_{kind}: {_yaml_float(gamma)}")
+    lines.append(f"      alpha: {arr(_alpha(content))}")
     lines.append(f"      structure: {json.dumps(content['structure'])}")
     lines.append(f"      sha256: {json.dumps(content['sha256'])}")
     lines.append(f"      certificate_json: {json.dumps(json.dumps(content, sort_keys=True))}")
@@ -170,12 +178,12 @@ def _yaml_text(content):
 def _mat_bytes(content):
     from scipy.io import savemat
     buf = io.BytesIO()
-    savemat(buf, {"K_c": np.array(content["K_c"]), "K_e": np.array(content["K_e"]),
-                  "p_d": np.array(content["p_d"]), "R_d": np.array(content["R_d"]),
-                  "gamma_theorem2": content["gamma_theorem2"], "gamma_tight": content["gamma_tight"],
-                  "gamma_linear": content["gamma_linear"], "alpha": np.array(content["alpha"]),
-                  "sha256": content["sha256"],
-                  "certificate_json": json.dumps(content, sort_keys=True)}, do_compression=True)
+    fields = {"K_c": np.array(content["K_c"]), "K_e": np.array(content["K_e"]),
+              "p_d": np.array(content["p_d"]), "R_d": np.array(content["R_d"]),
+              "alpha": np.array(_alpha(content)), "sha256": content["sha256"],
+              "certificate_json": json.dumps(content, sort_keys=True)}
+    fields.update({f"gamma_{k}": g for k, g in _gammas(content).items() if g is not None})
+    savemat(buf, fields, do_compression=True)
     return buf.getvalue()
 
 
@@ -183,8 +191,9 @@ def _npz_bytes(content):
     buf = io.BytesIO()
     np.savez(buf, K_c=np.array(content["K_c"]), K_e=np.array(content["K_e"]),
              p_d=np.array(content["p_d"]), R_d=np.array(content["R_d"]),
-             gamma=np.array([content["gamma_theorem2"], content["gamma_tight"], content["gamma_linear"]]),
-             alpha=np.array(content["alpha"]),
+             gamma_kinds=np.array(list(_gammas(content))),
+             gamma=np.array([np.nan if g is None else g for g in _gammas(content).values()]),
+             alpha=np.array(_alpha(content)),
              certificate_json=np.array(json.dumps(content, sort_keys=True)))
     return buf.getvalue()
 
@@ -274,6 +283,9 @@ def _close(a, b, rel=_REL):
 
 def _verify_content(content, path):
     """Re-verify a gain set's content from its gains; returns the fresh Certificate."""
+    from .certificate import context_of
+    from .kinds import KINDS
+    from .sampled import Camera
     if not isinstance(content, dict) or content.get("schema") != SCHEMA:
         found = content.get("schema") if isinstance(content, dict) else None
         raise GainFileError(f"{path}: not a vfcert gain set (schema {found!r}, expected {SCHEMA!r})")
@@ -291,82 +303,70 @@ def _verify_content(content, path):
     K_e = _matrix_field(content, "K_e", (6, 6), path)
     p_d = _matrix_field(content, "p_d", (3,), path)
     R_d = _matrix_field(content, "R_d", (3, 3), path)
-    alpha = _matrix_field(content, "alpha", (4,), path)
-    g2, gt, gl = (_number_field(content, k, path) for k in ("gamma_theorem2", "gamma_tight", "gamma_linear"))
-    margins = content.get("margins")
-    if not isinstance(margins, dict):
-        raise GainFileError(f"{path}: field 'margins' must be an object with 'theorem2' and 'tight'")
-    stored_margins = {k: _number_field(margins, k, f"{path}: margins") for k in ("theorem2", "tight")}
-    for key in ("structure", "invariance"):
-        if not isinstance(content.get(key), str):
-            raise GainFileError(f"{path}: field {key!r} must be a string, got {content.get(key)!r}")
+    camera = None
+    if content.get("camera") is not None:
+        cam = content["camera"]
+        try:
+            camera = Camera(cam["frame_rate"], cam["delay"], cam.get("jitter"))
+        except (KeyError, TypeError, VfcertError) as exc:
+            raise GainFileError(f"{path}: field 'camera': {exc}") from None
     try:
-        cert = certify_gains(K_c, K_e, p_d, R_d)
+        ctx = context_of(K_c, K_e, p_d, R_d, camera)
     except VfcertError as exc:
         raise GainFileError(f"{path}: gains do not certify: {exc}") from None
-    structure, stored_structure = structure_of(cert.K_c, cert.K_e), content["structure"]
+    structure, stored_structure = structure_of(ctx.K_c, ctx.K_e), content["structure"]
     if _NESTING.get(structure, 9) > _NESTING.get(stored_structure, -1):
         raise GainFileError(f"{path}: structure {stored_structure!r} does not match the gains ({structure})")
-    if content["invariance"] != cert.invariance:
+    if content["invariance"] != ctx.invariance:
         raise GainFileError(f"{path}: invariance {content['invariance']!r} does not match the gains "
-                            f"({cert.invariance})")
-    K_cert = K(cert.K_c, cert.K_e_certified, cert.p_d)
-    m2 = float(np.linalg.eigvalsh(P(cert.K_c, cert.K_e_certified, cert.p_d, g2))[0])
-    if m2 < 0:
-        raise GainFileError(f"{path}: P(gamma_theorem2 = {g2:.10g}) is not positive semidefinite")
-    mt = float(np.linalg.eigvalsh(tight_lmi(K_cert, alpha, gt))[0])
-    if mt < 0:
-        raise GainFileError(f"{path}: the weighted LMI fails at the stored alpha and gamma_tight = {gt:.10g}")
-    for key, recomputed in (("theorem2", m2), ("tight", mt)):
-        if not math.isclose(stored_margins[key], recomputed, rel_tol=1e-6, abs_tol=1e-9):
-            raise GainFileError(f"{path}: stored margin {key} = {stored_margins[key]!r} disagrees with "
-                                f"the recomputed {recomputed!r}")
-    for key, value in (("gamma_theorem2", g2), ("gamma_linear", gl)):
-        if not _close(value, getattr(cert, key)):
-            raise GainFileError(f"{path}: stored {key} = {value!r} disagrees with the "
-                                f"recomputed {getattr(cert, key)!r}")
-    if not gl <= gt <= g2:
-        raise GainFileError(f"{path}: stored gammas are out of order (linear <= tight <= theorem2)")
+                            f"({ctx.invariance})")
+    stored = content["bounds"]
+    unknown = sorted(set(stored) - set(KINDS))
+    if unknown:
+        raise GainFileError(f"{path}: unknown certificate kind(s) {', '.join(unknown)}; "
+                            f"this vfcert knows {', '.join(KINDS)}")
+    for needed in ("theorem2", "linear"):
+        if needed not in stored:
+            raise GainFileError(f"{path}: field 'bounds' must hold {needed!r}")
+    bounds = {}
+    try:
+        for name, kind in KINDS.items():  # registry order: a kind may use those before it
+            if name in stored:
+                bounds[name] = kind.verify_stored(ctx, stored[name], f"{path}: bounds.{name}")
+    except NotCertifiableError as exc:
+        raise GainFileError(f"{path}: gains do not certify: {exc}") from None
+    cert = Certificate(p_d=ctx.p_d, R_d=ctx.R_d, K_c=ctx.K_c, K_e=ctx.K_e,
+                       K_e_certified=ctx.K_e_certified, invariance=ctx.invariance, bounds=bounds,
+                       camera=camera)
+    if not cert.verified:
+        raise GainFileError(f"{path}: stored gammas are out of order (floors <= certificates, "
+                            "tight <= theorem2)")
     if content.get("limits") is not None:
         from .limits import Limits, check_limits
         try:
-            check_limits(cert.K_c, cert.K_e, cert.p_d, Limits.from_dict(content["limits"]))
+            check_limits(ctx.K_c, ctx.K_e, ctx.p_d, Limits.from_dict(content["limits"]))
         except VfcertError as exc:
             raise GainFileError(f"{path}: field 'limits': {exc}") from None
     if content.get("camera") is not None:
-        _verify_camera(content["camera"], K(cert.K_c, cert.K_e_certified, cert.p_d), gl, path)
-    # the stored numbers, verified above, are what the file certifies
-    return Certificate(**{**cert.__dict__, "gamma_theorem2": g2, "gamma_tight": gt,
-                          "alpha": alpha, "margin_theorem2": m2, "margin_tight": mt})
+        _verify_camera(content["camera"], ctx.K_lin, path)
+    return cert
 
 
-def _verify_camera(cam, K_mat, gamma_lin, path):
-    """Re-verify a gain file's camera record: F_min, the rate bound, the stability and the bracket."""
-    from .sampled import Camera, _GammaTest, delay_constant, min_frame_rate, spectral_radius
+def _verify_camera(cam, K_mat, path):
+    """The design's camera record: the rate bound ``mu c_d F`` and that K meets it."""
+    from .sampled import delay_constant
     where = f"{path}: field 'camera'"
+    if "stability_margin" not in cam:
+        return  # a certificate for a camera, not a design for it
     try:
-        camera = Camera(cam["frame_rate"], cam["delay"], cam.get("jitter"))
-        mu = float(cam["stability_margin"])
-    except (KeyError, TypeError, ValueError, VfcertError) as exc:
+        mu, F, d = float(cam["stability_margin"]), float(cam["frame_rate"]), int(cam["delay"])
+    except (KeyError, TypeError, ValueError) as exc:
         raise GainFileError(f"{where}: {exc}") from None
-    F_min = min_frame_rate(K_mat, camera.delay)
-    if not _close(cam.get("min_frame_rate", -1), F_min):
-        raise GainFileError(f"{where}: min_frame_rate = {cam.get('min_frame_rate')!r} disagrees with the "
-                            f"recomputed {F_min!r}")
-    bound = mu * delay_constant(camera.delay) * camera.frame_rate
+    bound = mu * delay_constant(d) * F
     if not 0 < mu < 1 or not _close(cam.get("rate_bound", -1), bound):
         raise GainFileError(f"{where}: rate_bound does not match mu c_d F = {bound:.10g}")
     if float(np.linalg.eigvalsh(K_mat)[-1]) > bound * (1 + 1e-6):
         raise GainFileError(f"{where}: lambda_max(K) exceeds the camera's rate bound mu c_d F = {bound:.6g}")
-    stable = spectral_radius(K_mat, camera.frame_rate, camera.delay) < 1.0
-    if bool(cam.get("stable_at_frame_rate")) != stable:
-        raise GainFileError(f"{where}: stable_at_frame_rate disagrees with the recomputed spectral radius")
-    lo, hi = cam.get("gamma_sampled_lower"), cam.get("gamma_sampled_upper")
-    if stable:
-        if not (isinstance(lo, float) and isinstance(hi, float) and gamma_lin * (1 - 1e-12) <= lo <= hi):
-            raise GainFileError(f"{where}: the sampled-loop bracket [{lo!r}, {hi!r}] is not ordered above gamma_linear")
-        if not _GammaTest(K_mat, camera.period, camera.delay).passes(hi):
-            raise GainFileError(f"{where}: gamma_sampled_upper = {hi!r} does not pass the storage test")
 
 
 def load_gainset(path):
@@ -457,8 +457,9 @@ class GainSet:
 
     def __repr__(self):
         c = self.certificate
-        return (f"GainSet({self.structure or structure_of(c.K_c, c.K_e)}, p_d={c.p_d.tolist()}, "
-                f"gamma_theorem2={c.gamma_theorem2:.10g}, gamma_tight={c.gamma_tight:.10g})")
+        gammas = ", ".join(f"gamma_{n}={'n/a' if b.gamma is None else f'{b.gamma:.10g}'}"
+                           for n, b in c.bounds.items())
+        return f"GainSet({self.structure or structure_of(c.K_c, c.K_e)}, p_d={c.p_d.tolist()}, {gammas})"
 
     def _repr_html_(self):
         return self.certificate._repr_html_()

@@ -256,7 +256,7 @@ def gamma_sampled(K_mat, frame_rate, delay=0, rel_gap=_REL_GAP):
     SampledGain
         ``lower = upper = None`` and ``stable = False`` below ``F_min(d)``.
     """
-    from .certificate import gamma_linear
+    from .kinds.linear import gamma_linear
     cam = Camera(frame_rate, delay)
     F_min = min_frame_rate(K_mat, cam.delay)
     rho = spectral_radius(K_mat, cam.frame_rate, cam.delay)
@@ -334,16 +334,21 @@ def gamma_fast_sampling_lower(K_mat, frame_rate, delay=0, N=16, n_freq=400):
     return float(max(g.max(), max(gain(t) for t in fine)))
 
 
-def camera_verdict(K_mat, camera):
+def camera_verdict(K_mat, camera, bound=None):
     """Everything vfcert says about gains on a camera, as a JSON-ready dict.
 
     Keys: ``frame_rate``, ``delay``, ``jitter``, ``min_frame_rate`` (for this delay),
     ``min_frame_rate_d0``, ``min_frame_rate_d1``, ``min_frame_rate_ratio`` (``F_min / F``,
     < 1 when stable), ``stable_at_frame_rate``, ``gamma_sampled_lower``,
     ``gamma_sampled_upper`` (None when unstable), ``jitter_certified`` and
-    ``verdict`` (one sentence).
+    ``verdict`` (one sentence).  ``bound``, the ``sampled`` kind's
+    :class:`vfcert.certify.kinds.Bound` when it is already computed, saves the bisection.
     """
-    g = gamma_sampled(K_mat, camera.frame_rate, camera.delay)
+    if bound is None:
+        g = gamma_sampled(K_mat, camera.frame_rate, camera.delay)
+    else:
+        d = bound.data
+        g = SampledGain(d["frame_rate"], d["delay"], d["lower"], bound.gamma, d["stable"], d["min_frame_rate"])
     F_min = g.min_frame_rate
     out = {"frame_rate": camera.frame_rate, "delay": camera.delay, "jitter": camera.jitter,
            "min_frame_rate": F_min, "min_frame_rate_d0": min_frame_rate(K_mat, 0),

@@ -2,6 +2,9 @@
 
 import numpy as np
 
+from vfcert.certify.kinds import KINDS
+from .fmt import CONTINUOUS_KINDS
+
 __all__ = ["all_figures"]
 
 _COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple"]
@@ -53,8 +56,10 @@ def fig_l2_budget(study):
     for i, r in enumerate(study.rows):
         s, c = r["series"], _COLORS[i % 5]
         ax.plot(s["t"], s["int_e2"], color=c, lw=1.6, label=f"∫|e|², {r['name']}")
-        ax.plot(s["t"], s["budget_theorem2"], color=c, ls="--", lw=1, label="budget, Theorem 2")
-        ax.plot(s["t"], s["budget_tight"], color=c, ls=":", lw=1, label="budget, tight")
+        for k, kind in KINDS.items():
+            if f"budget_{k}" in s:
+                ax.plot(s["t"], s[f"budget_{k}"], color=c, ls=kind.line_style, lw=1,
+                        label=f"budget, {kind.label.replace('γ ', '')}")
     ax.set_yscale("log"), ax.set_xlabel("T [s]"), ax.set_ylabel("[m² s and rad² s]")
     ax.set_title("L2 budget (52): ∫₀ᵀ|e|² ≤ γ²∫₀ᵀ|V_wo|² + 2V(0)", fontsize="medium")
     ax.grid(alpha=0.3, which="both"), ax.legend(fontsize="x-small", ncol=3)
@@ -85,8 +90,9 @@ def fig_sigma(study):
         sig = np.array(s["sigma"])
         ax.loglog(s["omega"], sig[:, 0], color=col, lw=1.4, label=f"σ_max, {r['name']}")
         ax.loglog(s["omega"], sig[:, 1:], color=col, lw=0.5, alpha=0.5)
-        for g, ls in ((c["gamma_theorem2"], "--"), (c["gamma_tight"], "-."), (c["gamma_linear"], ":")):
-            ax.axhline(g, color=col, ls=ls, lw=0.8)
+        for k in CONTINUOUS_KINDS:
+            if c.get(f"gamma_{k}") is not None:
+                ax.axhline(c[f"gamma_{k}"], color=col, ls=KINDS[k].line_style, lw=0.8)
     ax.set_xlabel("ω [rad/s]"), ax.set_ylabel("σ(G(jω))")
     ax.set_title("Linearised loop e' = -K e + E0 w: singular values; γ Theorem 2 (--), tight (-.), linear (:)", fontsize="small")
     ax.grid(alpha=0.3, which="both"), ax.legend(fontsize="small")
@@ -140,6 +146,33 @@ def fig_measurement(study):
     return fig
 
 
+def fig_frame_rate(study):
+    """γ of the linearised sampled loop against the frame rate, F_min marked, nonlinear points."""
+    fig = _fig(3.8)
+    ax = fig.subplots()
+    cam = study.params.get("camera") or {}
+    for i, r in enumerate(study.rows):
+        c, col, rc = r["certificate"], _COLORS[i % 5], r.get("camera")
+        if not rc:
+            continue
+        F, up = np.array(rc["curve"]["F"]), np.array([np.nan if u is None else u for u in rc["curve"]["upper"]])
+        ax.loglog(F, up, color=col, lw=1.4, marker=".", label=f"γ sampled, {r['name']}")
+        ax.axvline(rc["verdict"]["min_frame_rate"], color=col, ls=":", lw=0.9)
+        ax.axhline(c["gamma_linear"], color=col, ls=KINDS["linear"].line_style, lw=0.6, alpha=0.6)
+        pts = [(f, g) for f, g in zip(rc["points"]["F"], rc["points"]["ratio"]) if g is not None]
+        if pts:
+            ax.loglog(*zip(*pts), color=col, ls="none", marker="o", mfc="none", ms=5)
+    if cam:
+        ax.axvline(cam["frame_rate"], color="k", lw=1.2, alpha=0.5)
+        ax.text(cam["frame_rate"], ax.get_ylim()[1], f" camera {cam['frame_rate']:g} Hz, d = {cam['delay']}",
+                va="top", fontsize="small")
+    ax.set_xlabel("frame rate F [Hz]"), ax.set_ylabel("γ")
+    ax.set_title(f"Linearised sampled loop (d = {cam.get('delay', 0)}): γ sampled (lines), F_min (dotted), "
+                 "γ linear (faint); nonlinear worst-case gain (circles)", fontsize="small")
+    ax.grid(alpha=0.3, which="both"), ax.legend(fontsize="x-small")
+    return fig
+
+
 FIGURES = [
     ("relative-errors", "Fig. 5/6 reproduced: p_er and e_R(R_er), paper gain sets", fig_relative_errors),
     ("error-norm", "Fig. 7 reproduced: ‖e‖ over 0–8 s", fig_error_norm),
@@ -149,6 +182,7 @@ FIGURES = [
     ("sweep", "Best certified γ over reference positions", fig_sweep),
     ("image-plane", "Image-plane trajectories of the feature points", fig_image_plane),
     ("measurement", "Measured against true estimation error", fig_measurement),
+    ("frame-rate", "The camera: γ of the linearised sampled loop against the frame rate", fig_frame_rate),
 ]
 
 

@@ -2,7 +2,12 @@
 
 import math
 
-__all__ = ["fmt", "summary_table", "verdict"]
+from vfcert.certify.kinds import KINDS
+
+__all__ = ["fmt", "summary_table", "verdict", "camera_verdict_text", "CONTINUOUS_KINDS"]
+
+# the kinds of the continuous-time loop, in the table's order (the camera has its own columns)
+CONTINUOUS_KINDS = [n for n in ("theorem2", "tight", "linear") if n in KINDS]
 
 
 def fmt(x, digits=4):
@@ -18,19 +23,48 @@ def fmt(x, digits=4):
     return str(x)
 
 
-SUMMARY_HEADERS = ["gain set", "γ Theorem 2", "γ tight", "γ linear", "empirical gain (paper)",
-                   "worst-case ratio", "(52) held", "min slack (52)", "max ‖e‖ moving",
-                   "settling [s]"]
+def _held(l2):
+    return all(v["holds"] for v in l2.values())
+
+
+def camera_verdict_text(row):
+    """The camera column: stable with its sampled-loop gain, or unstable with the F it needs."""
+    cam = row.get("camera")
+    if not cam:
+        return "n/a"
+    v = cam["verdict"]
+    if not v["stable_at_frame_rate"]:
+        return f"UNSTABLE (needs ≥ {fmt(v['min_frame_rate'], 4)} Hz)"
+    return f"stable, γ_s ≤ {fmt(v['gamma_sampled_upper'], 4)}"
 
 
 def verdict(row):
     c, w, p = row["certificate"], row["worst"], row["paper"]
-    held = p["l2"]["theorem2"]["holds"] and p["l2"]["tight"]["holds"]
-    return (f"certified {fmt(c['gamma_tight'], 3)} (Theorem 2: {fmt(c['gamma_theorem2'], 3)}), "
+    text = (f"certified {fmt(c['gamma_tight'], 3)} (Theorem 2: {fmt(c['gamma_theorem2'], 3)}), "
             f"attained {fmt(w['ratio_final'], 3)} in the worst-case run; "
-            + ("(52) held along the paper scenario" if held else "(52) FAILED on the paper scenario")
-            + f", using at most {fmt(100 * p['l2']['theorem2']['max_budget_used'], 3)} % of the Theorem 2 "
-            f"budget and {fmt(100 * p['l2']['tight']['max_budget_used'], 3)} % of the tight one")
+            + ("(52) held along the paper scenario" if _held(p["l2"]) else "(52) FAILED on the paper scenario")
+            + ", using at most " + " and ".join(
+                f"{fmt(100 * v['max_budget_used'], 3)} % of the {KINDS[k].label.replace('γ ', '')} budget"
+                for k, v in p["l2"].items()))
+    cam = row.get("camera")
+    if cam:
+        v, cp = cam["verdict"], cam["paper"]
+        where = f"{fmt(v['frame_rate'])} Hz with {v['delay']} frame(s) of latency"
+        if v["stable_at_frame_rate"]:
+            text += (f". On the camera ({where}): stable, F_min = {fmt(v['min_frame_rate'], 4)} Hz, "
+                     f"linearised sampled-loop gain in [{fmt(v['gamma_sampled_lower'], 5)}, "
+                     f"{fmt(v['gamma_sampled_upper'], 5)}]; the paper scenario "
+                     + ("ran" if cp["status"] == "ok" else f"stopped: {cp['status']}"))
+        else:
+            text += (f". On the camera ({where}): NOT stable, these gains need F ≥ "
+                     f"{fmt(v['min_frame_rate'], 4)} Hz; the paper scenario "
+                     + ("ran anyway" if cp["status"] == "ok" else f"stopped: {cp['status']}"))
+    return text
+
+
+SUMMARY_HEADERS = ["gain set"] + [KINDS[k].label for k in CONTINUOUS_KINDS] + [
+    "empirical gain (paper)", "worst-case ratio", "(52) held", "min slack (52)", "max ‖e‖ moving",
+    "settling [s]", "F_min d=0 / d=1 [Hz]", "on the camera"]
 
 
 def summary_table(study):
@@ -38,9 +72,12 @@ def summary_table(study):
     out = []
     for r in study.rows:
         c, p, w = r["certificate"], r["paper"], r["worst"]
-        out.append([r["name"], fmt(c["gamma_theorem2"]), fmt(c["gamma_tight"]), fmt(c["gamma_linear"]),
-                    fmt(p["summary"]["empirical_gain"]), fmt(w["ratio_final"]),
-                    fmt(p["l2"]["theorem2"]["holds"] and p["l2"]["tight"]["holds"]),
-                    fmt(min(p["l2"]["theorem2"]["min_slack"], p["l2"]["tight"]["min_slack"])),
-                    fmt(p["summary"]["max_error_moving"]), fmt(p["summary"]["settling_time"], 3)])
+        cam = r.get("camera")
+        fmin = (f"{fmt(cam['verdict']['min_frame_rate_d0'], 4)} / {fmt(cam['verdict']['min_frame_rate_d1'], 4)}"
+                if cam else "n/a")
+        out.append([r["name"]] + [fmt(c.get(f"gamma_{k}")) for k in CONTINUOUS_KINDS] + [
+            fmt(p["summary"]["empirical_gain"]), fmt(w["ratio_final"]), fmt(_held(p["l2"])),
+            fmt(min(v["min_slack"] for v in p["l2"].values())),
+            fmt(p["summary"]["max_error_moving"]), fmt(p["summary"]["settling_time"], 3),
+            fmin, camera_verdict_text(r)])
     return SUMMARY_HEADERS, out

@@ -21,12 +21,19 @@ def _svg(fig):
     return text[text.index("<svg"):]
 
 
+def _camera_text(cam):
+    if not cam:
+        return "none"
+    return f"{cam['frame_rate']:g} Hz, {cam['delay']} frame(s) of latency"
+
+
 def _context(study, figures):
     headers, rows = summary_table(study)
     cfg = dict(study.params["config"])
     cfg.pop("features", None)
     return {
         "p_d": study.params["p_d"], "eps": fmt(study.params["eps"]), "duration": fmt(study.params["duration"]),
+        "camera": _camera_text(study.params.get("camera")),
         "headers": headers, "rows": rows, "verdicts": [(r["name"], verdict(r)) for r in study.rows],
         "gainsets": [(r["name"], r["origin"],
                       ", ".join(fmt(v) for v in np.diag(r["certificate"]["K_c"])),
@@ -62,7 +69,8 @@ def render_pdf(study, path):
     with matplotlib.rc_context({"pdf.fonttype": 42}), PdfPages(buf) as pdf:
         fig = Figure(figsize=(11.69, 8.27))
         fig.text(0.04, 0.95, "vfcert report: certified against simulated L2-gain", fontsize=15, weight="bold")
-        fig.text(0.04, 0.91, f"p_d = {ctx['p_d']} m; paper scenario (Section 6) and worst-case target (eps = {ctx['eps']})", fontsize=9)
+        fig.text(0.04, 0.91, f"p_d = {ctx['p_d']} m; paper scenario (Section 6) and worst-case target (eps = {ctx['eps']}); "
+                 f"camera: {ctx['camera']}", fontsize=9)
         ax = fig.add_axes([0.02, 0.52, 0.96, 0.36])
         ax.axis("off")
         tab = ax.table(cellText=ctx["rows"], colLabels=[h.replace(" (paper)", "\n(paper)").replace("worst-case ", "worst-case\n") for h in ctx["headers"]],
@@ -83,7 +91,8 @@ def render_pdf(study, path):
             fig.text(0.06, y - 0.03, f"diag K_c = {g[2]};  diag K_e = {g[3]}", fontsize=9, wrap=True)
             y -= 0.075
         fig.text(0.04, 0.06, "γ Theorem 2: smallest γ with P(γ) ⪰ 0 (48). γ tight: weighted storage (vfcert docs, theory). "
-                 "γ linear: H∞ norm of the linearised loop (a floor). Min slack: smallest γ²∫|V_wo|² + 2V(0) − ∫|e|² over T > 0 (52).",
+                 "γ linear: H∞ norm of the linearised loop (a floor). Min slack: smallest γ²∫|V_wo|² + 2V(0) − ∫|e|² over T > 0 (52). "
+                 "F_min: slowest stable frame rate of the linearised sampled loop. γ_s: its L2-gain (exact for it, a floor for the nonlinear loop).",
                  fontsize=8, wrap=True)
         pdf.savefig(fig)
         # A4 landscape pages; the figures are drawn at that size with larger text

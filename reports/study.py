@@ -13,20 +13,22 @@ import sys
 
 import numpy as np
 
-from vfcert.certify import certify_gains, K
-from vfcert.certify.certificate import sigma_response
-from vfcert.certify import Limits, design
-from vfcert.errors import InvalidInputError
+from vfcert.certify import K, Limits, certify_gains, design
+from vfcert.certify.certificate import sigma_response, with_camera
 from vfcert.certify.gainfile import load_gainset
-from vfcert.io import atomic_write, package_versions, validate_schema
-from vfcert.sim.result import json_safe
+from vfcert.certify.sampled import Camera
 from vfcert.certify.sweep import sweep
+from vfcert.errors import InvalidInputError
+from vfcert.io import atomic_write, package_versions, validate_schema
 from vfcert.sim import LoopConfig, PaperScenario, check_l2, simulate_batch, worst_case
+from vfcert.sim.result import json_safe, storage_kinds
+from .camera_study import camera_rows
 
-__all__ = ["Study", "run_study", "DEFAULT_LIMITS", "PAPER_SETS"]
+__all__ = ["Study", "run_study", "DEFAULT_LIMITS", "DEFAULT_CAMERA", "PAPER_SETS"]
 
 PAPER_SETS = [("paper, γ = 0.61", 24.0, 2.4), ("paper, γ = 0.21", 72.0, 24.0)]
 DEFAULT_LIMITS = Limits(kc_max=100.0, ke_max=100.0, rate_max=60.0)
+DEFAULT_CAMERA = Camera(30.0, 1)
 SCHEMA = "vfcert.study/1"
 _KEEP = 600  # points kept per series for the figures
 
@@ -74,18 +76,18 @@ class Study:
         return f"Study({len(self.rows)} gain sets: {', '.join(r['name'] for r in self.rows)})"
 
 
-def _row(name, cert, origin, paper_run, worst_run, eps):
-    l2 = {k: check_l2(paper_run, cert, k).to_dict() for k in ("theorem2", "tight")}
-    lw = {k: check_l2(worst_run, cert, k).to_dict() for k in ("theorem2", "tight")}
+def _row(name, cert, origin, paper_run, worst_run, eps, camera_record):
+    kinds = storage_kinds(cert)
+    l2 = {k: check_l2(paper_run, cert, k).to_dict() for k in kinds}
+    lw = {k: check_l2(worst_run, cert, k).to_dict() for k in kinds}
     s, w = paper_run.series, worst_run.series
     I = w["integrals"]
     ratio = np.sqrt(np.divide(I[:, 0], I[:, 1], out=np.zeros(len(I)), where=I[:, 1] > 0))
     e_norm = np.linalg.norm(np.concatenate([s["e_c"], s["e_e"]], 1), axis=1)
-    budget_t2 = cert.gamma_theorem2 ** 2 * s["integrals"][:, 1] + 2 * l2["theorem2"]["V0"]
-    budget_tt = cert.gamma_tight ** 2 * s["integrals"][:, 1] + 2 * l2["tight"]["V0"]
+    budgets = {k: cert.gamma(k) ** 2 * s["integrals"][:, 1] + 2 * l2[k]["V0"] for k in kinds}
     meas_err = np.linalg.norm(s["e_e_meas"] - s["e_e"], axis=1)
-    t, e_r, en, ie, b2, bt, me, fx = _thin(paper_run.t, s["e_r"], e_norm, s["integrals"][:, 0],
-                                           budget_t2, budget_tt, meas_err, s["f"])
+    t, e_r, en, ie, me, fx, *bs = _thin(paper_run.t, s["e_r"], e_norm, s["integrals"][:, 0],
+                                        meas_err, s["f"], *budgets.values())
     tw, rw = _thin(worst_run.t, ratio)
     omegas = np.logspace(-1, 3, 120)
     sig = sigma_response(K(cert.K_c, cert.K_e_certified, cert.p_d), omegas)
@@ -94,15 +96,16 @@ def _row(name, cert, origin, paper_run, worst_run, eps):
         "paper": {"summary": paper_run.summary, "status": paper_run.status, "l2": l2},
         "worst": {"summary": worst_run.summary, "status": worst_run.status, "l2": lw, "eps": eps,
                   "ratio_final": float(ratio[-1])},
-        "series": {"t": t, "e_r": e_r, "e_norm": en, "int_e2": ie, "budget_theorem2": b2,
-                   "budget_tight": bt, "measurement_error": me, "f": fx,
+        "camera": camera_record,
+        "series": {"t": t, "e_r": e_r, "e_norm": en, "int_e2": ie,
+                   **{f"budget_{k}": b for k, b in zip(budgets, bs)}, "measurement_error": me, "f": fx,
                    "t_worst": tw, "ratio_worst": rw,
                    "omega": omegas.tolist(), "sigma": sig[:, :6].tolist()},
     }
 
 
 def run_study(gain_files=(), p_d=(0.0, 0.0, 1.0), limits=DEFAULT_LIMITS, config=None,
-              eps=0.02, duration=8.0, progress=True, sweep_grid=(7, 6)):
+              eps=0.02, duration=8.0, progress=True, sweep_grid=(7, 6), camera=DEFAULT_CAMERA):
     """Certify, design and simulate the report's gain sets.
 
     Parameters
@@ -116,10 +119,14 @@ def run_study(gain_files=(), p_d=(0.0, 0.0, 1.0), limits=DEFAULT_LIMITS, config=
         Size of the worst-case target twist.
     progress : bool
         Progress on stderr.
+    camera : vfcert.certify.sampled.Camera
+        The study's camera (default 30 Hz, one frame of latency): every gain set gets
+        its verdict on it, a set designed for it joins the study, and the paper
+        scenario and the worst case are simulated with it too.
     """
     config = config or LoopConfig(step=4e-3)
     p_d = np.asarray(p_d, dtype=float)
-    steps = ["certify", "design", "paper scenario", "worst case", "sweep"]
+    steps = ["certify", "design", "paper scenario", "worst case", "camera", "sweep"]
 
     def say(i):
         if progress:
@@ -142,6 +149,14 @@ def run_study(gain_files=(), p_d=(0.0, 0.0, 1.0), limits=DEFAULT_LIMITS, config=
         sets.append(("designed (rate ≤ 60 1/s)", d.certificate,
                      f"vfcert design: diagonal, tight certificate, kc_max = {limits.kc_max:g}, "
                      f"ke_max = {limits.ke_max:g}, rate_max = {limits.rate_max:g} 1/s"))
+    dc = design(p_d, "diagonal", Limits(kc_max=limits.kc_max, ke_max=limits.ke_max), certificate="tight",
+                camera=camera)
+    sets.append((f"designed for {camera.frame_rate:g} Hz, d = {camera.delay}", dc.certificate,
+                 f"vfcert design: diagonal, tight certificate, kc_max = {limits.kc_max:g}, "
+                 f"ke_max = {limits.ke_max:g}, camera {camera.frame_rate:g} Hz with {camera.delay} frame(s) "
+                 f"of latency (lambda_max(K) <= {dc.camera['rate_bound']:.4g} 1/s, mu = "
+                 f"{dc.camera['stability_margin']:g})"))
+    sets = [(n, c if "sampled" in c.bounds else with_camera(c, camera), o) for n, c, o in sets]
     Kc = np.stack([c.K_c for _, c, _ in sets])
     Ke = np.stack([c.K_e for _, c, _ in sets])
     say(2)
@@ -152,12 +167,15 @@ def run_study(gain_files=(), p_d=(0.0, 0.0, 1.0), limits=DEFAULT_LIMITS, config=
                                 init={"p_wc": np.zeros(3), "R_wc": np.eye(3), "p_bar": p_d, "R_bar": np.eye(3)},
                                 progress=progress)
     say(4)
+    cams = camera_rows([c for _, c, _ in sets], p_d, camera, eps, duration, config, progress)
+    say(5)
     xs = np.linspace(-0.6, 0.6, sweep_grid[0])
     zs = np.linspace(0.4, 2.0, sweep_grid[1])
     sw = sweep(xs, [0.0], zs, "scalar", Limits(kc_max=24.0, ke_max=2.4))
-    rows = [_row(n, c, o, pr, wr, eps) for (n, c, o), pr, wr in zip(sets, paper_runs, worst_runs)]
+    rows = [_row(n, c, o, pr, wr, eps, cr) for (n, c, o), pr, wr, cr in zip(sets, paper_runs, worst_runs, cams)]
     params = {"p_d": p_d.tolist(), "R_d": np.eye(3).tolist(), "limits": limits.to_dict(),
               "config": config.params(), "eps": eps, "duration": duration,
+              "camera": {"frame_rate": camera.frame_rate, "delay": camera.delay},
               "scenario": PaperScenario(duration=duration).params(),
               "sweep": {"x": xs.tolist(), "y": [0.0], "z": zs.tolist(), "structure": "scalar",
                         "limits": {"kc_max": 24.0, "ke_max": 2.4}}}
@@ -170,7 +188,12 @@ def run_study(gain_files=(), p_d=(0.0, 0.0, 1.0), limits=DEFAULT_LIMITS, config=
                 "The image Jacobian uses the corrected L_i of (31) (vfcert docs, theory: the closed loop).",
                 "The target's body velocity is computed from the closed-form pose, "
                 "omega_wo = J_r(xi) xi_dot.",
-                "Continuous-time loop (no frame rate, no pixel noise) unless stated.",
+                "The paper's continuous-time loop, and beside it the loop with the study's camera "
+                f"({camera.frame_rate:g} Hz, {camera.delay} frame(s) of latency: inputs held over a frame, "
+                "computed from the image that many frames earlier, zero until the first image arrives); "
+                "no pixel noise.",
+                "gamma sampled is the L2-gain of the linearised sampled loop: exact for it, a floor for "
+                "the nonlinear sampled loop, not a certificate of it.",
                 "The worst-case target moves with the constant body twist eps*v1, v1 the top right "
                 "singular vector of K^-1 E0, from e(0) = 0."]}
     return Study(rows=rows, sweep={"x": sw.positions[:, 0].tolist(), "z": sw.positions[:, 2].tolist(),

@@ -12,7 +12,7 @@ from vfcert.cli import finite, positive
 from vfcert.errors import InvalidInputError, VfcertError
 from .api import simulate
 from .loop import LoopConfig
-from .result import check_l2
+from .result import check_l2, storage_kinds
 from .scenarios import SCENARIOS, load_trajectory_csv, make_scenario
 
 __all__ = ["add_subcommands"]
@@ -44,13 +44,12 @@ def cmd_simulate(args):
     r = simulate(Kc, Ke, p_d, sc, cfg, progress=not args.quiet)
     out = {**r.summary, "status": r.status, "scenario": sc.name}
     if cert is not None:
-        l2 = check_l2(r, cert, "theorem2")
-        lt = check_l2(r, cert, "tight")
-        out.update({"gamma_theorem2": cert.gamma_theorem2, "gamma_tight": cert.gamma_tight,
-                    "gamma_linear": cert.gamma_linear, "l2_min_slack": l2.min_slack,
-                    "l2_min_slack_time": l2.at_time, "l2_min_slack_tight": lt.min_slack,
-                    "l2_max_budget_used": l2.max_budget_used,
-                    "l2_max_budget_used_tight": lt.max_budget_used})
+        out.update({f"gamma_{n}": b.gamma for n, b in cert.bounds.items()})
+        for n in storage_kinds(cert):
+            l2 = check_l2(r, cert, n)
+            suffix = "" if n == "theorem2" else f"_{n}"
+            out.update({f"l2_min_slack{suffix}": l2.min_slack, f"l2_min_slack_time{suffix}": l2.at_time,
+                        f"l2_max_budget_used{suffix}": l2.max_budget_used})
     if args.out:
         r.save(args.out)
         out["file"] = args.out

@@ -16,7 +16,7 @@ import numpy as np
 from vfcert.errors import InvalidInputError, MissingDependencyError
 from vfcert.io import atomic_write
 
-__all__ = ["SimResult", "L2Check", "check_l2", "summarise", "json_safe"]
+__all__ = ["SimResult", "L2Check", "check_l2", "storage_kinds", "summarise", "json_safe"]
 
 
 def json_safe(obj):
@@ -215,6 +215,12 @@ def summarise(t, series, integrals, moving_until=None):
     }
 
 
+def storage_kinds(certificate):
+    """The kinds of a certificate whose bound comes with a storage function for (52)."""
+    from vfcert.certify.kinds import KINDS
+    return [n for n, b in certificate.bounds.items() if KINDS[n].storage and b.available]
+
+
 def check_l2(result, certificate, kind="theorem2"):
     """Evaluate (52) at every T along the run with the certificate's gamma and storage.
 
@@ -222,7 +228,8 @@ def check_l2(result, certificate, kind="theorem2"):
     ----------
     result : SimResult
     certificate : vfcert.certify.Certificate
-    kind : {"theorem2", "tight"}
+    kind : str
+        A certificate kind with a storage function (``storage_kinds(certificate)``):
         Theorem 2's V (alpha = 1) or the weighted ``V_alpha`` of the tight certificate.
 
     Returns
@@ -234,12 +241,13 @@ def check_l2(result, certificate, kind="theorem2"):
     ----------
     Eq. (52).
     """
-    if kind == "tight":
-        gamma, alpha = certificate.gamma_tight, np.asarray(certificate.alpha)
-    elif kind == "theorem2":
-        gamma, alpha = certificate.gamma_theorem2, np.ones(4)
-    else:
-        raise InvalidInputError(f"unknown certificate kind {kind!r}")
+    from vfcert.certify.kinds import KINDS
+    usable = storage_kinds(certificate)
+    if kind not in usable:
+        raise InvalidInputError(f"certificate kind {kind!r} has no storage function here; "
+                                f"choose one of {', '.join(usable)}")
+    bound = certificate.bounds[kind]
+    gamma, alpha = bound.gamma, KINDS[kind].storage_weights(bound)
     I = result.series["integrals"]
     V0 = float(result.series["storage"][0] @ alpha)
     slack = gamma ** 2 * I[:, 1] + 2 * V0 - I[:, 0]

@@ -28,7 +28,7 @@ def test_round_trip(tmp_path, designed, ext):
     assert back["sha256"] == content["sha256"]
     np.testing.assert_array_equal(np.array(back["K_c"]), designed.certificate.K_c)
     assert cert.gamma_theorem2 == designed.certificate.gamma_theorem2
-    assert back["gamma_tight"] == designed.certificate.gamma_tight
+    assert back["bounds"]["tight"]["gamma"] == designed.certificate.gamma_tight
 
 
 def test_csv_export(tmp_path, designed):
@@ -52,8 +52,17 @@ def _tamper(tmp_path, designed, edit, rehash):
 
 @pytest.mark.parametrize("edit,rehash,msg", [
     (lambda c: c["K_c"][0].__setitem__(0, c["K_c"][0][0] * 1.01), False, "SHA-256"),
-    (lambda c: c.__setitem__("gamma_theorem2", c["gamma_theorem2"] * 0.99), True, "not positive semidefinite"),
-    (lambda c: c.__setitem__("gamma_tight", c["gamma_tight"] * 0.99), True, "weighted LMI"),
+    (lambda c: c["bounds"]["theorem2"].__setitem__("gamma", c["bounds"]["theorem2"]["gamma"] * 0.99), True,
+     "bounds.theorem2: gamma = .* does not verify"),
+    (lambda c: c["bounds"]["tight"].__setitem__("gamma", c["bounds"]["tight"]["gamma"] * 0.99), True,
+     "bounds.tight: gamma = .* does not verify"),
+    (lambda c: c["bounds"]["theorem2"].__setitem__("gamma", c["bounds"]["theorem2"]["gamma"] * 1.01), True,
+     "margin .* disagrees"),
+    (lambda c: c["bounds"]["linear"].__setitem__("gamma", c["bounds"]["linear"]["gamma"] * 0.99), True,
+     "bounds.linear: gamma = .* does not verify"),
+    (lambda c: c["bounds"]["tight"].__setitem__("margin", 1.0), True, "margin"),
+    (lambda c: c["bounds"].__setitem__("mystery", c["bounds"]["tight"]), True, "unknown certificate kind"),
+    (lambda c: c["bounds"].pop("linear"), True, "linear"),
     (lambda c: c.__setitem__("structure", "scalar"), True, "structure"),
     (lambda c: c["limits"].__setitem__("rate_max", 10.0), True, "limits"),
     (lambda c: c.__setitem__("schema", "other/1"), True, "schema"),
@@ -68,7 +77,7 @@ def test_check_command(tmp_path, designed, capsys):
     assert main(["check", str(p), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["verified"] is True and out["gamma_theorem2"] == designed.certificate.gamma_theorem2
-    bad = _tamper(tmp_path, designed, lambda c: c.__setitem__("gamma_linear", 0.01), False)
+    bad = _tamper(tmp_path, designed, lambda c: c["bounds"]["linear"].__setitem__("gamma", 0.01), False)
     assert main(["check", str(bad)]) == 2
     assert "SHA-256" in capsys.readouterr().err
 

@@ -69,7 +69,7 @@ def test_design_save_and_load_every_format(tmp_path):
         assert np.abs(loadmat(tmp_path / "g.mat")[name] - ref).max() <= 1e-15 * np.abs(ref).max()
     for ext in (".json", ".yaml", ".mat", ".npz"):
         g = vfcert.GainSet.load(tmp_path / f"g{ext}")
-        assert g.certificate.gamma_tight == js["gamma_tight"]
+        assert g.certificate.gamma_tight == js["bounds"]["tight"]["gamma"]
     rows = (tmp_path / "g.csv").read_text().splitlines()
     assert len({r.count(",") for r in rows}) == 1  # rectangular
     # save_gainset takes a design, a certificate or a gain set
@@ -105,15 +105,18 @@ def test_gainset_and_study_files_match_their_schemas(tmp_path):
     d.save(tmp_path / "g.json")
     content = json.loads((tmp_path / "g.json").read_text())
     jsonschema.validate(content, schema("gainset"))
-    bad = {**content, "gamma_theorem2": None}
+    bad = json.loads(json.dumps(content))
+    bad["bounds"]["theorem2"]["gamma"] = "0.6"
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate(bad, schema("gainset"))
-    # a re-hashed file with a null gamma is refused naming the field, not with a TypeError
+    # a re-hashed file with a mistyped or null gamma is refused naming the field, not with a TypeError
     from vfcert.certify.gainfile import canonical_sha256
-    bad["sha256"] = canonical_sha256(bad)
-    (tmp_path / "bad.json").write_text(json.dumps(bad))
-    with pytest.raises(GainFileError, match="gamma_theorem2"):
-        vfcert.GainSet.load(tmp_path / "bad.json")
+    for value, msg in (("0.6", "bounds/theorem2/gamma"), (None, "bounds.theorem2: status 'verified' without")):
+        bad["bounds"]["theorem2"]["gamma"] = value
+        bad["sha256"] = canonical_sha256(bad)
+        (tmp_path / "bad.json").write_text(json.dumps(bad))
+        with pytest.raises(GainFileError, match=msg):
+            vfcert.GainSet.load(tmp_path / "bad.json")
 
 
 def test_lie_log_against_scipy_near_pi_and_zero():

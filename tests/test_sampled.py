@@ -113,19 +113,26 @@ def test_camera_design_runs_on_its_camera_and_rejects_edits(tmp_path):
     cam = Camera(30, 1)
     d = vfcert.design(PD, "diagonal", vfcert.Limits(kc_max=100, ke_max=100), certificate="tight",
                       camera=cam)
-    assert d.rate <= 0.8 * 1.0 * 30 * (1 + 1e-6) and d.camera["stable_at_frame_rate"]
+    sampled = d.certificate.bounds["sampled"]
+    assert d.rate <= 0.8 * 1.0 * 30 * (1 + 1e-6) and sampled.data["stable"] and sampled.available
     d.save(tmp_path / "g.json")
     vfcert.GainSet.load(tmp_path / "g.json")
     run = vfcert.simulate(d.certificate.K_c, d.certificate.K_e, PD,
                           config=vfcert.LoopConfig(frame_rate=30, delay=1, step=1 / 60))
     assert run.ok, run.status
     content = json.loads((tmp_path / "g.json").read_text())
-    for field, value in (("frame_rate", 20.0), ("min_frame_rate", 1.0), ("gamma_sampled_upper", 0.5)):
+    edits = [lambda c: c["camera"].__setitem__("frame_rate", 20.0),
+             lambda c: c["camera"].__setitem__("stability_margin", 0.5),
+             lambda c: c["camera"].__setitem__("delay", 0),
+             lambda c: c["bounds"]["sampled"]["data"].__setitem__("min_frame_rate", 1.0),
+             lambda c: c["bounds"]["sampled"]["data"].__setitem__("lower", 0.1),
+             lambda c: c["bounds"]["sampled"].__setitem__("gamma", 0.5)]
+    for edit in edits:
         bad = json.loads(json.dumps(content))
-        bad["camera"][field] = value
+        edit(bad)
         bad["sha256"] = canonical_sha256(bad)  # re-hashed: the content itself must be re-verified
         (tmp_path / "bad.json").write_text(json.dumps(bad))
-        with pytest.raises(GainFileError, match="camera"):
+        with pytest.raises(GainFileError, match="camera|sampled"):
             vfcert.GainSet.load(tmp_path / "bad.json")
 
 

@@ -157,7 +157,7 @@ def test_l2_check_detects_a_violation(paper_runs):
     # a gamma below the one certified must fail (52) somewhere on the paper scenario
     from dataclasses import replace
     c = certify_gains(24 * I6, 2.4 * I6, PAPER_PD)
-    too_small = replace(c, gamma_theorem2=0.05)
+    too_small = replace(c, bounds={**c.bounds, "theorem2": replace(c.bounds["theorem2"], gamma=0.05)})
     chk = check_l2(paper_runs[0], too_small, "theorem2")
     assert not chk.holds and chk.min_slack < 0 and chk.max_budget_used > 1
     ok = check_l2(paper_runs[0], c, "theorem2")

@@ -1,0 +1,18 @@
+"""Certificate kinds: one module each, one entry in :data:`KINDS`.
+
+The pattern of cvxpy's canonicaliser table: a certificate, a gain file, ``check``,
+the L2 check of a run, the tables and the figures loop over this registry instead of
+naming kinds.  Adding a kind is one module (a :class:`CertificateKind` subclass),
+one entry here, and one instance of the generic test suite (``tests/test_kinds.py``).
+Order matters: a kind may use the bounds of the kinds before it.
+"""
+
+from .base import Bound, CertificateKind, Context
+from .linear import Linear
+from .sampled import Sampled
+from .theorem2 import Theorem2
+from .tight import Tight
+
+__all__ = ["KINDS", "Bound", "CertificateKind", "Context"]
+
+KINDS = {k.name: k for k in (Theorem2(), Tight(), Linear(), Sampled())}

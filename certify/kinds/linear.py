@@ -1,0 +1,66 @@
+"""The linear floor: the H-infinity norm of the loop linearised at ``e = 0``.
+
+``e' = -K e + E0 w`` with output e; for symmetric positive definite K the norm is
+reached at omega = 0 and equals ``sigma_max(K^-1 E0)`` (proof in ``docs/theory.rst``,
+*The linear floor*).  Exact, and a floor no certificate of the nonlinear loop can beat:
+not itself a certificate.
+"""
+
+import math
+
+import numpy as np
+
+from vfcert.errors import GainFileError, NotCertifiableError
+from ..checks import sym
+from ..model import E0
+from .base import Bound, CertificateKind
+
+__all__ = ["Linear", "gamma_linear", "linearised_system", "sigma_response"]
+
+
+def linearised_system(K_mat):
+    """The loop linearised at e = 0, ``e' = -K e + E0 w``, output e, as a python-control system."""
+    import control
+    return control.ss(-K_mat, E0(), np.eye(12), np.zeros((12, 6)))
+
+
+def sigma_response(K_mat, omegas):
+    """Singular values (descending) of the linearised loop's frequency response, (len(omegas), 6)."""
+    sys_ = linearised_system(K_mat)
+    return np.array([np.linalg.svd(sys_(1j * w), compute_uv=False) for w in np.asarray(omegas)])
+
+
+def gamma_linear(K_mat):
+    """H-infinity norm of the linearised loop ``e' = -K e + E0 w``: ``sigma_max(K^-1 E0)``.
+
+    Raises
+    ------
+    NotCertifiableError
+        When K is not positive definite (the linearised loop is not stable).
+    """
+    lam = np.linalg.eigvalsh(sym(K_mat))
+    if not lam[0] > 0:
+        raise NotCertifiableError(
+            f"the linearised loop is not stable (lambda_min(K) = {lam[0]:.3g}); no finite gain")
+    return float(np.linalg.svd(np.linalg.solve(K_mat, E0()), compute_uv=False)[0])
+
+
+class Linear(CertificateKind):
+    name = "linear"
+    label = "γ linear"
+    floor = True
+    line_style = ":"
+    resolution = 1e-6
+
+    def compute(self, ctx, bounds):
+        return Bound(self.name, gamma_linear(ctx.K_lin), None, "floor")
+
+    def holds(self, ctx, gamma, data):
+        return gamma >= gamma_linear(ctx.K_lin) * (1 - 1e-12)
+
+    def verify_stored(self, ctx, stored, where):
+        bound = super().verify_stored(ctx, stored, where)
+        if not math.isclose(bound.gamma, gamma_linear(ctx.K_lin), rel_tol=1e-9):
+            raise GainFileError(f"{where}: gamma = {bound.gamma!r} disagrees with the recomputed "
+                                f"{gamma_linear(ctx.K_lin)!r}")
+        return bound

@@ -1,0 +1,93 @@
+"""Theorem 2's certificate: the smallest gamma with ``P(gamma) >= 0`` (48), in closed form.
+
+With ``A = B^T K_c B``, ``C = A - I/2`` and ``X = K_e`` (exact for every R_bar when
+``K_e = diag(K_ep, k I3)``), ``P(gamma) >= 0`` iff ``C > 0`` and
+``s = 1 + 1/gamma^2 <= 2 / lambda_max(X^-1 + C^-1)`` (``docs/theory.rst``, *Theorem 2
+in closed form*): no solver.  Verified by the eigenvalues of P at the printed gamma.
+
+References
+----------
+.. [1] The paper, Theorem 2 and eqs. (47), (48).
+"""
+
+import math
+
+import numpy as np
+
+from vfcert.errors import GainFileError, NotCertifiableError
+from ..checks import lambda_min, round_up_verified, sym
+from ..model import B, P, gamma_from_s
+from .base import Bound, CertificateKind
+
+__all__ = ["Theorem2", "gamma_theorem2"]
+
+
+def gamma_theorem2(K_c, K_e, p_d):
+    """Smallest gamma with ``P(gamma) >= 0`` for R_bar-invariant gains, no solver.
+
+    Parameters
+    ----------
+    K_c, K_e : ndarray, shape (6, 6)
+        Validated gains, K_e of the form ``diag(K_ep, k I3)``.
+    p_d : ndarray, shape (3,)
+
+    Returns
+    -------
+    float
+        The exact (unrounded) minimum gamma.
+
+    Raises
+    ------
+    NotCertifiableError
+        When no finite gamma exists, with the reason.
+
+    References
+    ----------
+    Theorem 2 and eq. (48) of the paper.
+    """
+    Bd = B(p_d)
+    C = sym(Bd.T @ K_c @ Bd) - 0.5 * np.eye(6)
+    lam_A = np.linalg.eigvalsh(C)[0] + 0.5
+    if lam_A <= 0.5:
+        raise NotCertifiableError(
+            f"no finite gamma: lambda_min(B^T K_c B) = {lam_A:.6g} <= 1/2; raise K_c")
+    lam = np.linalg.eigvalsh(sym(np.linalg.inv(K_e) + np.linalg.inv(C)))[-1]
+    s = 2.0 / lam
+    if s <= 1.0:
+        raise NotCertifiableError(
+            f"no finite gamma: lambda_max(K_e^-1 + (B^T K_c B - I/2)^-1) = {lam:.6g} >= 2; "
+            "raise K_e or K_c")
+    return gamma_from_s(s)
+
+
+class Theorem2(CertificateKind):
+    name = "theorem2"
+    label = "γ Theorem 2"
+    storage = True
+    line_style = "--"
+
+    def _P(self, ctx, gamma):
+        return P(ctx.K_c, ctx.K_e_certified, ctx.p_d, gamma)
+
+    def compute(self, ctx, bounds):
+        exact = gamma_theorem2(ctx.K_c, ctx.K_e_certified, ctx.p_d)
+        g, m = round_up_verified(exact, lambda x: self._P(ctx, x))
+        return Bound(self.name, g, m, "verified", {"exact": exact})
+
+    def holds(self, ctx, gamma, data):
+        return lambda_min(self._P(ctx, gamma)) >= 0
+
+    def margin_at(self, ctx, gamma, data):
+        return lambda_min(self._P(ctx, gamma))
+
+    def storage_weights(self, bound):
+        return np.ones(4)
+
+    def verify_stored(self, ctx, stored, where):
+        bound = super().verify_stored(ctx, stored, where)
+        exact = gamma_theorem2(ctx.K_c, ctx.K_e_certified, ctx.p_d)
+        if not math.isclose(bound.gamma, round_up_verified(exact, lambda x: self._P(ctx, x))[0],
+                            rel_tol=1e-9):
+            raise GainFileError(f"{where}: gamma = {bound.gamma!r} is not Theorem 2's minimum "
+                                f"{exact!r} for these gains")
+        return bound

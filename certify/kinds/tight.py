@@ -1,0 +1,121 @@
+"""The weighted-storage certificate: an SDP in ``(alpha, gamma^2)`` for fixed gains.
+
+``V_alpha = alpha_1 |p_ec|^2/2 + alpha_2 phi(R_ec) + alpha_3 |p_ee|^2/2 + alpha_4 phi(R_ee)``
+gives the LMI ``[[sym(W K) - I/2, -W E0/2], [-E0^T W/2, gamma^2/2 I6]] >= 0``
+(``docs/theory.rst``, *Weighted storage*); ``alpha = 1`` is Theorem 2.  The solver's
+alpha is kept only if its closed-form gamma (a Schur complement) beats Theorem 2;
+the printed gamma is verified by the eigenvalues of the 18x18 LMI.  Optional: when
+the SDP fails, the bound is "unavailable" with the reason and the others stand.
+"""
+
+import numpy as np
+
+from vfcert.errors import SolverError
+from ..checks import lambda_min, round_up_verified, sym
+from ..lmi import tight_lmi_constraints
+from ..model import E0, storage_weights
+from ..solver import solve_clarabel, status_error
+from .base import Bound, CertificateKind
+
+__all__ = ["Tight", "tight_lmi", "gamma_tight_for_alpha", "solve_tight"]
+
+
+def tight_lmi(K_mat, alpha, gamma):
+    """The weighted-storage LMI as a numeric 18x18 matrix (PSD: L2-gain <= gamma)."""
+    W = storage_weights(alpha)
+    WE = W @ E0()
+    out = np.zeros((18, 18))
+    out[:12, :12] = sym(W @ K_mat) - 0.5 * np.eye(12)
+    out[:12, 12:] = -0.5 * WE
+    out[12:, :12] = -0.5 * WE.T
+    out[12:, 12:] = 0.5 * gamma ** 2 * np.eye(6)
+    return out
+
+
+def gamma_tight_for_alpha(K_mat, alpha):
+    """Exact minimum gamma of the weighted LMI for fixed ``alpha`` (Schur complement).
+
+    Returns ``inf`` when ``sym(W K) - I/2`` is not positive definite.
+    """
+    W = storage_weights(alpha)
+    S = sym(W @ K_mat) - 0.5 * np.eye(12)
+    if np.linalg.eigvalsh(S)[0] <= 0:
+        return float("inf")
+    WE = W @ E0()
+    g2 = 0.5 * np.linalg.eigvalsh(sym(WE.T @ np.linalg.solve(S, WE)))[-1]
+    return float(np.sqrt(g2))
+
+
+def solve_tight(K_mat, tie_rotation=False):
+    """Minimise gamma^2 over the storage weights alpha for fixed gains (Clarabel).
+
+    Returns ``(alpha, solver_info)``; raises SolverError on any status but OPTIMAL.
+    """
+    import cvxpy as cp
+    alpha = cp.Variable(4)
+    g2 = cp.Variable()
+    prob = cp.Problem(cp.Minimize(g2), tight_lmi_constraints(K_mat, alpha, g2, tie_rotation))
+    info = solve_clarabel(prob, "tight certificate")
+    if info["status"] != cp.OPTIMAL:
+        raise status_error(info["status"], "tight certificate")
+    return np.asarray(alpha.value, dtype=float), info
+
+
+class Tight(CertificateKind):
+    name = "tight"
+    label = "γ tight"
+    optional = True
+    storage = True
+    line_style = "-."
+
+    def compute(self, ctx, bounds):
+        K_cert, ones = ctx.K_cert, np.ones(4)
+        t2 = bounds["theorem2"]
+        info = {}
+        try:
+            if ctx.solve_sdp:
+                alpha_sdp, info = solve_tight(K_cert, tie_rotation=(ctx.invariance != "exact"))
+            else:  # alpha = 1: Theorem 2's storage, checked as this kind's LMI
+                alpha_sdp = ones
+        except SolverError as exc:
+            return Bound(self.name, None, None, f"unavailable: {exc}", {})
+        if ctx.invariance != "exact":
+            # the isotropic floor is sound only with the two rotation weights exactly equal;
+            # the solver meets alpha_2 == alpha_4 to its tolerance
+            alpha_sdp = np.array(alpha_sdp, dtype=float)
+            alpha_sdp[1] = alpha_sdp[3] = 0.5 * (alpha_sdp[1] + alpha_sdp[3])
+        S1 = lambda_min(K_cert - 0.5 * np.eye(12))
+        Sa = lambda_min(sym(storage_weights(alpha_sdp) @ K_cert) - 0.5 * np.eye(12))
+        if Sa <= 0 < S1:
+            # the solver's alpha sits a hair outside the cone: move it towards alpha = 1
+            # (strictly feasible); lambda_min is concave along the segment
+            t = min(1.0, 1.01 * (1e-12 - Sa) / (S1 - Sa))
+            alpha_sdp = (1 - t) * alpha_sdp + t * ones
+        alpha, exact = ones, t2.data["exact"]
+        g_sdp = gamma_tight_for_alpha(K_cert, alpha_sdp)
+        if g_sdp < exact:
+            alpha, exact = alpha_sdp, g_sdp
+        try:
+            g, m = round_up_verified(exact, lambda x: tight_lmi(K_cert, alpha, x))
+        except SolverError as exc:
+            return Bound(self.name, None, None, f"unavailable: {exc}", {}, info)
+        if g > t2.gamma:  # only through rounding at alpha = 1, where both LMIs coincide
+            g, m = t2.gamma, lambda_min(tight_lmi(K_cert, alpha, t2.gamma))
+        return Bound(self.name, g, m, "verified", {"alpha": [float(a) for a in alpha]}, info)
+
+    def _alpha(self, ctx, data):
+        alpha = np.asarray(data["alpha"], dtype=float)
+        if alpha.shape != (4,) or not np.all(np.isfinite(alpha)) or np.any(alpha < 0):
+            raise ValueError("alpha must be four finite numbers >= 0")
+        if ctx.invariance != "exact" and alpha[1] != alpha[3]:
+            raise ValueError("with an anisotropic rotation block alpha_2 must equal alpha_4")
+        return alpha
+
+    def holds(self, ctx, gamma, data):
+        return lambda_min(tight_lmi(ctx.K_cert, self._alpha(ctx, data), gamma)) >= 0
+
+    def margin_at(self, ctx, gamma, data):
+        return lambda_min(tight_lmi(ctx.K_cert, self._alpha(ctx, data), gamma))
+
+    def storage_weights(self, bound):
+        return np.asarray(bound.data["alpha"], dtype=float)
