@@ -102,7 +102,12 @@ def _camera_design(p_d, structure, limits, objective, target_gamma, certificate,
         raise InvalidInputError(f"camera must be a vfcert.certify.sampled.Camera, got {type(camera).__name__}")
     if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not 0 < mu < 1:
         raise InvalidInputError(f"stability margin mu must be in (0, 1), got {mu!r}")
-    bound = float(mu) * delay_constant(camera.delay) * camera.frame_rate
+    if camera.jitter is not None and camera.delay > 0:
+        raise InvalidInputError("with latency (delay >= 1) only periodic frames are certified: "
+                                "design without --jitter, or with delay 0")
+    # with jitter (delay 0) the contraction argument needs h_max lambda_max(K) < 2
+    rate_hz = camera.frame_rate if camera.jitter is None else 1.0 / camera.jitter
+    bound = float(mu) * delay_constant(camera.delay) * rate_hz
     rate = bound if limits.rate_max is None else min(bound, limits.rate_max)
     limited = Limits(**{**limits.to_dict(), "rate_max": rate, "budget_weights": limits.budget_weights})
     d = design(p_d, structure, limited, objective, target_gamma, certificate, R_d)

@@ -362,7 +362,8 @@ def _verify_camera(cam, K_mat, path):
         mu, F, d = float(cam["stability_margin"]), float(cam["frame_rate"]), int(cam["delay"])
     except (KeyError, TypeError, ValueError) as exc:
         raise GainFileError(f"{where}: {exc}") from None
-    bound = mu * delay_constant(d) * F
+    jitter = cam.get("jitter")
+    bound = mu * delay_constant(d) * (F if jitter is None else 1.0 / float(jitter))
     if not 0 < mu < 1 or not _close(cam.get("rate_bound", -1), bound):
         raise GainFileError(f"{where}: rate_bound does not match mu c_d F = {bound:.10g}")
     if float(np.linalg.eigvalsh(K_mat)[-1]) > bound * (1 + 1e-6):

@@ -37,7 +37,8 @@ def cmd_simulate(args):
         sc = load_trajectory_csv(args.trajectory)
     else:
         sc = make_scenario(args.scenario, K(Kc, Ke, p_d), args.duration, eps=args.eps)
-    cfg = LoopConfig(step=args.step, frame_rate=args.frame_rate, delay=args.delay or 0,
+    cfg = LoopConfig(step=args.step, frame_rate=args.frame_rate, delay=args.delay or 0, jitter=args.jitter,
+                     seed=args.seed,
                      noise_px=args.noise or 0.0,
                      focal_length=args.focal_length,
                      image_size=tuple(args.image_size) if args.image_size else None)
@@ -82,6 +83,9 @@ def add_subcommands(sub):
     p.add_argument("--delay", type=whole_frames, metavar="D",
                    help="latency in whole frames (needs --frame-rate): frame k's inputs use the image "
                         "of frame k - D; zero inputs until the first image arrives (default 0)")
+    p.add_argument("--jitter", type=positive, metavar="H_MAX",
+                   help="aperiodic frames (needs --frame-rate): intervals drawn uniformly from [1/F, H_MAX] [s]")
+    p.add_argument("--seed", type=int, default=0, help="seed of the pixel noise and the frame jitter (default 0)")
     p.add_argument("--noise", type=finite, metavar="PX", help="pixel noise sigma [px] (needs --frame-rate)")
     p.add_argument("--duration", type=positive, metavar="S", help="simulated time [s] (default 8)")
     p.add_argument("--eps", type=positive, default=0.02, metavar="EPS",

@@ -1,4 +1,4 @@
-"""Compiled core of the continuous-time loop: a whole RKMK4 run in one numba call.
+"""Compiled core of the loop: a whole RKMK4 run, or a whole sampled-data run, in one numba call.
 
 The scenario does not depend on the loop's state, so its pose and velocity are
 evaluated beforehand (vectorised) at every stage time; the integration itself,
@@ -14,7 +14,7 @@ References
 import numpy as np
 from numba import njit
 
-__all__ = ["run_rkmk4", "RECORD_LAYOUT", "RECORD_SLICES", "N_REC"]
+__all__ = ["run_rkmk4", "run_sampled", "RECORD_LAYOUT", "RECORD_SLICES", "N_REC"]
 
 # The record of one time step, named once: (name, width); the image coordinates f
 # (2n values) follow the fixed part.  vfcert.sim.loop reads the records by these names.
@@ -315,4 +315,107 @@ def run_rkmk4(t, k_begin, k_end, P0, R0, V0, Pm, Rm, Vm, P1, R1, V1, Rc, pc, Rb,
             q = q + w6 * (ks[0][4] + 2 * ks[1][4] + 2 * ks[2][4] + ks[3][4])
             Rci, Rbi = _mm(_exp(uRc), Rci), _mm(_exp(uRb), Rbi)
             pci, pbi = pci + dpc, pbi + dpb
+        Rc[i], pc[i], Rb[i], pb[i], q_all[i] = Rci, pci, Rbi, pbi, q
+
+
+@njit(cache=True)
+def _left_jacobian(w):
+    t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    th = np.sqrt(t2)
+    if th < 1e-4:
+        b = 0.5 - t2 / 24 + t2 * t2 / 720
+        c = 1.0 / 6 - t2 / 120 + t2 * t2 / 5040
+    else:
+        b = (1 - np.cos(th)) / t2
+        c = (th - np.sin(th)) / (t2 * th)
+    W = _hat(w)
+    return np.eye(3) + b * W + c * _mm(W, W)
+
+
+@njit(cache=True)
+def _errors(pwo, Rwo, Rc, pc, Rb, pb, pd, Rd):
+    """|e|^2 of the true errors e = [e_c; e_e] at one state (for the trapezoid of int |e|^2)."""
+    p = _mtv(Rc, pwo - pc)
+    R = _mtm(Rc, Rwo)
+    ec_p = pb - pd
+    ec_r = _vee_sk(_mm(Rb, Rd.T.copy()))
+    ee_p = p - pb
+    ee_r = _vee_sk(_mtm(Rb, R))
+    acc = 0.0
+    for a in range(3):
+        acc += ec_p[a] ** 2 + ec_r[a] ** 2 + ee_p[a] ** 2 + ee_r[a] ** 2
+    return acc
+
+
+@njit(cache=True)
+def run_sampled(t, is_frame, delay, k_begin, k_end, P0, R0, V0, P1, R1, V1, Rc, pc, Rb, pb, q_all,
+                queue, n_queued, held, KcB, Ke, pd, Rd, po, lam, cond_max, err_max, rec, integ, stop, code):
+    """The sampled-data loop (image at the frames, inputs held, exact flows) for k_begin <= k < k_end.
+
+    The arithmetic of :func:`vfcert.sim.loop.simulate_arrays` in sampled mode: at a
+    frame the inputs computed from the image join a queue of ``delay + 1``; the
+    controller applies the oldest once ``delay`` newer ones wait (zeros before).
+    ``queue`` (N, delay + 1, 18), ``n_queued`` (N,) and ``held`` (N, 18) carry the
+    controller's state between calls, like the loop's state.  Scenario arrays:
+    ``*0`` at t_k (right limits), ``*1`` at t_{k+1} (left limits).
+    """
+    N, T = Rc.shape[0], t.shape[0]
+    for i in range(N):
+        if stop[i] >= 0:
+            continue
+        Rci, pci, Rbi, pbi = Rc[i].copy(), pc[i].copy(), Rb[i].copy(), pb[i].copy()
+        q = q_all[i].copy()
+        for k in range(k_begin, k_end):
+            r = rec[i, k]
+            ev = _evaluate(P0[k, i], R0[k, i], V0[k, i], Rci, pci, Rbi, pbi, KcB[i], Ke[i], pd[i],
+                           Rd[i], po, lam, r)
+            if is_frame[k]:
+                m = n_queued[i]
+                queue[i, m, 0:6] = r[R_UC:R_UC + 6]
+                queue[i, m, 6:12] = r[R_UE:R_UE + 6]
+                queue[i, m, 12:18] = r[R_EEM:R_EEM + 6]
+                n_queued[i] = m + 1
+                if n_queued[i] > delay:
+                    held[i] = queue[i, 0]
+                    for j in range(n_queued[i] - 1):
+                        queue[i, j] = queue[i, j + 1]
+                    n_queued[i] -= 1
+            # the controller applies what it holds (the records show the held values)
+            r[R_UC:R_UC + 6] = held[i, 0:6]
+            r[R_UE:R_UE + 6] = held[i, 6:12]
+            r[R_EEM:R_EEM + 6] = held[i, 12:18]
+            integ[i, k, 0], integ[i, k, 1] = q[0], q[1]
+            e2 = ev[4][0]
+            code[i] = 0
+            if not (r[R_ZMIN] > 0):
+                code[i] = STOP_BEHIND
+            elif not (r[R_COND] <= cond_max):
+                code[i] = STOP_RANK
+            elif not (e2 <= err_max * err_max):
+                code[i] = STOP_DIVERGED
+            for a in range(po.shape[0]):
+                if code[i] == 0 and (pbi + _mv(Rbi, po[a]))[2] <= 0:
+                    code[i] = STOP_ESTIMATE_BEHIND
+            if code[i] != 0:
+                stop[i] = k
+                break
+            if k == T - 1:
+                break
+            h = t[k + 1] - t[k]
+            vc, wc = held[i, 0:3].copy(), held[i, 3:6].copy()
+            vue, wue = held[i, 6:9].copy(), held[i, 9:12].copy()
+            Rc_n = _mm(Rci, _exp(h * wc))
+            pc_n = pci + _mv(Rci, _mv(_left_jacobian(h * wc), h * vc))
+            E = _exp(-h * wc)
+            Rb_n = _mm(_mm(E, Rbi), _exp(h * wue))
+            pb_n = _mv(E, pbi) + _mv(_left_jacobian(-h * wc), h * (vue - vc))
+            e2_next = _errors(P1[k, i], R1[k, i], Rc_n, pc_n, Rb_n, pb_n, pd[i], Rd[i])
+            w2 = 0.0
+            w2n = 0.0
+            for a in range(6):
+                w2 += V0[k, i, a] ** 2
+                w2n += V1[k, i, a] ** 2
+            q[0] += 0.5 * h * (e2 + e2_next)
+            q[1] += 0.5 * h * (w2 + w2n)
+            Rci, pci, Rbi, pbi = Rc_n, pc_n, Rb_n, pb_n
         Rc[i], pc[i], Rb[i], pb[i], q_all[i] = Rci, pci, Rbi, pbi, q

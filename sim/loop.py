@@ -55,6 +55,9 @@ class LoopConfig:
     delay : int
         Latency in whole frames (sampled mode): the inputs of frame k use the image of
         frame k - delay; before the first image arrives the inputs are zero.
+    jitter : float or None
+        Largest frame interval h_max [s] (>= 1/frame_rate): frame intervals are drawn
+        uniformly from [1/F, h_max] with ``seed``; None for periodic frames.
     seed : int
         Noise seed.
     compiled : bool
@@ -71,6 +74,7 @@ class LoopConfig:
     cond_max: float = 1e6
     error_max: float = 1e3
     delay: int = 0
+    jitter: float = None
     seed: int = 0
     compiled: bool = True
 
@@ -92,6 +96,12 @@ class LoopConfig:
         if isinstance(self.delay, bool) or not isinstance(self.delay, (int, np.integer)) \
                 or not 0 <= self.delay <= 10:
             raise InvalidInputError(f"delay must be a whole number of frames from 0 to 10, got {self.delay!r}")
+        if self.jitter is not None:
+            if self.frame_rate is None:
+                raise InvalidInputError("jitter needs a frame rate (the image is sampled)")
+            if not (math.isfinite(self.jitter) and self.jitter >= (1 - 1e-12) / self.frame_rate):
+                raise InvalidInputError(f"jitter (the largest frame interval) must be >= 1/F = "
+                                        f"{1 / self.frame_rate:.6g} s, got {self.jitter!r}")
         if self.delay and self.frame_rate is None:
             raise InvalidInputError("a delay in frames needs a frame rate (the image is sampled)")
         if self.noise_px > 0 and self.frame_rate is None:
@@ -100,11 +110,17 @@ class LoopConfig:
     def params(self):
         return {"features": np.asarray(self.features).tolist(), "focal_length": self.focal_length,
                 "step": self.step, "frame_rate": self.frame_rate, "delay": int(self.delay),
+                "jitter": self.jitter,
                 "noise_px": self.noise_px,
                 "image_size": list(self.image_size) if self.image_size else None,
                 "cond_max": self.cond_max, "error_max": self.error_max, "seed": self.seed,
-                "integrator": "RKMK4 (compiled)" if self.compiled and self.frame_rate is None
-                else "RKMK4 (numpy)" if self.frame_rate is None else "held input, exact flows"}
+                "integrator": ("RKMK4" if self.frame_rate is None else "held input, exact flows")
+                + (" (compiled)" if self.uses_kernel else " (numpy)")}
+
+    @property
+    def uses_kernel(self):
+        """Whether a run goes through :mod:`vfcert.sim.kernel` (pixel noise stays on numpy)."""
+        return self.compiled and self.noise_px == 0
 
 
 def _bmv(A, x):
@@ -240,6 +256,32 @@ def _time_grid(duration, step, breakpoints):
     return np.concatenate(ts)
 
 
+def frame_grid(duration, cfg):
+    """Record times of a sampled run and which of them are frames.
+
+    Each frame interval (``1/F``, or drawn uniformly from ``[1/F, h_max]`` with the
+    config's seed under jitter) is split into equal sub-steps of at most ``cfg.step``.
+    Returns ``(t, is_frame)``.
+    """
+    h0 = 1.0 / cfg.frame_rate
+    if cfg.jitter is None:
+        sub = max(1, int(math.ceil(h0 / cfg.step - 1e-9)))
+        n_frames = int(math.ceil(duration / h0 - 1e-9))
+        t = np.arange(n_frames * sub + 1) * (h0 / sub)
+        is_frame = np.zeros(len(t), dtype=bool)
+        is_frame[::sub] = True
+        return t, is_frame
+    rng = np.random.default_rng([cfg.seed, 1])  # its own stream: the noise draws stay as they were
+    ts, frames, t0 = [0.0], [True], 0.0
+    while t0 < duration - 1e-12:
+        h = rng.uniform(h0, cfg.jitter)
+        sub = max(1, int(math.ceil(h / cfg.step - 1e-9)))
+        ts += list(t0 + h * np.arange(1, sub + 1) / sub)
+        frames += [False] * (sub - 1) + [True]
+        t0 += h
+    return np.array(ts), np.array(frames)
+
+
 def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=None,
                     compiled=None):
     """Run the loop for a batch; returns ``(t, records, integrals, stop)``.
@@ -258,17 +300,15 @@ def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=
     R_d = np.broadcast_to(np.eye(3) if R_d is None else R_d, (N, 3, 3)).copy()
     loop = _Loop(K_c, K_e, p_d, R_d, scenario, cfg)
     Rc, pc, Rb, pb = _initial(N, init)
-    if cfg.frame_rate is None and (cfg.compiled if compiled is None else compiled):
-        return _simulate_compiled(loop, Rc, pc, Rb, pb, progress)
-    q = np.zeros((N, 2))
     sampled = cfg.frame_rate is not None
     if sampled:
-        frame = 1.0 / cfg.frame_rate
-        sub = max(1, int(math.ceil(frame / cfg.step - 1e-9)))
-        n_frames = int(math.ceil(scenario.duration / frame - 1e-9))
-        t_grid = np.arange(n_frames * sub + 1) * (frame / sub)
+        t_grid, is_frame = frame_grid(scenario.duration, cfg)
     else:
         t_grid = _time_grid(scenario.duration, cfg.step, scenario.breakpoints)
+    use_kernel = cfg.uses_kernel if compiled is None else (compiled and cfg.noise_px == 0)
+    if use_kernel:
+        return _simulate_compiled(loop, Rc, pc, Rb, pb, progress, t_grid, is_frame if sampled else None)
+    q = np.zeros((N, 2))
     T = len(t_grid)
     rec = {}
     integrals = np.zeros((N, T, 2))
@@ -293,7 +333,7 @@ def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=
     waiting = []  # inputs computed from past frames, oldest first (latency)
     for k, t in enumerate(t_grid):
         if sampled:
-            new_frame = k % sub == 0
+            new_frame = bool(is_frame[k])
             ev = loop.evaluate(t, Rc, pc, Rb, pb, noise=new_frame)
             if new_frame:
                 waiting.append((ev["u_c"], ev["u_e"], ev["e_e_meas"]))
@@ -361,17 +401,18 @@ def _held_step(loop, Rc, pc, Rb, pb, q, ev, h, t, alive):
             _freeze(alive, pb_n, pb), _freeze(alive, q + dq, q))
 
 
-def _simulate_compiled(loop, Rc, pc, Rb, pb, progress):
-    """Continuous-time run of the whole batch in one compiled call (vfcert.sim.kernel)."""
-    from .kernel import N_REC, RECORD_SLICES, run_rkmk4
+def _simulate_compiled(loop, Rc, pc, Rb, pb, progress, t, is_frame=None):
+    """A run of the whole batch in compiled calls (:mod:`vfcert.sim.kernel`).
+
+    Continuous time (``is_frame`` None): RKMK4 on the grid ``t``.  Sampled data: the
+    image at the frames, inputs held, exact flows, as the numpy reference does.
+    """
+    from .kernel import N_REC, RECORD_SLICES, run_rkmk4, run_sampled
     sc, cfg, N = loop.sc, loop.cfg, loop.N
-    t = _time_grid(sc.duration, cfg.step, sc.breakpoints)
-    mid = 0.5 * (t[:-1] + t[1:])
 
     def full(a):  # C-contiguous, writable float64: one compiled signature for every call
         return np.array(np.broadcast_to(a, a.shape[:1] + (N,) + a.shape[2:]), dtype=np.float64, order="C")
     S0 = [full(a) for a in sc.states(t, left=False)]
-    Sm = [full(a) for a in sc.states(mid, left=False)]
     S1 = [full(a) for a in sc.states(t[1:], left=True)]
     n = loop.po.shape[0]
     T = len(t)
@@ -383,9 +424,22 @@ def _simulate_compiled(loop, Rc, pc, Rb, pb, progress):
     state = [c(Rc), c(pc), c(Rb), c(pb), np.zeros((N, 2))]
     fixed = [c(loop.KcB), c(loop.Ke), c(loop.pd), c(loop.Rd), c(loop.po), float(cfg.focal_length),
              float(cfg.cond_max), float(cfg.error_max)]
+    if is_frame is None:
+        Sm = [full(a) for a in sc.states(0.5 * (t[:-1] + t[1:]), left=False)]
+
+        def step(k0, k1):
+            run_rkmk4(t, k0, k1, *S0, *Sm, *S1, *state, *fixed, rec, integ, stop_idx, code)
+    else:
+        d = int(cfg.delay)
+        controller = [np.zeros((N, d + 1, 18)), np.zeros(N, dtype=np.int64), np.zeros((N, 18))]
+        frames = np.ascontiguousarray(is_frame, dtype=np.bool_)
+
+        def step(k0, k1):
+            run_sampled(t, frames, d, k0, k1, *S0, *S1, *state, *controller, *fixed, rec, integ,
+                        stop_idx, code)
     edges = np.unique(np.linspace(0, T, 41).astype(int))  # 40 calls: a live progress bar
     for k0, k1 in zip(edges[:-1], edges[1:]):
-        run_rkmk4(t, int(k0), int(k1), *S0, *Sm, *S1, *state, *fixed, rec, integ, stop_idx, code)
+        step(int(k0), int(k1))
         if progress is not None:
             progress(int(k1) - 1, T)
     from .kernel import STOP_BEHIND, STOP_DIVERGED, STOP_ESTIMATE_BEHIND, STOP_RANK

@@ -160,3 +160,26 @@ def test_worst_case_sampled_run_attains_the_bracket():
                                 "R_bar": np.eye(3)})
     ratio = math.sqrt(run.summary["int_e2"] / run.summary["int_w2"])
     assert run.ok and 0.9 * g.lower <= ratio <= g.upper * 1.01
+
+
+@pytest.mark.parametrize("F,d,jitter", [(80, 0, None), (80, 1, None), (90, 1, 1 / 75), (150, 2, None)])
+def test_compiled_sampled_path_matches_numpy(F, d, jitter):
+    runs = [vfcert.simulate(24, 2.4, PD, config=vfcert.LoopConfig(frame_rate=F, delay=d, jitter=jitter,
+                                                                   step=4e-3, compiled=c)) for c in (False, True)]
+    a, b = runs
+    assert a.ok and b.ok and np.array_equal(a.t, b.t)
+    for name, x in a.series.items():
+        scale = max(1.0, np.abs(x).max())
+        assert np.abs(x - b.series[name]).max() <= 1e-11 * scale, name
+
+
+def test_jitter_frames_are_seeded_and_bounded():
+    from vfcert.sim.loop import frame_grid
+    cfg = vfcert.LoopConfig(frame_rate=30, jitter=0.05, step=0.01, seed=4)
+    t, is_frame = frame_grid(2.0, cfg)
+    intervals = np.diff(t[is_frame])
+    assert intervals.min() >= 1 / 30 - 1e-12 and intervals.max() <= 0.05 + 1e-12 and intervals.std() > 0
+    t2, f2 = frame_grid(2.0, cfg)
+    assert np.array_equal(t, t2) and np.array_equal(is_frame, f2)
+    with pytest.raises(InvalidInputError, match="jitter"):
+        vfcert.LoopConfig(frame_rate=30, jitter=0.01)
