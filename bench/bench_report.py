@@ -20,7 +20,7 @@ def main():
 
     with tempfile.TemporaryDirectory() as out:
         t = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "reports.cli", "report", "--out", out, "--quiet"],
+        subprocess.run([sys.executable, "-m", "vfcert", "report", "--out", out, "--quiet"],
                        check=True, stdout=subprocess.DEVNULL)
         t_cli = time.perf_counter() - t
         t = time.perf_counter()

@@ -38,9 +38,14 @@ def main():
     limits = vfcert.Limits(kc_max=100, ke_max=100)
     vfcert.design(pd, "diagonal", limits)  # compile once
     t_c, _ = _best(lambda: vfcert.design(pd, "diagonal", limits))
-    t_cam, _ = _best(lambda: vfcert.design(pd, "diagonal", limits, camera=Camera(30, 1)))
+    cam = Camera(30, 1)
+    t_cam, d = _best(lambda: vfcert.design(pd, "diagonal", limits, camera=cam))
+    rate_only = vfcert.Limits(kc_max=100, ke_max=100, rate_max=d.camera["rate_bound"])
+    vfcert.design(pd, "diagonal", rate_only)  # compile once
+    t_sdp, _ = _best(lambda: vfcert.design(pd, "diagonal", rate_only))
     print(f"design diagonal: continuous {1e3 * t_c:.0f} ms, for a 30 Hz d=1 camera {1e3 * t_cam:.0f} ms: "
-          f"{t_cam / t_c:.2g}x (target <= 1.5x)")
+          f"{t_cam / t_c:.2g}x (target <= 1.5x); of which the SDP with the camera's rate bound "
+          f"{1e3 * t_sdp:.0f} ms ({t_sdp / t_c:.2g}x) and gamma_sampled of the result the rest")
 
 
 if __name__ == "__main__":

@@ -203,11 +203,11 @@ class _GammaTest:
                 return False
             S = self.J.T @ Q @ self.J
             for P11, P12, P21, P22 in grid:
-                Z = P11 + P12 @ S
-                if np.linalg.cond(Z) > 1e12:
-                    return False
-                X = (P21 + P22 @ S) @ np.linalg.inv(Z)
+                # X = Y Z^-1 must stay finite: Z singular inside the frame is a finite escape
+                X = np.linalg.solve((P11 + P12 @ S).T, (P21 + P22 @ S).T).T
                 X = 0.5 * (X + X.T)
+                if not np.all(np.isfinite(X)) or np.abs(X).max() > 1e12 * max(1.0, np.abs(Q).max()):
+                    return False
                 if np.linalg.eigvalsh(X)[0] < -1e-9 * max(1.0, np.abs(X).max()):
                     return False
         except np.linalg.LinAlgError:
@@ -265,13 +265,17 @@ def gamma_sampled(K_mat, frame_rate, delay=0, rel_gap=_REL_GAP):
     test = _GammaTest(K_mat, cam.period, cam.delay)
     lo = gamma_linear(K_mat)  # the DC gain is the same: a proven lower bound
     lo = max(lo, 2.0 * cam.period / math.pi)  # and the intersample operator's norm
-    hi = lo * 1.05
-    n = 0
-    while not test.passes(hi):
+    # away from F_min the gain is within a hair of the floor: try the tightest bracket first,
+    # then widen it tenfold at a time
+    floor, n = lo, 0
+    for widen in (rel_gap, 1e-3, 1e-2, 1e-1, 1.0, 10.0, 100.0, 1e3, 1e4, 1e5, 1e6):
+        hi = floor * (1.0 + widen)
         n += 1
-        lo, hi = hi, hi * 2.0
-        if n > 40:
-            return SampledGain(cam.frame_rate, cam.delay, lo, None, True, F_min, n)
+        if test.passes(hi):
+            break
+        lo = hi
+    else:
+        return SampledGain(cam.frame_rate, cam.delay, lo, None, True, F_min, n)
     while hi / lo - 1.0 > rel_gap:
         n += 1
         mid = math.sqrt(lo * hi)

@@ -58,6 +58,61 @@ def render_html(study, path):
     return path
 
 
+def _wrap_header(h, width=12):
+    return "\n".join(textwrap.wrap(h, width)) if len(h) > width else h
+
+
+def _summary_page(ctx):
+    """Page 1: the summary table across the page, with the meaning of its columns."""
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(11.69, 8.27))
+    fig.text(0.03, 0.95, "vfcert report: certified against simulated L2-gain", fontsize=15, weight="bold")
+    fig.text(0.03, 0.91, f"p_d = {ctx['p_d']} m; paper scenario (Section 6) and worst-case target "
+             f"(eps = {ctx['eps']}); camera: {ctx['camera']}", fontsize=9)
+    ax = fig.add_axes([0.02, 0.40, 0.96, 0.48])
+    ax.axis("off")
+    headers = [_wrap_header(h) for h in ctx["headers"]]
+    cells = [[textwrap.fill(c, 16) for c in row] for row in ctx["rows"]]
+    # column widths in proportion to their longest line, filling the page's width
+    longest = [max(max(len(x) for x in str(v).split("\n")) for v in [h] + [r[j] for r in cells])
+               for j, h in enumerate(headers)]
+    widths = [w / sum(longest) for w in longest]
+    tab = ax.table(cellText=cells, colLabels=headers, colWidths=widths, loc="upper center",
+                   cellLoc="right")
+    tab.auto_set_font_size(False)
+    tab.set_fontsize(8)
+    tab.scale(1, 3.2)
+    for (r, c), cell in tab.get_celld().items():
+        if r == 0:
+            cell.set_facecolor("#f2f4f7")
+        if c == 0:
+            cell.get_text().set_horizontalalignment("left")
+    fig.text(0.03, 0.08, "\n".join(textwrap.wrap(
+        "γ Theorem 2: smallest γ with P(γ) ⪰ 0 (48). γ tight: weighted storage certificate (vfcert "
+        "documentation, Theory). γ linear: H∞ norm of the linearised loop (a floor). Empirical gain: "
+        "√(∫|e|²/∫|V_wo|²) on the paper scenario. Min slack: smallest γ²∫|V_wo|² + 2V(0) − ∫|e|² over T > 0 (52). "
+        "F_min: slowest frame rate at which the linearised sampled loop is stable (d = 0 / 1 frame of latency). "
+        "On the camera: the verdict on the study's camera; γ_s is the L2-gain of the linearised sampled loop, "
+        "exact for it and a floor for the nonlinear loop, not a certificate of it.", 190)), fontsize=8, va="bottom")
+    return fig
+
+
+def _verdict_page(ctx):
+    """Page 2: one verdict per gain set, and the gain sets themselves."""
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(11.69, 8.27))
+    fig.text(0.03, 0.95, "Verdicts and gain sets", fontsize=13, weight="bold")
+    lines = []
+    for name, v in ctx["verdicts"]:
+        lines += textwrap.wrap(f"{name}: {v}", 170, subsequent_indent="    ") + [""]
+    for g in ctx["gainsets"]:
+        lines += textwrap.wrap(f"{g[0]}: {g[1]}", 170, subsequent_indent="    ")
+        lines += textwrap.wrap(f"diag K_c = {g[2]};  diag K_e = {g[3]}", 170, initial_indent="    ",
+                               subsequent_indent="    ") + [""]
+    fig.text(0.03, 0.91, "\n".join(lines), fontsize=8.5, va="top", linespacing=1.35)
+    return fig
+
+
 def render_pdf(study, path):
     """Paginated PDF: summary page with the table and verdicts, one page per figure, provenance."""
     import matplotlib
@@ -67,34 +122,8 @@ def render_pdf(study, path):
     buf = io.BytesIO()
     # TrueType fonts keep the text extractable; rc_context leaves the user's settings alone
     with matplotlib.rc_context({"pdf.fonttype": 42}), PdfPages(buf) as pdf:
-        fig = Figure(figsize=(11.69, 8.27))
-        fig.text(0.04, 0.95, "vfcert report: certified against simulated L2-gain", fontsize=15, weight="bold")
-        fig.text(0.04, 0.91, f"p_d = {ctx['p_d']} m; paper scenario (Section 6) and worst-case target (eps = {ctx['eps']}); "
-                 f"camera: {ctx['camera']}", fontsize=9)
-        ax = fig.add_axes([0.02, 0.52, 0.96, 0.36])
-        ax.axis("off")
-        tab = ax.table(cellText=ctx["rows"], colLabels=[h.replace(" (paper)", "\n(paper)").replace("worst-case ", "worst-case\n") for h in ctx["headers"]],
-                       loc="upper center", cellLoc="right")
-        tab.auto_set_font_size(False), tab.set_fontsize(9.5), tab.scale(1, 2.6)
-        for (r, c), cell in tab.get_celld().items():
-            if r == 0:
-                cell.set_facecolor("#f2f4f7")
-        tab.auto_set_column_width(list(range(len(ctx["headers"]))))
-        y = 0.62
-        for name, v in ctx["verdicts"]:
-            text = textwrap.fill(f"{name}: {v}", width=150, subsequent_indent="    ")
-            fig.text(0.04, y, text, fontsize=9.5, va="top")
-            y -= 0.03 * (text.count("\n") + 1) + 0.012
-        y -= 0.02
-        for g in ctx["gainsets"]:
-            fig.text(0.04, y, f"{g[0]}: {g[1]}", fontsize=9, wrap=True)
-            fig.text(0.06, y - 0.03, f"diag K_c = {g[2]};  diag K_e = {g[3]}", fontsize=9, wrap=True)
-            y -= 0.075
-        fig.text(0.04, 0.06, "γ Theorem 2: smallest γ with P(γ) ⪰ 0 (48). γ tight: weighted storage (vfcert docs, theory). "
-                 "γ linear: H∞ norm of the linearised loop (a floor). Min slack: smallest γ²∫|V_wo|² + 2V(0) − ∫|e|² over T > 0 (52). "
-                 "F_min: slowest stable frame rate of the linearised sampled loop. γ_s: its L2-gain (exact for it, a floor for the nonlinear loop).",
-                 fontsize=8, wrap=True)
-        pdf.savefig(fig)
+        pdf.savefig(_summary_page(ctx))
+        pdf.savefig(_verdict_page(ctx))
         # A4 landscape pages; the figures are drawn at that size with larger text
         for i, (key, cap, f) in enumerate(all_figures(study, font_size=13), 1):
             f.set_size_inches(11.69, 8.27)

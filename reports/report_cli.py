@@ -3,7 +3,9 @@
 import argparse
 import os
 
-from vfcert.cli import finite
+from vfcert.certify.cli import whole_frames
+from vfcert.certify.sampled import Camera
+from vfcert.cli import finite, positive
 from vfcert.errors import InvalidInputError
 from .render import render_html, render_pdf, render_terminal
 from .study import Study, run_study
@@ -20,7 +22,9 @@ def cmd_report(args):
         study = Study.load(args.load)  # before the folder exists: a failed load leaves nothing
     os.makedirs(args.out, exist_ok=True)
     if not args.load:
-        study = run_study(args.gains or (), p_d=args.pd or (0.0, 0.0, 1.0), progress=not args.quiet)
+        camera = Camera(args.frame_rate, args.delay)
+        study = run_study(args.gains or (), p_d=args.pd or (0.0, 0.0, 1.0), progress=not args.quiet,
+                          camera=camera)
         study.save(os.path.join(args.out, "results.json"))
     written = []
     if "html" in formats:
@@ -38,12 +42,16 @@ def add_subcommands(sub):
     help_ = "certified against simulated: the study of the paper's gain sets as HTML and PDF"
     p = sub.add_parser("report", help=help_, description=help_ + ".",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
-                       epilog="examples:\n  vfcert report\n"
+                       epilog="examples:\n  vfcert report\n  vfcert report --frame-rate 60 --delay 0\n"
                               "  vfcert report --load vfcert-report/results.json --format html")
     p.add_argument("--gains", nargs="*", metavar="FILE",
                    help="gain-set files to report (they replace the designed gain set)")
     p.add_argument("--pd", nargs=3, type=finite, metavar=("X", "Y", "Z"),
                    help="reference position p_d [m] (default 0 0 1)")
+    p.add_argument("--frame-rate", type=positive, default=30.0, metavar="HZ",
+                   help="the study's camera frame rate [Hz] (default 30)")
+    p.add_argument("--delay", type=whole_frames, default=1, metavar="D",
+                   help="the study's camera latency in whole frames (default 1)")
     p.add_argument("--out", default="vfcert-report", metavar="DIR",
                    help="output folder (default vfcert-report/)")
     p.add_argument("--format", default="html,pdf", help="html, pdf or html,pdf (default both)")

@@ -55,7 +55,7 @@ def test_pdf_pages_and_text(built):
     from pypdf import PdfReader
     study, out, _, pdf_path = built
     reader = PdfReader(pdf_path)
-    assert len(reader.pages) == 1 + N_FIGURES + 1
+    assert len(reader.pages) == 2 + N_FIGURES + 1  # summary, verdicts, figures, provenance
     text = reader.pages[0].extract_text()
     for row in summary_table(study)[1]:
         for cell in row[1:6]:
