@@ -78,8 +78,8 @@ class Bound:
 class CertificateKind:
     """Base class of a certificate kind (subclass it in one module, register one instance).
 
-    Class attributes
-    ----------------
+    Attributes
+    ----------
     name : str
         The registry key and the file's key (``"theorem2"``).
     label : str
