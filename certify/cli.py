@@ -15,7 +15,7 @@ from .gainfile import GainSet, check_gainset_path, load_gainset
 from .limits import Limits
 from .model import K
 from .sampled import Camera, camera_verdict
-from .sweep import grid_axis, sweep
+from .sweep import MAX_POINTS, check_grid_size, grid_axis, sweep
 
 __all__ = ["add_subcommands", "parse_gain_spec", "format_table", "emit", "whole_frames"]
 
@@ -155,10 +155,13 @@ def cmd_check(args):
 
 def cmd_sweep(args):
     check_extension(args.out, (".csv",), "sweep output")
-    xs = grid_axis(*args.x, "--x")
-    ys = grid_axis(*args.y, "--y")
-    zs = grid_axis(*args.z, "--z")
-    res = sweep(xs, ys, zs, args.structure, _limits(args), progress=not args.quiet)
+    check_grid_size(int(min(args.x[2], 1e18)) * int(min(args.y[2], 1e18)) * int(min(args.z[2], 1e18))
+                    if all(a[2] >= 1 for a in (args.x, args.y, args.z)) else 0, args.max_points)
+    xs = grid_axis(*args.x, "--x", max_points=args.max_points)
+    ys = grid_axis(*args.y, "--y", max_points=args.max_points)
+    zs = grid_axis(*args.z, "--z", max_points=args.max_points)
+    res = sweep(xs, ys, zs, args.structure, _limits(args), progress=not args.quiet,
+                max_points=args.max_points)
     res.save_csv(args.out)
     finite = res.gamma_theorem2[np.isfinite(res.gamma_theorem2)]
     summary = {"points": len(res.status), "certified": int(finite.size),
@@ -259,6 +262,8 @@ def add_subcommands(sub):
                        help=f"grid of {axis}_d [m]: N values from LO to HI (default "
                             f"{default[0]:g} {default[1]:g} {default[2]:g})")
     _add_limits(p)
+    p.add_argument("--max-points", type=int, default=MAX_POINTS, metavar="N",
+                   help=f"refuse grids of more than N points (default {MAX_POINTS:,}, about 10 minutes)")
     p.add_argument("--out", required=True, metavar="FILE.csv", help="CSV file of the grid")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")

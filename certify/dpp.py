@@ -19,7 +19,7 @@ import numpy as np
 
 from vfcert.errors import SolverError
 from .model import B
-from .solver import SOLVER_TOLERANCES, status_error
+from .solver import SOLVER_TOLERANCES, is_solver_panic, status_error
 
 __all__ = ["PoseSolver"]
 
@@ -122,8 +122,14 @@ class PoseSolver:
         b = self._b(th)
         solve_time = 0.0
         for tol in SOLVER_TOLERANCES:
-            solver = clarabel.DefaultSolver(self._P, self._c, A, b, self._cones, self._settings(tol))
-            sol = solver.solve()
+            try:
+                solver = clarabel.DefaultSolver(self._P, self._c, A, b, self._cones, self._settings(tol))
+                sol = solver.solve()
+            except BaseException as exc:  # noqa: B036 - a Rust panic is a BaseException
+                if not is_solver_panic(exc):
+                    raise
+                raise SolverError(f"theorem2 design: Clarabel stopped with an internal error ({exc}); "
+                                  "the problem data are probably outside its numerical range") from None
             solve_time += sol.solve_time
             status = str(sol.status)
             # as in certify.solver: a stall or numerical trouble earns a looser try;

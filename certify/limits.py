@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 
 from vfcert.errors import InvalidInputError, SolverError
-from vfcert.validate import as_positive
+from vfcert.validate import as_limit, as_positive
 from .model import K
 
 __all__ = ["Limits", "check_limits", "LIMIT_NAMES"]
@@ -47,8 +47,7 @@ class Limits:
 
     def __post_init__(self):
         for name in LIMIT_NAMES:
-            object.__setattr__(self, name, as_positive(getattr(self, name), f"limit {name}",
-                                                       allow_none=True))
+            object.__setattr__(self, name, as_limit(getattr(self, name), f"limit {name}"))
         try:
             w = tuple(as_positive(x, "budget_weights") for x in self.budget_weights)
         except TypeError:

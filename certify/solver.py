@@ -14,9 +14,14 @@ import warnings
 
 from vfcert.errors import InfeasibleLimitsError, SolverError
 
-__all__ = ["SOLVER_TOLERANCES", "solve_clarabel", "status_error"]
+__all__ = ["SOLVER_TOLERANCES", "solve_clarabel", "status_error", "is_solver_panic"]
 
 SOLVER_TOLERANCES = (1e-8, 1e-7, 1e-6, 1e-5)
+
+
+def is_solver_panic(exc):
+    """Clarabel's Rust panics reach Python as pyo3's PanicException (a BaseException)."""
+    return type(exc).__name__ == "PanicException"
 
 
 def solve_clarabel(prob, what):
@@ -39,6 +44,11 @@ def solve_clarabel(prob, what):
         except cp.error.SolverError as exc:  # a numerical breakdown: same policy as inaccurate
             failure = exc
             continue
+        except BaseException as exc:  # noqa: B036 - a Rust panic is a BaseException
+            if not is_solver_panic(exc):
+                raise
+            raise SolverError(f"{what}: Clarabel stopped with an internal error ({exc}); "
+                              "the problem data are probably outside its numerical range") from None
         failure = None
         solve_time += float(prob.solver_stats.solve_time or 0.0)
         if prob.status != cp.OPTIMAL_INACCURATE:

@@ -18,14 +18,28 @@ from vfcert.errors import InvalidInputError, VfcertError
 from vfcert.io import atomic_write
 from vfcert.validate import as_pose_position
 
-__all__ = ["SweepResult", "sweep", "grid_axis"]
+__all__ = ["SweepResult", "sweep", "grid_axis", "check_grid_size", "MAX_POINTS"]
 
 
-def grid_axis(lo, hi, n, name):
+MAX_POINTS = 200_000  # about 10 minutes of designs on one core (3 ms a pose)
+_SECONDS_PER_POSE = 3e-3
+
+
+def grid_axis(lo, hi, n, name, max_points=MAX_POINTS):
     """``n`` evenly spaced values from ``lo`` to ``hi`` (one value when n == 1)."""
-    if not (np.isfinite(lo) and np.isfinite(hi)) or int(n) != n or n < 1 or hi < lo:
-        raise InvalidInputError(f"{name} range must be finite LO <= HI with a count N >= 1")
+    if not (np.isfinite(lo) and np.isfinite(hi)) or not np.isfinite(n) or int(n) != n or n < 1 or hi < lo:
+        raise InvalidInputError(f"{name} range must be finite LO <= HI with a whole count N >= 1")
+    check_grid_size(int(n), max_points, name)
     return np.linspace(lo, hi, int(n))
+
+
+def check_grid_size(points, max_points=MAX_POINTS, what="the grid"):
+    """Refuse, with the estimate, a grid larger than ``max_points`` before anything is allocated."""
+    if points > max_points:
+        raise InvalidInputError(
+            f"{what} has {points:,} points (about {points * _SECONDS_PER_POSE / 60:,.0f} minutes of designs "
+            f"on one core): above the limit of {max_points:,}; coarsen the grid or raise the limit "
+            "with --max-points")
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,7 +70,7 @@ class SweepResult:
         atomic_write(path, self.to_csv())
 
 
-def sweep(xs, ys, zs, structure="scalar", limits=None, progress=False):
+def sweep(xs, ys, zs, structure="scalar", limits=None, progress=False, max_points=MAX_POINTS):
     """Design the best-gamma gains at every ``(x, y, z)`` of a grid (Theorem 2, DPP).
 
     Parameters
@@ -69,12 +83,13 @@ def sweep(xs, ys, zs, structure="scalar", limits=None, progress=False):
         Show a tqdm progress bar on stderr.
     """
     limits = Limits() if limits is None else limits
+    check_grid_size(len(xs) * len(ys) * len(zs), max_points)
     points = [np.array(p, dtype=float) for p in itertools.product(xs, ys, zs)]
     for p in points:
         as_pose_position(p)
     it = points
     if progress:
-        from tqdm import tqdm
+        from tqdm.auto import tqdm
         it = tqdm(points, desc="sweep", unit="pose", leave=False)
     gam, kcs, kes, status = [], [], [], []
     for p in it:

@@ -60,9 +60,21 @@ def measured_estimation_error(f, p_bar, R_bar, p_o, lam, with_cond=False):
     r = f - project(pc_bar, lam)
     JT = np.swapaxes(J, -1, -2)
     G = JT @ J
-    e = np.linalg.solve(G, (JT @ r[..., None]))[..., 0]
-    cond = None
-    if with_cond:
-        w = np.linalg.eigvalsh(G)
-        cond = np.sqrt(w[:, -1] / np.maximum(w[:, 0], 1e-300))
-    return e, cond, pc_bar[..., 2].min(axis=1)
+    ok = np.all(np.isfinite(G), axis=(1, 2)) & np.all(np.isfinite(r), axis=1)
+    rows = np.flatnonzero(ok)
+    e = np.full(r.shape[:1] + (6,), np.nan)
+    cond = np.full(r.shape[0], np.inf)  # a row that is not finite has lost J: the run stops there
+    if rows.size:
+        rhs = JT[rows] @ r[rows][..., None]
+        try:
+            e[rows] = np.linalg.solve(G[rows], rhs)[..., 0]
+        except np.linalg.LinAlgError:  # J lost rank somewhere: solve row by row, the singular ones stay NaN
+            for j, i in enumerate(rows):
+                try:
+                    e[i] = np.linalg.solve(G[i], rhs[j])[:, 0]
+                except np.linalg.LinAlgError:
+                    pass
+        if with_cond:
+            w = np.linalg.eigvalsh(G[rows])
+            cond[rows] = np.sqrt(w[:, -1] / np.maximum(w[:, 0], 1e-300))
+    return e, cond if with_cond else None, pc_bar[..., 2].min(axis=1)

@@ -244,8 +244,11 @@ def _evaluate(pwo, Rwo, V, Rc, pc, Rb, pb, KcB, Ke, pd, Rd, po, lam, rec):
         rec[R_STORE + 1] = 0.5 * (3.0 - Rec[0, 0] - Rec[1, 1] - Rec[2, 2])
         rec[R_STORE + 2] = 0.5 * (ee[0] ** 2 + ee[1] ** 2 + ee[2] ** 2)
         rec[R_STORE + 3] = 0.5 * (3.0 - Ree[0, 0] - Ree[1, 1] - Ree[2, 2])
-        w = np.linalg.eigvalsh(JtJ)
-        rec[R_COND] = np.sqrt(w[5] / max(w[0], 1e-300))
+        if np.all(np.isfinite(JtJ)):
+            w = np.linalg.eigvalsh(JtJ)
+            rec[R_COND] = np.sqrt(w[5] / max(w[0], 1e-300))
+        else:  # the loop has left the numbers behind: report J as lost, the run stops there
+            rec[R_COND] = np.inf
         rec[R_ZMIN] = zmin
         rec[R_ZARG] = zarg
         rec[R_ORTH] = max(_orth_err(Rc), _orth_err(Rb))

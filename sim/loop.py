@@ -28,7 +28,7 @@ from vfcert.validate import as_pose_position
 from .camera import feature_points_camera, grid_features, measured_estimation_error, project
 from vfcert.lie import dexp_inv, e_R, exp, left_jacobian, phi
 
-__all__ = ["LoopConfig", "simulate_arrays"]
+__all__ = ["LoopConfig", "simulate_arrays", "frame_grid", "estimate_steps", "check_run_size"]
 
 
 @dataclass(frozen=True)
@@ -60,6 +60,9 @@ class LoopConfig:
         uniformly from [1/F, h_max] with ``seed``; None for periodic frames.
     seed : int
         Noise seed.
+    max_steps : int
+        Refuse a run whose batch needs more integration steps than this (the
+        estimate comes before anything is allocated); raise it for long runs.
     compiled : bool
         Run the continuous-time loop in the compiled kernel (:mod:`vfcert.sim.kernel`);
         False runs this module's numpy code, the reference (same numbers to 1e-12).
@@ -77,6 +80,7 @@ class LoopConfig:
     jitter: float = None
     seed: int = 0
     compiled: bool = True
+    max_steps: int = 5_000_000
 
     def __post_init__(self):
         f = np.asarray(self.features, dtype=float)
@@ -282,6 +286,34 @@ def frame_grid(duration, cfg):
     return np.array(ts), np.array(frames)
 
 
+# RK4's stability interval on the negative real axis is 2.785: a step beyond it diverges for
+# reasons of the integrator, not of the loop
+_RK4_STABLE = 2.5
+
+
+def estimate_steps(duration, cfg, breakpoints=()):
+    """Integration steps of one run, from the arguments alone (nothing allocated)."""
+    if cfg.frame_rate is None:
+        return duration / cfg.step + len(breakpoints) + 2
+    h0 = 1.0 / cfg.frame_rate
+    h_max = h0 if cfg.jitter is None else cfg.jitter
+    return (duration / h0 + 2) * math.ceil(h_max / cfg.step - 1e-9)
+
+
+def check_run_size(N, duration, cfg, n_features, breakpoints=()):
+    """Refuse, with the estimate and the way out, a batch too large for this machine's memory."""
+    if not (math.isfinite(duration) and duration > 0):
+        raise InvalidInputError(f"duration must be a finite positive number of seconds, got {duration!r}")
+    steps = estimate_steps(duration, cfg, breakpoints) * N
+    gigabytes = steps * (40 + 2 * n_features + 3 * 18 + 2) * 8 / 1e9  # records + scenario arrays
+    if steps > cfg.max_steps:
+        raise InvalidInputError(
+            f"the run needs about {steps:,.0f} integration steps ({gigabytes:.3g} GB): above the limit "
+            f"of {cfg.max_steps:,}; shorten the duration, raise the step or the frame rate's sub-step, "
+            "or raise the limit (--max-steps, LoopConfig.max_steps)")
+    return steps, gigabytes
+
+
 def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=None,
                     compiled=None):
     """Run the loop for a batch; returns ``(t, records, integrals, stop)``.
@@ -298,6 +330,15 @@ def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=
     for p in p_d:
         as_pose_position(p)
     R_d = np.broadcast_to(np.eye(3) if R_d is None else R_d, (N, 3, 3)).copy()
+    check_run_size(N, scenario.duration, cfg, np.asarray(cfg.features).shape[0], scenario.breakpoints)
+    if cfg.frame_rate is None:
+        from vfcert.certify.model import K as K_of
+        lam = max(float(np.linalg.eigvalsh(K_of(a, b, p))[-1]) for a, b, p in zip(K_c, K_e, p_d))
+        if lam * cfg.step > _RK4_STABLE:
+            raise InvalidInputError(
+                f"the step {cfg.step:g} s is too coarse for these gains: lambda_max(K) = {lam:.4g} 1/s "
+                f"needs step <= {_RK4_STABLE / lam:.3g} s (the integrator's stability limit); "
+                "lower --step, or simulate with a camera (--frame-rate)")
     loop = _Loop(K_c, K_e, p_d, R_d, scenario, cfg)
     Rc, pc, Rb, pb = _initial(N, init)
     sampled = cfg.frame_rate is not None

@@ -146,11 +146,19 @@ def test_compiled_kernel_matches_numpy_reference():
 
 def test_compiled_and_reference_agree_on_a_stop():
     from vfcert.sim.loop import simulate_arrays
-    args = (np.stack([400 * I6]), np.stack([400 * I6]), PAPER_PD, PaperScenario(duration=1.0),
-            LoopConfig(step=2e-2))
+    from vfcert.sim import ConstantTwistScenario
+    # the target runs into the camera faster than weak gains can back off: a feature goes behind
+    sc = ConstantTwistScenario(np.array([0.0, 0.0, -0.9, 0.0, 0.0, 0.0]), duration=2.0)
+    args = (np.stack([0.6 * I6]), np.stack([0.6 * I6]), PAPER_PD, sc, LoopConfig(step=4e-3))
     s1 = simulate_arrays(*args)[3][0]
     s2 = simulate_arrays(*args, compiled=False)[3][0]
-    assert s1 is not None and s1 == s2
+    assert s1 is not None and s1 == s2 and "behind the camera" in s1[1]
+
+
+def test_a_step_too_coarse_for_the_gains_is_refused_before_running():
+    # RK4 diverges beyond lambda_max(K) h ~ 2.8: that would be the integrator's failure, not the loop's
+    with pytest.raises(InvalidInputError, match=r"too coarse .* needs step <= 0.00\d+ s"):
+        simulate(400 * I6, 400 * I6, PAPER_PD, PaperScenario(duration=1.0), LoopConfig(step=2e-2))
 
 
 def test_l2_check_detects_a_violation(paper_runs):

@@ -15,6 +15,13 @@ from vfcert.errors import InvalidInputError
 __all__ = ["atomic_write", "dumps", "package_versions", "check_extension", "schema", "validate_schema"]
 
 
+def _named(exc, path):
+    """The OSError, saying which of the user's paths it is about (never a temporary name)."""
+    out = OSError(f"cannot write {path}: {exc.strerror or exc}")
+    out.errno = exc.errno
+    return out
+
+
 def atomic_write(path, data, mode="w"):
     """Write ``data`` to ``path`` through a temporary file in the same folder, then rename.
 
@@ -35,7 +42,7 @@ def atomic_write(path, data, mode="w"):
     try:
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=".vfcert-", suffix=".tmp")
     except OSError as exc:
-        raise OSError(exc.errno, f"cannot write {path}: {exc.strerror}") from None
+        raise _named(exc, path) from None
     try:
         with os.fdopen(fd, mode) as fh:
             fh.write(data)
@@ -46,7 +53,7 @@ def atomic_write(path, data, mode="w"):
     except OSError as exc:
         if os.path.exists(tmp):
             os.unlink(tmp)
-        raise OSError(exc.errno, f"cannot write {path}: {exc.strerror}") from None
+        raise _named(exc, path) from None
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)

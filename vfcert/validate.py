@@ -13,7 +13,17 @@ import numpy as np
 
 from vfcert.errors import InvalidInputError
 
-__all__ = ["as_real_array", "as_shape", "as_pose_position", "as_rotation", "as_gain", "as_positive"]
+__all__ = ["as_real_array", "as_shape", "as_pose_position", "as_rotation", "as_gain", "as_positive",
+           "as_limit", "POSITION_MAX", "Z_MIN", "GAIN_MAX", "GAIN_CONDITION_MAX", "LIMIT_MAX"]
+
+#: The numerical range vfcert accepts (``docs/guide.rst``, *Numerical range*): beyond it
+#: the LMIs, whose entries mix the gains with 1/2 and with products of p_d, lose their
+#: meaning in double precision, and the solver or numpy fails instead of answering.
+POSITION_MAX = 1e3        # |p_d| components [m]
+Z_MIN = 1e-6              # smallest z of p_d [m]
+GAIN_MAX = 1e9            # largest eigenvalue of K_c, K_e [1/s]
+GAIN_CONDITION_MAX = 1e10  # lambda_max / lambda_min of each gain
+LIMIT_MAX = 1e12          # any engineering limit (gain bounds, rate, budget)
 
 _I3 = np.eye(3)
 
@@ -60,6 +70,14 @@ def as_positive(value, name, allow_none=False):
     return v
 
 
+def as_limit(value, name):
+    """An engineering limit: None, or a finite positive number up to :data:`LIMIT_MAX`."""
+    v = as_positive(value, name, allow_none=True)
+    if v is not None and v > LIMIT_MAX:
+        raise InvalidInputError(f"{name} = {v:g} is outside the numerical range vfcert accepts (<= {LIMIT_MAX:g})")
+    return v
+
+
 def as_pose_position(p_d, name="p_d"):
     """A reference position: finite, shape (3,), ``z > 0`` (in front of the camera)."""
     p = as_real_array(p_d, name)
@@ -69,6 +87,9 @@ def as_pose_position(p_d, name="p_d"):
         raise InvalidInputError(f"{name} must be finite, got {p.tolist()}")
     if p[2] <= 0:
         raise InvalidInputError(f"{name} must lie in front of the camera (z > 0), got z = {p[2]:g}")
+    if np.abs(p).max() > POSITION_MAX or p[2] < Z_MIN:
+        raise InvalidInputError(f"{name} = {p.tolist()} is outside the numerical range vfcert accepts: "
+                                f"|components| <= {POSITION_MAX:g} m and z >= {Z_MIN:g} m")
     return p
 
 
@@ -102,12 +123,19 @@ def as_gain(Kx, name, sym_tol=1e-9):
             f"{name} must be one number, six numbers (the diagonal) or a matrix of shape (6, 6), got shape {G.shape}")
     if not np.all(np.isfinite(G)):
         raise InvalidInputError(f"{name} must be finite")
+    if np.abs(G).max() > GAIN_MAX:
+        raise InvalidInputError(f"{name} has entries up to {np.abs(G).max():.3g}, outside the numerical range "
+                                f"vfcert accepts (|entries| and eigenvalues <= {GAIN_MAX:g} 1/s)")
     scale = max(1.0, np.abs(G).max())
     asym = np.abs(G - G.T).max()
     if asym > sym_tol * scale:
         raise InvalidInputError(f"{name} must be symmetric (max |G - G^T| = {asym:.3g})")
     G = 0.5 * (G + G.T)
-    lam = np.linalg.eigvalsh(G)[0]
-    if lam <= 0:
-        raise InvalidInputError(f"{name} must be positive definite (smallest eigenvalue {lam:.6g})")
+    lam = np.linalg.eigvalsh(G)
+    if lam[0] <= 0:
+        raise InvalidInputError(f"{name} must be positive definite (smallest eigenvalue {lam[0]:.6g})")
+    if lam[-1] > GAIN_MAX or lam[-1] / lam[0] > GAIN_CONDITION_MAX:
+        raise InvalidInputError(f"{name} has eigenvalues from {lam[0]:.3g} to {lam[-1]:.3g}: outside the "
+                                f"numerical range vfcert accepts (<= {GAIN_MAX:g} 1/s, condition number "
+                                f"<= {GAIN_CONDITION_MAX:g})")
     return G
