@@ -7,10 +7,14 @@ from vfcert.certify.cli import whole_frames
 from vfcert.certify.sampled import Camera
 from vfcert.cli import finite, positive
 from vfcert.errors import InvalidInputError
+from vfcert.io import write_set
 from .render import render_html, render_pdf, render_terminal
 from .study import Study, run_study
 
-__all__ = ["add_subcommands"]
+__all__ = ["add_subcommands", "REPORT_SET"]
+
+# the files of one report, written and replaced together
+REPORT_SET = ("results.json", "report.html", "report.pdf")
 
 
 def cmd_report(args):
@@ -19,21 +23,21 @@ def cmd_report(args):
     if bad or not formats:
         raise InvalidInputError(f"--format takes html, pdf or both, got {args.format!r}")
     if args.load:
-        study = Study.load(args.load)  # before the folder exists: a failed load leaves nothing
-    os.makedirs(args.out, exist_ok=True)
-    if not args.load:
+        study = Study.load(args.load)
+    else:
         camera = Camera(args.frame_rate, args.delay)
         study = run_study(args.gains or (), p_d=args.pd or (0.0, 0.0, 1.0), progress=not args.quiet,
                           camera=camera)
-        study.save(os.path.join(args.out, "results.json"))
-    written = []
+    # the folder's files are written as one set: a kill leaves the old set or the new one
+    writers = {"results.json": study.save}
     if "html" in formats:
-        written.append(render_html(study, os.path.join(args.out, "report.html")))
+        writers["report.html"] = lambda p: render_html(study, p)
     if "pdf" in formats:
-        written.append(render_pdf(study, os.path.join(args.out, "report.pdf")))
+        writers["report.pdf"] = lambda p: render_pdf(study, p)
+    written = write_set(args.out, writers, drop=REPORT_SET)
     print(render_terminal(study))
-    for w in written:
-        print(f"wrote {w}")
+    for name in written:
+        print(f"wrote {os.path.join(args.out, name)}")
     return 0
 
 

@@ -108,3 +108,36 @@ def test_html_in_headless_chromium(built, tmp_path, width, height):
     img = mpimg.imread(shot)[..., :3]
     ink = (img.mean(axis=2) < 0.9).mean()
     assert ink > 0.03, f"page looks blank ({ink:.3%} non-white pixels)"
+
+
+def test_report_folder_is_replaced_as_one_set(built, tmp_path):
+    # a re-render replaces the set in one exchange: other files survive, stale members go
+    from vfcert.cli import main
+    study, out, _, _ = built
+    folder = tmp_path / "rep"
+    folder.mkdir()
+    (folder / "notes.txt").write_text("mine")
+    (folder / "report.pdf").write_text("a stale PDF of another study")
+    assert main(["report", "--load", str(out / "results.json"), "--out", str(folder), "--format", "html",
+                 "--quiet"]) == 0
+    names = sorted(p.name for p in folder.iterdir())
+    assert names == ["notes.txt", "report.html", "results.json"]
+    assert (folder / "notes.txt").read_text() == "mine"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".vfcert-")]
+
+
+def test_killed_writer_leaves_the_old_set(built, tmp_path, monkeypatch):
+    import vfcert.io as vio
+    study, out, _, _ = built
+    folder = tmp_path / "rep"
+    folder.mkdir()
+    (folder / "results.json").write_text("old")
+
+    def dies(path):
+        open(path, "w").write("half")
+        raise KeyboardInterrupt  # as a kill would, mid-set
+    with pytest.raises(KeyboardInterrupt):
+        vio.write_set(str(folder), {"results.json": study.save, "report.html": dies})
+    assert sorted(p.name for p in folder.iterdir()) == ["results.json"]
+    assert (folder / "results.json").read_text() == "old"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".vfcert-")]

@@ -12,7 +12,8 @@ import tempfile
 
 from vfcert.errors import InvalidInputError
 
-__all__ = ["atomic_write", "dumps", "package_versions", "check_extension", "schema", "validate_schema"]
+__all__ = ["atomic_write", "write_set", "dumps", "package_versions", "check_extension", "schema",
+           "validate_schema"]
 
 
 def _named(exc, path):
@@ -101,3 +102,81 @@ def validate_schema(obj, name, source):
     if error is not None:
         where = "/".join(str(p) for p in error.absolute_path) or "(top level)"
         raise InvalidInputError(f"{source}: field {where}: {error.message[:200]}")
+
+
+def _exchange(a, b):
+    """Atomically swap two paths (Linux renameat2 RENAME_EXCHANGE); False where unsupported."""
+    import ctypes
+    import errno
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    AT_FDCWD, RENAME_EXCHANGE = -100, 2
+    if renameat2(AT_FDCWD, os.fsencode(a), AT_FDCWD, os.fsencode(b), RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        return False
+    raise OSError(err, f"cannot replace {b}: {os.strerror(err)}")
+
+
+def write_set(folder, writers, drop=()):
+    """Write a set of files into ``folder`` so that a kill leaves the old set or the new one.
+
+    The set is built in a temporary folder beside ``folder``, with hard links to every
+    other entry already in ``folder`` (nothing of the user's is lost), and then swapped
+    with ``folder`` in one atomic exchange.
+
+    Parameters
+    ----------
+    folder : str
+    writers : dict
+        ``{file name: callable(path)}``; each writes its file at the path it is given.
+    drop : sequence of str
+        Names of the set that are not carried over when not rewritten (a stale member
+        of an older set would make the new one inconsistent).
+
+    Returns
+    -------
+    list of str
+        The paths written, inside ``folder``.
+    """
+    import shutil
+    folder = os.path.abspath(os.fspath(folder))
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        raise InvalidInputError(f"cannot write the report into {folder}: it is a file, not a folder")
+    parent = os.path.dirname(folder)
+    if not os.path.isdir(parent):
+        raise InvalidInputError(f"cannot write {folder}: folder {parent} does not exist")
+    try:
+        staging = tempfile.mkdtemp(prefix=".vfcert-set-", dir=parent)
+    except OSError as exc:
+        raise _named(exc, folder) from None
+    try:
+        if os.path.isdir(folder):
+            for entry in os.listdir(folder):
+                if entry in writers or entry in drop:
+                    continue
+                src, dst = os.path.join(folder, entry), os.path.join(staging, entry)
+                if os.path.isdir(src) and not os.path.islink(src):
+                    shutil.copytree(src, dst, symlinks=True, copy_function=os.link)
+                else:
+                    os.link(src, dst, follow_symlinks=False)
+        for name, write in writers.items():
+            write(os.path.join(staging, name))
+        if not os.path.isdir(folder):
+            os.rename(staging, folder)
+            staging = None
+        elif not _exchange(staging, folder):
+            old = staging + ".old"
+            os.rename(folder, old)  # a kill here leaves the old set at .old, the new one staged
+            os.rename(staging, folder)
+            staging = old
+    except OSError as exc:
+        raise _named(exc, folder) from None
+    finally:
+        if staging is not None and os.path.exists(staging):
+            shutil.rmtree(staging, ignore_errors=True)
+    return list(writers)
