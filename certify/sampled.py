@@ -76,16 +76,17 @@ class Camera:
     def __post_init__(self):
         F = self.frame_rate
         if isinstance(F, bool) or not isinstance(F, (int, float, np.floating, np.integer)) \
-                or not math.isfinite(F) or F <= 0:
-            raise InvalidInputError(f"frame rate must be a finite number of Hz > 0, got {F!r}")
+                or not math.isfinite(F) or F <= 0 or not 1e-3 <= F <= 1e6:
+            raise InvalidInputError(f"frame rate must be a number of Hz from 0.001 to 1e6, got {F!r}")
         object.__setattr__(self, "frame_rate", float(F))
         d = self.delay
         if isinstance(d, bool) or not isinstance(d, (int, np.integer)) or d < 0 or d > 10:
             raise InvalidInputError(f"delay must be a whole number of frames from 0 to 10, got {d!r}")
         object.__setattr__(self, "delay", int(d))
         if self.jitter is not None:
-            j = float(self.jitter)
-            if not math.isfinite(j) or j < 1.0 / F * (1 - 1e-12):
+            from vfcert.validate import as_positive
+            j = as_positive(self.jitter, "jitter (the largest frame interval) [s]")
+            if j < 1.0 / F * (1 - 1e-12) or j > 1e3:
                 raise InvalidInputError(f"jitter (the largest frame interval) must be >= 1/F = "
                                         f"{1.0 / F:.6g} s, got {self.jitter!r}")
             object.__setattr__(self, "jitter", j)

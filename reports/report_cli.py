@@ -34,7 +34,14 @@ def cmd_report(args):
         writers["report.html"] = lambda p: render_html(study, p)
     if "pdf" in formats:
         writers["report.pdf"] = lambda p: render_pdf(study, p)
-    written = write_set(args.out, writers, drop=REPORT_SET)
+    try:
+        written = write_set(args.out, writers, drop=REPORT_SET)
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        if not args.load:
+            raise
+        # the file passed its schema yet lacks what a renderer reads: say so, with the file
+        raise InvalidInputError(f"{args.load}: results do not hold what the report renders "
+                                f"({type(exc).__name__}: {exc})") from None
     print(render_terminal(study))
     for name in written:
         print(f"wrote {os.path.join(args.out, name)}")

@@ -5,7 +5,7 @@ import sys
 import numpy as np
 
 from vfcert.errors import InvalidInputError
-from vfcert.validate import as_gain
+from vfcert.validate import as_gain, as_pose_position, as_real_array
 from .loop import LoopConfig, simulate_arrays
 from .result import SimResult, summarise
 
@@ -71,6 +71,11 @@ def simulate_batch(K_c, K_e, p_d=(0.0, 0.0, 1.0), scenario="paper", config=None,
     list of SimResult
     """
     config = config or LoopConfig()
+    if not isinstance(config, LoopConfig):
+        raise InvalidInputError(f"config must be a vfcert.LoopConfig, got {type(config).__name__}")
+    p_arr = np.asarray(as_real_array(p_d, "p_d"))
+    for p in p_arr.reshape(-1, 3) if p_arr.ndim == 2 and p_arr.shape[-1:] == (3,) else [p_arr]:
+        as_pose_position(p)
     try:
         K_c = np.asarray(K_c, dtype=float).reshape(-1, 6, 6)
         K_e = np.asarray(K_e, dtype=float).reshape(-1, 6, 6)
@@ -78,6 +83,8 @@ def simulate_batch(K_c, K_e, p_d=(0.0, 0.0, 1.0), scenario="paper", config=None,
         raise InvalidInputError("K_c and K_e batches must have shape (N, 6, 6)") from None
     if K_c.shape != K_e.shape:
         raise InvalidInputError("K_c and K_e batches must have the same length")
+    if p_arr.ndim == 2 and p_arr.shape[0] != K_c.shape[0]:
+        raise InvalidInputError(f"p_d has {p_arr.shape[0]} rows for {K_c.shape[0]} gain sets")
     for i in range(K_c.shape[0]):
         as_gain(K_c[i], "K_c"), as_gain(K_e[i], "K_e")
     scenario = _scenario(scenario, K_c, K_e, p_d)

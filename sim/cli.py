@@ -10,6 +10,7 @@ from vfcert.certify.gainfile import load_gainset
 from vfcert.certify.model import K
 from vfcert.cli import finite, positive
 from vfcert.errors import InvalidInputError, VfcertError
+from vfcert.validate import as_gain, as_pose_position
 from .api import simulate
 from .loop import LoopConfig
 from .result import check_l2, storage_kinds
@@ -27,8 +28,8 @@ def cmd_simulate(args):
     else:
         if args.kc is None or args.ke is None:
             raise InvalidInputError("give --gains FILE or --kc SPEC --ke SPEC")
-        Kc, Ke = parse_gain_spec(args.kc, "--kc"), parse_gain_spec(args.ke, "--ke")
-        p_d = np.array(args.pd if args.pd else [0.0, 0.0, 1.0])
+        Kc, Ke = as_gain(parse_gain_spec(args.kc, "--kc"), "--kc"), as_gain(parse_gain_spec(args.ke, "--ke"), "--ke")
+        p_d = as_pose_position(args.pd if args.pd else [0.0, 0.0, 1.0], "--pd")
         try:
             cert = certify_gains(Kc, Ke, p_d)
         except VfcertError:

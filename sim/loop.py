@@ -24,7 +24,7 @@ import numpy as np
 
 from vfcert.errors import InvalidInputError
 from vfcert.certify.model import B
-from vfcert.validate import as_pose_position
+from vfcert.validate import as_pose_position, as_positive
 from .camera import feature_points_camera, grid_features, measured_estimation_error, project
 from vfcert.lie import dexp_inv, e_R, exp, left_jacobian, phi
 
@@ -86,17 +86,27 @@ class LoopConfig:
         f = np.asarray(self.features, dtype=float)
         if f.ndim != 2 or f.shape[1] != 3 or f.shape[0] < 4 or not np.all(np.isfinite(f)):
             raise InvalidInputError(f"features must be a finite (n, 3) array with n >= 4, got {f.shape}")
-        for name in ("focal_length", "step"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise InvalidInputError(f"{name} must be finite and positive, got {v!r}")
-        if self.frame_rate is not None and not (math.isfinite(self.frame_rate) and self.frame_rate > 0):
-            raise InvalidInputError(f"frame rate must be a positive number of Hz, got {self.frame_rate!r}")
-        if self.image_size is not None and (len(self.image_size) != 2 or not all(
-                math.isfinite(v) and v > 0 for v in self.image_size)):
-            raise InvalidInputError(f"image size must be two positive numbers of pixels, got {self.image_size!r}")
-        if not (math.isfinite(self.noise_px) and self.noise_px >= 0):
-            raise InvalidInputError(f"noise must be >= 0 pixels, got {self.noise_px!r}")
+        for name, lo, hi in (("focal_length", 1e-3, 1e7), ("step", 1e-12, 1.0)):
+            v = as_positive(getattr(self, name), name)
+            if not lo <= v <= hi:
+                raise InvalidInputError(f"{name} must be from {lo:g} to {hi:g}, got {v:g}")
+            object.__setattr__(self, name, v)
+        object.__setattr__(self, "frame_rate", as_positive(self.frame_rate, "frame rate [Hz]", allow_none=True))
+        object.__setattr__(self, "jitter", as_positive(self.jitter, "jitter [s]", allow_none=True))
+        object.__setattr__(self, "noise_px", float(as_positive(self.noise_px, "noise [px]"))
+                           if self.noise_px else 0.0)
+        for name in ("cond_max", "error_max"):
+            object.__setattr__(self, name, as_positive(getattr(self, name), name))
+        if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, (int, np.integer)) or self.max_steps < 1:
+            raise InvalidInputError(f"max_steps must be a whole number >= 1, got {self.max_steps!r}")
+        if self.image_size is not None:
+            try:
+                size = tuple(as_positive(v, "image size [px]") for v in self.image_size)
+            except TypeError:
+                size = ()
+            if len(size) != 2 or not all(1.0 <= v <= 1e7 for v in size):
+                raise InvalidInputError(f"image size must be two numbers of pixels from 1 to 1e7, got {self.image_size!r}")
+            object.__setattr__(self, "image_size", size)
         if isinstance(self.delay, bool) or not isinstance(self.delay, (int, np.integer)) \
                 or not 0 <= self.delay <= 10:
             raise InvalidInputError(f"delay must be a whole number of frames from 0 to 10, got {self.delay!r}")

@@ -267,6 +267,9 @@ SCENARIOS = {
 }
 
 
+EPS_MAX = 1e3  # the worst-case twist [m/s, rad/s]: beyond it the target's pose overflows in seconds
+
+
 def make_scenario(name="paper", K_mat=None, duration=None, eps=0.02):
     """A scenario from :data:`SCENARIOS` by name.
 
@@ -284,4 +287,6 @@ def make_scenario(name="paper", K_mat=None, duration=None, eps=0.02):
         raise InvalidInputError(f"unknown scenario {name!r}; choose one of {', '.join(SCENARIOS)}")
     duration = 8.0 if duration is None else as_positive(duration, "duration [s]")
     eps = as_positive(eps, "eps (worst-case twist size)")
+    if eps > EPS_MAX:
+        raise InvalidInputError(f"eps = {eps:g} is outside the range vfcert accepts (<= {EPS_MAX:g} m/s or rad/s)")
     return SCENARIOS[name][0](K_mat, duration, eps)

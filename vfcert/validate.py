@@ -115,6 +115,8 @@ def as_gain(Kx, name, sym_tol=1e-9):
     """
     G = as_real_array(Kx, name)
     if G.ndim == 0:
+        if not np.isfinite(G):
+            raise InvalidInputError(f"{name} must be finite")
         G = float(G) * np.eye(6)
     elif G.shape == (6,):
         G = np.diag(G)

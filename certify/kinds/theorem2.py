@@ -90,4 +90,5 @@ class Theorem2(CertificateKind):
                             rel_tol=1e-9):
             raise GainFileError(f"{where}: gamma = {bound.gamma!r} is not Theorem 2's minimum "
                                 f"{exact!r} for these gains")
-        return bound
+        # the data come from the gains, not from the file
+        return Bound(self.name, bound.gamma, bound.margin, bound.status, {"exact": exact}, bound.solver)

@@ -1,0 +1,414 @@
+"""Fuzz harness: random valid and invalid inputs through the command line and the Python API.
+
+Run: ``python bench/fuzz.py --cases N --seed S [--quiet]``.  Every case runs in this
+process (``vfcert.cli.main(argv)`` with stdout and stderr captured, or a call of the
+Python API) inside a scratch folder, and is judged by the project's policy:
+
+* exit code 0, 2 or 3 (1 is an internal error: counted with the tracebacks), and a
+  user error is exactly one line on stderr;
+* no numerical warning reaches the user (a RuntimeWarning means a number left its range);
+* with ``--json``, stdout is strict JSON (no NaN, no Infinity);
+* every certificate printed or written verifies: ``P(gamma_theorem2) >= 0`` and the
+  weighted LMI at ``gamma_tight`` by eigenvalues, floors below certificates;
+* no temporary file is left behind, and a failed command writes no output file;
+* the API raises only vfcert's errors (``VfcertError``) on bad input.
+
+Prints the counts per category and overall, and exits 1 when any count of a
+failure is not zero.
+"""
+
+import argparse
+import contextlib
+import io
+import json
+import math
+import os
+import shutil
+import sys
+import tempfile
+import time
+import traceback
+
+import numpy as np
+
+FAILURES = ("tracebacks", "wrong_exit_codes", "multi_line_errors", "stray_warnings", "invalid_json",
+            "unverified_certificates", "files_left_behind", "foreign_exceptions")
+
+
+def _number(rng, kind=None):
+    kind = kind or rng.choice(["normal", "positive", "log", "zero", "negative", "special", "text", "int"],
+                              p=[0.25, 0.25, 0.2, 0.05, 0.08, 0.07, 0.05, 0.05])
+    if kind == "normal":
+        return repr(float(rng.normal(0, 2)))
+    if kind == "positive":
+        return repr(float(rng.uniform(0.1, 100)))
+    if kind == "log":
+        return repr(float(10 ** rng.uniform(-320, 308)))
+    if kind == "zero":
+        return rng.choice(["0", "-0", "0.0"])
+    if kind == "negative":
+        return repr(-float(10 ** rng.uniform(-5, 5)))
+    if kind == "special":
+        return rng.choice(["nan", "inf", "-inf", "NaN", "1e309", "-1e309"])
+    if kind == "int":
+        return str(int(rng.integers(-10, 10 ** 6)))
+    return rng.choice(["abc", "", "1e", "--", "1,2", "0x10", "1_000", "\u00b5"])
+
+
+def _pose(rng):
+    if rng.random() < 0.7:
+        return [repr(float(rng.uniform(-0.5, 0.5))), repr(float(rng.uniform(-0.5, 0.5))),
+                repr(float(rng.uniform(0.3, 3.0)))]
+    return [_number(rng) for _ in range(int(rng.choice([3, 3, 3, 2, 4])))]
+
+
+def _gain(rng):
+    r = rng.random()
+    if r < 0.45:
+        return repr(float(10 ** rng.uniform(-1, 2.5)))
+    if r < 0.75:
+        return ",".join(repr(float(10 ** rng.uniform(-1, 2.5))) for _ in range(6))
+    if r < 0.85:
+        return ",".join(_number(rng) for _ in range(int(rng.choice([1, 5, 6, 7]))))
+    return _number(rng)
+
+
+def _camera(rng, p=0.4):
+    out = []
+    if rng.random() < p:
+        out += ["--frame-rate", _number(rng, "positive") if rng.random() < 0.8 else _number(rng)]
+        if rng.random() < 0.5:
+            out += ["--delay", str(int(rng.integers(-1, 4))) if rng.random() < 0.9 else _number(rng)]
+        if rng.random() < 0.2:
+            out += ["--jitter", _number(rng, "positive") if rng.random() < 0.5 else repr(float(rng.uniform(0.001, 0.2)))]
+    return out
+
+
+def case_gamma(rng, ctx):
+    argv = ["gamma", "--pd", *_pose(rng), "--kc", _gain(rng), "--ke", _gain(rng)]
+    if rng.random() < 0.1:
+        argv = ["gamma", "--gains", rng.choice(ctx["gainfiles"])]
+    return argv + _camera(rng) + (["--json"] if rng.random() < 0.7 else []), None
+
+
+def case_design(rng, ctx):
+    ext = rng.choice([".json", ".yaml", ".mat", ".npz", ".csv", ".txt", "", "/"], p=[0.4, 0.15, 0.1, 0.1, 0.1, 0.05, 0.05, 0.05])
+    out = "d" + str(rng.integers(1e9)) + ext if ext != "/" else "."
+    argv = ["design", "--pd", *_pose(rng), "--kc-max", _number(rng, "positive") if rng.random() < 0.8 else _number(rng),
+            "--ke-max", _number(rng, "positive") if rng.random() < 0.8 else _number(rng), "--out", out]
+    for flag in ("--rate-max", "--budget", "--kc-min", "--ke-min"):
+        if rng.random() < 0.15:
+            argv += [flag, _number(rng, "positive") if rng.random() < 0.7 else _number(rng)]
+    if rng.random() < 0.6:
+        argv += ["--structure", rng.choice(["scalar", "diagonal", "block", "full", "banded"], p=[0.3, 0.3, 0.15, 0.2, 0.05])]
+    if rng.random() < 0.2:
+        argv += ["--certificate", rng.choice(["theorem2", "tight", "other"], p=[0.3, 0.6, 0.1])]
+    if rng.random() < 0.1:
+        argv += ["--target-gamma", _number(rng, "positive")]
+    argv += _camera(rng, 0.15)
+    return argv + (["--json"] if rng.random() < 0.7 else []), out
+
+
+def _mutate(rng, content):
+    c = json.loads(json.dumps(content))
+    targets = [("",), ("bounds", "theorem2"), ("bounds", "tight"), ("bounds", "linear"), ("limits",), ("camera",)]
+    path = targets[int(rng.integers(len(targets)))]
+    obj = c
+    for key in path:
+        if key and isinstance(obj, dict) and isinstance(obj.get(key), dict):
+            obj = obj[key]
+    keys = list(obj) if isinstance(obj, dict) else []
+    values = [None, "x", [], {}, [1, 2], 1e308, -1.0, 0, True, [[[[1]]]], {"bogus": 1}, "NaN", 1.0000001]
+    action = rng.choice(["set", "delete", "add"])
+    if keys and action == "delete":
+        obj.pop(keys[int(rng.integers(len(keys)))])
+    elif keys and action == "set":
+        key = keys[int(rng.integers(len(keys)))]
+        v = obj[key]
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and rng.random() < 0.5:
+            obj[key] = v * (1 + rng.choice([-1e-3, 1e-3, -0.1, 10.0]))
+        else:
+            obj[key] = values[int(rng.integers(len(values)))]
+    elif isinstance(obj, dict):
+        obj["extra_" + str(rng.integers(100))] = values[int(rng.integers(len(values)))]
+    if rng.random() < 0.6:
+        from vfcert.certify.gainfile import canonical_sha256
+        try:
+            c["sha256"] = canonical_sha256(c)
+        except (TypeError, ValueError):
+            pass
+    return c
+
+
+def case_check(rng, ctx):
+    name = "c" + str(rng.integers(1e9)) + ".json"
+    r = rng.random()
+    if r < 0.6:
+        text = json.dumps(_mutate(rng, ctx["content"]))
+    elif r < 0.7:
+        text = "[" * int(rng.integers(100, 100000)) + "]" * int(rng.integers(0, 10))
+    elif r < 0.8:
+        text = json.dumps(ctx["content"])[: int(rng.integers(1, 2000))]
+    elif r < 0.9:
+        text = bytes(rng.integers(0, 256, int(rng.integers(1, 500))).astype(np.uint8)).decode("latin-1")
+    else:
+        return ["check", rng.choice(ctx["gainfiles"])] + (["--json"] if rng.random() < 0.5 else []), None
+    with open(name, "w", encoding="utf-8", errors="surrogatepass") as fh:
+        fh.write(text)
+    return ["check", name] + (["--json"] if rng.random() < 0.5 else []), None
+
+
+def case_simulate(rng, ctx):
+    if rng.random() < 0.15:
+        argv = ["simulate", "--gains", rng.choice(ctx["gainfiles"])]
+    else:
+        argv = ["simulate", "--kc", _gain(rng), "--ke", _gain(rng)]
+        if rng.random() < 0.3:
+            argv += ["--pd", *_pose(rng)]
+    argv += ["--duration", repr(float(rng.uniform(0.02, 0.3))) if rng.random() < 0.9 else _number(rng)]
+    if rng.random() < 0.2:
+        argv += ["--step", repr(float(10 ** rng.uniform(-9, 0)))]
+    if rng.random() < 0.3:
+        argv += ["--scenario", rng.choice(["paper", "worst-case", "sinusoid", "static", "none"])]
+    if rng.random() < 0.15:
+        argv += ["--eps", _number(rng)]
+    if rng.random() < 0.3:
+        argv += ["--frame-rate", repr(float(rng.uniform(1, 400)))]
+        if rng.random() < 0.3:
+            argv += ["--delay", str(int(rng.integers(0, 3)))]
+        if rng.random() < 0.2:
+            argv += ["--noise", repr(float(rng.uniform(0, 2)))]
+        if rng.random() < 0.1:
+            argv += ["--jitter", repr(float(rng.uniform(0.001, 0.1)))]
+    if rng.random() < 0.1:
+        argv += ["--image-size", _number(rng), _number(rng)]
+    # long runs are refused past --max-steps: keep the harness's runs short, and fuzz the limit too
+    argv += ["--max-steps", str(int(rng.integers(-5, 100))) if rng.random() < 0.05 else "20000"]
+    return argv + ["--quiet"] + (["--json"] if rng.random() < 0.7 else []), None
+
+
+def case_sweep(rng, ctx):
+    out = "s" + str(rng.integers(1e9)) + rng.choice([".csv", ".csv", ".txt"])
+    argv = ["sweep", "--out", out, "--kc-max", _number(rng, "positive"), "--ke-max", _number(rng, "positive"), "--quiet"]
+    for axis in ("--x", "--y", "--z"):
+        if rng.random() < 0.5:
+            lo = float(rng.uniform(-1, 1)) if axis != "--z" else float(rng.uniform(0.2, 2))
+            n = str(int(rng.integers(1, 3))) if rng.random() < 0.9 else _number(rng)
+            argv += [axis, repr(lo), repr(lo + float(rng.uniform(0, 1))), n]
+    return argv + (["--json"] if rng.random() < 0.5 else []), out
+
+
+def case_report(rng, ctx):
+    name = "r" + str(rng.integers(1e9)) + ".json"
+    study = json.loads(json.dumps(ctx["study"]))
+    row = study["rows"][int(rng.integers(len(study["rows"])))]
+    section = rng.choice(["row", "certificate", "paper", "sweep", "params", "top"])
+    obj = {"row": row, "certificate": row["certificate"], "paper": row["paper"]["summary"],
+           "sweep": study["sweep"], "params": study["params"], "top": study}[section]
+    keys = list(obj)
+    key = keys[int(rng.integers(len(keys)))]
+    obj[key] = [None, "garbage", [], {}, -1.0, [[1]]][int(rng.integers(6))] if rng.random() < 0.8 else obj.pop(key)
+    with open(name, "w") as fh:
+        json.dump(study, fh)
+    return ["report", "--load", name, "--out", "rep" + str(rng.integers(1e9)), "--format",
+            rng.choice(["html", "pdf", "html,pdf", "svg"], p=[0.45, 0.1, 0.05, 0.4]), "--quiet"], None
+
+
+def case_misc(rng, ctx):
+    options = [["--version"], ["frobnicate"], [], ["gamma", "--help"], ["gamma", "--pd"],
+               ["design", "--pd", "0", "0", "1"], ["--debug"]]
+    return list(options[int(rng.integers(len(options)))]), None
+
+
+CASES = {"gamma": (case_gamma, 0.30), "design": (case_design, 0.15), "check": (case_check, 0.20),
+         "simulate": (case_simulate, 0.12), "sweep": (case_sweep, 0.08), "report": (case_report, 0.01),
+         "misc": (case_misc, 0.02), "api": (None, 0.12)}
+
+
+def _strict_json(text):
+    def bad(constant):
+        raise ValueError(f"non-standard JSON constant {constant}")
+    return json.loads(text, parse_constant=bad)
+
+
+def _verify_output(obj):
+    """Independent eigenvalue checks of a certificate printed as JSON; True when it holds."""
+    from vfcert.certify.checks import classify_invariance
+    from vfcert.certify.kinds.tight import tight_lmi
+    from vfcert.certify.model import K, P
+    if not isinstance(obj, dict) or "K_c" not in obj or obj.get("gamma_theorem2") is None:
+        return True
+    Kc, Ke, pd = np.array(obj["K_c"]), np.array(obj["K_e"]), np.array(obj["p_d"])
+    _, Ke_cert = classify_invariance(Ke)
+    if np.linalg.eigvalsh(P(Kc, Ke_cert, pd, obj["gamma_theorem2"]))[0] < 0:
+        return False
+    if obj.get("gamma_tight") is not None:
+        if np.linalg.eigvalsh(tight_lmi(K(Kc, Ke_cert, pd), np.array(obj["alpha"]), obj["gamma_tight"]))[0] < 0:
+            return False
+    lin = obj.get("gamma_linear")
+    return lin is None or all(lin <= g * (1 + 1e-9) for g in (obj["gamma_theorem2"], obj.get("gamma_tight") or math.inf))
+
+
+def run_cli(argv, out_file):
+    from vfcert.cli import main
+    stdout, stderr = io.StringIO(), io.StringIO()
+    before = out_file is not None and os.path.exists(out_file)
+    escaped = None
+    import warnings
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr), \
+            warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            rc = main(argv)
+        except SystemExit as exc:
+            rc = exc.code if isinstance(exc.code, int) else 2
+        except BaseException:  # noqa: B036 - anything escaping main is a traceback
+            escaped = traceback.format_exc()
+            rc = None
+    found = {k: 0 for k in FAILURES}
+    err = stderr.getvalue()
+    err_lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith("preparing the compiled")]
+    if escaped or rc == 1 or "Traceback" in err:
+        found["tracebacks"] += 1
+    elif rc not in (0, 2, 3):
+        found["wrong_exit_codes"] += 1
+    if rc == 2 and len(err_lines) != 1:
+        found["multi_line_errors"] += 1
+    if any(issubclass(w.category, RuntimeWarning) for w in caught):
+        found["stray_warnings"] += 1
+        err += " | " + "; ".join(f"{w.filename}:{w.lineno}: {w.message}" for w in caught)
+    if "--json" in argv and rc in (0, 3) and "--help" not in argv:
+        try:
+            obj = _strict_json(stdout.getvalue())
+            if not _verify_output(obj):
+                found["unverified_certificates"] += 1
+        except ValueError:
+            found["invalid_json"] += 1
+    if out_file is not None and rc != 0 and not before and os.path.isfile(out_file):
+        found["files_left_behind"] += 1
+    return found, (escaped or err)[-500:], rc
+
+
+def run_api(rng):
+    """A random Python API call: success, or one of vfcert's errors."""
+    import vfcert
+    from vfcert.errors import VfcertError
+    found = {k: 0 for k in FAILURES}
+    values = [24, 2.4, -1, 0, np.nan, np.inf, "24", None, [1, 2], [24] * 6, np.eye(6) * (1 + 1j),
+              np.eye(6) * 24, np.float32(3), np.int64(5), {"a": 1}, [[1] * 6] * 6, 1e300, True]
+    pick = lambda: values[int(rng.integers(len(values)))]  # noqa: E731
+    pose = [[0, 0, 1], [0, 0, -1], [np.nan, 0, 1], "pose", None, [0, 0], [0.1, 0.2, 1.5], [1e300, 0, 1]]
+    which = rng.choice(["certify", "limits", "design", "simulate", "camera", "gainset"])
+    try:
+        if which == "certify":
+            c = vfcert.certify_gains(pick(), pick(), pose[int(rng.integers(len(pose)))])
+            if not c.verified or not _verify_output(c.to_dict()):
+                found["unverified_certificates"] += 1
+        elif which == "limits":
+            vfcert.Limits(kc_max=pick(), ke_max=pick(), rate_max=pick() if rng.random() < 0.3 else None)
+        elif which == "design":
+            vfcert.design(pose[int(rng.integers(len(pose)))], rng.choice(["scalar", "diagonal", "x"]),
+                          vfcert.Limits(kc_max=float(rng.uniform(1, 100)), ke_max=float(rng.uniform(0.1, 100))),
+                          target_gamma=pick() if rng.random() < 0.2 else None,
+                          objective="effort" if rng.random() < 0.2 else "gamma")
+        elif which == "simulate":
+            vfcert.simulate(pick(), pick(), pose[int(rng.integers(len(pose)))],
+                            config=vfcert.LoopConfig(step=0.01, frame_rate=None if rng.random() < 0.5 else pick()))
+        elif which == "camera":
+            from vfcert.certify.sampled import Camera
+            Camera(pick(), pick() if rng.random() < 0.5 else 0, pick() if rng.random() < 0.3 else None)
+        else:
+            vfcert.GainSet.load(str(pick()))
+    except VfcertError:
+        pass
+    except Exception:
+        found["foreign_exceptions"] += 1
+        return found, traceback.format_exc()[-500:], None
+    return found, "", 0
+
+
+def _setup(ctx_dir):
+    """Valid gain files and a study results file to mutate."""
+    import vfcert
+    from vfcert.io import atomic_write
+    files = []
+    for i, (structure, limits) in enumerate([("scalar", vfcert.Limits(kc_max=24, ke_max=2.4)),
+                                              ("diagonal", vfcert.Limits(kc_max=100, ke_max=100, rate_max=60))]):
+        path = os.path.join(ctx_dir, f"g{i}.json")
+        vfcert.design([0, 0, 1], structure, limits).save(path)
+        files.append(path)
+    with open(files[1]) as fh:
+        content = json.load(fh)
+    study_path = os.path.join(ctx_dir, "study.json")
+    if not os.path.exists(study_path):
+        study = vfcert.run_study(progress=False)
+        atomic_write(study_path, json.dumps(study.to_dict()))
+    with open(study_path) as fh:
+        study = json.load(fh)
+    return {"gainfiles": files, "content": content, "study": study}
+
+
+def fuzz(cases, seed, quiet=False, cache=None):
+    rng = np.random.default_rng(seed)
+    cache = cache or tempfile.mkdtemp(prefix="vfcert-fuzz-cache-")
+    ctx = _setup(cache)
+    work = tempfile.mkdtemp(prefix="vfcert-fuzz-")
+    names = list(CASES)
+    probs = np.array([CASES[n][1] for n in names])
+    totals = {k: 0 for k in FAILURES}
+    per_kind = {n: {"cases": 0, "exit": {}, "seconds": 0.0} for n in names}
+    examples = []
+    cwd = os.getcwd()
+    t0 = time.perf_counter()
+    os.chdir(work)
+    try:
+        for i in range(cases):
+            kind = names[int(rng.choice(len(names), p=probs / probs.sum()))]
+            t_case = time.perf_counter()
+            if kind == "api":
+                found, detail, rc = run_api(rng)
+                argv = ["<api>"]
+            else:
+                argv, out = CASES[kind][0](rng, ctx)
+                found, detail, rc = run_cli(argv, out)
+            leftovers = [f for f in os.listdir(work) if f.startswith(".vfcert-")]
+            if leftovers:
+                found["files_left_behind"] += 1
+                for f in leftovers:
+                    shutil.rmtree(os.path.join(work, f), ignore_errors=True) if os.path.isdir(f) else os.unlink(f)
+            per_kind[kind]["cases"] += 1
+            per_kind[kind]["seconds"] += time.perf_counter() - t_case
+            per_kind[kind]["exit"][rc] = per_kind[kind]["exit"].get(rc, 0) + 1
+            for k, v in found.items():
+                totals[k] += v
+            if any(found.values()) and len(examples) < 20:
+                examples.append((kind, argv, {k: v for k, v in found.items() if v}, detail))
+            if not quiet and (i + 1) % 500 == 0:
+                sys.stderr.write(f"  {i + 1}/{cases} cases, {time.perf_counter() - t0:.0f} s\n")
+    finally:
+        os.chdir(cwd)
+        shutil.rmtree(work, ignore_errors=True)
+    return totals, per_kind, examples, time.perf_counter() - t0
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--cache", help="folder for the gain files and the study the cases mutate")
+    parser.add_argument("--quiet", action="store_true")
+    args = parser.parse_args(argv)
+    totals, per_kind, examples, seconds = fuzz(args.cases, args.seed, args.quiet, args.cache)
+    print(f"fuzz: {args.cases} cases, seed {args.seed}, {seconds:.0f} s")
+    for kind, d in per_kind.items():
+        codes = ", ".join(f"{k}: {v}" for k, v in sorted(d["exit"].items(), key=lambda kv: str(kv[0])))
+        print(f"  {kind:9s} {d['cases']:6d} cases in {d['seconds']:6.1f} s; exit codes {codes}")
+    for k in FAILURES:
+        print(f"  {k:24s} {totals[k]}")
+    for kind, argv, found, detail in examples:
+        print(f"EXAMPLE {kind} {found}: {' '.join(map(str, argv))}\n    {detail.strip()[-300:]}")
+    return 1 if any(totals.values()) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
