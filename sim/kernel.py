@@ -169,8 +169,12 @@ def _dexp_inv(u, w):
 
 
 @njit(cache=True)
-def _evaluate(pwo, Rwo, V, Rc, pc, Rb, pb, KcB, Ke, pd, Rd, po, lam, rec):
-    """Rates of the loop at one state; fills ``rec`` (length N_REC + 2n) when it has length."""
+def _evaluate(pwo, Rwo, V, Rc, pc, Rb, pb, KcB, Ke, pd, Rd, po, lam, pm, lam_m, noise, rec):
+    """Rates of the loop at one state; fills ``rec`` (length N_REC + 2n) when it has length.
+
+    The camera sees the true features ``po`` with focal length ``lam`` (plus ``noise``,
+    2n pixels); the observer's model of them is ``pm`` and ``lam_m`` (calibration errors).
+    """
     n = po.shape[0]
     p = _mtv(Rc, pwo - pc)
     R = _mtm(Rc, Rwo)
@@ -185,23 +189,25 @@ def _evaluate(pwo, Rwo, V, Rc, pc, Rb, pb, KcB, Ke, pd, Rd, po, lam, rec):
         cx = p[0] + R[0, 0] * ox + R[0, 1] * oy + R[0, 2] * oz      # p_ci = p + R p_oi (22)
         cy = p[1] + R[1, 0] * ox + R[1, 1] * oy + R[1, 2] * oz
         cz = p[2] + R[2, 0] * ox + R[2, 1] * oy + R[2, 2] * oz
+        ox, oy, oz = pm[i, 0], pm[i, 1], pm[i, 2]                    # the observer's model
         bx = pb[0] + Rb[0, 0] * ox + Rb[0, 1] * oy + Rb[0, 2] * oz  # p_bar_ci
         by = pb[1] + Rb[1, 0] * ox + Rb[1, 1] * oy + Rb[1, 2] * oz
         bz = pb[2] + Rb[2, 0] * ox + Rb[2, 1] * oy + Rb[2, 2] * oz
         if cz < zmin:
             zmin, zarg = cz, i
-        f0, f1 = lam * cx / cz, lam * cy / cz                        # (23)
+        f0 = lam * cx / cz + noise[2 * i]                           # (23)
+        f1 = lam * cy / cz + noise[2 * i + 1]
         for k in range(2):
             # row k of L_i (31): dk^T [I, -R_bar hat(p_oi)], dk^T(-R_bar hat(o)) = o x (R_bar^T dk)
-            d0 = lam / bz if k == 0 else 0.0
-            d1 = lam / bz if k == 1 else 0.0
-            d2 = -lam * (bx if k == 0 else by) / (bz * bz)
+            d0 = lam_m / bz if k == 0 else 0.0
+            d1 = lam_m / bz if k == 1 else 0.0
+            d2 = -lam_m * (bx if k == 0 else by) / (bz * bz)
             g0 = Rb[0, 0] * d0 + Rb[1, 0] * d1 + Rb[2, 0] * d2
             g1 = Rb[0, 1] * d0 + Rb[1, 1] * d1 + Rb[2, 1] * d2
             g2 = Rb[0, 2] * d0 + Rb[1, 2] * d1 + Rb[2, 2] * d2
             row[0], row[1], row[2] = d0, d1, d2
             row[3], row[4], row[5] = oy * g2 - oz * g1, oz * g0 - ox * g2, ox * g1 - oy * g0
-            rk = (f0 - lam * bx / bz) if k == 0 else (f1 - lam * by / bz)
+            rk = (f0 - lam_m * bx / bz) if k == 0 else (f1 - lam_m * by / bz)
             for a in range(6):
                 Jtr[a] += row[a] * rk
                 for b in range(a, 6):
@@ -257,7 +263,7 @@ def _evaluate(pwo, Rwo, V, Rc, pc, Rb, pb, KcB, Ke, pd, Rd, po, lam, rec):
 
 @njit(cache=True)
 def run_rkmk4(t, k_begin, k_end, P0, R0, V0, Pm, Rm, Vm, P1, R1, V1, Rc, pc, Rb, pb, q_all,
-              KcB, Ke, pd, Rd, po, lam, cond_max, err_max, rec, integ, stop, code):
+              KcB, Ke, pd, Rd, po, lam, pm, lam_m, cond_max, err_max, rec, integ, stop, code):
     """Record t_k and step to t_{k+1} for k_begin <= k < k_end, for every live item.
 
     Records go into ``rec`` (N, T, N_REC + 2n); the state ``Rc, pc, Rb, pb`` and the
@@ -269,6 +275,7 @@ def run_rkmk4(t, k_begin, k_end, P0, R0, V0, Pm, Rm, Vm, P1, R1, V1, Rc, pc, Rb,
     """
     N, T = Rc.shape[0], t.shape[0]
     empty = np.zeros(0)
+    quiet = np.zeros(2 * po.shape[0])  # no pixel noise in continuous time
     for i in range(N):
         if stop[i] >= 0:
             continue
@@ -277,7 +284,7 @@ def run_rkmk4(t, k_begin, k_end, P0, R0, V0, Pm, Rm, Vm, P1, R1, V1, Rc, pc, Rb,
         for k in range(k_begin, k_end):
             r = rec[i, k]
             k1 = _evaluate(P0[k, i], R0[k, i], V0[k, i], Rci, pci, Rbi, pbi, KcB[i], Ke[i], pd[i],
-                           Rd[i], po, lam, r)
+                           Rd[i], po, lam, pm, lam_m, quiet, r)
             integ[i, k, 0], integ[i, k, 1] = q[0], q[1]
             e2 = k1[4][0]
             code[i] = 0
@@ -287,8 +294,8 @@ def run_rkmk4(t, k_begin, k_end, P0, R0, V0, Pm, Rm, Vm, P1, R1, V1, Rc, pc, Rb,
                 code[i] = STOP_RANK
             elif not (e2 <= err_max * err_max):
                 code[i] = STOP_DIVERGED
-            for a in range(po.shape[0]):  # the estimate's features must stay in front too
-                if code[i] == 0 and (pbi + _mv(Rbi, po[a]))[2] <= 0:
+            for a in range(pm.shape[0]):  # the estimate's features must stay in front too
+                if code[i] == 0 and (pbi + _mv(Rbi, pm[a]))[2] <= 0:
                     code[i] = STOP_ESTIMATE_BEHIND
             if code[i] != 0:
                 stop[i] = k
@@ -305,10 +312,10 @@ def run_rkmk4(t, k_begin, k_end, P0, R0, V0, Pm, Rm, Vm, P1, R1, V1, Rc, pc, Rb,
                 pcs, pbs = pci + c * h * prev[0], pbi + c * h * prev[2]
                 if s < 2:
                     ev = _evaluate(Pm[k, i], Rm[k, i], Vm[k, i], Rcs, pcs, Rbs, pbs, KcB[i], Ke[i],
-                                   pd[i], Rd[i], po, lam, empty)
+                                   pd[i], Rd[i], po, lam, pm, lam_m, quiet, empty)
                 else:
                     ev = _evaluate(P1[k, i], R1[k, i], V1[k, i], Rcs, pcs, Rbs, pbs, KcB[i], Ke[i],
-                                   pd[i], Rd[i], po, lam, empty)
+                                   pd[i], Rd[i], po, lam, pm, lam_m, quiet, empty)
                 ks.append((ev[0], _dexp_inv(uc, ev[1]), ev[2], _dexp_inv(ub, ev[3]), ev[4]))
             w6 = h / 6.0
             dpc = w6 * (ks[0][0] + 2 * ks[1][0] + 2 * ks[2][0] + ks[3][0])
@@ -352,17 +359,20 @@ def _errors(pwo, Rwo, Rc, pc, Rb, pb, pd, Rd):
 
 @njit(cache=True)
 def run_sampled(t, is_frame, delay, k_begin, k_end, P0, R0, V0, P1, R1, V1, Rc, pc, Rb, pb, q_all,
-                queue, n_queued, held, KcB, Ke, pd, Rd, po, lam, cond_max, err_max, rec, integ, stop, code):
+                queue, n_queued, held, frame_no, noise, KcB, Ke, pd, Rd, po, lam, pm, lam_m, cond_max, err_max,
+                rec, integ, stop, code):
     """The sampled-data loop (image at the frames, inputs held, exact flows) for k_begin <= k < k_end.
 
     The arithmetic of :func:`vfcert.sim.loop.simulate_arrays` in sampled mode: at a
     frame the inputs computed from the image join a queue of ``delay + 1``; the
     controller applies the oldest once ``delay`` newer ones wait (zeros before).
-    ``queue`` (N, delay + 1, 18), ``n_queued`` (N,) and ``held`` (N, 18) carry the
-    controller's state between calls, like the loop's state.  Scenario arrays:
+    ``queue`` (N, delay + 1, 18), ``n_queued`` (N,), ``held`` (N, 18) and ``frame_no``
+    (N,) carry the controller's state between calls, like the loop's state; ``noise``
+    (frames, N, 2n) is the pixel noise of each frame.  Scenario arrays:
     ``*0`` at t_k (right limits), ``*1`` at t_{k+1} (left limits).
     """
     N, T = Rc.shape[0], t.shape[0]
+    quiet = np.zeros(2 * po.shape[0])
     for i in range(N):
         if stop[i] >= 0:
             continue
@@ -370,8 +380,13 @@ def run_sampled(t, is_frame, delay, k_begin, k_end, P0, R0, V0, P1, R1, V1, Rc, 
         q = q_all[i].copy()
         for k in range(k_begin, k_end):
             r = rec[i, k]
+            if is_frame[k]:
+                px = noise[frame_no[i] if noise.shape[0] > 1 else 0, i]
+                frame_no[i] += 1
+            else:
+                px = quiet
             ev = _evaluate(P0[k, i], R0[k, i], V0[k, i], Rci, pci, Rbi, pbi, KcB[i], Ke[i], pd[i],
-                           Rd[i], po, lam, r)
+                           Rd[i], po, lam, pm, lam_m, px, r)
             if is_frame[k]:
                 m = n_queued[i]
                 queue[i, m, 0:6] = r[R_UC:R_UC + 6]
@@ -396,8 +411,8 @@ def run_sampled(t, is_frame, delay, k_begin, k_end, P0, R0, V0, P1, R1, V1, Rc, 
                 code[i] = STOP_RANK
             elif not (e2 <= err_max * err_max):
                 code[i] = STOP_DIVERGED
-            for a in range(po.shape[0]):
-                if code[i] == 0 and (pbi + _mv(Rbi, po[a]))[2] <= 0:
+            for a in range(pm.shape[0]):
+                if code[i] == 0 and (pbi + _mv(Rbi, pm[a]))[2] <= 0:
                     code[i] = STOP_ESTIMATE_BEHIND
             if code[i] != 0:
                 stop[i] = k

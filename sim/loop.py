@@ -40,7 +40,12 @@ class LoopConfig:
     features : ndarray (n, 3)
         Feature points in the object frame (default: 3x3 grid, pitch 0.1 m).
     focal_length : float
-        lambda, in pixels (only matters with noise or a finite image).
+        lambda, in pixels (only matters with noise, a finite image or a calibration error).
+    model_focal_length : float or None
+        The focal length the observer assumes (None: the true one); differs from
+        ``focal_length`` under a calibration error.
+    model_features : ndarray (n, 3) or None
+        The feature layout the observer assumes (None: the true one).
     step : float
         Integration step [s] (continuous mode); sub-step for the records in sampled mode.
     frame_rate : float or None
@@ -70,6 +75,8 @@ class LoopConfig:
 
     features: np.ndarray = field(default_factory=grid_features)
     focal_length: float = 800.0
+    model_focal_length: float = None
+    model_features: np.ndarray = None
     step: float = 2e-3
     frame_rate: float = None
     noise_px: float = 0.0
@@ -110,6 +117,12 @@ class LoopConfig:
         if isinstance(self.delay, bool) or not isinstance(self.delay, (int, np.integer)) \
                 or not 0 <= self.delay <= 10:
             raise InvalidInputError(f"delay must be a whole number of frames from 0 to 10, got {self.delay!r}")
+        if self.model_focal_length is not None:
+            object.__setattr__(self, "model_focal_length", as_positive(self.model_focal_length, "model focal length"))
+        if self.model_features is not None:
+            m = np.asarray(self.model_features, dtype=float)
+            if m.shape != f.shape or not np.all(np.isfinite(m)):
+                raise InvalidInputError(f"model features must be finite with the features' shape {f.shape}, got {m.shape}")
         if self.jitter is not None:
             if self.frame_rate is None:
                 raise InvalidInputError("jitter needs a frame rate (the image is sampled)")
@@ -125,7 +138,8 @@ class LoopConfig:
         return {"features": np.asarray(self.features).tolist(), "focal_length": self.focal_length,
                 "step": self.step, "frame_rate": self.frame_rate, "delay": int(self.delay),
                 "jitter": self.jitter,
-                "noise_px": self.noise_px,
+                "noise_px": self.noise_px, "model_focal_length": self.model_focal_length,
+                "model_features": None if self.model_features is None else np.asarray(self.model_features).tolist(),
                 "image_size": list(self.image_size) if self.image_size else None,
                 "cond_max": self.cond_max, "error_max": self.error_max, "seed": self.seed,
                 "integrator": ("RKMK4" if self.frame_rate is None else "held input, exact flows")
@@ -133,8 +147,16 @@ class LoopConfig:
 
     @property
     def uses_kernel(self):
-        """Whether a run goes through :mod:`vfcert.sim.kernel` (pixel noise stays on numpy)."""
-        return self.compiled and self.noise_px == 0
+        """Whether a run goes through :mod:`vfcert.sim.kernel` (else this module's numpy code)."""
+        return bool(self.compiled)
+
+    @property
+    def observer_features(self):
+        return np.asarray(self.features if self.model_features is None else self.model_features, dtype=float)
+
+    @property
+    def observer_focal_length(self):
+        return self.focal_length if self.model_focal_length is None else self.model_focal_length
 
 
 def _bmv(A, x):
@@ -149,6 +171,7 @@ class _Loop:
         self.KcB = K_c @ np.stack([B(p) for p in p_d])
         self.sc, self.cfg = scenario, cfg
         self.po = np.asarray(cfg.features, dtype=float)
+        self.pm = cfg.observer_features
         self.N = K_c.shape[0]
         self.rng = np.random.default_rng(cfg.seed)
 
@@ -166,7 +189,7 @@ class _Loop:
         f = project(pc_true, self.cfg.focal_length)
         if noise and self.cfg.noise_px > 0:
             f = f + self.rng.normal(scale=self.cfg.noise_px, size=f.shape)
-        ee_meas, cond, zbar = measured_estimation_error(f, pb, Rb, self.po, self.cfg.focal_length,
+        ee_meas, cond, zbar = measured_estimation_error(f, pb, Rb, self.pm, self.cfg.observer_focal_length,
                                                         with_cond=full)
         Rec = Rb @ np.swapaxes(self.Rd, -1, -2)
         ec = np.concatenate([pb - self.pd, e_R(Rec)], axis=1)
@@ -356,7 +379,7 @@ def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=
         t_grid, is_frame = frame_grid(scenario.duration, cfg)
     else:
         t_grid = _time_grid(scenario.duration, cfg.step, scenario.breakpoints)
-    use_kernel = cfg.uses_kernel if compiled is None else (compiled and cfg.noise_px == 0)
+    use_kernel = cfg.uses_kernel if compiled is None else bool(compiled)
     if use_kernel:
         return _simulate_compiled(loop, Rc, pc, Rb, pb, progress, t_grid, is_frame if sampled else None)
     q = np.zeros((N, 2))
@@ -474,7 +497,7 @@ def _simulate_compiled(loop, Rc, pc, Rb, pb, progress, t, is_frame=None):
     c = lambda a: np.array(a, dtype=np.float64, order="C")  # noqa: E731
     state = [c(Rc), c(pc), c(Rb), c(pb), np.zeros((N, 2))]
     fixed = [c(loop.KcB), c(loop.Ke), c(loop.pd), c(loop.Rd), c(loop.po), float(cfg.focal_length),
-             float(cfg.cond_max), float(cfg.error_max)]
+             c(loop.pm), float(cfg.observer_focal_length), float(cfg.cond_max), float(cfg.error_max)]
     if is_frame is None:
         Sm = [full(a) for a in sc.states(0.5 * (t[:-1] + t[1:]), left=False)]
 
@@ -482,7 +505,13 @@ def _simulate_compiled(loop, Rc, pc, Rb, pb, progress, t, is_frame=None):
             run_rkmk4(t, k0, k1, *S0, *Sm, *S1, *state, *fixed, rec, integ, stop_idx, code)
     else:
         d = int(cfg.delay)
-        controller = [np.zeros((N, d + 1, 18)), np.zeros(N, dtype=np.int64), np.zeros((N, 18))]
+        frames_total = int(np.count_nonzero(is_frame))
+        if cfg.noise_px > 0:  # the numpy path's draws, in its order: one (N, 2n) block a frame
+            noise = loop.rng.normal(scale=cfg.noise_px, size=(frames_total, N, 2 * n))
+        else:
+            noise = np.zeros((1, N, 2 * n))
+        controller = [np.zeros((N, d + 1, 18)), np.zeros(N, dtype=np.int64), np.zeros((N, 18)),
+                      np.zeros(N, dtype=np.int64), noise]
         frames = np.ascontiguousarray(is_frame, dtype=np.bool_)
 
         def step(k0, k1):

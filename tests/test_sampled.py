@@ -183,3 +183,16 @@ def test_jitter_frames_are_seeded_and_bounded():
     assert np.array_equal(t, t2) and np.array_equal(is_frame, f2)
     with pytest.raises(InvalidInputError, match="jitter"):
         vfcert.LoopConfig(frame_rate=30, jitter=0.01)
+
+
+def test_compiled_path_with_noise_and_calibration_errors_matches_numpy():
+    from vfcert.sim.camera import grid_features
+    layout = grid_features() + np.random.default_rng(3).normal(scale=0.003, size=(9, 3))
+    for cfg in (dict(frame_rate=90, delay=1, noise_px=0.8, seed=5),
+                dict(model_focal_length=820.0, model_features=layout),
+                dict(frame_rate=90, model_focal_length=790.0, model_features=layout, noise_px=0.3)):
+        a, b = (vfcert.simulate(24, 2.4, PD, config=vfcert.LoopConfig(step=4e-3, compiled=c, **cfg))
+                for c in (False, True))
+        assert a.status == b.status and np.array_equal(a.t, b.t), cfg
+        for name, x in a.series.items():
+            assert np.abs(x - b.series[name]).max() <= 1e-10 * max(1.0, np.abs(x).max()), (cfg, name)
