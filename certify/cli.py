@@ -3,6 +3,8 @@
 import argparse
 import json
 import math
+import os
+import sys
 
 import numpy as np
 
@@ -141,7 +143,26 @@ def cmd_design(args):
     return 0
 
 
+def _dataset_row(args):
+    from vfcert.dataset import Dataset
+    from .sweep_dataset import row_certificate
+    if args.row is None:
+        raise InvalidInputError(f"{args.file} is a dataset folder: give --row I")
+    ds = Dataset.open(args.file)
+    if ds.manifest.get("kind") != "sweep":
+        raise InvalidInputError(f"{args.file} is a {ds.manifest.get('kind')} dataset; its rows are not gain sets")
+    row = ds.row(args.row)
+    return ds, row, row_certificate(row, f"{args.file} row {args.row}")
+
+
 def cmd_check(args):
+    if os.path.isdir(args.file):
+        ds, row, cert = _dataset_row(args)
+        out = {**cert.to_dict(), "dataset": args.file, "row": args.row}
+        emit(out, args.json, [("dataset", args.file), ("row", args.row)] + cert.summary_rows())
+        return 0
+    if args.row is not None:
+        raise InvalidInputError("--row goes with a dataset folder, not a gain-set file")
     content, cert = load_gainset(args.file)
     rows = [("file", args.file), ("sha256", content["sha256"][:16] + "..."),
             ("structure", content.get("structure"))] + cert.summary_rows()
@@ -153,15 +174,44 @@ def cmd_check(args):
     return 0
 
 
+def cmd_export(args):
+    from .limits import Limits
+    check_gainset_path(args.out)
+    ds, row, cert = _dataset_row(args)
+    spec = ds.manifest["spec"]
+    GainSet(certificate=cert, structure=spec["structure"], limits=Limits.from_dict(spec["limits"]),
+            design={"sweep": args.file, "row": args.row}).save(args.out)
+    emit({**cert.to_dict(), "file": args.out}, args.json, cert.summary_rows() + [("written", args.out)])
+    return 0
+
+
+def _sweep_dataset(args):
+    from .sweep_dataset import run_sweep, sweep_spec
+    spec = sweep_spec(args.x, args.y, args.z, args.structure, _limits(args))
+    ds, summary = run_sweep(args.out, spec, args.chunk_size, args.workers, args.scheduler,
+                            progress=not args.quiet, max_points=args.max_points)
+    if not args.quiet:
+        sys.stderr.write(summary.line() + "\n")
+    out = {"dataset": args.out, "chunks": summary.chunks, "skipped": summary.skipped,
+           "failed": summary.failed, "rows": summary.rows, "seconds": summary.seconds,
+           "workers": summary.workers}
+    emit(out, args.json, list(out.items()))
+    return 0
+
+
 def cmd_sweep(args):
-    check_extension(args.out, (".csv",), "sweep output")
+    if not args.out.lower().endswith(".csv"):
+        return _sweep_dataset(args)
+    if args.workers is not None or args.scheduler is not None:
+        raise InvalidInputError("--workers and --scheduler write a dataset folder: give --out DIR/, not a CSV")
+    max_points = MAX_POINTS if args.max_points is None else args.max_points
     check_grid_size(int(min(args.x[2], 1e18)) * int(min(args.y[2], 1e18)) * int(min(args.z[2], 1e18))
-                    if all(a[2] >= 1 for a in (args.x, args.y, args.z)) else 0, args.max_points)
-    xs = grid_axis(*args.x, "--x", max_points=args.max_points)
-    ys = grid_axis(*args.y, "--y", max_points=args.max_points)
-    zs = grid_axis(*args.z, "--z", max_points=args.max_points)
+                    if all(a[2] >= 1 for a in (args.x, args.y, args.z)) else 0, max_points)
+    xs = grid_axis(*args.x, "--x", max_points=max_points)
+    ys = grid_axis(*args.y, "--y", max_points=max_points)
+    zs = grid_axis(*args.z, "--z", max_points=max_points)
     res = sweep(xs, ys, zs, args.structure, _limits(args), progress=not args.quiet,
-                max_points=args.max_points)
+                max_points=max_points)
     res.save_csv(args.out)
     finite = res.gamma_theorem2[np.isfinite(res.gamma_theorem2)]
     summary = {"points": len(res.status), "certified": int(finite.size),
@@ -251,9 +301,19 @@ def add_subcommands(sub):
 
     p = _sub(sub, "check", "re-verify a gain-set file (.json, .yaml, .mat or .npz)",
              "vfcert check gains.json    # exit 0 when it re-verifies, 2 with the reason")
-    p.add_argument("file", help="the gain-set file")
+    p.add_argument("file", help="the gain-set file, or a sweep dataset folder with --row")
+    p.add_argument("--row", type=int, metavar="I", help="the row of a sweep dataset to re-verify")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=cmd_check)
+
+    p = _sub(sub, "export", "write one row of a sweep dataset as a gain-set file",
+             "vfcert export grid/ --row 17 --out gains.yaml")
+    p.add_argument("file", metavar="DATASET", help="a sweep dataset folder")
+    p.add_argument("--row", type=int, required=True, metavar="I", help="the row to export")
+    p.add_argument("--out", required=True, metavar="FILE",
+                   help="gain-set file: .json, .yaml (ROS 2), .mat, .npz or .csv")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.set_defaults(func=cmd_export)
 
     p = _sub(sub, "sweep", "best Theorem 2 gamma over a grid of reference positions, to CSV",
              "vfcert sweep --x -0.5 0.5 5 --z 0.5 2 4 --kc-max 24 --ke-max 2.4 --out grid.csv")
@@ -262,9 +322,18 @@ def add_subcommands(sub):
                        help=f"grid of {axis}_d [m]: N values from LO to HI (default "
                             f"{default[0]:g} {default[1]:g} {default[2]:g})")
     _add_limits(p)
-    p.add_argument("--max-points", type=int, default=MAX_POINTS, metavar="N",
-                   help=f"refuse grids of more than N points (default {MAX_POINTS:,}, about 10 minutes)")
-    p.add_argument("--out", required=True, metavar="FILE.csv", help="CSV file of the grid")
+    p.add_argument("--max-points", type=int, default=None, metavar="N",
+                   help=f"refuse grids of more than N points (default {MAX_POINTS:,} for a CSV, "
+                        "1e8 for a dataset)")
+    p.add_argument("--out", required=True, metavar="FILE.csv|DIR",
+                   help="a CSV file (small grids, in memory), or a dataset folder: one Parquet file a "
+                        "chunk and a manifest, every row a certified gain set, resumable")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="dataset: N worker processes on a local Dask cluster (1: in this process; "
+                        "default: the machine's cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="dataset: run on an existing Dask scheduler (tcp://host:port)")
+    p.add_argument("--chunk-size", type=int, default=1000, metavar="N", help="dataset: poses a chunk (default 1000)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_sweep)

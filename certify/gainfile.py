@@ -288,6 +288,9 @@ def _verify_content(content, path):
     from .sampled import Camera
     if not isinstance(content, dict) or content.get("schema") != SCHEMA:
         found = content.get("schema") if isinstance(content, dict) else None
+        if isinstance(found, str) and found.startswith("vfcert.gainset/"):
+            raise GainFileError(f"{path}: written by another version of vfcert (schema {found!r}, this one "
+                                f"reads {SCHEMA!r}); re-create it with vfcert design")
         raise GainFileError(f"{path}: not a vfcert gain set (schema {found!r}, expected {SCHEMA!r})")
     try:
         digest = canonical_sha256(content)

@@ -13,7 +13,7 @@ from vfcert.errors import InvalidInputError, VfcertError
 from vfcert.validate import as_gain, as_pose_position
 from .api import simulate
 from .loop import LoopConfig
-from .result import check_l2, storage_kinds
+from .result import check_l2, json_safe, storage_kinds
 from .scenarios import SCENARIOS, load_trajectory_csv, make_scenario
 
 __all__ = ["add_subcommands"]
@@ -60,8 +60,43 @@ def cmd_simulate(args):
     return 0 if r.ok else 3
 
 
+def cmd_montecarlo(args):
+    import json
+    import os
+    import sys
+    from vfcert.io import atomic_write
+    from .montecarlo import montecarlo_spec, run_montecarlo, summarise_montecarlo
+    content, _ = load_gainset(args.gains)
+    spec = montecarlo_spec(content, args.runs, args.seed, duration=args.duration, frame_rate=args.frame_rate,
+                           delay=args.delay, jitter=args.jitter, noise_px=args.noise,
+                           init_position=args.init_position, init_rotation=args.init_rotation,
+                           init_camera=args.init_camera, focal_error=args.focal_error,
+                           layout_error=args.layout_error, twist_max=args.twist_max)
+    if args.frame_rate is None and (args.delay or args.jitter is not None or args.noise):
+        raise InvalidInputError("--delay, --jitter and --noise go with --frame-rate F")
+    ds, summary = run_montecarlo(args.out, spec, args.chunk_size, args.workers, args.scheduler,
+                                 progress=not args.quiet)
+    if not args.quiet:
+        sys.stderr.write(summary.line() + "\n")
+    result = summarise_montecarlo(ds)
+    atomic_write(os.path.join(args.out, "summary.json"), json.dumps(result, indent=1, allow_nan=False) + "\n")
+    g, st = result["empirical_gain"], result["stopped"]
+    rows = [("runs", result["runs"]), ("stopped", f"{st['count']} ({st['reasons']})")]
+    if g:
+        rows.append(("empirical gain q05 / median / q95 / max",
+                     f"{g['q05']:.4g} / {g['median']:.4g} / {g['q95']:.4g} / {g['max']:.4g}"))
+    for kind in ("theorem2", "tight"):
+        h = result.get(f"l2_held_{kind}")
+        if h:
+            rows.append((f"(52) held, {kind}", f"{h['count']}/{h['of']} ({100 * h['share']:.1f} %, 95 % CI "
+                                               f"{100 * h['ci95'][0]:.1f}-{100 * h['ci95'][1]:.1f} %)"))
+    rows.append(("dataset", args.out))
+    emit(json_safe(result), args.json, rows)
+    return 0
+
+
 def add_subcommands(sub):
-    """Register ``simulate``."""
+    """Register ``simulate`` and ``montecarlo``."""
     help_ = "simulate the nonlinear loop with the real camera and check (52) along the run"
     p = sub.add_parser("simulate", help=help_, description=help_ + ".",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -102,3 +137,29 @@ def add_subcommands(sub):
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=cmd_simulate)
+
+    help_ = "Monte-Carlo robustness of a gain set: perturbed runs of the real loop, to a dataset folder"
+    p = sub.add_parser("montecarlo", help=help_, description=help_ + ".",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog="example:\n  vfcert montecarlo --gains gains.json --runs 1000 --out mc/ --workers 2")
+    p.add_argument("--gains", required=True, metavar="FILE", help="the gain-set file to study")
+    p.add_argument("--runs", type=int, required=True, metavar="N", help="number of runs (>= 1)")
+    p.add_argument("--out", required=True, metavar="DIR", help="dataset folder (resumable)")
+    p.add_argument("--seed", type=int, default=0, help="the one seed every run's draws derive from (default 0)")
+    p.add_argument("--workers", type=int, metavar="N", help="local Dask cluster of N workers (1: in process)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (tcp://host:port)")
+    p.add_argument("--chunk-size", type=int, default=50, metavar="N", help="runs a chunk (default 50)")
+    p.add_argument("--duration", type=positive, metavar="S", help="seconds a run (default 4; the target stops at half)")
+    p.add_argument("--frame-rate", type=positive, metavar="HZ", help="camera frame rate [Hz] (default: continuous)")
+    p.add_argument("--delay", type=whole_frames, metavar="D", help="latency in frames (needs --frame-rate)")
+    p.add_argument("--jitter", type=positive, metavar="H_MAX", help="largest frame interval [s] (needs --frame-rate)")
+    p.add_argument("--noise", type=finite, metavar="PX", help="pixel noise sigma [px] (needs --frame-rate)")
+    p.add_argument("--init-position", type=finite, metavar="M", help="largest initial error of p_bar [m] (default 0.02)")
+    p.add_argument("--init-rotation", type=finite, metavar="RAD", help="largest initial error of R_bar [rad] (default 0.05)")
+    p.add_argument("--init-camera", type=finite, metavar="M", help="largest initial camera offset [m] (default 0.02)")
+    p.add_argument("--focal-error", type=finite, metavar="REL", help="largest relative error of the observer's focal length (default 0.02)")
+    p.add_argument("--layout-error", type=finite, metavar="M", help="sigma of the observer's feature layout error [m] (default 0.002)")
+    p.add_argument("--twist-max", type=finite, metavar="V", help="largest target twist [m/s, rad/s] (default 0.1)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=cmd_montecarlo)

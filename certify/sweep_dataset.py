@@ -1,0 +1,130 @@
+"""A sweep over reference positions as a dataset: every row a certified gain set.
+
+The grid is enumerated in a fixed order (x slowest, z fastest) and cut into chunks of
+``chunk_size`` poses; each chunk is one task of :mod:`vfcert.execute`, and each row
+holds the pose, the full K_c and K_e of the Theorem 2 design there, Theorem 2's gamma
+and its eigenvalue margin, the linear floor, and the solver record, enough that
+``vfcert check DATASET --row I`` re-verifies it and ``vfcert export DATASET --row I``
+writes it as a gain-set file: a gain schedule over the workspace.
+
+References
+----------
+.. [1] The paper, Theorem 2, eqs. (47), (48).
+"""
+
+import math
+
+import numpy as np
+
+from vfcert.dataset import Dataset
+from vfcert.errors import GainFileError, InvalidInputError, VfcertError
+from vfcert.execute import run_chunks
+from .limits import Limits
+
+__all__ = ["sweep_spec", "grid_point", "sweep_chunk", "run_sweep", "row_certificate", "DATASET_MAX_POINTS"]
+
+DATASET_MAX_POINTS = 100_000_000
+
+
+def sweep_spec(x, y, z, structure, limits):
+    """The spec of a sweep: three axes ``(lo, hi, n)``, the structure and the limits."""
+    axes = {}
+    for name, (lo, hi, n) in (("x", x), ("y", y), ("z", z)):
+        if not (math.isfinite(lo) and math.isfinite(hi) and math.isfinite(n)) or int(n) != n or n < 1 or hi < lo:
+            raise InvalidInputError(f"--{name} range must be finite LO <= HI with a whole count N >= 1")
+        axes[name] = [float(lo), float(hi), int(n)]
+    return {"axes": axes, "structure": structure, "limits": limits.to_dict()}
+
+
+def _axis(a, k):
+    """Value k of ``numpy.linspace(lo, hi, n)``, bit for bit, without building the axis."""
+    lo, hi, n = a
+    if n == 1:
+        return float(lo)
+    if k == n - 1:
+        return float(hi)
+    return float(k * ((hi - lo) / (n - 1)) + lo)
+
+
+def grid_point(spec, i):
+    """The pose of row ``i`` (x slowest, z fastest), as ``numpy.linspace`` gives each axis."""
+    ax = spec["axes"]
+    ny, nz = ax["y"][2], ax["z"][2]
+    ix, rest = divmod(i, ny * nz)
+    iy, iz = divmod(rest, nz)
+    return np.array([_axis(ax["x"], ix), _axis(ax["y"], iy), _axis(ax["z"], iz)])
+
+
+def _flat(G):
+    return [float(v) for v in np.ravel(G)]
+
+
+def sweep_chunk(chunk):
+    """One task: design and certify every pose of a chunk (Theorem 2, cached DPP problem)."""
+    from .certificate import certify_gains
+    from .design_theorem2 import solve_theorem2
+    from .verify import tidy_gains
+    spec = chunk["spec"]
+    limits = Limits.from_dict(spec["limits"])
+    rows = []
+    for i in range(chunk["start"], chunk["stop"]):
+        p = grid_point(spec, i)
+        row = {"row": i, "x": float(p[0]), "y": float(p[1]), "z": float(p[2]), "status": "certified",
+               "K_c": None, "K_e": None, "gamma_theorem2": None, "margin_theorem2": None, "gamma_linear": None,
+               "invariance": None, "solver_status": None, "solver_tolerance": None}
+        try:
+            Kc, Ke, _, info = solve_theorem2(p, spec["structure"], limits)
+            Kc, Ke = tidy_gains(Kc, Ke, spec["structure"], limits)
+            cert = certify_gains(Kc, Ke, p, tight=False)
+            row.update({"K_c": _flat(cert.K_c), "K_e": _flat(cert.K_e), "gamma_theorem2": cert.gamma_theorem2,
+                        "margin_theorem2": cert.margin_theorem2, "gamma_linear": cert.gamma_linear,
+                        "invariance": cert.invariance, "solver_status": info["status"],
+                        "solver_tolerance": float(info["tolerance"])})  # no timings: rows are reproducible
+        except VfcertError as exc:  # recorded with its inputs; the run goes on
+            row["status"] = f"error: {' '.join(str(exc).split())}"
+        rows.append(row)
+    return rows
+
+
+def run_sweep(folder, spec, chunk_size=1000, workers=None, scheduler=None, progress=True,
+              max_points=None):
+    """Run (or resume) a sweep into a dataset folder; returns the :class:`ExecutionSummary`."""
+    from .sweep import check_grid_size
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+        raise InvalidInputError(f"--chunk-size must be a whole number >= 1, got {chunk_size!r}")
+    ax = spec["axes"]
+    n = ax["x"][2] * ax["y"][2] * ax["z"][2]
+    check_grid_size(n, DATASET_MAX_POINTS if max_points is None else max_points)
+    for i in (0, n - 1):  # the corners: every pose must lie in the accepted range
+        from vfcert.validate import as_pose_position
+        as_pose_position(grid_point(spec, i))
+    n_chunks = -(-n // chunk_size)
+    ds = Dataset.create_or_resume(folder, "sweep", spec, chunk_size, n_chunks)
+    done = ds.done_chunks()
+    todo = (k for k in range(n_chunks) if k not in done)
+
+    def chunks():
+        for k in todo:
+            yield {"index": k, "spec": spec, "start": k * chunk_size, "stop": min(n, (k + 1) * chunk_size)}
+    summary = run_chunks(sweep_chunk, chunks(), lambda c, rows: ds.write_chunk(c["index"], rows),
+                         lambda c, msg: ds.record_error(c["index"], msg), workers=workers, scheduler=scheduler,
+                         progress=progress, skipped=len(done), desc="sweep", total=n_chunks - len(done))
+    return ds, summary
+
+
+def row_certificate(row, where, tight=True):
+    """Re-verify a sweep row from its gains: the certificate, or an error naming the row."""
+    from .certificate import certify_gains
+    if row.get("status") != "certified" or row.get("K_c") is None:
+        raise GainFileError(f"{where}: not a certified row ({row.get('status')})")
+    K_c = np.array(row["K_c"], dtype=float).reshape(6, 6)
+    K_e = np.array(row["K_e"], dtype=float).reshape(6, 6)
+    p = [row["x"], row["y"], row["z"]]
+    try:
+        cert = certify_gains(K_c, K_e, p, tight=tight)
+    except VfcertError as exc:
+        raise GainFileError(f"{where}: gains do not certify: {exc}") from None
+    if not math.isclose(cert.gamma_theorem2, row["gamma_theorem2"], rel_tol=1e-9):
+        raise GainFileError(f"{where}: stored gamma_theorem2 = {row['gamma_theorem2']!r} disagrees with the "
+                            f"recomputed {cert.gamma_theorem2!r}")
+    return cert

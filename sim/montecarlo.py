@@ -1,0 +1,174 @@
+"""Monte-Carlo robustness of certified gains: many perturbed runs of the real loop.
+
+Each run draws, from one seed and its own index (so the results do not depend on the
+number of workers or the chunk size):
+
+* initial estimation error (p_bar(0), R_bar(0) off the truth) and control error (the
+  camera's starting pose off the reference);
+* a target motion from the family "constant twist for half the run, then at rest"
+  (random direction, size up to ``twist_max``);
+* with a camera: pixel noise, latency (fixed) and frame jitter;
+* calibration errors: the observer's focal length and feature layout differ from the
+  camera's.
+
+Per run: the empirical gain ``sqrt(int|e|^2 / int|V_wo|^2)``, whether (52) held with
+the certificate's storage, the largest share of the (52) budget used, the settling
+time after the target stops, and the stop reason.  The summary gives quantiles, the
+share of runs where (52) held and the share that stopped (with Wilson 95 % intervals)
+and the stop reasons.
+"""
+
+import math
+import re
+
+import numpy as np
+
+from vfcert.dataset import Dataset
+from vfcert.errors import InvalidInputError, VfcertError
+from vfcert.execute import run_chunks
+
+__all__ = ["montecarlo_spec", "montecarlo_chunk", "run_montecarlo", "summarise_montecarlo", "wilson"]
+
+DEFAULTS = {"duration": 4.0, "frame_rate": None, "delay": 0, "jitter": None, "noise_px": 0.0,
+            "init_position": 0.02, "init_rotation": 0.05, "init_camera": 0.02, "focal_error": 0.02,
+            "layout_error": 0.002, "twist_max": 0.1, "step": 4e-3}
+
+
+def montecarlo_spec(content, runs, seed=0, **options):
+    """The spec of a Monte-Carlo study of one gain-set file's content."""
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
+        raise InvalidInputError(f"--runs must be a whole number >= 1, got {runs!r}")
+    spec = {**DEFAULTS, **{k: v for k, v in options.items() if v is not None}}
+    unknown = sorted(set(spec) - set(DEFAULTS))
+    if unknown:
+        raise InvalidInputError(f"unknown Monte-Carlo option(s) {', '.join(unknown)}")
+    for key in ("init_position", "init_rotation", "init_camera", "focal_error", "layout_error", "twist_max",
+                "noise_px"):
+        v = spec[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+            raise InvalidInputError(f"--{key.replace('_', '-')} must be a finite number >= 0, got {v!r}")
+    if spec["focal_error"] >= 0.5:
+        raise InvalidInputError("--focal-error must be below 0.5 (a relative error of the focal length)")
+    spec.update({"runs": int(runs), "seed": int(seed), "gains_sha256": content["sha256"],
+                 "K_c": content["K_c"], "K_e": content["K_e"], "p_d": content["p_d"]})
+    return spec
+
+
+def _unit(rng, n):
+    v = rng.normal(size=n)
+    return v / np.linalg.norm(v)
+
+
+def _run(spec, i, cert):
+    from vfcert.lie import exp, se3_exp
+    from .api import simulate
+    from .camera import grid_features
+    from .loop import LoopConfig
+    from .result import check_l2, storage_kinds
+    from .scenarios import TrajectoryScenario
+    rng = np.random.default_rng([spec["seed"], i])
+    p_d = np.array(spec["p_d"])
+    T = spec["duration"]
+    twist = _unit(rng, 6) * rng.uniform(0, spec["twist_max"])
+    # the target: constant twist for T/2 from the reference pose, then at rest
+    dR, dp = se3_exp(0.5 * T * twist)
+    sc = TrajectoryScenario(np.array([0.0, 0.5 * T, T]), np.array([p_d, p_d + dp, p_d + dp]),
+                            np.array([np.eye(3), dR, dR]), source="monte-carlo")
+    sc.moving_until = 0.5 * T
+    init = {"p_wc": _unit(rng, 3) * rng.uniform(0, spec["init_camera"]), "R_wc": np.eye(3),
+            "p_bar": p_d + _unit(rng, 3) * rng.uniform(0, spec["init_position"]),
+            "R_bar": exp(_unit(rng, 3) * rng.uniform(0, spec["init_rotation"]))}
+    features = grid_features()
+    model = features + rng.normal(scale=spec["layout_error"], size=features.shape) * (spec["layout_error"] > 0)
+    lam_model = 800.0 * (1 + rng.uniform(-spec["focal_error"], spec["focal_error"]))
+    jitter = spec["jitter"]
+    cfg = LoopConfig(features=features, model_features=model, model_focal_length=lam_model,
+                     step=spec["step"], frame_rate=spec["frame_rate"], delay=spec["delay"] if spec["frame_rate"] else 0,
+                     jitter=jitter if spec["frame_rate"] else None,
+                     noise_px=spec["noise_px"] if spec["frame_rate"] else 0.0, seed=int(rng.integers(2 ** 31)))
+    run = simulate(cert.K_c, cert.K_e, p_d, sc, cfg, init=init)
+    s = run.summary
+    row = {"run": i, "status": run.status, "stop_reason": None if run.ok else re.sub(r" at t = .*", "", run.status),
+           "empirical_gain": s["empirical_gain"], "settling_time": s["settling_time"],
+           "final_error": s["final_error"], "twist_size": float(np.linalg.norm(twist)),
+           "focal_error": lam_model / 800.0 - 1.0}
+    for kind in storage_kinds(cert):
+        l2 = check_l2(run, cert, kind)
+        row[f"l2_held_{kind}"] = l2.holds
+        row[f"max_budget_used_{kind}"] = l2.max_budget_used
+    return row
+
+
+def montecarlo_chunk(chunk):
+    """One task: the runs ``[start, stop)`` of a Monte-Carlo spec."""
+    from vfcert.certify.certificate import certify_gains
+    spec = chunk["spec"]
+    cert = certify_gains(spec["K_c"], spec["K_e"], spec["p_d"])
+    rows = []
+    for i in range(chunk["start"], chunk["stop"]):
+        try:
+            rows.append(_run(spec, i, cert))
+        except VfcertError as exc:  # recorded with its run index (the inputs follow from it); the rest goes on
+            rows.append({"run": i, "status": f"error: {' '.join(str(exc).split())}", "stop_reason": "error"})
+    return rows
+
+
+def run_montecarlo(folder, spec, chunk_size=50, workers=None, scheduler=None, progress=True):
+    """Run (or resume) a Monte-Carlo study into a dataset folder."""
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+        raise InvalidInputError(f"--chunk-size must be a whole number >= 1, got {chunk_size!r}")
+    n = spec["runs"]
+    n_chunks = -(-n // chunk_size)
+    ds = Dataset.create_or_resume(folder, "montecarlo", spec, chunk_size, n_chunks)
+    done = ds.done_chunks()
+
+    def chunks():
+        for k in range(n_chunks):
+            if k not in done:
+                yield {"index": k, "spec": spec, "start": k * chunk_size, "stop": min(n, (k + 1) * chunk_size)}
+    summary = run_chunks(montecarlo_chunk, chunks(), lambda c, rows: ds.write_chunk(c["index"], rows),
+                         lambda c, msg: ds.record_error(c["index"], msg), workers=workers, scheduler=scheduler,
+                         progress=progress, skipped=len(done), desc="monte-carlo", total=n_chunks - len(done))
+    return ds, summary
+
+
+def wilson(k, n, z=1.96):
+    """Wilson score interval of a share k/n (95 % by default)."""
+    if n == 0:
+        return (None, None)
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return (max(0.0, c - h), min(1.0, c + h))
+
+
+def _quantiles(values):
+    v = np.array([x for x in values if x is not None and math.isfinite(x)])
+    if v.size == 0:
+        return None
+    q = np.quantile(v, [0.05, 0.5, 0.95])
+    return {"n": int(v.size), "q05": float(q[0]), "median": float(q[1]), "q95": float(q[2]), "max": float(v.max())}
+
+
+def summarise_montecarlo(ds):
+    """Quantiles, shares with Wilson intervals and stop reasons, from the dataset's rows."""
+    rows = list(ds.all_rows())
+    n = len(rows)
+    stopped = [r for r in rows if r.get("status") != "ok"]
+    reasons = {}
+    for r in stopped:
+        reasons[r.get("stop_reason")] = reasons.get(r.get("stop_reason"), 0) + 1
+    out = {"runs": n, "spec": {k: v for k, v in ds.manifest["spec"].items() if k not in ("K_c", "K_e")},
+           "empirical_gain": _quantiles(r.get("empirical_gain") for r in rows),
+           "settling_time": _quantiles(r.get("settling_time") for r in rows),
+           "stopped": {"count": len(stopped), "share": len(stopped) / n if n else None,
+                       "ci95": wilson(len(stopped), n), "reasons": reasons}}
+    for kind in ("theorem2", "tight"):
+        key = f"l2_held_{kind}"
+        held = [r[key] for r in rows if r.get(key) is not None]
+        if held:
+            k = int(sum(held))
+            out[f"l2_held_{kind}"] = {"count": k, "of": len(held), "share": k / len(held), "ci95": wilson(k, len(held))}
+            out[f"max_budget_used_{kind}"] = _quantiles(r.get(f"max_budget_used_{kind}") for r in rows)
+    return out
