@@ -330,7 +330,7 @@ def estimate_steps(duration, cfg, breakpoints=()):
         return duration / cfg.step + len(breakpoints) + 2
     h0 = 1.0 / cfg.frame_rate
     h_max = h0 if cfg.jitter is None else cfg.jitter
-    return (duration / h0 + 2) * math.ceil(h_max / cfg.step - 1e-9)
+    return (duration / h0 + 2) * max(1, math.ceil(h_max / cfg.step - 1e-9))
 
 
 def check_run_size(N, duration, cfg, n_features, breakpoints=()):
