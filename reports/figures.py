@@ -173,6 +173,33 @@ def fig_frame_rate(study):
     return fig
 
 
+def fig_montecarlo(study):
+    """Monte-Carlo robustness: the empirical gains' histogram, and budget used against the target twist."""
+    mc = study.params.get("montecarlo")
+    if not mc:
+        return None
+    fig = _fig(3.4)
+    a, b = fig.subplots(1, 2)
+    g = np.array([x for x in mc["empirical_gain"] if x is not None])
+    if g.size:
+        bins = min(40, max(5, g.size // 10))
+        if g.min() > 0 and g.max() / g.min() > 20:  # a heavy tail: bins even in log
+            bins = np.geomspace(g.min(), g.max(), bins + 1)
+            a.set_xscale("log")
+        a.hist(g, bins=bins, color="tab:blue", alpha=0.8)
+    a.set_xlabel("empirical gain √(∫|e|²/∫|V_wo|²)"), a.set_ylabel("runs"), a.grid(alpha=0.3)
+    a.set_title(f"{mc['summary']['runs']} runs of {mc['name']}", fontsize="small")
+    used = np.array([np.nan if x is None else x for x in mc["max_budget_used"]])
+    tw = np.array(mc["twist_size"], dtype=float)
+    held = used <= 1
+    b.semilogy(tw[held], used[held], "o", ms=3, color="tab:green", label="(52) held")
+    b.semilogy(tw[~held], used[~held], "x", ms=4, color="tab:red", label="(52) failed")
+    b.axhline(1.0, color="k", lw=0.8, ls="--")
+    b.set_xlabel("target twist size"), b.set_ylabel("largest share of the (52) budget used")
+    b.grid(alpha=0.3, which="both"), b.legend(fontsize="x-small")
+    return fig
+
+
 FIGURES = [
     ("relative-errors", "Fig. 5/6 reproduced: p_er and e_R(R_er), paper gain sets", fig_relative_errors),
     ("error-norm", "Fig. 7 reproduced: ‖e‖ over 0–8 s", fig_error_norm),
@@ -183,6 +210,7 @@ FIGURES = [
     ("image-plane", "Image-plane trajectories of the feature points", fig_image_plane),
     ("measurement", "Measured against true estimation error", fig_measurement),
     ("frame-rate", "The camera: γ of the linearised sampled loop against the frame rate", fig_frame_rate),
+    ("montecarlo", "Monte-Carlo robustness of a gain set (vfcert montecarlo)", fig_montecarlo),
 ]
 
 
@@ -190,4 +218,5 @@ def all_figures(study, font_size=9.0):
     """``[(key, caption, Figure)]`` in report order, text at ``font_size`` points."""
     import matplotlib
     with matplotlib.rc_context({"font.size": font_size}):
-        return [(k, cap, f(study)) for k, cap, f in FIGURES]
+        figures = [(k, cap, f(study)) for k, cap, f in FIGURES]
+    return [(k, cap, fig) for k, cap, fig in figures if fig is not None]  # a figure without data is left out

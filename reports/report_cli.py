@@ -11,7 +11,21 @@ from vfcert.io import write_set
 from .render import render_html, render_pdf, render_terminal
 from .study import Study, run_study
 
-__all__ = ["add_subcommands", "REPORT_SET"]
+__all__ = ["add_subcommands", "REPORT_SET", "montecarlo_record"]
+
+
+def montecarlo_record(folder):
+    """What the report shows of a Monte-Carlo dataset: its summary and the per-run numbers."""
+    from vfcert.dataset import Dataset
+    from vfcert.sim.montecarlo import summarise_montecarlo
+    ds = Dataset.open(folder)
+    if ds.manifest.get("kind") != "montecarlo":
+        raise InvalidInputError(f"{folder} is a {ds.manifest.get('kind')} dataset, not a Monte-Carlo study")
+    rows = sorted(ds.all_rows(), key=lambda r: r["run"])
+    return {"name": os.path.basename(os.path.normpath(folder)), "summary": summarise_montecarlo(ds),
+            "empirical_gain": [r.get("empirical_gain") for r in rows],
+            "max_budget_used": [r.get("max_budget_used_theorem2") for r in rows],
+            "twist_size": [r.get("twist_size") or 0.0 for r in rows]}
 
 # the files of one report, written and replaced together
 REPORT_SET = ("results.json", "report.html", "report.pdf")
@@ -28,6 +42,9 @@ def cmd_report(args):
         camera = Camera(args.frame_rate, args.delay)
         study = run_study(args.gains or (), p_d=args.pd or (0.0, 0.0, 1.0), progress=not args.quiet,
                           camera=camera)
+    if args.montecarlo:
+        study = Study(rows=study.rows, sweep=study.sweep, provenance=study.provenance,
+                      params={**study.params, "montecarlo": montecarlo_record(args.montecarlo)})
     # the folder's files are written as one set: a kill leaves the old set or the new one
     writers = {"results.json": study.save}
     if "html" in formats:
@@ -68,5 +85,6 @@ def add_subcommands(sub):
     p.add_argument("--format", default="html,pdf", help="html, pdf or html,pdf (default both)")
     p.add_argument("--load", metavar="RESULTS.json",
                    help="re-render a saved results.json without recomputing")
+    p.add_argument("--montecarlo", metavar="DIR", help="add a Monte-Carlo dataset (vfcert montecarlo) to the report")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=cmd_report)
