@@ -262,6 +262,21 @@ def _evaluate(pwo, Rwo, V, Rc, pc, Rb, pb, KcB, Ke, pd, Rd, po, lam, pm, lam_m, 
 
 
 @njit(cache=True)
+def _stop_code(r, e2, pb, Rb, pm, cond_max, err_max):
+    """Why the run must stop at this record (0: it goes on); one test for both loops."""
+    if not (r[R_ZMIN] > 0):
+        return STOP_BEHIND
+    if not (r[R_COND] <= cond_max):
+        return STOP_RANK
+    if not (e2 <= err_max * err_max):
+        return STOP_DIVERGED
+    for a in range(pm.shape[0]):  # the estimate's features must stay in front too
+        if (pb + _mv(Rb, pm[a]))[2] <= 0:
+            return STOP_ESTIMATE_BEHIND
+    return 0
+
+
+@njit(cache=True)
 def run_rkmk4(t, k_begin, k_end, P0, R0, V0, Pm, Rm, Vm, P1, R1, V1, Rc, pc, Rb, pb, q_all,
               KcB, Ke, pd, Rd, po, lam, pm, lam_m, cond_max, err_max, rec, integ, stop, code):
     """Record t_k and step to t_{k+1} for k_begin <= k < k_end, for every live item.
@@ -287,16 +302,7 @@ def run_rkmk4(t, k_begin, k_end, P0, R0, V0, Pm, Rm, Vm, P1, R1, V1, Rc, pc, Rb,
                            Rd[i], po, lam, pm, lam_m, quiet, r)
             integ[i, k, 0], integ[i, k, 1] = q[0], q[1]
             e2 = k1[4][0]
-            code[i] = 0
-            if not (r[R_ZMIN] > 0):
-                code[i] = STOP_BEHIND
-            elif not (r[R_COND] <= cond_max):
-                code[i] = STOP_RANK
-            elif not (e2 <= err_max * err_max):
-                code[i] = STOP_DIVERGED
-            for a in range(pm.shape[0]):  # the estimate's features must stay in front too
-                if code[i] == 0 and (pbi + _mv(Rbi, pm[a]))[2] <= 0:
-                    code[i] = STOP_ESTIMATE_BEHIND
+            code[i] = _stop_code(r, e2, pbi, Rbi, pm, cond_max, err_max)
             if code[i] != 0:
                 stop[i] = k
                 break
@@ -404,16 +410,7 @@ def run_sampled(t, is_frame, delay, k_begin, k_end, P0, R0, V0, P1, R1, V1, Rc, 
             r[R_EEM:R_EEM + 6] = held[i, 12:18]
             integ[i, k, 0], integ[i, k, 1] = q[0], q[1]
             e2 = ev[4][0]
-            code[i] = 0
-            if not (r[R_ZMIN] > 0):
-                code[i] = STOP_BEHIND
-            elif not (r[R_COND] <= cond_max):
-                code[i] = STOP_RANK
-            elif not (e2 <= err_max * err_max):
-                code[i] = STOP_DIVERGED
-            for a in range(pm.shape[0]):
-                if code[i] == 0 and (pbi + _mv(Rbi, pm[a]))[2] <= 0:
-                    code[i] = STOP_ESTIMATE_BEHIND
+            code[i] = _stop_code(r, e2, pbi, Rbi, pm, cond_max, err_max)
             if code[i] != 0:
                 stop[i] = k
                 break

@@ -83,8 +83,8 @@ def main(argv=None):
         msg = " ".join(str(exc).split())
         sys.stderr.write(f"vfcert: error: {msg}\n")
         return 2
-    except KeyboardInterrupt:
-        sys.stderr.write("vfcert: interrupted\n")
+    except KeyboardInterrupt as exc:
+        sys.stderr.write(f"vfcert: {exc or 'interrupted'}\n")
         return 130
     except Exception as exc:  # a bug: say so, in one line unless asked for the traceback
         if args.debug:

@@ -40,7 +40,7 @@ def _pyarrow():
         import pyarrow
         import pyarrow.parquet
     except ImportError:
-        raise MissingDependencyError("pyarrow", "datasets of chunked results", extra="scale") from None
+        raise MissingDependencyError("pyarrow", "datasets of chunked results") from None
     return pyarrow
 
 

@@ -20,7 +20,11 @@ import time
 
 from vfcert.errors import InvalidInputError, MissingDependencyError, VfcertError
 
-__all__ = ["ExecutionSummary", "run_chunks", "SCHEDULER_TIMEOUT"]
+__all__ = ["ExecutionSummary", "Interrupted", "run_chunks", "SCHEDULER_TIMEOUT"]
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C during a run: the cluster is stopped, finished chunks are kept."""
 
 #: Seconds to wait for a scheduler that does not answer before giving up with an error.
 SCHEDULER_TIMEOUT = 10.0
@@ -56,7 +60,7 @@ def _client(workers, scheduler, progress):
     try:
         from dask.distributed import Client, LocalCluster
     except ImportError:
-        raise MissingDependencyError("dask[distributed]", "running on several workers", extra="scale") from None
+        raise MissingDependencyError("dask[distributed]", "running on several workers") from None
     if scheduler is not None:
         try:
             client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
@@ -83,8 +87,6 @@ def run_chunks(task, chunks, on_result, on_error, workers=None, scheduler=None, 
         A module-level function (it is pickled to the workers).
     chunks : iterable of dict
         The chunks still to do (a generator keeps the client's memory flat).
-    total : int | None
-        How many chunks ``chunks`` yields (for the progress bar), when it is a generator.
     on_result, on_error : callable
         ``on_result(chunk, rows)``; ``on_error(chunk, message)`` after the retries.
     workers : int | None
@@ -93,10 +95,18 @@ def run_chunks(task, chunks, on_result, on_error, workers=None, scheduler=None, 
         Address of an existing Dask scheduler.
     skipped : int
         Chunks already done (for the summary).
+    total : int | None
+        How many chunks ``chunks`` yields (for the progress bar), when it is a generator.
 
     Returns
     -------
     ExecutionSummary
+
+    Raises
+    ------
+    Interrupted
+        On Ctrl-C, after stopping the cluster; the chunks already handed to
+        ``on_result`` are kept.
     """
     _check(workers, scheduler)
     if workers is None and scheduler is None:
@@ -106,62 +116,70 @@ def run_chunks(task, chunks, on_result, on_error, workers=None, scheduler=None, 
         from tqdm.auto import tqdm
         n_todo = len(chunks) if total is None else total
         bar = tqdm(total=n_todo + skipped, initial=skipped, desc=desc, unit="chunk")
+    tally = {"rows": 0, "failed": 0, "done": 0}
+
+    def finished(chunk, out=None, error=None):
+        if error is None:
+            on_result(chunk, out)
+            tally["rows"] += len(out)
+        else:
+            on_error(chunk, error)
+            tally["failed"] += 1
+        tally["done"] += 1
+        if bar is not None:
+            bar.update(1)
     t0 = time.perf_counter()
-    rows = failed = done = 0
     try:
         if scheduler is None and workers == 1:
+            n, where = 1, "in process"
             for chunk in chunks:
                 try:
                     out = task(chunk)
                 except VfcertError as exc:
-                    on_error(chunk, str(exc))
-                    failed += 1
+                    finished(chunk, error=str(exc))
                 else:
-                    on_result(chunk, out)
-                    rows += len(out)
-                done += 1
-                if bar is not None:
-                    bar.update(1)
-            return ExecutionSummary(done + skipped, failed, skipped, rows, time.perf_counter() - t0, 1,
-                                    "in process")
-        client, cluster, n, where = _client(workers, scheduler, progress)
-        try:
-            from dask.distributed import as_completed
-            pending = iter(chunks)
-            window = as_completed()
-            keyed = {}
-
-            def submit_next():
-                chunk = next(pending, None)
-                if chunk is None:
-                    return False
-                future = client.submit(task, chunk, retries=retries, pure=False)
-                keyed[future.key] = chunk
-                window.add(future)
-                return True
-            for _ in range(2 * n):
-                if not submit_next():
-                    break
-            for future in window:
-                chunk = keyed.pop(future.key)
-                try:
-                    out = future.result()
-                except Exception as exc:  # a task's error, or a worker lost beyond its retries
-                    on_error(chunk, f"{type(exc).__name__}: {exc}")
-                    failed += 1
-                else:
-                    on_result(chunk, out)
-                    rows += len(out)
-                future.release()
-                done += 1
-                if bar is not None:
-                    bar.update(1)
-                submit_next()
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-        return ExecutionSummary(done + skipped, failed, skipped, rows, time.perf_counter() - t0, n, where)
+                    finished(chunk, out)
+        else:
+            n, where = _on_dask(task, chunks, finished, workers, scheduler, progress, retries)
+    except KeyboardInterrupt:
+        raise Interrupted("interrupted; the finished chunks are kept: run the same command again to "
+                          "resume") from None
     finally:
         if bar is not None:
             bar.close()
+    return ExecutionSummary(tally["done"] + skipped, tally["failed"], skipped, tally["rows"],
+                            time.perf_counter() - t0, n, where)
+
+
+def _on_dask(task, chunks, finished, workers, scheduler, progress, retries):
+    """Submit the chunks to Dask, at most ``2 x workers`` in flight; returns (workers, where)."""
+    from dask.distributed import as_completed
+    client, cluster, n, where = _client(workers, scheduler, progress)
+    try:
+        pending = iter(chunks)
+        window = as_completed()
+        keyed = {}
+
+        def submit_next():
+            chunk = next(pending, None)
+            if chunk is not None:
+                future = client.submit(task, chunk, retries=retries, pure=False)
+                keyed[future.key] = chunk
+                window.add(future)
+        for _ in range(2 * n):
+            submit_next()
+        for future in window:
+            chunk = keyed.pop(future.key)
+            try:
+                out = future.result()
+            except Exception as exc:  # a task's error, or a worker lost beyond its retries
+                finished(chunk, error=f"{type(exc).__name__}: {exc}")
+            else:
+                finished(chunk, out)
+            future.release()
+            submit_next()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return n, where
