@@ -201,10 +201,16 @@ def test_built_wheel_installs_one_namespace(tmp_path):
     names = zipfile.ZipFile(wheel).namelist()
     tops = {n.split("/")[0] for n in names}
     assert "vfcert" in tops and not tops & {"certify", "sim", "reports", "tests"}
-    for needed in ("vfcert/certify/certificate.py", "vfcert/sim/kernel.py", "vfcert/reports/study.py",
-                   "vfcert/reports/templates/report.html", "vfcert/schemas/gainset.schema.json",
-                   "vfcert/py.typed"):
-        assert needed in names
+    # every package of the source tree is in the wheel (a subpackage missing from the list
+    # installs fine in editable mode and fails only from the wheel)
+    root_dirs = {"vfcert": "vfcert", "certify": "vfcert/certify", "sim": "vfcert/sim", "reports": "vfcert/reports"}
+    for src, dst in root_dirs.items():
+        for folder, _, files in os.walk(os.path.join(root, src)):
+            for f in files:
+                if f.endswith((".py", ".json", ".html")):
+                    rel = os.path.relpath(os.path.join(folder, f), os.path.join(root, src))
+                    assert f"{dst}/{rel}" in names, f"{dst}/{rel} is not in the wheel"
+    assert "vfcert/py.typed" in names
     entry = [n for n in names if n.endswith("entry_points.txt")][0]
     assert "vfcert = vfcert.cli:main" in zipfile.ZipFile(wheel).read(entry).decode()
     internal_note = "DESIGN" + " §"  # the team's notes are never cited by what ships
