@@ -17,6 +17,15 @@ Names are imported on first use, so ``import vfcert`` stays fast.
 """
 
 from importlib import import_module
+import os as _os
+
+# Run from a source checkout (the repository root on sys.path, as `python -m vfcert` there
+# does), the subpackages are the folders beside this one: map them into the namespace as
+# the wheel's layout (vfcert/certify, ...) and the editable install's finder do.
+_root = _os.path.dirname(_os.path.dirname(_os.path.abspath(__file__)))
+if not _os.path.isdir(_os.path.join(_os.path.dirname(__file__), "certify")) \
+        and _os.path.isfile(_os.path.join(_root, "certify", "__init__.py")):
+    __path__.append(_root)  # noqa: F821 - a package's __path__
 
 from vfcert._version import __version__
 from vfcert.errors import (GainFileError, InfeasibleLimitsError, InvalidInputError,
