@@ -192,7 +192,7 @@ def case_sweep(rng, ctx):
     argv = ["sweep", "--out", out, "--kc-max", _number(rng, "positive"), "--ke-max", _number(rng, "positive"), "--quiet"]
     if out.endswith("/"):  # a dataset: in process (a local cluster per case would dominate the run)
         argv += ["--workers", "1" if rng.random() < 0.9 else str(int(rng.integers(-2, 1))),
-                 "--chunk-size", str(int(rng.integers(1, 5)))]
+                 "--chunk-size", str(int(rng.integers(1, 5))), "--max-points", "64"]
     for axis in ("--x", "--y", "--z"):
         if rng.random() < 0.5:
             lo = float(rng.uniform(-1, 1)) if axis != "--z" else float(rng.uniform(0.2, 2))

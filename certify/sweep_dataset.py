@@ -106,9 +106,13 @@ def run_sweep(folder, spec, chunk_size=1000, workers=None, scheduler=None, progr
     def chunks():
         for k in todo:
             yield {"index": k, "spec": spec, "start": k * chunk_size, "stop": min(n, (k + 1) * chunk_size)}
-    summary = run_chunks(sweep_chunk, chunks(), lambda c, rows: ds.write_chunk(c["index"], rows),
-                         lambda c, msg: ds.record_error(c["index"], msg), workers=workers, scheduler=scheduler,
-                         progress=progress, skipped=len(done), desc="sweep", total=n_chunks - len(done))
+    try:
+        summary = run_chunks(sweep_chunk, chunks(), lambda c, rows: ds.write_chunk(c["index"], rows),
+                             lambda c, msg: ds.record_error(c["index"], msg), workers=workers,
+                             scheduler=scheduler, progress=progress, skipped=len(done), desc="sweep",
+                             total=n_chunks - len(done))
+    finally:
+        ds.flush()
     return ds, summary
 
 

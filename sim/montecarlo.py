@@ -126,9 +126,13 @@ def run_montecarlo(folder, spec, chunk_size=50, workers=None, scheduler=None, pr
         for k in range(n_chunks):
             if k not in done:
                 yield {"index": k, "spec": spec, "start": k * chunk_size, "stop": min(n, (k + 1) * chunk_size)}
-    summary = run_chunks(montecarlo_chunk, chunks(), lambda c, rows: ds.write_chunk(c["index"], rows),
-                         lambda c, msg: ds.record_error(c["index"], msg), workers=workers, scheduler=scheduler,
-                         progress=progress, skipped=len(done), desc="monte-carlo", total=n_chunks - len(done))
+    try:
+        summary = run_chunks(montecarlo_chunk, chunks(), lambda c, rows: ds.write_chunk(c["index"], rows),
+                             lambda c, msg: ds.record_error(c["index"], msg), workers=workers,
+                             scheduler=scheduler, progress=progress, skipped=len(done), desc="monte-carlo",
+                             total=n_chunks - len(done))
+    finally:
+        ds.flush()
     return ds, summary
 
 

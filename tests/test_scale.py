@@ -56,9 +56,11 @@ def test_resume_skips_finished_chunks_and_redoes_a_corrupted_one(tmp_path):
     run_sweep(folder, SPEC, chunk_size=5, workers=1, progress=False)
     reference = _rows(folder)
     m = json.loads((tmp_path / "d" / "manifest.json").read_text())
-    # a kill after the first chunk: the manifest knows one chunk; a second file is corrupted
+    # a kill: chunk 0's file was finished after the manifest's last write (adopted), chunk 1's
+    # file is corrupted (redone), chunk 2 was in flight (no file: redone)
+    del m["chunks"]["0"]
     (tmp_path / "d" / m["chunks"]["1"]["file"]).write_bytes(b"garbage")
-    del m["chunks"]["2"]
+    (tmp_path / "d" / m["chunks"].pop("2")["file"]).unlink()
     (tmp_path / "d" / "manifest.json").write_text(json.dumps(m))
     ds, summary = run_sweep(folder, SPEC, chunk_size=5, workers=1, progress=False)
     assert summary.skipped == 1 and summary.rows == 7  # chunks 1 and 2 redone, chunk 0 kept

@@ -4,7 +4,9 @@ A dataset folder holds ``manifest.json`` (schema ``vfcert.dataset/1``: the kind 
 study, its spec, the spec's SHA-256, the chunk size and, per finished chunk, its file,
 row count and SHA-256) and ``chunk-NNNNNN.parquet`` files.  Each chunk is written to a
 temporary file and renamed, then recorded in the manifest (itself written
-atomically), so a killed run loses at most the chunks in flight.  Re-opening with the
+atomically, at most every two seconds and at the end); a chunk file finished after
+the manifest's last write is adopted on resume, so a killed run loses at most the
+chunks in flight.  Re-opening with the
 same spec resumes: chunks whose file is missing or whose checksum fails are done
 again; a different spec is refused, naming the fields that differ.
 """
@@ -112,7 +114,9 @@ class Dataset:
                 raise InvalidInputError(f"{ds.folder} holds a different {m.get('kind')} (fields that differ: "
                                         f"{', '.join(fields)}); use another --out, or the same arguments to resume")
             ds.manifest = m
-            ds._drop_corrupted()
+            adopted = ds._adopt_orphans()
+            if not ds._drop_corrupted() and adopted:
+                ds._save_manifest()
             return ds
         os.makedirs(ds.folder, exist_ok=True)
         ds.manifest = {"schema": SCHEMA, "kind": kind, "spec": spec, "spec_hash": spec_hash(spec),
@@ -120,8 +124,40 @@ class Dataset:
         ds._save_manifest()
         return ds
 
-    def _save_manifest(self):
-        atomic_write(self._manifest_path, json.dumps(self.manifest, indent=1, sort_keys=True) + "\n")
+    def _save_manifest(self, force=True):
+        """Write the manifest atomically; ``force=False`` writes at most every 2 s (chunk by chunk
+        the rewrite would cost O(chunks^2); the chunk files themselves are the record)."""
+        import time
+        now = time.monotonic()
+        if not force and now - getattr(self, "_saved_at", -1e9) < 2.0:
+            self._dirty = True
+            return
+        atomic_write(self._manifest_path, json.dumps(self.manifest, sort_keys=True) + "\n")
+        self._saved_at, self._dirty = now, False
+
+    def flush(self):
+        """Write the manifest if chunks were recorded since the last write."""
+        if getattr(self, "_dirty", False):
+            self._save_manifest()
+
+    def _adopt_orphans(self):
+        """Chunk files finished after the manifest's last write (a kill in between) are adopted:
+        a chunk file only gets its final name once it is complete."""
+        import pyarrow.parquet as pq
+        known = {rec["file"] for rec in self.manifest["chunks"].values()}
+        adopted = 0
+        for name in os.listdir(self.folder):
+            if name.startswith("chunk-") and name.endswith(".parquet") and name not in known:
+                try:
+                    index = int(name[6:-8])
+                    rows = pq.ParquetFile(os.path.join(self.folder, name)).metadata.num_rows
+                except (ValueError, OSError):
+                    continue
+                if 0 <= index < self.manifest["n_chunks"]:
+                    self.manifest["chunks"][str(index)] = {"file": name, "rows": rows,
+                                                           "sha256": _file_sha256(os.path.join(self.folder, name))}
+                    adopted += 1
+        return adopted
 
     def _drop_corrupted(self):
         """Forget chunks whose file is gone or fails its checksum: they are done again."""
@@ -151,7 +187,7 @@ class Dataset:
         os.replace(tmp, path)
         self.manifest["chunks"][str(index)] = {"file": name, "rows": len(rows), "sha256": _file_sha256(path)}
         self.manifest["errors"].pop(str(index), None)
-        self._save_manifest()
+        self._save_manifest(force=False)
 
     def record_error(self, index, message):
         self.manifest["errors"][str(index)] = message
