@@ -158,12 +158,14 @@ class CertificateKind:
             raise GainFileError(f"{where}: gamma must be a positive number, got {gamma!r}")
         try:
             ok = self.holds(ctx, float(gamma), data)
+            margin = self.margin_at(ctx, float(gamma), data)
         except (TypeError, ValueError, KeyError) as exc:
             raise GainFileError(f"{where}: malformed data ({exc})") from None
+        except ArithmeticError:  # e.g. gamma^2 overflows: no meaningful certificate
+            raise GainFileError(f"{where}: gamma = {gamma!r} is outside the numerical range") from None
         if not ok:
             raise GainFileError(f"{where}: gamma = {gamma!r} does not verify "
                                 f"({'below the floor' if self.floor else 'its test fails'})")
-        margin = self.margin_at(ctx, float(gamma), data)
         stored_margin = stored.get("margin")
         if margin is not None and not (isinstance(stored_margin, (int, float))
                                        and math.isclose(stored_margin, margin, rel_tol=1e-6, abs_tol=1e-9)):
