@@ -16,9 +16,8 @@ import math
 
 import numpy as np
 
-from vfcert.dataset import Dataset
+from vfcert.dataset import fill
 from vfcert.errors import GainFileError, InvalidInputError, VfcertError
-from vfcert.execute import run_chunks
 from .limits import Limits
 
 __all__ = ["sweep_spec", "grid_point", "sweep_chunk", "run_sweep", "row_certificate", "DATASET_MAX_POINTS"]
@@ -90,30 +89,13 @@ def run_sweep(folder, spec, chunk_size=1000, workers=None, scheduler=None, progr
               max_points=None):
     """Run (or resume) a sweep into a dataset folder; returns the :class:`ExecutionSummary`."""
     from .sweep import check_grid_size
-    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
-        raise InvalidInputError(f"--chunk-size must be a whole number >= 1, got {chunk_size!r}")
     ax = spec["axes"]
     n = ax["x"][2] * ax["y"][2] * ax["z"][2]
     check_grid_size(n, DATASET_MAX_POINTS if max_points is None else max_points)
     for i in (0, n - 1):  # the corners: every pose must lie in the accepted range
         from vfcert.validate import as_pose_position
         as_pose_position(grid_point(spec, i))
-    n_chunks = -(-n // chunk_size)
-    ds = Dataset.create_or_resume(folder, "sweep", spec, chunk_size, n_chunks)
-    done = ds.done_chunks()
-    todo = (k for k in range(n_chunks) if k not in done)
-
-    def chunks():
-        for k in todo:
-            yield {"index": k, "spec": spec, "start": k * chunk_size, "stop": min(n, (k + 1) * chunk_size)}
-    try:
-        summary = run_chunks(sweep_chunk, chunks(), lambda c, rows: ds.write_chunk(c["index"], rows),
-                             lambda c, msg: ds.record_error(c["index"], msg), workers=workers,
-                             scheduler=scheduler, progress=progress, skipped=len(done), desc="sweep",
-                             total=n_chunks - len(done))
-    finally:
-        ds.flush()
-    return ds, summary
+    return fill(folder, "sweep", spec, n, chunk_size, sweep_chunk, workers, scheduler, progress)
 
 
 def row_certificate(row, where, tight=True):

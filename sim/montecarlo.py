@@ -23,9 +23,8 @@ import re
 
 import numpy as np
 
-from vfcert.dataset import Dataset
+from vfcert.dataset import fill
 from vfcert.errors import InvalidInputError, VfcertError
-from vfcert.execute import run_chunks
 
 __all__ = ["montecarlo_spec", "montecarlo_chunk", "run_montecarlo", "summarise_montecarlo", "wilson"]
 
@@ -115,25 +114,8 @@ def montecarlo_chunk(chunk):
 
 def run_montecarlo(folder, spec, chunk_size=50, workers=None, scheduler=None, progress=True):
     """Run (or resume) a Monte-Carlo study into a dataset folder."""
-    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
-        raise InvalidInputError(f"--chunk-size must be a whole number >= 1, got {chunk_size!r}")
-    n = spec["runs"]
-    n_chunks = -(-n // chunk_size)
-    ds = Dataset.create_or_resume(folder, "montecarlo", spec, chunk_size, n_chunks)
-    done = ds.done_chunks()
-
-    def chunks():
-        for k in range(n_chunks):
-            if k not in done:
-                yield {"index": k, "spec": spec, "start": k * chunk_size, "stop": min(n, (k + 1) * chunk_size)}
-    try:
-        summary = run_chunks(montecarlo_chunk, chunks(), lambda c, rows: ds.write_chunk(c["index"], rows),
-                             lambda c, msg: ds.record_error(c["index"], msg), workers=workers,
-                             scheduler=scheduler, progress=progress, skipped=len(done), desc="monte-carlo",
-                             total=n_chunks - len(done))
-    finally:
-        ds.flush()
-    return ds, summary
+    return fill(folder, "montecarlo", spec, spec["runs"], chunk_size, montecarlo_chunk, workers, scheduler,
+                progress)
 
 
 def wilson(k, n, z=1.96):

@@ -18,7 +18,7 @@ import os
 from vfcert.errors import InvalidInputError, MissingDependencyError
 from vfcert.io import atomic_write
 
-__all__ = ["SCHEMA", "Dataset", "spec_hash"]
+__all__ = ["SCHEMA", "Dataset", "spec_hash", "fill"]
 
 SCHEMA = "vfcert.dataset/1"
 MANIFEST = "manifest.json"
@@ -219,3 +219,31 @@ class Dataset:
         """Every row, chunk by chunk (a generator: memory stays bounded)."""
         for index in sorted(self.done_chunks()):
             yield from self.rows_in(index)
+
+
+def fill(folder, kind, spec, n_items, chunk_size, task, workers=None, scheduler=None, progress=True):
+    """Create or resume the dataset of ``n_items`` rows and run ``task`` on the chunks still to do.
+
+    Each chunk is ``{"index", "spec", "start", "stop"}``; ``task`` (a module-level function
+    of :mod:`vfcert.execute`'s kind) returns its rows.  Returns ``(dataset, summary)``.
+    """
+    from vfcert.execute import run_chunks
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+        raise InvalidInputError(f"--chunk-size must be a whole number >= 1, got {chunk_size!r}")
+    n_chunks = -(-n_items // chunk_size)
+    ds = Dataset.create_or_resume(folder, kind, spec, chunk_size, n_chunks)
+    done = ds.done_chunks()
+
+    def chunks():  # a generator: the client never holds the whole list
+        for k in range(n_chunks):
+            if k not in done:
+                yield {"index": k, "spec": spec, "start": k * chunk_size,
+                       "stop": min(n_items, (k + 1) * chunk_size)}
+    try:
+        summary = run_chunks(task, chunks(), lambda c, rows: ds.write_chunk(c["index"], rows),
+                             lambda c, msg: ds.record_error(c["index"], msg), workers=workers,
+                             scheduler=scheduler, progress=progress, skipped=len(done), desc=kind,
+                             total=n_chunks - len(done))
+    finally:
+        ds.flush()
+    return ds, summary
