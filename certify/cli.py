@@ -10,7 +10,6 @@ import numpy as np
 
 from vfcert.cli import finite, positive
 from vfcert.errors import InvalidInputError
-from vfcert.io import check_extension
 from .certificate import certify_gains, with_camera
 from .design import CERTIFICATES, STRUCTURES, design
 from .gainfile import GainSet, check_gainset_path, load_gainset
@@ -93,13 +92,9 @@ def _camera(args):
 
 
 def _camera_rows(v):
-    def num(x, digits=10):
-        return "n/a (unstable)" if x is None else f"{x:.{digits}g}"
-    rows = [("camera", f"{v['frame_rate']:g} Hz, delay {v['delay']} frame(s)"),
-            ("F_min (d = 0 / d = 1) [Hz]", f"{v['min_frame_rate_d0']:.6g} / {v['min_frame_rate_d1']:.6g}"),
+    # the camera, F_min at its delay and the bracket are the sampled kind's own rows
+    rows = [("F_min (d = 0 / d = 1) [Hz]", f"{v['min_frame_rate_d0']:.6g} / {v['min_frame_rate_d1']:.6g}"),
             ("stable at this frame rate", "yes" if v["stable_at_frame_rate"] else "NO"),
-            ("gamma_sampled lower", num(v["gamma_sampled_lower"])),
-            ("gamma_sampled upper", num(v["gamma_sampled_upper"])),
             ("verdict", v["verdict"])]
     if "jitter_note" in v:
         rows.append(("jitter", v["jitter_note"]))

@@ -2,8 +2,6 @@
 
 import argparse
 
-import numpy as np
-
 from vfcert.certify.certificate import certify_gains
 from vfcert.certify.cli import emit, parse_gain_spec, whole_frames
 from vfcert.certify.gainfile import load_gainset

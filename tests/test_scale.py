@@ -1,8 +1,6 @@
 """Scale-out: sweeps and Monte-Carlo studies as resumable datasets, in process and on Dask."""
 
 import json
-import os
-import shutil
 import socket
 import subprocess
 import sys

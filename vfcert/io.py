@@ -6,13 +6,12 @@ one, never half of one.  JSON is strict (``allow_nan=False``): a non-finite
 number is written as ``null`` by the caller, with a reason beside it.
 """
 
-import json
 import os
 import tempfile
 
 from vfcert.errors import InvalidInputError
 
-__all__ = ["atomic_write", "write_set", "dumps", "package_versions", "check_extension", "schema",
+__all__ = ["atomic_write", "write_set", "package_versions", "check_extension", "schema",
            "validate_schema"]
 
 
@@ -59,11 +58,6 @@ def atomic_write(path, data, mode="w"):
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
-
-
-def dumps(obj, indent=2):
-    """Strict JSON text (sorted keys, no NaN or infinity: those are a bug here)."""
-    return json.dumps(obj, indent=indent, sort_keys=True, allow_nan=False)
 
 
 def check_extension(path, allowed, what):
