@@ -10,6 +10,8 @@ import vfcert
 from vfcert.certify import K
 from vfcert.certify.sampled import (Camera, delay_constant, gamma_fast_sampling_lower, gamma_sampled,
                                     min_frame_rate, spectral_radius)
+from vfcert.certify.sampled_lifting import fast_sampling_gain_at, lifted_gain_at
+from vfcert.certify.sampled_storage import StorageTest, prove_gain_below
 from vfcert.errors import GainFileError, InvalidInputError
 
 PD = [0.0, 0.0, 1.0]
@@ -49,11 +51,55 @@ def test_bracket_against_the_fast_sampling_oracle(kc, ke, F, d):
     g = gamma_sampled(Km, F, d)
     glin = vfcert.gamma_linear(Km)
     assert g.stable and glin <= g.lower <= g.upper and g.upper / g.lower - 1 <= 1e-4
-    lbs = [gamma_fast_sampling_lower(Km, F, d, N) for N in (4, 8, 16, 32)]
-    assert all(a <= b * (1 + 1e-12) for a, b in zip(lbs, lbs[1:]))  # rises as N doubles
-    assert lbs[-1] <= g.upper
-    # and reaches the bracket's width: the oracle approaches the bracket from below
-    assert lbs[-1] >= g.lower * (1 - 2e-4)
+    # the oracle (w piecewise constant, an independent construction of the lifting) at the lower
+    # end's frequency rises as N doubles towards the lower end and never passes the upper one
+    vals = [fast_sampling_gain_at(Km, F, d, g.lower_theta, N) for N in (2, 4, 8, 16)]
+    assert all(a <= b * (1 + 1e-12) for a, b in zip(vals, vals[1:]))
+    assert vals[-1] <= g.upper and vals[-1] <= g.lower * (1 + 1e-12)
+    assert g.lower - vals[-1] <= 0.3 * (g.lower - vals[-2]) + 1e-12 * g.lower  # O(1/N^2) from below
+    assert gamma_fast_sampling_lower(Km, F, d, 8, n_freq=100) <= g.upper
+
+
+@pytest.mark.parametrize("kc,ke,rel,d", [(24, 2.4, 1e-3, 0), (72, 24, 1e-4, 1), (24, 2.4, 1e-4, 3),
+                                         (72, 24, 2e-3, 2)])
+def test_bracket_near_F_min_both_ends_proven(kc, ke, rel, d):
+    Km = _K(kc, ke)
+    F = min_frame_rate(Km, d) * (1 + rel)
+    g = gamma_sampled(Km, F, d)
+    assert g.stable and g.upper is not None and g.upper / g.lower - 1 <= 1e-4
+    # the lower end is attained: the same value at its frequency, and more inputs cannot lower it
+    assert lifted_gain_at(Km, F, d, g.lower_theta) == pytest.approx(g.lower, rel=1e-12)
+    assert lifted_gain_at(Km, F, d, g.lower_theta, degree=6) >= g.lower * (1 - 1e-12)
+    # the upper end passes the storage test; well below the lower end nothing can
+    test = StorageTest(Km, 1 / F, d)
+    assert test.passes(g.upper) is not None or prove_gain_below(test, g.upper)[0] == g.upper
+    assert prove_gain_below(test, g.lower * (1 - 1e-3))[0] != g.lower * (1 - 1e-3)
+
+
+def test_issue_reproducer_near_F_min_brackets_the_true_gain():
+    # 72/24 at F = 215.5277336 Hz, d = 1: an independent bracket puts the gain in [6.082372, 6.082378]
+    g = gamma_sampled(_K(72, 24), 215.5277336, 1)
+    assert g.lower <= 6.082378 and g.upper >= 6.082372 and g.upper / g.lower - 1 <= 1e-4
+
+
+def test_storage_test_is_not_monotone_and_the_search_does_not_assume_it():
+    Km = _K(24, 2.4)
+    F = min_frame_rate(Km, 0) * (1 + 1e-6)
+    test = StorageTest(Km, 1 / F, 0)
+    g = gamma_sampled(Km, F, 0)
+    assert g.lower > 300 and (g.upper is None or g.lower <= g.upper)
+    # continuation proves gammas that a cold start may miss: whatever passes, passes checked
+    for gamma in (500.0, 570.0, 600.0):
+        proved, _ = prove_gain_below(test, gamma)
+        assert proved == gamma
+
+
+def test_just_above_F_min_never_crashes():
+    Km = _K(72, 24)
+    g = gamma_sampled(Km, 107.75319924166048, 0)  # F_min (1 + 1e-6)
+    assert g.stable and g.lower > 300
+    assert (g.upper is None) == (g.reason is not None)
+    assert g.upper is None or g.upper >= g.lower
 
 
 def test_bracket_tends_to_the_linear_floor():

@@ -1,19 +1,30 @@
 """The linearised sampled loop on a camera: frame rate F, latency d (see :mod:`vfcert.certify.sampled`).
 
-Its gamma is the upper end of ``gamma_sampled``'s bracket, proved by the storage
-test of the hybrid loop; below ``F_min(d)`` the bound is "unstable" with the frame
-rate the gains need.  Exact for the linearised sampled loop and a floor for the
-nonlinear one: not a certificate of the nonlinear sampled loop.
+Its gamma is the upper end of ``gamma_sampled``'s bracket, proved by a storage
+function of the hybrid loop; the lower end, an attained gain, is in its data.  Below
+``F_min(d)`` the bound is "unstable" with the frame rate the gains need; when no
+storage is found within the search's range it is "unavailable" with the reason and
+the lower end.  Exact for the linearised sampled loop and a floor for the nonlinear
+one: not a certificate of the nonlinear sampled loop.  The gain is certified for
+periodic frames at F only.
 """
 
 import math
 
 from vfcert.errors import GainFileError
-from ..sampled import Camera, _GammaTest, gamma_sampled, min_frame_rate, spectral_radius
+from ..sampled import Camera, gamma_sampled
+from ..sampled_lifting import lifted_gain_at
+from ..sampled_storage import StorageTest, prove_gain_below
 from .base import Bound, CertificateKind
-from .linear import gamma_linear
 
 __all__ = ["Sampled"]
+
+_VERIFIED = "verified (linearised sampled loop, periodic frames)"
+
+
+def _close(a, b):
+    return isinstance(a, (int, float)) and not isinstance(a, bool) and math.isclose(a, b, rel_tol=1e-9,
+                                                                                     abs_tol=1e-12)
 
 
 class Sampled(CertificateKind):
@@ -27,25 +38,33 @@ class Sampled(CertificateKind):
         cam = ctx.camera
         g = gamma_sampled(ctx.K_lin, cam.frame_rate, cam.delay)
         data = {"frame_rate": cam.frame_rate, "delay": cam.delay, "lower": g.lower,
+                "lower_theta": g.lower_theta, "lower_degree": g.lower_degree,
                 "min_frame_rate": g.min_frame_rate, "stable": g.stable}
         if not g.stable:
             return Bound(self.name, None, None,
                          f"unstable: the gains need F >= {g.min_frame_rate:.6g} Hz at delay {cam.delay}", data)
-        return Bound(self.name, g.upper, None, "verified (linearised sampled loop)", data)
+        if g.upper is None:
+            return Bound(self.name, None, None, f"unavailable: {g.reason}", {**data, "reason": g.reason})
+        return Bound(self.name, g.upper, None, _VERIFIED, data)
 
     def holds(self, ctx, gamma, data):
         cam = Camera(data["frame_rate"], data["delay"])
-        return _GammaTest(ctx.K_lin, cam.period, cam.delay).passes(gamma)
+        proved, _ = prove_gain_below(StorageTest(ctx.K_lin, cam.period, cam.delay), gamma)
+        return proved is not None and proved <= gamma
 
     def summary_rows(self, bound):
         d = bound.data
         rows = [("camera", f"{d.get('frame_rate', 0):g} Hz, delay {d.get('delay')} frame(s)"),
                 ("F_min at this delay [Hz]", f"{d.get('min_frame_rate', float('nan')):.6g}")]
         if bound.gamma is None:
+            if d.get("lower") is not None:
+                rows.append(("gamma_sampled lower (attained)", f"{d['lower']:.10g}"))
             return rows + [("gamma_sampled", bound.status)]
-        return rows + [("gamma_sampled [lower, upper]", f"[{d['lower']:.10g}, {bound.gamma:.10g}]")]
+        return rows + [("gamma_sampled [lower, upper]", f"[{d['lower']:.10g}, {bound.gamma:.10g}]"),
+                       ("gamma_sampled holds for", "periodic frames at F")]
 
     def verify_stored(self, ctx, stored, where):
+        """Re-derive every number of the record (both ends, F_min, stability, status) from the gains."""
         data = stored.get("data") if isinstance(stored, dict) else None
         if not isinstance(data, dict):
             raise GainFileError(f"{where}: field 'data' must be an object")
@@ -56,18 +75,31 @@ class Sampled(CertificateKind):
         if ctx.camera is not None and (cam.frame_rate, cam.delay) != (ctx.camera.frame_rate, ctx.camera.delay):
             raise GainFileError(f"{where}: computed for {cam.frame_rate:g} Hz / delay {cam.delay}, but the "
                                 f"file's camera is {ctx.camera.frame_rate:g} Hz / delay {ctx.camera.delay}")
-        F_min = min_frame_rate(ctx.K_lin, cam.delay)
-        stored_F = data.get("min_frame_rate")
-        if not (isinstance(stored_F, float) and math.isclose(stored_F, F_min, rel_tol=1e-9)):
-            raise GainFileError(f"{where}: min_frame_rate = {stored_F!r} disagrees with the recomputed {F_min!r}")
-        stable = spectral_radius(ctx.K_lin, cam.frame_rate, cam.delay) < 1.0
-        if data.get("stable") is not stable:
-            raise GainFileError(f"{where}: 'stable' disagrees with the recomputed spectral radius")
-        bound = super().verify_stored(ctx, stored, where)
-        lo = data.get("lower")
-        if stable and (bound.gamma is None or not (
-                isinstance(lo, float) and gamma_linear(ctx.K_lin) * (1 - 1e-12) <= lo <= bound.gamma)):
-            raise GainFileError(f"{where}: the bracket [{lo!r}, {bound.gamma!r}] is not ordered above the linear floor")
-        if not stable and bound.gamma is not None:
-            raise GainFileError(f"{where}: a gamma for a camera on which the loop is unstable")
-        return bound
+        from dataclasses import replace
+        fresh = self.compute(replace(ctx, camera=cam), {})
+        gamma, status = stored.get("gamma"), stored.get("status")
+        if status != fresh.status:
+            raise GainFileError(f"{where}: status {status!r} disagrees with the recomputed {fresh.status!r}")
+        for key in ("min_frame_rate", "lower", "lower_theta"):
+            want, got = fresh.data.get(key), data.get(key)
+            if (want is None) != (got is None) or (want is not None and not _close(got, want)):
+                raise GainFileError(f"{where}: {key} = {got!r} disagrees with the recomputed {want!r}")
+        for key in ("stable", "lower_degree"):
+            if data.get(key) != fresh.data.get(key) or type(data.get(key)) is not type(fresh.data.get(key)):
+                raise GainFileError(f"{where}: {key} = {data.get(key)!r} disagrees with the recomputed "
+                                    f"{fresh.data.get(key)!r}")
+        if (gamma is None) != (fresh.gamma is None) or (gamma is not None and not _close(gamma, fresh.gamma)):
+            raise GainFileError(f"{where}: gamma = {gamma!r} disagrees with the recomputed upper end "
+                                f"{fresh.gamma!r}")
+        if fresh.data.get("lower") is not None:
+            # the lower end is attained: its value at its own frequency, evaluated afresh
+            again = lifted_gain_at(ctx.K_lin, cam.frame_rate, cam.delay, data["lower_theta"], data["lower_degree"])
+            if not _close(data["lower"], again):
+                raise GainFileError(f"{where}: the lower end {data['lower']!r} is not attained at its frequency "
+                                    f"({again!r})")
+        if gamma is not None:
+            bound = super().verify_stored(ctx, stored, where)  # the storage test at the stored gamma itself
+            if not data["lower"] <= bound.gamma:
+                raise GainFileError(f"{where}: the bracket [{data['lower']!r}, {gamma!r}] is not ordered")
+            return Bound(self.name, bound.gamma, None, fresh.status, fresh.data, bound.solver)
+        return Bound(self.name, None, None, fresh.status, fresh.data)
