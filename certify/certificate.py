@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vfcert.errors import SolverError
+from vfcert.errors import NotCertifiableError, SolverError
 from vfcert.validate import as_gain, as_pose_position, as_rotation
 from .checks import classify_invariance, round_up_verified
 from .kinds import KINDS, Context
@@ -106,7 +106,8 @@ class Certificate:
 
     @property
     def gamma_theorem2_exact(self):
-        return self.bounds["theorem2"].data["exact"]
+        """Theorem 2's unrounded minimum, None when the paper's storage certifies no finite gamma."""
+        return self.bounds["theorem2"].data.get("exact")
 
     @property
     def alpha(self):
@@ -128,6 +129,10 @@ class Certificate:
         return min(b.gamma for n, b in self.bounds.items()
                    if b.available and not KINDS[n].floor and not KINDS[n].needs_camera)
 
+    def storage_kinds(self):
+        """Names of the kinds whose storage certified a gamma here (for the L2 check of a run)."""
+        return [n for n, b in self.bounds.items() if b.available and KINDS[n].storage]
+
     @property
     def verified(self):
         """True: a Certificate is only ever constructed after its checks passed."""
@@ -140,8 +145,10 @@ class Certificate:
                 return False
             if any(f > b.gamma * (1 + 1e-9) for f in floors):
                 return False
+        certificates = [n for n, b in self.bounds.items()
+                        if b.available and not KINDS[n].floor and not KINDS[n].needs_camera]
         t, t2 = self.gamma("tight"), self.gamma("theorem2")
-        return bool(t2 is not None and (t is None or t <= t2 * (1 + 1e-9)))
+        return bool(certificates and (t is None or t2 is None or t <= t2 * (1 + 1e-9)))
 
     def to_dict(self):
         """Plain JSON-ready dictionary: the matrices, every bound, and the headline numbers."""
@@ -240,6 +247,10 @@ def certify_gains(K_c, K_e, p_d, R_d=None, tight=True, camera=None):
     cert = Certificate(p_d=ctx.p_d, R_d=ctx.R_d, K_c=ctx.K_c, K_e=ctx.K_e,
                        K_e_certified=ctx.K_e_certified, invariance=ctx.invariance, bounds=bounds,
                        camera=camera)
+    certificates = {n: b for n, b in bounds.items() if not KINDS[n].floor and not KINDS[n].needs_camera}
+    if not any(b.available for b in certificates.values()):
+        raise NotCertifiableError("no certificate holds: " + "; ".join(
+            f"{n}: {b.status.removeprefix('unavailable: ')}" for n, b in certificates.items()))
     if not cert.verified:
         raise SolverError("certificate failed its own checks: "
                           + ", ".join(f"{n} = {b.gamma!r}" for n, b in bounds.items()))

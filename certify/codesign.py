@@ -40,19 +40,56 @@ def _gain_step(p_d, structure, limits, alpha, objective, target):
     return (np.asarray(Kc.value, dtype=float), np.asarray(Ke.value, dtype=float)), info
 
 
+def _positive_start(p_d, R_d, structure, limits):
+    """Gains within the limits that maximise lambda_min(K), certified with the weighted storage.
+
+    The start of the co-design when the limits exclude Theorem 2's storage (slow
+    cameras, long latency, far targets): every K > 0 has a finite weighted-storage
+    gamma, so the only refusal left is one true of every kind, that no gains within
+    the limits make K positive definite.
+    """
+    import cvxpy as cp
+    Bd = B(p_d)
+    gains, Kc, Ke = gain_variables(structure)
+    A = Bd.T @ Kc @ Bd
+    Kmat = closed_loop_K(0.5 * (A + A.T), Ke)
+    t = cp.Variable(name="lambda_min_K")
+    wc, we = limits.budget_weights
+    effort = wc * cp.trace(Kc) + we * cp.trace(Ke)
+    cons = [0.5 * (Kmat + Kmat.T) - t * np.eye(12) >> 0, t <= 1e6]
+    cons += limit_constraints(gains, Kmat, effort, limits)
+    info = solve_clarabel(cp.Problem(cp.Maximize(t), cons), "tight design (start)")
+    if info["status"] != cp.OPTIMAL or not t.value > 0:
+        raise InfeasibleLimitsError(
+            "tight design: no gains within the limits make K positive definite (lambda_min(K) <= 0 "
+            "for all of them), so neither storage certifies a finite gamma: relax the limits")
+    return verified_design(np.asarray(Kc.value, dtype=float), np.asarray(Ke.value, dtype=float), p_d, R_d,
+                           structure, limits, "gamma", "tight", None, info)
+
+
 def tight_design(p_d, R_d, structure, limits, objective, target, max_iter=8, rtol=1e-4):
-    """Alternate gain SDPs (alpha fixed) and weight SDPs (gains fixed), keeping the best."""
+    """Alternate gain SDPs (alpha fixed) and weight SDPs (gains fixed), keeping the best.
+
+    Starts from the Theorem 2 design (tightened), or, when the limits exclude
+    Theorem 2's storage, from the gains that maximise lambda_min(K) within them.
+    """
     try:
         best = theorem2_design(p_d, R_d, structure, limits, objective, target)
     except InfeasibleLimitsError:
         if objective != "effort":
-            raise
+            best = _positive_start(p_d, R_d, structure, limits)
+            max_iter = max(max_iter, 20)  # from a start far from the optimum the rounds count
+            return _alternate(best, p_d, R_d, structure, limits, objective, target, max_iter, rtol)
         start = tight_design(p_d, R_d, structure, limits, "gamma", None, max_iter, rtol)
         if start.gamma > target:
             raise InfeasibleLimitsError(
                 f"no gains within the limits certify gamma <= {target:g}: the best tight "
                 f"gamma under them is {start.gamma:.6g}") from None
         best = start
+    return _alternate(best, p_d, R_d, structure, limits, objective, target, max_iter, rtol)
+
+
+def _alternate(best, p_d, R_d, structure, limits, objective, target, max_iter, rtol):
     score = (lambda d: d.gamma) if objective == "gamma" else (lambda d: d.effort)
     history = [best.gamma if objective == "gamma" else best.effort]
     it = 0

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vfcert.errors import SolverError
+from vfcert.errors import NotCertifiableError, SolverError
 from .certificate import Certificate, certify_gains, classify_invariance, gamma_theorem2, round_up_verified
 from .limits import Limits, check_limits
 from .model import K, P
@@ -55,8 +55,7 @@ class Design:
     @property
     def gamma(self):
         """The verified gamma of the certificate kind the design optimised."""
-        c = self.certificate
-        return c.gamma_tight if self.certificate_kind == "tight" else c.gamma_theorem2
+        return self.certificate.gamma(self.certificate_kind)
 
     def record(self):
         """The ``design`` record a gain-set file keeps."""
@@ -70,10 +69,10 @@ class Design:
         return GainSet.from_design(self).save(path)
 
     def __repr__(self):
-        c = self.certificate
+        gammas = ", ".join(f"gamma_{n}={'n/a' if b.gamma is None else f'{b.gamma:.10g}'}"
+                           for n, b in self.certificate.bounds.items())
         return (f"Design({self.structure}, objective={self.objective}, optimised={self.certificate_kind}, "
-                f"gamma_theorem2={c.gamma_theorem2:.10g}, gamma_tight={c.gamma_tight:.10g}, "
-                f"gamma_linear={c.gamma_linear:.10g}, effort={self.effort:.4g}, rate={self.rate:.4g} 1/s)")
+                f"{gammas}, effort={self.effort:.4g}, rate={self.rate:.4g} 1/s)")
 
     def _repr_html_(self):
         return (f"<p><b>Design</b> ({self.structure}, {self.objective}, {self.certificate_kind}): "
@@ -138,7 +137,9 @@ def verified_design(Kc, Ke, p_d, R_d, structure, limits, objective, kind, target
     Kc, Ke = tidy_gains(Kc, Ke, structure, limits)
     slacks = check_limits(Kc, Ke, p_d, limits)
     cert = certify_gains(Kc, Ke, p_d, R_d)
-    gamma = cert.gamma_tight if kind == "tight" else cert.gamma_theorem2
+    gamma = cert.gamma(kind)
+    if gamma is None:
+        raise NotCertifiableError(f"the designed gains have no {kind} certificate: {cert.bounds[kind].status}")
     if target is not None and gamma > target:
         raise SolverError(f"the designed gains certify gamma = {gamma:.10g}, above the target "
                           f"{target:.10g}; nothing certified")

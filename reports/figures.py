@@ -3,7 +3,7 @@
 import numpy as np
 
 from vfcert.certify.kinds import KINDS
-from .fmt import CONTINUOUS_KINDS
+from .fmt import CONTINUOUS_KINDS, fmt
 
 __all__ = ["all_figures"]
 
@@ -28,7 +28,7 @@ def fig_relative_errors(study):
             ax = axes[i, j]
             for k, comp in enumerate("xyz"):
                 ax.plot(t, er[:, sl][:, k], label=comp, lw=1)
-            ax.set_title(f"{lab}: {r['name']} (Theorem 2: {g:.3g})", fontsize="medium")
+            ax.set_title(f"{lab}: {r['name']} (Theorem 2: {fmt(g, 3)})", fontsize="medium")
             ax.grid(alpha=0.3)
             ax.legend(fontsize="x-small", loc="upper right")
         axes[i, 0].set_ylabel("error")
@@ -43,7 +43,7 @@ def fig_error_norm(study):
     ax = fig.subplots()
     for i, r in enumerate(study.rows):
         ax.plot(r["series"]["t"], r["series"]["e_norm"], color=_COLORS[i % 5], lw=1,
-                label=f"{r['name']} (γ_Th2 = {r['certificate']['gamma_theorem2']:.3g})")
+                label=f"{r['name']} (γ_Th2 = {fmt(r['certificate']['gamma_theorem2'], 3)})")
     ax.set_xlabel("t [s]"), ax.set_ylabel("‖e‖"), ax.grid(alpha=0.3), ax.legend(fontsize="small")
     ax.set_title("Norm of the error e = [e_c; e_e] on the paper scenario", fontsize="medium")
     return fig
@@ -74,7 +74,8 @@ def fig_worst_case(study):
         c, col = r["certificate"], _COLORS[i % 5]
         ax.plot(r["series"]["t_worst"], r["series"]["ratio_worst"], color=col, lw=1.4, label=r["name"])
         ax.axhline(c["gamma_linear"], color=col, ls=":", lw=0.9)
-        ax.axhline(c["gamma_theorem2"], color=col, ls="--", lw=0.9)
+        if c["gamma_theorem2"] is not None:  # None: the paper's storage certifies no finite gamma
+            ax.axhline(c["gamma_theorem2"], color=col, ls="--", lw=0.9)
     ax.set_yscale("log"), ax.set_xlabel("T [s]"), ax.set_ylabel("√(∫|e|² / ∫|V_wo|²)")
     ax.set_title("Worst-case target: running ratio (solid), γ_linear (dotted), γ_Theorem 2 (dashed)", fontsize="medium")
     ax.grid(alpha=0.3, which="both"), ax.legend(fontsize="small")

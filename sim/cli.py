@@ -53,7 +53,7 @@ def cmd_simulate(args):
     if args.out:
         r.save(args.out)
         out["file"] = args.out
-    rows = [(k, f"{v:.6g}" if isinstance(v, float) else v) for k, v in out.items()]
+    rows = [(k, "n/a" if v is None else f"{v:.6g}" if isinstance(v, float) else v) for k, v in out.items()]
     emit(r.json_safe(out), args.json, rows)
     return 0 if r.ok else 3
 
@@ -83,7 +83,8 @@ def cmd_montecarlo(args):
     if g:
         rows.append(("empirical gain q05 / median / q95 / max",
                      f"{g['q05']:.4g} / {g['median']:.4g} / {g['q95']:.4g} / {g['max']:.4g}"))
-    for kind in ("theorem2", "tight"):
+    from vfcert.certify.kinds import KINDS
+    for kind in (n for n, k in KINDS.items() if k.storage):
         h = result.get(f"l2_held_{kind}")
         if h:
             rows.append((f"(52) held, {kind}", f"{h['count']}/{h['of']} ({100 * h['share']:.1f} %, 95 % CI "

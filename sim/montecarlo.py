@@ -150,7 +150,8 @@ def summarise_montecarlo(ds):
            "settling_time": _quantiles(r.get("settling_time") for r in rows),
            "stopped": {"count": len(stopped), "share": len(stopped) / n if n else None,
                        "ci95": wilson(len(stopped), n), "reasons": reasons}}
-    for kind in ("theorem2", "tight"):
+    from vfcert.certify.kinds import KINDS
+    for kind in (n for n, k in KINDS.items() if k.storage):
         key = f"l2_held_{kind}"
         held = [r[key] for r in rows if r.get(key) is not None]
         if held:

@@ -6,6 +6,8 @@ from hypothesis import given, settings, strategies as st
 
 from vfcert.certify import certify_gains, gamma_theorem2, K, P
 from vfcert.certify.certificate import (gamma_tight_for_alpha, tight_lmi)
+from vfcert.certify.checks import lambda_min
+from vfcert.certify.kinds.tight import best_scaled_storage
 from vfcert.errors import NotCertifiableError, InvalidInputError
 from vfcert.certify.model import E0
 from vfcert.lie import hat, vee
@@ -131,10 +133,34 @@ def test_coupled_K_e_refused():
 
 
 def test_no_finite_gamma_says_why():
+    # the closed form of the paper's storage refuses, naming the condition that failed
     with pytest.raises(NotCertifiableError, match=r"B\^T K_c B"):
-        certify_gains(0.5 * I6, 2.4 * I6, PAPER_PD)
+        gamma_theorem2(0.5 * I6, 2.4 * I6, PAPER_PD)
     with pytest.raises(NotCertifiableError, match="K_e"):
-        certify_gains(24 * I6, 0.4 * I6, PAPER_PD)
+        gamma_theorem2(24 * I6, 0.4 * I6, PAPER_PD)
+
+
+@pytest.mark.parametrize("kc,ke,pd", [(0.5, 2.4, PAPER_PD), (24, 0.4, PAPER_PD), (2, 2, [0, 0, 2]),
+                                      (0.6, 0.6, PAPER_PD), (0.05, 3, [0.3, -0.2, 1.5])])
+def test_weighted_storage_stands_on_its_own(kc, ke, pd):
+    # lambda_min(B^T K_c B) <= 1/2 or K_e too small: Theorem 2's storage certifies nothing, the
+    # weighted storage (a multiple of it, at least) certifies a finite gamma for every K > 0
+    cert = certify_gains(kc * I6, ke * I6, pd)
+    t2, t = cert.bounds["theorem2"], cert.bounds["tight"]
+    assert t2.gamma is None and t2.status.startswith("unavailable: no finite gamma with the paper's storage")
+    Km = K(kc * I6, ke * I6, pd)
+    assert t.available and cert.verified and cert.gamma_linear <= t.gamma
+    alpha = cert.alpha
+    assert lambda_min(tight_lmi(Km, alpha, t.gamma)) >= 0  # at the printed value
+    assert lambda_min(tight_lmi(Km, alpha, t.gamma * (1 - 1e-6))) < 0  # and not below it
+    assert best_scaled_storage(Km, np.ones(4))[1] < np.inf  # the solver-free fallback is finite too
+
+
+def test_issue_small_gains_reach_the_floor():
+    # vfcert gamma --pd 0 0 2 --kc 2 --ke 2: the weighted storage certifies the linear floor 4.4888
+    cert = certify_gains(2 * I6, 2 * I6, [0, 0, 2])
+    assert cert.gamma_tight == pytest.approx(4.4888188, rel=1e-6)
+    assert cert.gamma_tight <= cert.gamma_linear * (1 + 1e-8)
 
 
 @pytest.mark.parametrize("bad,msg", [
@@ -163,11 +189,12 @@ def test_hat_vee_identities(rng):
        kep=st.lists(st.floats(1.0, 50.0), min_size=3, max_size=3), ker=st.floats(1.0, 50.0))
 def test_property_order_of_the_three_gammas(x, y, z, kc, kep, ker):
     Kc, Ke = np.diag(kc), np.diag(kep + [ker] * 3)
-    try:
-        c = certify_gains(Kc, Ke, [x, y, z])
-    except NotCertifiableError:
-        return
+    c = certify_gains(Kc, Ke, [x, y, z])  # K > 0: the weighted storage always certifies
     assert c.gamma_linear <= c.gamma_tight * (1 + 1e-9)
+    if c.gamma_theorem2 is None:
+        with pytest.raises(NotCertifiableError):
+            gamma_theorem2(Kc, Ke, c.p_d)
+        return
     assert c.gamma_tight <= c.gamma_theorem2
     assert np.linalg.eigvalsh(P(Kc, Ke, c.p_d, c.gamma_theorem2))[0] >= 0
     assert np.linalg.eigvalsh(P(Kc, Ke, c.p_d, c.gamma_theorem2 * (1 - 1e-6)))[0] < 0

@@ -111,3 +111,35 @@ def test_every_non_optimal_status_is_a_specific_error(status, cls, msg):
     exc = status_error(status, "theorem2 design")
     assert type(exc).__name__ == cls and isinstance(exc, errors.SolverError)
     assert msg in str(exc) and exc.status == status
+
+
+def test_tight_design_where_the_limits_exclude_theorem2(tmp_path, capsys):
+    # a far target on a slow camera with two frames of latency: lambda_max(K) <= 14.83 leaves
+    # Theorem 2's storage without a finite gamma, but not the weighted storage
+    from vfcert.cli import main
+    from vfcert.certify.gainfile import load_gainset
+    out = str(tmp_path / "g.json")
+    argv = ["design", "--pd", "0", "0", "2", "--structure", "diagonal", "--kc-max", "100", "--ke-max", "100",
+            "--frame-rate", "30", "--delay", "2", "--out", out, "--json"]
+    assert main([*argv[:-3], "--certificate", "theorem2", "--out", out]) == 2
+    assert "no gains with a finite gamma" in capsys.readouterr().err
+    assert main([*argv, "--certificate", "tight"]) == 0
+    res = __import__("json").loads(capsys.readouterr().out)
+    assert res["gamma_theorem2"] is None and res["gamma_tight"] > 0 and res["rate"] <= 0.8 * 0.6180339887498949 * 30 * (1 + 1e-6)
+    _, cert = load_gainset(out)
+    assert cert.gamma_tight == res["gamma_tight"] and cert.bounds["sampled"].available
+    assert main(["check", out]) == 0
+    capsys.readouterr()
+    assert main(["simulate", "--gains", out, "--frame-rate", "30", "--delay", "2", "--quiet", "--json"]) == 0
+    run = __import__("json").loads(capsys.readouterr().out)
+    assert run["stopped"] is None and run["l2_max_budget_used_tight"] < 1
+
+
+def test_small_gains_get_a_finite_tight_gamma_on_the_command_line(capsys):
+    from vfcert.cli import main
+    assert main(["gamma", "--pd", "0", "0", "2", "--kc", "2", "--ke", "2", "--json"]) == 0
+    res = __import__("json").loads(capsys.readouterr().out)
+    assert res["gamma_theorem2"] is None and res["bounds"]["theorem2"]["status"].startswith("unavailable")
+    Km = K(2 * I6, 2 * I6, [0, 0, 2])
+    from vfcert.certify.certificate import tight_lmi
+    assert np.linalg.eigvalsh(tight_lmi(Km, np.array(res["alpha"]), res["gamma_tight"]))[0] >= 0

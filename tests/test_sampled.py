@@ -182,6 +182,48 @@ def test_camera_design_runs_on_its_camera_and_rejects_edits(tmp_path):
             vfcert.GainSet.load(tmp_path / "bad.json")
 
 
+def _rehashed(content, edit, path):
+    from vfcert.certify.gainfile import canonical_sha256
+    bad = json.loads(json.dumps(content))
+    edit(bad)
+    bad["sha256"] = canonical_sha256(bad)  # re-hashed: the content itself must be re-verified
+    path.write_text(json.dumps(bad))
+    return path
+
+
+def _set(path, value):
+    def edit(c):
+        *head, last = path
+        node = c
+        for k in head:
+            node = node[k]
+        node[last] = value
+    return edit
+
+
+def test_edited_sampled_records_are_refused(tmp_path):
+    # the edits a new user tried that an earlier check accepted: every number is re-derived
+    d = vfcert.design(PD, "scalar", vfcert.Limits(kc_max=24, ke_max=2.4), camera=Camera(60, 0))
+    d.save(tmp_path / "g.json")
+    content = json.loads((tmp_path / "g.json").read_text())
+    b = content["bounds"]["sampled"]
+    lo, up, floor = b["data"]["lower"], b["gamma"], content["bounds"]["linear"]["gamma"]
+    assert lo < up
+    edits = {"zero-width bracket": _set(["bounds", "sampled", "data", "lower"], up),
+             "lower end at the floor": _set(["bounds", "sampled", "data", "lower"], floor),
+             "lower end at the midpoint": _set(["bounds", "sampled", "data", "lower"], 0.5 * (lo + up)),
+             "status unstable with a gamma": _set(["bounds", "sampled", "status"], "unstable: x"),
+             "status unavailable with a gamma": _set(["bounds", "sampled", "status"], "unavailable: x"),
+             "lower end's frequency": _set(["bounds", "sampled", "data", "lower_theta"], 1.0),
+             "sampled bound deleted": lambda c: c["bounds"].pop("sampled"),
+             "camera record deleted": lambda c: c.pop("camera")}
+    for what, edit in edits.items():
+        path = _rehashed(content, edit, tmp_path / "bad.json")
+        with pytest.raises(GainFileError, match="sampled|camera|status|lower"):
+            vfcert.GainSet.load(path)
+            pytest.fail(what)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("kc,ke", PAPER)
 @pytest.mark.parametrize("d", [0, 1])
@@ -242,3 +284,42 @@ def test_compiled_path_with_noise_and_calibration_errors_matches_numpy():
         assert a.status == b.status and np.array_equal(a.t, b.t), cfg
         for name, x in a.series.items():
             assert np.abs(x - b.series[name]).max() <= 1e-10 * max(1.0, np.abs(x).max()), (cfg, name)
+
+
+def test_jitter_certifies_stability_and_says_the_gain_is_periodic_only(capsys):
+    from vfcert.cli import main
+    argv = ["gamma", "--pd", "0", "0", "1", "--kc", "10", "--ke", "30", "--frame-rate", "40"]
+    assert main([*argv, "--jitter", "0.02611", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["jitter_certified"] is True and out["gamma_certified_for"] == "periodic frames at F only"
+    assert "gain certified for periodic frames at F only" in out["verdict"]
+    # frames that all last h_max are allowed, and their periodic gain is above the bracket at F
+    Km = K(10 * np.eye(6), 30 * np.eye(6), PD)
+    at_h_max = gamma_sampled(Km, 1 / 0.02611, 0)
+    assert at_h_max.lower > out["gamma_sampled_upper"]
+    assert main([*argv, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["gamma_certified_for"] == "periodic frames at F"
+
+
+def test_tiny_and_denormal_gains_are_refused_up_front(capsys):
+    from vfcert.cli import main
+    for ke in ("1e-320", "1e-7"):
+        assert main(["gamma", "--pd", "0", "0", "1", "--kc", "24", "--ke", ke]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "numerical range" in err
+
+
+def test_a_reader_that_goes_away_ends_quietly(monkeypatch, capsys):
+    import io
+    import os
+    from vfcert.cli import main
+
+    class Closed(io.StringIO):
+        def write(self, s):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def fileno(self):
+            return os.open(os.devnull, os.O_WRONLY)
+    monkeypatch.setattr("sys.stdout", Closed())
+    assert main(["gamma", "--pd", "0", "0", "1", "--kc", "24", "--ke", "2.4", "--json"]) == 141
+    assert capsys.readouterr().err == ""

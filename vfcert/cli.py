@@ -12,7 +12,7 @@ import sys
 import traceback
 
 from vfcert._version import __version__
-from vfcert.errors import VfcertError
+from vfcert.errors import EXIT_BROKEN_PIPE, VfcertError
 
 __all__ = ["main", "build_parser", "finite", "positive"]
 
@@ -75,16 +75,18 @@ def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.func(args) or 0
-    except BrokenPipeError:  # e.g. piped into head: stop quietly
+        code = args.func(args) or 0
+        sys.stdout.flush()  # a reader that went away shows here, not at interpreter exit
+        return code
+    except BrokenPipeError:  # e.g. piped into head: stop quietly, as a killed-by-SIGPIPE tool does
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 1
+        return EXIT_BROKEN_PIPE
     except (VfcertError, OSError) as exc:
         msg = " ".join(str(exc).split())
         sys.stderr.write(f"vfcert: error: {msg}\n")
         return 2
     except KeyboardInterrupt as exc:
-        sys.stderr.write(f"vfcert: {exc or 'interrupted'}\n")
+        sys.stderr.write(f"vfcert {args.command}: {str(exc) or 'interrupted; nothing was written'}\n")
         return 130
     except Exception as exc:  # a bug: say so, in one line unless asked for the traceback
         if args.debug:

@@ -13,12 +13,20 @@ The command line maps them to exit codes once (:func:`vfcert.cli.main`):
   J losing rank, divergence); the diagnosis is printed with the results.
 * **1, a bug**: anything else.  One line asking to report it; the traceback
   only with ``--debug``.
+* **130, interrupted** (Ctrl-C): one line saying what was interrupted and how
+  to resume, where there is something to resume.
+* **141, the reader went away** (a broken pipe, e.g. ``vfcert check g.json | head -1``):
+  no message, the code a tool killed by SIGPIPE exits with.
 
 A foreign exception from a dependency is translated where the dependency is
 called, with what was being computed, into one of these classes.
 """
 
 __all__ = [
+    "EXIT_USER_ERROR",
+    "EXIT_STOPPED",
+    "EXIT_INTERRUPTED",
+    "EXIT_BROKEN_PIPE",
     "VfcertError",
     "InvalidInputError",
     "NotCertifiableError",
@@ -27,6 +35,11 @@ __all__ = [
     "GainFileError",
     "MissingDependencyError",
 ]
+
+EXIT_USER_ERROR = 2
+EXIT_STOPPED = 3
+EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE
 
 
 class VfcertError(Exception):

@@ -14,7 +14,7 @@ import numpy as np
 from vfcert.errors import InvalidInputError
 
 __all__ = ["as_real_array", "as_shape", "as_pose_position", "as_rotation", "as_gain", "as_positive",
-           "as_limit", "POSITION_MAX", "Z_MIN", "GAIN_MAX", "GAIN_CONDITION_MAX", "LIMIT_MAX"]
+           "as_limit", "POSITION_MAX", "Z_MIN", "GAIN_MAX", "GAIN_MIN", "GAIN_CONDITION_MAX", "LIMIT_MAX"]
 
 #: The numerical range vfcert accepts (``docs/guide.rst``, *Numerical range*): beyond it
 #: the LMIs, whose entries mix the gains with 1/2 and with products of p_d, lose their
@@ -22,6 +22,7 @@ __all__ = ["as_real_array", "as_shape", "as_pose_position", "as_rotation", "as_g
 POSITION_MAX = 1e3        # |p_d| components [m]
 Z_MIN = 1e-6              # smallest z of p_d [m]
 GAIN_MAX = 1e9            # largest eigenvalue of K_c, K_e [1/s]
+GAIN_MIN = 1e-6           # smallest eigenvalue of K_c, K_e [1/s] (a time constant of 11 days)
 GAIN_CONDITION_MAX = 1e10  # lambda_max / lambda_min of each gain
 LIMIT_MAX = 1e12          # any engineering limit (gain bounds, rate, budget)
 
@@ -128,6 +129,12 @@ def as_gain(Kx, name, sym_tol=1e-9):
     if np.abs(G).max() > GAIN_MAX:
         raise InvalidInputError(f"{name} has entries up to {np.abs(G).max():.3g}, outside the numerical range "
                                 f"vfcert accepts (|entries| and eigenvalues <= {GAIN_MAX:g} 1/s)")
+    nonzero = np.abs(G[G != 0])
+    if nonzero.size and nonzero.min() < np.finfo(float).tiny:
+        # denormal entries underflow in the eigen-solvers (LAPACK may not converge)
+        raise InvalidInputError(f"{name} has an entry of {nonzero.min():.3g}, below the smallest normal "
+                                f"double: outside the numerical range vfcert accepts (eigenvalues >= "
+                                f"{GAIN_MIN:g} 1/s); write such entries as 0")
     scale = max(1.0, np.abs(G).max())
     asym = np.abs(G - G.T).max()
     if asym > sym_tol * scale:
@@ -136,6 +143,9 @@ def as_gain(Kx, name, sym_tol=1e-9):
     lam = np.linalg.eigvalsh(G)
     if lam[0] <= 0:
         raise InvalidInputError(f"{name} must be positive definite (smallest eigenvalue {lam[0]:.6g})")
+    if lam[0] < GAIN_MIN:
+        raise InvalidInputError(f"{name} has a smallest eigenvalue of {lam[0]:.3g}: outside the numerical range "
+                                f"vfcert accepts (eigenvalues >= {GAIN_MIN:g} 1/s)")
     if lam[-1] > GAIN_MAX or lam[-1] / lam[0] > GAIN_CONDITION_MAX:
         raise InvalidInputError(f"{name} has eigenvalues from {lam[0]:.3g} to {lam[-1]:.3g}: outside the "
                                 f"numerical range vfcert accepts (<= {GAIN_MAX:g} 1/s, condition number "

@@ -153,6 +153,9 @@ class CertificateKind:
             if status in ("verified", "floor"):
                 raise GainFileError(f"{where}: status {status!r} without a gamma")
             return Bound(self.name, None, None, status, data, stored.get("solver") or {})
+        want = "floor" if self.floor else "verified"
+        if not status.startswith(want):
+            raise GainFileError(f"{where}: status {status!r} with a gamma (a bound with a gamma is {want!r})")
         if isinstance(gamma, bool) or not isinstance(gamma, (int, float)) or not math.isfinite(gamma) \
                 or gamma <= 0:
             raise GainFileError(f"{where}: gamma must be a positive number, got {gamma!r}")

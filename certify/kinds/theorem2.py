@@ -19,7 +19,9 @@ from ..checks import lambda_min, round_up_verified, sym
 from ..model import B, P, gamma_from_s
 from .base import Bound, CertificateKind
 
-__all__ = ["Theorem2", "gamma_theorem2"]
+__all__ = ["Theorem2", "gamma_theorem2", "UNAVAILABLE"]
+
+UNAVAILABLE = "no finite gamma with the paper's storage"
 
 
 def gamma_theorem2(K_c, K_e, p_d):
@@ -50,13 +52,14 @@ def gamma_theorem2(K_c, K_e, p_d):
     lam_A = np.linalg.eigvalsh(C)[0] + 0.5
     if lam_A <= 0.5:
         raise NotCertifiableError(
-            f"no finite gamma: lambda_min(B^T K_c B) = {lam_A:.6g} <= 1/2; raise K_c")
+            f"no finite gamma: lambda_min(B^T K_c B) = {lam_A:.6g} <= 1/2; raise K_c "
+            "(the weighted storage, kind 'tight', may still certify one)")
     lam = np.linalg.eigvalsh(sym(np.linalg.inv(K_e) + np.linalg.inv(C)))[-1]
     s = 2.0 / lam
     if s <= 1.0:
         raise NotCertifiableError(
             f"no finite gamma: lambda_max(K_e^-1 + (B^T K_c B - I/2)^-1) = {lam:.6g} >= 2; "
-            "raise K_e or K_c")
+            "raise K_e or K_c (the weighted storage, kind 'tight', may still certify one)")
     return gamma_from_s(s)
 
 
@@ -70,7 +73,12 @@ class Theorem2(CertificateKind):
         return P(ctx.K_c, ctx.K_e_certified, ctx.p_d, gamma)
 
     def compute(self, ctx, bounds):
-        exact = gamma_theorem2(ctx.K_c, ctx.K_e_certified, ctx.p_d)
+        try:
+            exact = gamma_theorem2(ctx.K_c, ctx.K_e_certified, ctx.p_d)
+        except NotCertifiableError as exc:
+            # only the paper's storage fails here: the weighted one may still certify a gamma
+            why = str(exc).removeprefix("no finite gamma: ").split(" (the weighted")[0]
+            return Bound(self.name, None, None, f"unavailable: {UNAVAILABLE} ({why})", {"exact": None})
         g, m = round_up_verified(exact, lambda x: self._P(ctx, x))
         return Bound(self.name, g, m, "verified", {"exact": exact})
 
@@ -84,8 +92,17 @@ class Theorem2(CertificateKind):
         return np.ones(4)
 
     def verify_stored(self, ctx, stored, where):
+        fresh = self.compute(ctx, {})
+        if fresh.gamma is None:
+            if isinstance(stored, dict) and stored.get("gamma") is not None:
+                raise GainFileError(f"{where}: a gamma where the paper's storage certifies none ({fresh.status})")
+            if not isinstance(stored, dict) or stored.get("status") != fresh.status:
+                raise GainFileError(f"{where}: status disagrees with the recomputed {fresh.status!r}")
+            return fresh
+        if isinstance(stored, dict) and stored.get("status") != "verified":
+            raise GainFileError(f"{where}: status {stored.get('status')!r} disagrees with the recomputed 'verified'")
         bound = super().verify_stored(ctx, stored, where)
-        exact = gamma_theorem2(ctx.K_c, ctx.K_e_certified, ctx.p_d)
+        exact = fresh.data["exact"]
         if not math.isclose(bound.gamma, round_up_verified(exact, lambda x: self._P(ctx, x))[0],
                             rel_tol=1e-9):
             raise GainFileError(f"{where}: gamma = {bound.gamma!r} is not Theorem 2's minimum "
