@@ -8,25 +8,20 @@ hash).  Loading re-verifies: the hash, every field's type, the structure, the
 limits and the gammas are all checked against the gains, and any disagreement is
 an error naming the file and the field.
 
-Exports, chosen by the file's ending:
+Formats, chosen by the file's ending, are one table (:mod:`vfcert.certify.gainformats`):
+``.json`` (the certificate itself; its JSON Schema ships as
+``vfcert/schemas/gainset.schema.json``), ``.yaml`` (ROS 2 parameters), ``.mat``, ``.npz``
+and ``.csv``.  Every one embeds the certificate's JSON, and its reader checks every value
+the file carries against it, so all of them load and re-verify alike.
 
-* ``.json``: the certificate itself (its JSON Schema ships as
-  ``vfcert/schemas/gainset.schema.json``);
-* ``.npz`` and ``.mat`` (MATLAB, ``scipy.io.loadmat``): the matrices plus the
-  embedded JSON, so they load and re-verify like it;
-* ``.yaml``: a ROS 2 parameter file (``/**: ros__parameters:``) with the gains as
-  row-major double arrays, which ``yaml.safe_load`` reads back to the same
-  numbers; it embeds the JSON too;
-* ``.csv``: a rectangular table for spreadsheets (export only).
-
-Every file is written to a temporary file in the target folder and renamed.
+Files are read bounded (regular files of at most 64 MiB, opened without blocking), and
+written to a temporary file in the target folder and renamed, after the written bytes
+were read back and re-verified.
 """
 
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
-import csv
 import hashlib
-import io
 import json
 import math
 import os
@@ -35,14 +30,14 @@ import numpy as np
 
 from vfcert.errors import (GainFileError, InvalidInputError, MissingDependencyError,
                            NotCertifiableError, VfcertError)
-from vfcert.io import atomic_write, check_extension, package_versions, validate_schema
+from vfcert.io import atomic_write, check_extension, package_versions, read_bounded, validate_schema
 from .certificate import Certificate
+from .gainformats import EXTENSIONS, GAIN_FORMATS
 
 __all__ = ["SCHEMA", "EXTENSIONS", "GainSet", "gainset_content", "save_gainset", "load_gainset",
            "structure_of", "canonical_sha256", "check_gainset_path"]
 
 SCHEMA = "vfcert.gainset/2"
-EXTENSIONS = (".json", ".yaml", ".yml", ".mat", ".npz", ".csv")
 _REL = 1e-9
 # scalar gains are diagonal, diagonal ones block, block ones full
 _NESTING = {"scalar": 0, "diagonal": 1, "block": 2, "full": 3, "general": 4}
@@ -111,100 +106,16 @@ def gainset_content(certificate, structure=None, limits=None, solver=None, desig
     return content
 
 
-def _gammas(content):
-    """``{kind: gamma}`` of the bounds a file holds (for the exports)."""
-    return {n: b.get("gamma") for n, b in content["bounds"].items()}
-
-
-def _alpha(content):
-    tight = content["bounds"].get("tight") or {}
-    return (tight.get("data") or {}).get("alpha") or [1.0] * 4
-
-
-# --- writers ---------------------------------------------------------------------
-
-def _csv_text(content):
-    """A rectangular CSV: every row has the same eight fields."""
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-
-    def row(name, i, values):
-        cells = [name, i] + list(values)
-        w.writerow(cells + [""] * (8 - len(cells)))
-    row("quantity", "row", ["c1", "c2", "c3", "c4", "c5", "c6"])
-    for name in ("K_c", "K_e"):
-        for i, r in enumerate(content[name]):
-            row(name, i + 1, [repr(float(x)) for x in r])
-    row("p_d", 1, [repr(float(x)) for x in content["p_d"]])
-    for kind, gamma in _gammas(content).items():
-        row(f"gamma_{kind}", 1, ["" if gamma is None else repr(float(gamma))])
-    row("alpha", 1, [repr(float(x)) for x in _alpha(content)])
-    row("sha256", 1, [content["sha256"]])
-    return buf.getvalue()
-
-
-def _yaml_float(x):
-    """A float YAML 1.1 (PyYAML) reads back as the same float: always with a '.'."""
-    s = repr(float(x))
-    if "e" in s and "." not in s.split("e")[0]:
-        m, e = s.split("e")
-        s = f"{m}.0e{e}"
-    elif "." not in s and "e" not in s:
-        s += ".0"
-    return s
-
-
-def _yaml_text(content):
-    """A ROS 2 parameter file for every node (``/**``), matrices row-major."""
-    def arr(values):
-        return "[" + ", ".join(_yaml_float(v) for v in values) + "]"
-    lines = ["# vfcert certified gain set: K_c and K_e are 6x6, row-major; re-verify with",
-             "# `vfcert check` on this file (it embeds the certificate's JSON).",
-             "/**:", "  ros__parameters:", "    vfcert:"]
-    for name in ("K_c", "K_e"):
-        lines.append(f"      {name}: {arr(np.ravel(content[name]))}")
-    lines.append(f"      p_d: {arr(content['p_d'])}")
-    lines.append(f"      R_d: {arr(np.ravel(content['R_d']))}")
-    for kind, gamma in _gammas(content).items():
-        if gamma is not None:
-            lines.append(f"      gamma_{kind}: {_yaml_float(gamma)}")
-    lines.append(f"      alpha: {arr(_alpha(content))}")
-    lines.append(f"      structure: {json.dumps(content['structure'])}")
-    lines.append(f"      sha256: {json.dumps(content['sha256'])}")
-    lines.append(f"      certificate_json: {json.dumps(json.dumps(content, sort_keys=True))}")
-    return "\n".join(lines) + "\n"
-
-
-def _mat_bytes(content):
-    from scipy.io import savemat
-    buf = io.BytesIO()
-    fields = {"K_c": np.array(content["K_c"]), "K_e": np.array(content["K_e"]),
-              "p_d": np.array(content["p_d"]), "R_d": np.array(content["R_d"]),
-              "alpha": np.array(_alpha(content)), "sha256": content["sha256"],
-              "certificate_json": json.dumps(content, sort_keys=True)}
-    fields.update({f"gamma_{k}": g for k, g in _gammas(content).items() if g is not None})
-    savemat(buf, fields, do_compression=True)
-    return buf.getvalue()
-
-
-def _npz_bytes(content):
-    buf = io.BytesIO()
-    np.savez(buf, K_c=np.array(content["K_c"]), K_e=np.array(content["K_e"]),
-             p_d=np.array(content["p_d"]), R_d=np.array(content["R_d"]),
-             gamma_kinds=np.array(list(_gammas(content))),
-             gamma=np.array([np.nan if g is None else g for g in _gammas(content).values()]),
-             alpha=np.array(_alpha(content)),
-             certificate_json=np.array(json.dumps(content, sort_keys=True)))
-    return buf.getvalue()
-
-
 def check_gainset_path(path):
     """Refuse an output path vfcert cannot write, before any solve."""
     return check_extension(path, EXTENSIONS, "gain-set file")
 
 
 def save_gainset(path, gainset):
-    """Write a gain set by the file's ending (``.json .yaml .mat .npz .csv``), atomically.
+    """Write a gain set by the file's ending (:data:`GAIN_FORMATS`), atomically.
+
+    What is written is first read back by the format's own reader and re-verified, so
+    ``save`` never writes a file that ``check`` would refuse.
 
     Parameters
     ----------
@@ -217,60 +128,31 @@ def save_gainset(path, gainset):
     ext = check_gainset_path(path)
     if not content.get("verified"):
         raise GainFileError("refusing to write a gain set whose certificate is not verified")
-    if ext == ".json":
-        atomic_write(path, json.dumps(content, indent=2, sort_keys=True, allow_nan=False) + "\n")
-    elif ext == ".csv":
-        atomic_write(path, _csv_text(content))
-    elif ext in (".yaml", ".yml"):
-        atomic_write(path, _yaml_text(content))
-    elif ext == ".mat":
-        atomic_write(path, _mat_bytes(content), mode="wb")
-    else:
-        atomic_write(path, _npz_bytes(content), mode="wb")
+    fmt = GAIN_FORMATS[ext]
+    data = fmt.write(content)
+    raw = data if isinstance(data, bytes) else data.encode("utf-8")
+    try:
+        _verify_content(fmt.read(raw, path), path)
+    except GainFileError as exc:
+        raise GainFileError(f"refusing to write {path}: it would not re-verify ({exc})") from None
+    atomic_write(path, raw, mode="wb")
     return path
 
 
 # --- readers ---------------------------------------------------------------------
 
-def _embedded(path, content, arrays):
-    """The embedded JSON must match the arrays stored beside it."""
-    for key, value in arrays.items():
-        if not np.array_equal(np.array(content.get(key), dtype=float).ravel(), np.ravel(value)):
-            raise GainFileError(f"{path}: array {key} differs from the embedded certificate")
-    return content
-
-
 def _read(path):
+    """The embedded content of a gain-set file, every value the file carries checked against it."""
     ext = os.path.splitext(path)[1].lower()
+    fmt = GAIN_FORMATS.get(ext)
+    if fmt is None:
+        raise GainFileError(f"{path}: unknown gain-set file type {ext or '(none)'!r}; vfcert reads "
+                            f"{', '.join(EXTENSIONS)}")
+    data = read_bounded(path, "gain-set file", error=GainFileError)
     try:
-        if ext == ".npz":
-            with np.load(path, allow_pickle=False) as z:
-                content = json.loads(str(z["certificate_json"]))
-                return _embedded(path, content, {k: z[k] for k in ("K_c", "K_e", "p_d")})
-        if ext == ".mat":
-            from scipy.io import loadmat
-            m = loadmat(path)
-            content = json.loads(str(np.ravel(m["certificate_json"])[0]))
-            return _embedded(path, content, {k: m[k] for k in ("K_c", "K_e", "p_d")})
-        if ext in (".yaml", ".yml"):
-            try:
-                import yaml
-            except ImportError:
-                raise MissingDependencyError("pyyaml", f"reading {path}") from None
-            with open(path, encoding="utf-8") as fh:
-                params = yaml.safe_load(fh)["/**"]["ros__parameters"]["vfcert"]
-            content = json.loads(params["certificate_json"])
-            return _embedded(path, content, {k: params[k] for k in ("K_c", "K_e", "p_d")})
-        if ext == ".csv":
-            raise GainFileError(f"{path}: CSV is an export only; check the .json, .yaml, .mat or .npz gain set")
-        with open(path, encoding="utf-8") as fh:
-            return json.load(fh)
+        return fmt.read(data, path)
     except (GainFileError, MissingDependencyError):
         raise
-    except FileNotFoundError:
-        raise GainFileError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise GainFileError(f"{path}: is a folder, not a gain-set file") from None
     except RecursionError:
         raise GainFileError(f"{path}: unreadable gain set (nested too deeply)") from None
     except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError) as exc:
@@ -328,9 +210,14 @@ def _verify_content(content, path):
     if unknown:
         raise GainFileError(f"{path}: unknown certificate kind(s) {', '.join(unknown)}; "
                             f"this vfcert knows {', '.join(KINDS)}")
-    for needed in ("theorem2", "linear"):
+    for needed in (n for n, k in KINDS.items() if not k.optional and not k.needs_camera):
         if needed not in stored:
             raise GainFileError(f"{path}: field 'bounds' must hold {needed!r}")
+    for name in (n for n, k in KINDS.items() if k.needs_camera):
+        if (camera is None) != (name not in stored):
+            raise GainFileError(f"{path}: " + (f"a camera record without the {name!r} bound it implies"
+                                               if camera is not None else
+                                               f"a {name!r} bound without the camera record it was computed for"))
     bounds = {}
     try:
         for name, kind in KINDS.items():  # registry order: a kind may use those before it
@@ -422,11 +309,10 @@ class GainSet:
 
     @classmethod
     def coerce(cls, obj):
-        """A GainSet from a GainSet, a Design or a Certificate."""
-        from .verify import Design
+        """A GainSet from a GainSet, a Design (anything with ``certificate`` and ``record()``) or a Certificate."""
         if isinstance(obj, GainSet):
             return obj
-        if isinstance(obj, Design):
+        if isinstance(getattr(obj, "certificate", None), Certificate) and callable(getattr(obj, "record", None)):
             return cls.from_design(obj)
         if isinstance(obj, Certificate):
             return cls.from_certificate(obj)

@@ -67,11 +67,12 @@ def test_design_save_and_load_every_format(tmp_path):
         params = yaml.safe_load((tmp_path / "g.yaml").read_text())["/**"]["ros__parameters"]["vfcert"]
         assert np.abs(np.array(params[name]).reshape(6, 6) - ref).max() <= 1e-15 * np.abs(ref).max()
         assert np.abs(loadmat(tmp_path / "g.mat")[name] - ref).max() <= 1e-15 * np.abs(ref).max()
-    for ext in (".json", ".yaml", ".mat", ".npz"):
+    for ext in (".json", ".yaml", ".mat", ".npz", ".csv"):
         g = vfcert.GainSet.load(tmp_path / f"g{ext}")
         assert g.certificate.gamma_tight == js["bounds"]["tight"]["gamma"]
-    rows = (tmp_path / "g.csv").read_text().splitlines()
-    assert len({r.count(",") for r in rows}) == 1  # rectangular
+    import csv
+    rows = list(csv.reader(open(tmp_path / "g.csv", newline="")))
+    assert len({len(r) for r in rows}) == 1  # rectangular
     # save_gainset takes a design, a certificate or a gain set
     vfcert.save_gainset(tmp_path / "c.json", d.certificate)
     vfcert.save_gainset(tmp_path / "d.json", d)
@@ -81,7 +82,7 @@ def test_design_save_and_load_every_format(tmp_path):
 
 def test_yaml_floats_keep_their_type(tmp_path):
     yaml = pytest.importorskip("yaml")
-    from vfcert.certify.gainfile import _yaml_float
+    from vfcert.certify.gainformats import _yaml_float
     for x in (1e-05, 24.0, 1e300, -3.5e-7, 0.1, 100.0):
         assert yaml.safe_load(_yaml_float(x)) == x
 
@@ -94,7 +95,7 @@ def test_edited_embedded_certificate_is_refused(tmp_path):
     lines[i] = lines[i].replace("[", "[1", 1)  # the controller's matrix, not the embedded JSON
     (tmp_path / "g.yaml").write_text("\n".join(lines) + "\n")
     pytest.importorskip("yaml")
-    with pytest.raises(GainFileError, match="differs from the embedded"):
+    with pytest.raises(GainFileError, match="not what the embedded certificate gives"):
         vfcert.GainSet.load(tmp_path / "g.yaml")
 
 

@@ -12,7 +12,10 @@ import tempfile
 from vfcert.errors import InvalidInputError
 
 __all__ = ["atomic_write", "write_set", "package_versions", "check_extension", "schema",
-           "validate_schema"]
+           "validate_schema", "read_bounded", "strict_json_loads", "MAX_FILE_BYTES"]
+
+MAX_FILE_BYTES = 64 * 2 ** 20
+"""The largest file vfcert reads (gain sets, manifests, studies, trajectories): 64 MiB."""
 
 
 def _named(exc, path):
@@ -58,6 +61,74 @@ def atomic_write(path, data, mode="w"):
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def read_bounded(path, what, limit=MAX_FILE_BYTES, error=InvalidInputError):
+    """The bytes of a regular file of at most ``limit`` bytes; anything else is refused unread.
+
+    The file is opened without blocking and checked on its descriptor, so a FIFO, a
+    device (``/dev/zero``), a socket or a folder behind the name (a link included) is
+    refused at once instead of hanging or reading without bound.
+
+    Raises
+    ------
+    error
+        (``InvalidInputError`` by default) naming ``path`` and what it is.
+    """
+    import stat
+    path = os.fspath(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+    except FileNotFoundError:
+        raise error(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise error(f"{path}: is a folder, not a {what}") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read it ({exc.strerror or exc})") from None
+    try:
+        st = os.fstat(fd)
+        if stat.S_ISDIR(st.st_mode):
+            raise error(f"{path}: is a folder, not a {what}")
+        if not stat.S_ISREG(st.st_mode):
+            raise error(f"{path}: not a regular file (a device, pipe or socket); a {what} is a file")
+        if st.st_size > limit:
+            raise error(f"{path}: {st.st_size} bytes, larger than any {what} vfcert writes "
+                        f"(at most {limit} bytes read)")
+        chunks, total = [], 0
+        while True:
+            chunk = os.read(fd, min(1 << 20, limit + 1 - total))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            total += len(chunk)
+            if total > limit:
+                raise error(f"{path}: larger than any {what} vfcert writes (at most {limit} bytes read)")
+        return b"".join(chunks)
+    except OSError as exc:
+        raise error(f"{path}: cannot read it ({exc.strerror or exc})") from None
+    finally:
+        os.close(fd)
+
+
+def _no_duplicates(pairs):
+    out = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"duplicate key {key!r}")
+        out[key] = value
+    return out
+
+
+def _no_constant(name):
+    raise ValueError(f"{name} is not JSON")
+
+
+def strict_json_loads(data):
+    """JSON as vfcert writes it: no duplicate keys, no NaN or Infinity (ValueError otherwise)."""
+    import json
+    if isinstance(data, bytes):
+        data = data.decode("utf-8")
+    return json.loads(data, object_pairs_hook=_no_duplicates, parse_constant=_no_constant)
 
 
 def check_extension(path, allowed, what):

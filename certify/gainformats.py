@@ -1,0 +1,353 @@
+"""The gain-set file formats, one table: extension -> description, writer, reader.
+
+Every format embeds the certificate's JSON (the content of
+:func:`vfcert.certify.gainfile.gainset_content`) beside the values a reader uses
+(the matrices, the gammas, the storage weights, for a robot controller or a
+spreadsheet).  A reader returns the embedded content only after checking that every
+value the file carries is exactly what the writer derives from that content:
+
+* text formats (``.yaml``, ``.csv``) are written again from the content and must be
+  the same, line by line (an edited parameter, a duplicate key, a second node block,
+  a tag or a comment is a difference, reported with its line);
+* binary formats (``.npz``, ``.mat``) must hold exactly the writer's arrays, no
+  more, no fewer, each equal to the writer's, and no duplicate members;
+* ``.json`` is the content itself, read strictly (no duplicate keys, no NaN).
+
+The content is then re-verified from the gains by the caller, so together every
+number a reader could use is re-derived.  Writers and readers are pure functions of
+bytes; :mod:`vfcert.certify.gainfile` does the file system.
+"""
+
+from dataclasses import dataclass
+import csv
+import io
+import json
+from typing import Callable
+
+import numpy as np
+
+from vfcert.errors import GainFileError, MissingDependencyError
+from vfcert.io import strict_json_loads
+
+__all__ = ["GainFormat", "GAIN_FORMATS", "EXTENSIONS", "format_help"]
+
+
+def _gammas(content):
+    """``{kind: gamma}`` of the bounds a file holds, in the registry's order (JSON sorts keys)."""
+    from .kinds import KINDS
+    bounds = content["bounds"]
+    order = [n for n in KINDS if n in bounds] + sorted(n for n in bounds if n not in KINDS)
+    return {n: bounds[n].get("gamma") for n in order}
+
+
+def _alpha(content):
+    tight = content["bounds"].get("tight") or {}
+    return (tight.get("data") or {}).get("alpha") or [1.0] * 4
+
+
+def _certificate_json(content):
+    return json.dumps(content, sort_keys=True, allow_nan=False)
+
+
+def _embedded(text, path):
+    try:
+        content = strict_json_loads(text)
+    except (ValueError, TypeError, RecursionError) as exc:
+        raise GainFileError(f"{path}: the embedded certificate is not valid JSON ({exc})") from None
+    if not isinstance(content, dict):
+        raise GainFileError(f"{path}: the embedded certificate is not a JSON object")
+    return content
+
+
+def _same_text(path, found, content, write):
+    """The file must be what the writer makes of its own embedded content, line by line."""
+    try:
+        expected = write(content)
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
+        raise GainFileError(f"{path}: the embedded certificate is malformed ({type(exc).__name__}: {exc})") from None
+    if found == expected:
+        return content
+    a, b = found.splitlines(), expected.splitlines()
+    for i, (x, y) in enumerate(zip(a, b), start=1):
+        if x != y:
+            shown = x if len(x) <= 80 else x[:77] + "..."
+            raise GainFileError(f"{path}: line {i} ({shown.strip()!r}) is not what the embedded certificate "
+                                "gives: the file was edited; re-export it with vfcert export or design")
+    extra = "more" if len(a) > len(b) else "fewer"
+    raise GainFileError(f"{path}: {extra} lines than the embedded certificate gives: the file was edited; "
+                        "re-export it")
+
+
+# --- JSON ------------------------------------------------------------------------
+
+def _write_json(content):
+    return json.dumps(content, indent=2, sort_keys=True, allow_nan=False) + "\n"
+
+
+def _read_json(data, path):
+    try:
+        content = strict_json_loads(data)
+    except UnicodeDecodeError:
+        raise GainFileError(f"{path}: not a text file (a JSON gain set is UTF-8 text)") from None
+    except (ValueError, TypeError, RecursionError) as exc:
+        raise GainFileError(f"{path}: unreadable gain set, not valid JSON ({exc})") from None
+    if not isinstance(content, dict):
+        raise GainFileError(f"{path}: not a vfcert gain set (a JSON object is expected)")
+    return content
+
+
+# --- CSV ---------------------------------------------------------------------------
+
+def _write_csv(content):
+    """A rectangular CSV: every row has the same eight fields; the last row embeds the JSON."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+
+    def row(name, i, values):
+        cells = [name, i] + list(values)
+        w.writerow(cells + [""] * (8 - len(cells)))
+    row("quantity", "row", ["c1", "c2", "c3", "c4", "c5", "c6"])
+    for name in ("K_c", "K_e"):
+        for i, r in enumerate(content[name]):
+            row(name, i + 1, [repr(float(x)) for x in r])
+    row("p_d", 1, [repr(float(x)) for x in content["p_d"]])
+    for kind, gamma in _gammas(content).items():
+        row(f"gamma_{kind}", 1, ["" if gamma is None else repr(float(gamma))])
+    row("alpha", 1, [repr(float(x)) for x in _alpha(content)])
+    row("sha256", 1, [content["sha256"]])
+    row("certificate_json", 1, [_certificate_json(content)])
+    return buf.getvalue()
+
+
+def _read_csv(data, path):
+    text = _text(data, path, "CSV")
+    try:
+        rows = list(csv.reader(io.StringIO(text)))
+    except csv.Error as exc:
+        raise GainFileError(f"{path}: not a valid CSV file ({exc})") from None
+    cells = [r[2] for r in rows if len(r) >= 3 and r[0] == "certificate_json"]
+    if len(cells) != 1:
+        raise GainFileError(f"{path}: a vfcert CSV gain set has one certificate_json row, found {len(cells)}")
+    return _same_text(path, text, _embedded(cells[0], path), _write_csv)
+
+
+# --- YAML (ROS 2 parameters) --------------------------------------------------------
+
+def _yaml_float(x):
+    """A float YAML 1.1 (PyYAML) reads back as the same float: always with a '.'."""
+    s = repr(float(x))
+    if "e" in s and "." not in s.split("e")[0]:
+        m, e = s.split("e")
+        s = f"{m}.0e{e}"
+    elif "." not in s and "e" not in s:
+        s += ".0"
+    return s
+
+
+def _write_yaml(content):
+    """A ROS 2 parameter file for every node (``/**``), matrices row-major."""
+    def arr(values):
+        return "[" + ", ".join(_yaml_float(v) for v in values) + "]"
+    lines = ["# vfcert certified gain set: K_c and K_e are 6x6, row-major; re-verify with",
+             "# `vfcert check` on this file (it embeds the certificate's JSON).",
+             "/**:", "  ros__parameters:", "    vfcert:"]
+    for name in ("K_c", "K_e"):
+        lines.append(f"      {name}: {arr(np.ravel(content[name]))}")
+    lines.append(f"      p_d: {arr(content['p_d'])}")
+    lines.append(f"      R_d: {arr(np.ravel(content['R_d']))}")
+    for kind, gamma in _gammas(content).items():
+        if gamma is not None:
+            lines.append(f"      gamma_{kind}: {_yaml_float(gamma)}")
+    lines.append(f"      alpha: {arr(_alpha(content))}")
+    lines.append(f"      structure: {json.dumps(content['structure'])}")
+    lines.append(f"      sha256: {json.dumps(content['sha256'])}")
+    lines.append(f"      certificate_json: {json.dumps(_certificate_json(content))}")
+    return "\n".join(lines) + "\n"
+
+
+def _read_yaml(data, path):
+    try:
+        import yaml
+    except ImportError:
+        raise MissingDependencyError("pyyaml", f"reading {path}") from None
+    text = _text(data, path, "YAML")
+    try:
+        for token in yaml.scan(text):
+            if isinstance(token, yaml.TagToken):
+                raise GainFileError(f"{path}: YAML tags are not read (line {token.start_mark.line + 1}); "
+                                    "a vfcert gain set has none")
+        tree = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise GainFileError(f"{path}: not valid YAML{where} ({getattr(exc, 'problem', None) or exc})") from None
+    try:
+        cert = tree["/**"]["ros__parameters"]["vfcert"]["certificate_json"]
+    except (KeyError, TypeError):
+        raise GainFileError(f"{path}: not a vfcert ROS 2 parameter file (no /**: ros__parameters: vfcert: "
+                            "certificate_json)") from None
+    if not isinstance(cert, str):
+        raise GainFileError(f"{path}: certificate_json must be a string")
+    return _same_text(path, text, _embedded(cert, path), _write_yaml)
+
+
+def _text(data, path, what):
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise GainFileError(f"{path}: not a text file (a {what} gain set is UTF-8 text)") from None
+
+
+# --- binary formats: NPZ and MAT -------------------------------------------------------
+
+def _arrays(content):
+    """The arrays a binary file carries beside the embedded JSON, as the writer makes them."""
+    gammas = _gammas(content)
+    return {"K_c": np.array(content["K_c"], dtype=float), "K_e": np.array(content["K_e"], dtype=float),
+            "p_d": np.array(content["p_d"], dtype=float), "R_d": np.array(content["R_d"], dtype=float),
+            "alpha": np.array(_alpha(content), dtype=float)}, gammas
+
+
+def _check_arrays(path, found, content, expected):
+    """Exactly the writer's arrays: no extra, none missing, each equal (NaN where the writer puts NaN)."""
+    extra, missing = sorted(set(found) - set(expected)), sorted(set(expected) - set(found))
+    if extra:
+        raise GainFileError(f"{path}: holds entries vfcert does not write ({', '.join(extra)}): the file "
+                            "was edited; re-export it")
+    if missing:
+        raise GainFileError(f"{path}: lacks {', '.join(missing)}")
+    for key, want in expected.items():
+        got = found[key]
+        if isinstance(want, str):
+            ok = str(np.ravel(got)[0]) == want if np.size(got) == 1 else False
+        else:
+            try:
+                g = np.asarray(got)
+                ok = g.dtype.kind == np.asarray(want).dtype.kind and np.array_equal(
+                    np.ravel(g), np.ravel(want), equal_nan=g.dtype.kind == "f")
+            except (TypeError, ValueError):
+                ok = False
+        if not ok:
+            raise GainFileError(f"{path}: {key} is not what the embedded certificate gives: the file was "
+                                "edited; re-export it")
+    return content
+
+
+def _write_npz(content):
+    arrays, gammas = _arrays(content)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays, gamma_kinds=np.array(list(gammas)),
+             gamma=np.array([np.nan if g is None else g for g in gammas.values()]),
+             certificate_json=np.array(_certificate_json(content)))
+    return buf.getvalue()
+
+
+def _read_npz(data, path):
+    import zipfile
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as z:
+            names = z.namelist()
+            if len(names) != len(set(names)):
+                raise GainFileError(f"{path}: duplicate members in the archive: the file was edited")
+            bad = z.testzip()
+            if bad is not None:
+                raise GainFileError(f"{path}: member {bad} is corrupted")
+        with np.load(io.BytesIO(data), allow_pickle=False) as z:
+            found = {k: z[k] for k in z.files}
+    except GainFileError:
+        raise
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError, KeyError, RuntimeError) as exc:
+        raise GainFileError(f"{path}: not a readable .npz file ({type(exc).__name__}: {exc})") from None
+    if "certificate_json" not in found:
+        raise GainFileError(f"{path}: not a vfcert gain set (no certificate_json array)")
+    content = _embedded(str(found["certificate_json"]), path)
+    try:
+        arrays, gammas = _arrays(content)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise GainFileError(f"{path}: the embedded certificate is malformed ({exc})") from None
+    expected = {**arrays, "gamma_kinds": np.array(list(gammas)),
+                "gamma": np.array([np.nan if g is None else g for g in gammas.values()], dtype=float),
+                "certificate_json": _certificate_json(content)}
+    return _check_arrays(path, found, content, expected)
+
+
+_MAT_META = ("__header__", "__version__", "__globals__")
+
+
+def _write_mat(content):
+    from scipy.io import savemat
+    arrays, gammas = _arrays(content)
+    fields = {**arrays, "sha256": content["sha256"], "certificate_json": _certificate_json(content)}
+    fields.update({f"gamma_{k}": g for k, g in gammas.items() if g is not None})
+    buf = io.BytesIO()
+    savemat(buf, fields, do_compression=True)
+    return buf.getvalue()
+
+
+def _read_mat(data, path):
+    from scipy.io import loadmat, whosmat
+    try:
+        names = [w[0] for w in whosmat(io.BytesIO(data))]
+        if len(names) != len(set(names)):
+            raise GainFileError(f"{path}: duplicate variables in the MAT file: the file was edited")
+        m = loadmat(io.BytesIO(data))
+    except GainFileError:
+        raise
+    except Exception as exc:  # scipy raises a zoo of types on a corrupted MAT file
+        raise GainFileError(f"{path}: not a readable .mat file ({type(exc).__name__}: "
+                            f"{' '.join(str(exc).split())[:120]})") from None
+    found = {k: v for k, v in m.items() if k not in _MAT_META}
+    if "certificate_json" not in found:
+        raise GainFileError(f"{path}: not a vfcert gain set (no certificate_json variable)")
+    content = _embedded(str(np.ravel(found["certificate_json"])[0]), path)
+    try:
+        arrays, gammas = _arrays(content)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise GainFileError(f"{path}: the embedded certificate is malformed ({exc})") from None
+    expected = {**arrays, "sha256": str(content.get("sha256")), "certificate_json": _certificate_json(content)}
+    expected.update({f"gamma_{k}": np.array(float(g)) for k, g in gammas.items() if g is not None})
+    return _check_arrays(path, found, content, expected)
+
+
+@dataclass(frozen=True)
+class GainFormat:
+    """One gain-set file format.
+
+    Attributes
+    ----------
+    description : str
+        How help texts name it.
+    write : callable
+        ``write(content) -> str | bytes``, pure.
+    read : callable
+        ``read(data, path) -> content``: the embedded content, after every value the file
+        carries was checked against it.
+    binary : bool
+    """
+
+    description: str
+    write: Callable
+    read: Callable
+    binary: bool = False
+
+
+GAIN_FORMATS = {
+    ".json": GainFormat("the certificate itself (JSON)", _write_json, _read_json),
+    ".yaml": GainFormat("ROS 2 parameters (YAML)", _write_yaml, _read_yaml),
+    ".yml": GainFormat("ROS 2 parameters (YAML)", _write_yaml, _read_yaml),
+    ".mat": GainFormat("MATLAB (scipy.io.savemat)", _write_mat, _read_mat, binary=True),
+    ".npz": GainFormat("NumPy arrays", _write_npz, _read_npz, binary=True),
+    ".csv": GainFormat("a rectangular table for spreadsheets", _write_csv, _read_csv),
+}
+EXTENSIONS = tuple(GAIN_FORMATS)
+
+
+def format_help():
+    """``.json (the certificate itself), .yaml (ROS 2 ...), ...`` for help texts, from the table."""
+    seen, parts = set(), []
+    for ext, f in GAIN_FORMATS.items():
+        if f.description in seen:
+            continue
+        seen.add(f.description)
+        parts.append(f"{ext} ({f.description})")
+    return ", ".join(parts)
