@@ -3,6 +3,7 @@
 Prints, measured in this run:
 * gamma_sampled per gain set (target <= 50 ms) and its ratio against the fast-sampling
   lower bound at N = 64 (the lifted system swept over frequency);
+* the bracket's width and time close to F_min (1.001 and 1.0001 F_min, d = 0 and 1);
 * the design at a frame rate against the continuous design (target <= 1.5x its time).
 
 Run: ``python bench/bench_sampled.py``
@@ -14,7 +15,7 @@ import numpy as np
 
 import vfcert
 from vfcert.certify import K
-from vfcert.certify.sampled import Camera, gamma_fast_sampling_lower, gamma_sampled
+from vfcert.certify.sampled import Camera, gamma_fast_sampling_lower, gamma_sampled, min_frame_rate
 
 
 def _best(f, repeat=3):
@@ -35,6 +36,15 @@ def main():
         t_f, lb = _best(lambda: gamma_fast_sampling_lower(Km, F, d, N=64), repeat=1)
         print(f"gamma_sampled {name}: [{g.lower:.8g}, {g.upper:.8g}] in {1e3 * t_s:.0f} ms "
               f"(target <= 50 ms); fast sampling N=64: {lb:.8g} in {1e3 * t_f:.0f} ms: {t_f / t_s:.2g}x")
+    for kc, ke in ((24, 2.4), (72, 24)):
+        Km = K(kc * np.eye(6), ke * np.eye(6), pd)
+        for d in (0, 1):
+            for rel in (1e-3, 1e-4):
+                F = min_frame_rate(Km, d) * (1 + rel)
+                t_s, g = _best(lambda: gamma_sampled(Km, F, d), repeat=1)
+                width = "none (no upper end)" if g.upper is None else f"{g.upper / g.lower - 1:.2g}"
+                print(f"near F_min {kc}/{ke} d={d} F = F_min (1 + {rel:g}): [{g.lower:.8g}, {g.upper if g.upper is None else f'{g.upper:.8g}'}] "
+                      f"width {width} in {1e3 * t_s:.0f} ms ({g.tests} storage tests)")
     limits = vfcert.Limits(kc_max=100, ke_max=100)
     vfcert.design(pd, "diagonal", limits)  # compile once
     t_c, _ = _best(lambda: vfcert.design(pd, "diagonal", limits))

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 
 from vfcert.cli import finite, positive
-from vfcert.errors import InvalidInputError
+from vfcert.errors import EXIT_STOPPED, InvalidInputError
 from .certificate import certify_gains, with_camera
 from .design import CERTIFICATES, STRUCTURES, design
 from .gainfile import GainSet, check_gainset_path, load_gainset
@@ -189,9 +189,19 @@ def _sweep_dataset(args):
         sys.stderr.write(summary.line() + "\n")
     out = {"dataset": args.out, "chunks": summary.chunks, "skipped": summary.skipped,
            "failed": summary.failed, "rows": summary.rows, "seconds": summary.seconds,
-           "workers": summary.workers}
+           "workers": summary.workers, "complete": ds.complete, "rows_in_dataset": ds.n_rows}
     emit(out, args.json, list(out.items()))
-    return 0
+    return incomplete_exit(ds, "sweep")
+
+
+def incomplete_exit(ds, what):
+    """0 for a complete dataset; else one line saying what is missing and how to resume, and 3."""
+    if ds.complete:
+        return 0
+    missing = ds.manifest["n_chunks"] - len(ds.manifest["chunks"])
+    sys.stderr.write(f"vfcert: {what} incomplete: {missing} of {ds.manifest['n_chunks']} chunks missing "
+                     f"({ds.manifest['n_items'] - ds.n_rows} rows); run the same command again to resume\n")
+    return EXIT_STOPPED
 
 
 def cmd_sweep(args):

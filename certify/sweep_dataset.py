@@ -54,8 +54,9 @@ def grid_point(spec, i):
     return np.array([_axis(ax["x"], ix), _axis(ax["y"], iy), _axis(ax["z"], iz)])
 
 
-def _flat(G):
-    return [float(v) for v in np.ravel(G)]
+def _matrix(G):
+    """A 6x6 gain as nested lists (Parquet ``list<list<double>>``: pandas sees 6x6, not 36)."""
+    return [[float(v) for v in r] for r in np.asarray(G)]
 
 
 def sweep_chunk(chunk):
@@ -75,7 +76,7 @@ def sweep_chunk(chunk):
             Kc, Ke, _, info = solve_theorem2(p, spec["structure"], limits)
             Kc, Ke = tidy_gains(Kc, Ke, spec["structure"], limits)
             cert = certify_gains(Kc, Ke, p, tight=False)
-            row.update({"K_c": _flat(cert.K_c), "K_e": _flat(cert.K_e), "gamma_theorem2": cert.gamma_theorem2,
+            row.update({"K_c": _matrix(cert.K_c), "K_e": _matrix(cert.K_e), "gamma_theorem2": cert.gamma_theorem2,
                         "margin_theorem2": cert.margin_theorem2, "gamma_linear": cert.gamma_linear,
                         "invariance": cert.invariance, "solver_status": info["status"],
                         "solver_tolerance": float(info["tolerance"])})  # no timings: rows are reproducible

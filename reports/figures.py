@@ -189,7 +189,10 @@ def fig_montecarlo(study):
             a.set_xscale("log")
         a.hist(g, bins=bins, color="tab:blue", alpha=0.8)
     a.set_xlabel("empirical gain √(∫|e|²/∫|V_wo|²)"), a.set_ylabel("runs"), a.grid(alpha=0.3)
-    a.set_title(f"{mc['summary']['runs']} runs of {mc['name']}", fontsize="small")
+    title = f"{mc['summary']['runs']} runs of {mc['name']}"
+    if mc.get("complete") is False:
+        title = f"INCOMPLETE: {mc['summary']['runs']} of {mc.get('runs_planned')} runs of {mc['name']}"
+    a.set_title(title, fontsize="small", color="tab:red" if mc.get("complete") is False else None)
     used = np.array([np.nan if x is None else x for x in mc["max_budget_used"]])
     tw = np.array(mc["twist_size"], dtype=float)
     held = used <= 1

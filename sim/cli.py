@@ -3,7 +3,7 @@
 import argparse
 
 from vfcert.certify.certificate import certify_gains
-from vfcert.certify.cli import emit, parse_gain_spec, whole_frames
+from vfcert.certify.cli import emit, incomplete_exit, parse_gain_spec, whole_frames
 from vfcert.certify.gainfile import load_gainset
 from vfcert.certify.model import K
 from vfcert.cli import finite, positive
@@ -77,7 +77,7 @@ def cmd_montecarlo(args):
     if not args.quiet:
         sys.stderr.write(summary.line() + "\n")
     result = summarise_montecarlo(ds)
-    atomic_write(os.path.join(args.out, "summary.json"), json.dumps(result, indent=1, allow_nan=False) + "\n")
+    atomic_write(os.path.join(args.out, "_summary.json"), json.dumps(result, indent=1, allow_nan=False) + "\n")
     g, st = result["empirical_gain"], result["stopped"]
     rows = [("runs", result["runs"]), ("stopped", f"{st['count']} ({st['reasons']})")]
     if g:
@@ -90,8 +90,10 @@ def cmd_montecarlo(args):
             rows.append((f"(52) held, {kind}", f"{h['count']}/{h['of']} ({100 * h['share']:.1f} %, 95 % CI "
                                                f"{100 * h['ci95'][0]:.1f}-{100 * h['ci95'][1]:.1f} %)"))
     rows.append(("dataset", args.out))
-    emit(json_safe(result), args.json, rows)
-    return 0
+    if not ds.complete:
+        rows.append(("WARNING", f"incomplete: {ds.n_rows} of {ds.manifest['n_items']} runs"))
+    emit(json_safe({**result, "complete": ds.complete}), args.json, rows)
+    return incomplete_exit(ds, "montecarlo")
 
 
 def add_subcommands(sub):

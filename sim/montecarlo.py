@@ -87,7 +87,7 @@ def _run(spec, i, cert):
                      noise_px=spec["noise_px"] if spec["frame_rate"] else 0.0, seed=int(rng.integers(2 ** 31)))
     run = simulate(cert.K_c, cert.K_e, p_d, sc, cfg, init=init)
     s = run.summary
-    row = {"run": i, "status": run.status, "stop_reason": None if run.ok else re.sub(r" at t = .*", "", run.status),
+    row = {"row": i, "run": i, "status": run.status, "stop_reason": None if run.ok else re.sub(r" at t = .*", "", run.status),
            "empirical_gain": s["empirical_gain"], "settling_time": s["settling_time"],
            "final_error": s["final_error"], "twist_size": float(np.linalg.norm(twist)),
            "focal_error": lam_model / 800.0 - 1.0}

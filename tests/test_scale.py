@@ -1,6 +1,8 @@
 """Scale-out: sweeps and Monte-Carlo studies as resumable datasets, in process and on Dask."""
 
 import json
+import os
+import shutil
 import socket
 import subprocess
 import sys
@@ -40,7 +42,7 @@ def test_sweep_dataset_rows_are_certified_gain_sets_and_match_the_csv(tmp_path, 
     assert json.loads(capsys.readouterr().out)["verified"] is True
     assert main(["export", str(tmp_path / "d"), "--row", "7", "--out", str(tmp_path / "r7.json")]) == 0
     g = vfcert.GainSet.load(tmp_path / "r7.json")
-    assert np.array_equal(g.certificate.K_c.ravel(), np.array(rows[7]["K_c"]))
+    assert np.array_equal(g.certificate.K_c, np.array(rows[7]["K_c"]))  # stored 6x6
 
 
 def test_chunk_size_does_not_change_the_rows(tmp_path):
@@ -53,13 +55,13 @@ def test_resume_skips_finished_chunks_and_redoes_a_corrupted_one(tmp_path):
     folder = str(tmp_path / "d")
     run_sweep(folder, SPEC, chunk_size=5, workers=1, progress=False)
     reference = _rows(folder)
-    m = json.loads((tmp_path / "d" / "manifest.json").read_text())
+    m = json.loads((tmp_path / "d" / "_manifest.json").read_text())
     # a kill: chunk 0's file was finished after the manifest's last write (adopted), chunk 1's
     # file is corrupted (redone), chunk 2 was in flight (no file: redone)
     del m["chunks"]["0"]
     (tmp_path / "d" / m["chunks"]["1"]["file"]).write_bytes(b"garbage")
     (tmp_path / "d" / m["chunks"].pop("2")["file"]).unlink()
-    (tmp_path / "d" / "manifest.json").write_text(json.dumps(m))
+    (tmp_path / "d" / "_manifest.json").write_text(json.dumps(m))
     ds, summary = run_sweep(folder, SPEC, chunk_size=5, workers=1, progress=False)
     assert summary.skipped == 1 and summary.rows == 7  # chunks 1 and 2 redone, chunk 0 kept
     assert _rows(folder) == reference
@@ -152,5 +154,117 @@ def test_montecarlo_summary_and_the_certificate_in_the_ideal_case(tmp_path, caps
     assert out["runs"] == 8 and out["l2_held_theorem2"]["count"] == 8
     lo, hi = out["l2_held_theorem2"]["ci95"]
     assert 0 < lo < 1 == pytest.approx(hi)
-    assert json.loads((tmp_path / "mc" / "summary.json").read_text())["runs"] == 8
+    assert json.loads((tmp_path / "mc" / "_summary.json").read_text())["runs"] == 8
     assert main(["montecarlo", "--gains", str(tmp_path / "g.json"), "--runs", "0", "--out", str(tmp_path / "m0")]) == 2
+
+
+def _sweep_argv(out, kc_max=24):
+    return ["sweep", "--x", "-0.3", "0.3", "4", "--z", "0.6", "1.5", "5", "--ke-max", "2.4", "--workers", "1",
+            "--chunk-size", "4", "--quiet", "--kc-max", str(kc_max), "--out", str(out)]
+
+
+def test_resume_never_adopts_a_foreign_or_damaged_chunk(tmp_path, capsys):
+    # the reproducer: a chunk file the manifest does not list yet, taken from another spec, another
+    # index, with a flipped bit, or empty: each is set aside and the chunk is done again
+    A, B = tmp_path / "A", tmp_path / "B"
+    assert main(_sweep_argv(A)) == 0 and main(_sweep_argv(B, kc_max=30)) == 0
+    reference = _rows(A)
+    damages = {
+        "another spec": lambda: shutil.copy(B / "chunk-000003.parquet", A / "chunk-000003.parquet"),
+        "another index": lambda: shutil.copy(A / "chunk-000001.parquet", A / "chunk-000003.parquet"),
+        "a flipped bit": lambda: _flip(A / "chunk-000003.parquet"),
+        "empty": lambda: (A / "chunk-000003.parquet").write_bytes(b""),
+    }
+    for what, damage in damages.items():
+        m = json.loads((A / "_manifest.json").read_text())
+        del m["chunks"]["3"]
+        (A / "_manifest.json").write_text(json.dumps(m))
+        damage()
+        assert main(_sweep_argv(A)) == 0, what
+        assert _rows(A) == reference, what
+        assert main(["check", str(A), "--row", "13"]) == 0, what
+    capsys.readouterr()
+
+
+def _flip(path):
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0x10
+    path.write_bytes(bytes(data))
+
+
+@pytest.mark.parametrize("edit", [
+    lambda m: m["chunks"].__setitem__("40", dict(m["chunks"]["0"])),        # a key out of range
+    lambda m: m.__setitem__("chunks", []),
+    lambda m: m["chunks"]["0"].__setitem__("rows", "many"),
+    lambda m: m.__setitem__("n_chunks", 99),
+    lambda m: m.pop("spec"),
+    lambda m: m["chunks"]["0"].__setitem__("file", "../../etc/passwd"),
+])
+def test_malformed_manifests_are_refused_in_one_line(tmp_path, capsys, edit):
+    A = tmp_path / "A"
+    assert main(_sweep_argv(A)) == 0
+    m = json.loads((A / "_manifest.json").read_text())
+    edit(m)
+    (A / "_manifest.json").write_text(json.dumps(m))
+    capsys.readouterr()
+    assert main(_sweep_argv(A)) == 2
+    assert main(["check", str(A), "--row", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 2 and "Traceback" not in err
+
+
+def test_one_writer_at_a_time(tmp_path, capsys):
+    import fcntl
+    A = tmp_path / "A"
+    A.mkdir()
+    fd = os.open(A / ".vfcert.lock", os.O_RDWR | os.O_CREAT)
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    os.write(fd, b"12345")
+    try:
+        assert main(_sweep_argv(A)) == 2
+        assert "another vfcert run is writing this dataset (pid 12345)" in capsys.readouterr().err
+        assert os.listdir(A) == [".vfcert.lock"]  # nothing written
+    finally:
+        os.close(fd)
+    assert main(_sweep_argv(A)) == 0
+
+
+def test_concurrent_sweeps_into_one_folder(tmp_path):
+    # two processes started at the same moment: at most one succeeds, and the folder is consistent
+    A = tmp_path / "A"
+    procs = [subprocess.Popen([sys.executable, "-m", "vfcert", *_sweep_argv(A, kc_max=kc)], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for kc in (24, 30)]
+    codes = [p.wait(timeout=300) for p in procs]
+    assert sorted(codes) == [0, 2], codes  # the other is refused: locked, or a different spec
+    ds = Dataset.open(A)
+    assert ds.complete and len(_rows(A)) == 20
+    spec_kc = ds.manifest["spec"]["limits"]["kc_max"]
+    assert all(r["K_c"][0][0] <= spec_kc * (1 + 1e-9) for r in _rows(A) if r["K_c"])
+
+
+def test_pandas_and_pyarrow_read_the_folder_as_it_is(tmp_path):
+    pd = pytest.importorskip("pandas")
+    import pyarrow.dataset
+    A = tmp_path / "A"
+    assert main(_sweep_argv(A)) == 0
+    df = pd.read_parquet(A)
+    assert len(df) == 20 and sorted(df["row"]) == list(range(20))
+    assert np.array(df["K_c"].iloc[0].tolist()).shape == (6, 6)
+    assert pyarrow.dataset.dataset(A).count_rows() == 20
+
+
+def test_a_run_with_missing_rows_exits_3_and_says_how_to_resume(tmp_path, capsys, monkeypatch):
+    import vfcert.certify.sweep_dataset as sd
+    real = sd.sweep_chunk
+
+    def flaky(chunk):
+        if chunk["index"] == 2:
+            from vfcert.errors import SolverError
+            raise SolverError("the chunk failed for good")
+        return real(chunk)
+    monkeypatch.setattr(sd, "sweep_chunk", flaky)
+    A = tmp_path / "A"
+    assert main(_sweep_argv(A)) == 3
+    assert "run the same command again to resume" in capsys.readouterr().err
+    monkeypatch.setattr(sd, "sweep_chunk", real)
+    assert main(_sweep_argv(A)) == 0 and Dataset.open(A).complete

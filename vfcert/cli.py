@@ -6,6 +6,7 @@ stderr), 3 a simulation that stopped (the diagnosis in the output), 1 a bug
 """
 
 import argparse
+import logging
 import math
 import os
 import sys
@@ -70,10 +71,28 @@ def build_parser():
     return parser
 
 
+class _LowerLevel(logging.Formatter):
+    def format(self, record):
+        return f"vfcert: {record.levelname.lower()}: {' '.join(record.getMessage().split())}"
+
+
+def _install_log_handler(debug):
+    """The library logs to the 'vfcert' logger; the command line shows it on stderr, one line a message."""
+    logger = logging.getLogger("vfcert")
+    if not any(getattr(h, "_vfcert_cli", False) for h in logger.handlers):
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(_LowerLevel())
+        handler._vfcert_cli = True
+        logger.addHandler(handler)
+        logger.propagate = False
+    logger.setLevel(logging.DEBUG if debug else logging.INFO)
+
+
 def main(argv=None):
     """Run the command line; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    _install_log_handler(args.debug)
     try:
         code = args.func(args) or 0
         sys.stdout.flush()  # a reader that went away shows here, not at interpreter exit

@@ -1,14 +1,25 @@
-"""Datasets of chunked results: one Parquet file a chunk and a manifest, resumable.
+"""Datasets of chunked results: one Parquet file a chunk and a manifest, resumable and checked.
 
-A dataset folder holds ``manifest.json`` (schema ``vfcert.dataset/1``: the kind of
-study, its spec, the spec's SHA-256, the chunk size and, per finished chunk, its file,
-row count and SHA-256) and ``chunk-NNNNNN.parquet`` files.  Each chunk is written to a
-temporary file and renamed, then recorded in the manifest (itself written
-atomically, at most every two seconds and at the end); a chunk file finished after
-the manifest's last write is adopted on resume, so a killed run loses at most the
-chunks in flight.  Re-opening with the
-same spec resumes: chunks whose file is missing or whose checksum fails are done
-again; a different spec is refused, naming the fields that differ.
+A dataset folder holds ``_manifest.json`` (schema ``vfcert.dataset/2``, checked
+against ``vfcert/schemas/dataset.schema.json``: the kind of study, its spec, the
+spec's SHA-256, the chunk size and, per finished chunk, its file, row count, the
+file's SHA-256 and the SHA-256 of its values) and ``chunk-NNNNNN.parquet`` files.
+Names that start with ``_`` or ``.`` (the manifest, the lock, files being written)
+are the ones pyarrow skips, so ``pandas.read_parquet(DIR)`` and
+``pyarrow.dataset.dataset(DIR)`` read the rows as they are.
+
+* Each chunk is written to a hidden temporary file and renamed; its Parquet metadata
+  records the spec's hash, the chunk's index and the hash of its values.  The
+  manifest is written atomically, at most every two seconds and at the end.
+* On resume a chunk file the manifest does not list yet (a kill in between) is
+  adopted only after its content is checked against the spec: the spec's hash and
+  index in its metadata, the rows it must hold (exactly ``start..stop-1``), the
+  values' hash recomputed from the table.  Anything else is set aside
+  (``.rejected-...``) and the chunk is done again.  Listed chunks whose file is
+  missing or fails its checksum are done again too.
+* One writer at a time: an advisory lock (``fcntl.flock`` on ``.vfcert.lock``) is
+  held for the whole run; a second run into the same folder is refused in one line.
+* A different spec is refused, naming the fields that differ.
 """
 
 import hashlib
@@ -16,17 +27,36 @@ import json
 import os
 
 from vfcert.errors import InvalidInputError, MissingDependencyError
-from vfcert.io import atomic_write
+from vfcert.io import atomic_write, read_bounded, strict_json_loads, validate_schema
 
-__all__ = ["SCHEMA", "Dataset", "spec_hash", "fill"]
+__all__ = ["SCHEMA", "MANIFEST", "Dataset", "DatasetLockedError", "spec_hash", "values_hash", "fill"]
 
-SCHEMA = "vfcert.dataset/1"
-MANIFEST = "manifest.json"
+SCHEMA = "vfcert.dataset/2"
+MANIFEST = "_manifest.json"
+_OLD_MANIFEST = "manifest.json"
+_LOCK = ".vfcert.lock"
+
+
+class DatasetLockedError(InvalidInputError):
+    """Another vfcert run holds the dataset folder."""
 
 
 def spec_hash(spec):
     """SHA-256 of the canonical JSON of a spec."""
     return hashlib.sha256(json.dumps(spec, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def values_hash(rows):
+    """SHA-256 of a chunk's rows as canonical JSON (floats by repr, NaN as null)."""
+    def clean(v):
+        if isinstance(v, float) and v != v:
+            return None
+        if isinstance(v, list):
+            return [clean(x) for x in v]
+        return v
+    text = json.dumps([{k: clean(v) for k, v in r.items()} for r in rows], sort_keys=True,
+                      separators=(",", ":"), allow_nan=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def _file_sha256(path):
@@ -42,7 +72,7 @@ def _pyarrow():
         import pyarrow
         import pyarrow.parquet
     except ImportError:
-        raise MissingDependencyError("pyarrow", "datasets of chunked results") from None
+        raise MissingDependencyError("pyarrow", "datasets of chunked results", extra="scale") from None
     return pyarrow
 
 
@@ -57,6 +87,10 @@ def _diff(a, b, prefix=""):
     return out
 
 
+def _chunk_name(index):
+    return f"chunk-{index:06d}.parquet"
+
+
 class Dataset:
     """A dataset folder: open or create it for a spec, record chunks, read rows.
 
@@ -68,10 +102,13 @@ class Dataset:
     def __init__(self, folder):
         self.folder = os.fspath(folder)
         self.manifest = None
+        self._lock_fd = None
 
     @property
     def _manifest_path(self):
         return os.path.join(self.folder, MANIFEST)
+
+    # --- reading ------------------------------------------------------------------
 
     @classmethod
     def open(cls, folder):
@@ -79,50 +116,142 @@ class Dataset:
         ds = cls(folder)
         if not os.path.isdir(ds.folder):
             raise InvalidInputError(f"{ds.folder}: no such dataset folder")
+        if not os.path.exists(ds._manifest_path):
+            if os.path.exists(os.path.join(ds.folder, _OLD_MANIFEST)):
+                raise InvalidInputError(f"{ds.folder}: written by an older vfcert (schema vfcert.dataset/1); "
+                                        "run the study again into a new folder")
+            raise InvalidInputError(f"{ds.folder} is not a vfcert dataset (no {MANIFEST})")
         try:
-            with open(ds._manifest_path, encoding="utf-8") as fh:
-                m = json.load(fh)
-        except FileNotFoundError:
-            raise InvalidInputError(f"{ds.folder} is not a vfcert dataset (no {MANIFEST})") from None
-        except (OSError, ValueError) as exc:
+            m = strict_json_loads(read_bounded(ds._manifest_path, "dataset manifest"))
+        except (ValueError, RecursionError) as exc:
             raise InvalidInputError(f"{ds._manifest_path}: unreadable manifest ({exc})") from None
-        if not isinstance(m, dict) or m.get("schema") != SCHEMA or not isinstance(m.get("chunks"), dict) \
-                or not isinstance(m.get("spec"), dict) or not isinstance(m.get("chunk_size"), int):
-            raise InvalidInputError(f"{ds.folder} is not a vfcert dataset (manifest schema {SCHEMA})")
-        if spec_hash(m["spec"]) != m.get("spec_hash"):
+        validate_schema(m, "dataset", ds._manifest_path)
+        if spec_hash(m["spec"]) != m["spec_hash"]:
             raise InvalidInputError(f"{ds._manifest_path}: the spec does not match its hash (edited)")
+        if m["n_chunks"] != -(-m["n_items"] // m["chunk_size"]):
+            raise InvalidInputError(f"{ds._manifest_path}: n_chunks does not match n_items / chunk_size (edited)")
+        for key, rec in m["chunks"].items():
+            k = int(key)
+            if k >= m["n_chunks"] or rec["file"] != _chunk_name(k) or rec["rows"] != ds._expected_rows(m, k):
+                raise InvalidInputError(f"{ds._manifest_path}: chunk {key} is not a chunk of this dataset "
+                                        f"(index, file or row count); the manifest was edited")
         ds.manifest = m
         return ds
 
+    @staticmethod
+    def _expected_rows(m, index):
+        start = index * m["chunk_size"]
+        return max(0, min(m["n_items"], start + m["chunk_size"]) - start)
+
+    def done_chunks(self):
+        return {int(k) for k in self.manifest["chunks"]}
+
+    @property
+    def complete(self):
+        """Every chunk is done."""
+        return len(self.manifest["chunks"]) == self.manifest["n_chunks"]
+
+    @property
+    def n_rows(self):
+        return sum(rec["rows"] for rec in self.manifest["chunks"].values())
+
+    def rows_in(self, index):
+        """The rows of one chunk as a list of dicts (checksum verified)."""
+        import pyarrow.parquet as pq
+        rec = self.manifest["chunks"].get(str(index))
+        if rec is None:
+            raise InvalidInputError(f"{self.folder}: chunk {index} is not done (re-run the command to finish it)")
+        path = os.path.join(self.folder, rec["file"])
+        if not os.path.isfile(path) or _file_sha256(path) != rec["sha256"]:
+            raise InvalidInputError(f"{path}: missing or corrupted (checksum); re-run the command to redo it")
+        return pq.read_table(path).to_pylist()
+
+    def row(self, i):
+        """Row ``i`` (0-based, in the order of the spec's enumeration)."""
+        total = self.manifest["n_items"]
+        if isinstance(i, bool) or not isinstance(i, int) or i < 0 or i >= total:
+            raise InvalidInputError(f"--row must be a whole number from 0 to {total - 1}, got {i!r}")
+        cs = self.manifest["chunk_size"]
+        for r in self.rows_in(i // cs):
+            if r.get("row") == i:
+                return r
+        raise InvalidInputError(f"{self.folder}: row {i} is not in the dataset")
+
+    def all_rows(self):
+        """Every row, chunk by chunk (a generator: memory stays bounded)."""
+        for index in sorted(self.done_chunks()):
+            yield from self.rows_in(index)
+
+    # --- writing ------------------------------------------------------------------
+
+    def _lock(self):
+        """Hold the folder's advisory lock for this process, or refuse in one line."""
+        import fcntl
+        path = os.path.join(self.folder, _LOCK)
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 64).decode(errors="replace").strip()
+            os.close(fd)
+            raise DatasetLockedError(f"{self.folder}: another vfcert run is writing this dataset"
+                                     + (f" (pid {holder})" if holder else "")
+                                     + "; wait for it to finish, or use another --out") from None
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode())
+        self._lock_fd = fd
+
+    def close(self):
+        """Write the manifest if needed and release the lock."""
+        self.flush()
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)  # closing the descriptor releases the flock
+            self._lock_fd = None
+
     @classmethod
-    def create_or_resume(cls, folder, kind, spec, chunk_size, n_chunks):
-        """Open ``folder`` for this spec: new, or resumed when the spec matches.
+    def create_or_resume(cls, folder, kind, spec, chunk_size, n_items):
+        """Open ``folder`` for this spec, locked: new, or resumed when the spec matches.
 
         Returns the dataset; ``done_chunks()`` tells which chunks are already there.
+        Call :meth:`close` when done (``fill`` does).
         """
         _pyarrow()
         ds = cls(folder)
         if os.path.exists(ds.folder) and not os.path.isdir(ds.folder):
             raise InvalidInputError(f"{ds.folder} exists and is not a folder")
         spec = json.loads(json.dumps(spec))
-        if os.path.isdir(ds.folder) and os.listdir(ds.folder):
-            old = cls.open(ds.folder)
-            m = old.manifest
-            if m.get("kind") != kind or m["spec"] != spec or m["chunk_size"] != chunk_size:
-                fields = _diff({"kind": m.get("kind"), "chunk_size": m["chunk_size"], **m["spec"]},
-                               {"kind": kind, "chunk_size": chunk_size, **spec})
-                raise InvalidInputError(f"{ds.folder} holds a different {m.get('kind')} (fields that differ: "
-                                        f"{', '.join(fields)}); use another --out, or the same arguments to resume")
-            ds.manifest = m
-            adopted = ds._adopt_orphans()
-            if not ds._drop_corrupted() and adopted:
-                ds._save_manifest()
-            return ds
+        n_chunks = -(-n_items // chunk_size)
+        fresh = not os.path.isdir(ds.folder) or not os.listdir(ds.folder)
         os.makedirs(ds.folder, exist_ok=True)
-        ds.manifest = {"schema": SCHEMA, "kind": kind, "spec": spec, "spec_hash": spec_hash(spec),
-                       "chunk_size": int(chunk_size), "n_chunks": int(n_chunks), "chunks": {}, "errors": {}}
-        ds._save_manifest()
-        return ds
+        ds._lock()
+        try:
+            entries = [e for e in os.listdir(ds.folder) if e != _LOCK]
+            if entries:
+                if not os.path.exists(ds._manifest_path) and not fresh and not any(
+                        e.startswith("chunk-") for e in entries):
+                    raise InvalidInputError(f"{ds.folder} is not empty and not a vfcert dataset; "
+                                            "give a new or empty folder")
+                old = cls.open(ds.folder)
+                m = old.manifest
+                if m["kind"] != kind or m["spec"] != spec or m["chunk_size"] != chunk_size:
+                    fields = _diff({"kind": m["kind"], "chunk_size": m["chunk_size"], **m["spec"]},
+                                   {"kind": kind, "chunk_size": chunk_size, **spec})
+                    raise InvalidInputError(f"{ds.folder} holds a different {m['kind']} (fields that differ: "
+                                            f"{', '.join(fields)}); use another --out, or the same arguments "
+                                            "to resume")
+                ds.manifest = m
+                changed = ds._drop_corrupted()
+                if ds._adopt_orphans() or changed:
+                    ds._save_manifest()
+                return ds
+            ds.manifest = {"schema": SCHEMA, "kind": kind, "spec": spec, "spec_hash": spec_hash(spec),
+                           "chunk_size": int(chunk_size), "n_chunks": int(n_chunks), "n_items": int(n_items),
+                           "chunks": {}, "errors": {}}
+            ds._save_manifest()
+            return ds
+        except BaseException:
+            ds.close()
+            raise
 
     def _save_manifest(self, force=True):
         """Write the manifest atomically; ``force=False`` writes at most every 2 s (chunk by chunk
@@ -140,23 +269,52 @@ class Dataset:
         if getattr(self, "_dirty", False):
             self._save_manifest()
 
-    def _adopt_orphans(self):
-        """Chunk files finished after the manifest's last write (a kill in between) are adopted:
-        a chunk file only gets its final name once it is complete."""
+    def _check_chunk(self, index, path):
+        """The values' hash when the file is chunk ``index`` of this spec, else the reason it is not."""
         import pyarrow.parquet as pq
+        try:
+            pf = pq.ParquetFile(path)
+            meta = {k.decode(): v.decode() for k, v in (pf.schema_arrow.metadata or {}).items()}
+            rows = pf.read().to_pylist()
+        except Exception as exc:  # a truncated or bit-flipped Parquet file fails in many ways
+            return None, f"unreadable ({type(exc).__name__})"
+        m = self.manifest
+        if meta.get("vfcert.spec_hash") != m["spec_hash"]:
+            return None, "written for another spec"
+        if meta.get("vfcert.chunk") != str(index):
+            return None, f"written as chunk {meta.get('vfcert.chunk')}"
+        start = index * m["chunk_size"]
+        want = list(range(start, start + self._expected_rows(m, index)))
+        if [r.get("row") for r in rows] != want:
+            return None, f"holds rows other than {want[0] if want else 0}..{want[-1] if want else -1}"
+        digest = values_hash(rows)
+        if meta.get("vfcert.values_sha256") != digest:
+            return None, "its values do not match their hash"
+        return digest, None
+
+    def _adopt_orphans(self):
+        """Chunk files finished after the manifest's last write (a kill in between) are adopted
+        after their content was checked; anything else is set aside and the chunk redone."""
         known = {rec["file"] for rec in self.manifest["chunks"].values()}
         adopted = 0
-        for name in os.listdir(self.folder):
-            if name.startswith("chunk-") and name.endswith(".parquet") and name not in known:
-                try:
-                    index = int(name[6:-8])
-                    rows = pq.ParquetFile(os.path.join(self.folder, name)).metadata.num_rows
-                except (ValueError, OSError):
-                    continue
-                if 0 <= index < self.manifest["n_chunks"]:
-                    self.manifest["chunks"][str(index)] = {"file": name, "rows": rows,
-                                                           "sha256": _file_sha256(os.path.join(self.folder, name))}
-                    adopted += 1
+        for name in sorted(os.listdir(self.folder)):
+            if not (name.startswith("chunk-") and name.endswith(".parquet")) or name in known:
+                continue
+            path = os.path.join(self.folder, name)
+            try:
+                index = int(name[6:-8])
+            except ValueError:
+                index = -1
+            digest, why = (None, "not a chunk of this dataset") if not 0 <= index < self.manifest["n_chunks"] \
+                else self._check_chunk(index, path)
+            if digest is None:
+                os.replace(path, os.path.join(self.folder, f".rejected-{name}"))
+                import logging
+                logging.getLogger("vfcert").warning("%s: not adopted (%s); the chunk is done again", path, why)
+                continue
+            self.manifest["chunks"][str(index)] = {"file": name, "rows": self._expected_rows(self.manifest, index),
+                                                   "sha256": _file_sha256(path), "values_sha256": digest}
+            adopted += 1
         return adopted
 
     def _drop_corrupted(self):
@@ -168,24 +326,26 @@ class Dataset:
                 bad.append(key)
         for key in bad:
             del self.manifest["chunks"][key]
-        if bad:
-            self._save_manifest()
         return bad
-
-    def done_chunks(self):
-        return {int(k) for k in self.manifest["chunks"]}
 
     def write_chunk(self, index, rows):
         """Write one chunk's rows (a list of flat dicts) and record it in the manifest."""
         pa = _pyarrow()
         import pyarrow.parquet as pq
-        name = f"chunk-{index:06d}.parquet"
+        want = self._expected_rows(self.manifest, index)
+        if len(rows) != want:
+            raise InvalidInputError(f"chunk {index}: {len(rows)} rows, expected {want}")
+        name = _chunk_name(index)
         path = os.path.join(self.folder, name)
-        tmp = path + ".tmp"
+        tmp = os.path.join(self.folder, f".{name}.tmp")  # hidden: readers of the folder skip it
         table = pa.Table.from_pylist(rows)
+        digest = values_hash(table.to_pylist())  # as a reader will see the values
+        table = table.replace_schema_metadata({"vfcert.spec_hash": self.manifest["spec_hash"],
+                                               "vfcert.chunk": str(index), "vfcert.values_sha256": digest})
         pq.write_table(table, tmp)
         os.replace(tmp, path)
-        self.manifest["chunks"][str(index)] = {"file": name, "rows": len(rows), "sha256": _file_sha256(path)}
+        self.manifest["chunks"][str(index)] = {"file": name, "rows": len(rows), "sha256": _file_sha256(path),
+                                               "values_sha256": digest}
         self.manifest["errors"].pop(str(index), None)
         self._save_manifest(force=False)
 
@@ -193,45 +353,19 @@ class Dataset:
         self.manifest["errors"][str(index)] = message
         self._save_manifest()
 
-    def rows_in(self, index):
-        """The rows of one chunk as a list of dicts (checksum verified)."""
-        import pyarrow.parquet as pq
-        rec = self.manifest["chunks"].get(str(index))
-        if rec is None:
-            raise InvalidInputError(f"{self.folder}: chunk {index} is not done (re-run the command to finish it)")
-        path = os.path.join(self.folder, rec["file"])
-        if not os.path.isfile(path) or _file_sha256(path) != rec["sha256"]:
-            raise InvalidInputError(f"{path}: missing or corrupted (checksum); re-run the command to redo it")
-        return pq.read_table(path).to_pylist()
-
-    def row(self, i):
-        """Row ``i`` (0-based, in the order of the spec's enumeration)."""
-        total = self.manifest["n_chunks"] * self.manifest["chunk_size"]
-        if isinstance(i, bool) or not isinstance(i, int) or i < 0 or i >= total:
-            raise InvalidInputError(f"--row must be a whole number from 0 to the number of rows - 1, got {i!r}")
-        cs = self.manifest["chunk_size"]
-        for r in self.rows_in(i // cs):
-            if r.get("row") == i:
-                return r
-        raise InvalidInputError(f"{self.folder}: row {i} is not in the dataset")
-
-    def all_rows(self):
-        """Every row, chunk by chunk (a generator: memory stays bounded)."""
-        for index in sorted(self.done_chunks()):
-            yield from self.rows_in(index)
-
 
 def fill(folder, kind, spec, n_items, chunk_size, task, workers=None, scheduler=None, progress=True):
     """Create or resume the dataset of ``n_items`` rows and run ``task`` on the chunks still to do.
 
     Each chunk is ``{"index", "spec", "start", "stop"}``; ``task`` (a module-level function
-    of :mod:`vfcert.execute`'s kind) returns its rows.  Returns ``(dataset, summary)``.
+    of :mod:`vfcert.execute`'s kind) returns its rows.  Returns ``(dataset, summary)``;
+    ``dataset.complete`` says whether every chunk is done.
     """
     from vfcert.execute import run_chunks
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
         raise InvalidInputError(f"--chunk-size must be a whole number >= 1, got {chunk_size!r}")
     n_chunks = -(-n_items // chunk_size)
-    ds = Dataset.create_or_resume(folder, kind, spec, chunk_size, n_chunks)
+    ds = Dataset.create_or_resume(folder, kind, spec, chunk_size, n_items)
     done = ds.done_chunks()
 
     def chunks():  # a generator: the client never holds the whole list
@@ -245,5 +379,5 @@ def fill(folder, kind, spec, n_items, chunk_size, task, workers=None, scheduler=
                              scheduler=scheduler, progress=progress, skipped=len(done), desc=kind,
                              total=n_chunks - len(done))
     finally:
-        ds.flush()
+        ds.close()
     return ds, summary
