@@ -1,15 +1,14 @@
 """The ``gamma``, ``design``, ``check`` and ``sweep`` subcommands (thin over the library)."""
 
 import argparse
-import json
-import math
 import os
 import sys
 
 import numpy as np
 
-from vfcert.cli import finite, positive
-from vfcert.errors import EXIT_STOPPED, InvalidInputError
+from vfcert.cliutil import (add_camera_options, add_workers_options, emit, finite, incomplete_exit,
+                            parse_gain_spec, positive)
+from vfcert.errors import InvalidInputError
 from .certificate import certify_gains, with_camera
 from .design import CERTIFICATES, STRUCTURES, design
 from .gainfile import GainSet, check_gainset_path, load_gainset
@@ -18,40 +17,7 @@ from .model import K
 from .sampled import Camera, camera_verdict
 from .sweep import MAX_POINTS, check_grid_size, grid_axis, sweep
 
-__all__ = ["add_subcommands", "parse_gain_spec", "format_table", "emit", "whole_frames"]
-
-def parse_gain_spec(spec, name):
-    """``"24"`` -> 24 I6; ``"1,2,3,4,5,6"`` -> diag(1..6)."""
-    try:
-        values = [float(v) for v in str(spec).split(",")]
-    except ValueError:
-        raise InvalidInputError(f"{name} must be one number or six comma-separated numbers, got {spec!r}") from None
-    if len(values) == 1:
-        values = values * 6
-    if len(values) != 6:
-        raise InvalidInputError(f"{name} must be one number or six comma-separated numbers, got {len(values)}")
-    if not all(math.isfinite(v) for v in values):
-        raise InvalidInputError(f"{name} must be finite, got {spec!r}")
-    return np.diag(values)
-
-
-def format_table(rows, headers=("quantity", "value")):
-    """Plain aligned text table."""
-    rows = [[str(c) for c in r] for r in rows]
-    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(headers)]
-    line = "  ".join(h.ljust(w) for h, w in zip(headers, widths))
-    out = [line, "  ".join("-" * w for w in widths)]
-    out += ["  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in rows]
-    return "\n".join(line.rstrip() for line in out)
-
-
-def emit(obj, as_json, table_rows):
-    """Print ``obj`` as strict JSON, or ``table_rows`` as a table."""
-    if as_json:
-        print(json.dumps(obj, indent=2, sort_keys=True, allow_nan=False))
-    else:
-        print(format_table(table_rows))
-
+__all__ = ["add_subcommands"]
 
 def _limits(args):
     return Limits(kc_min=args.kc_min, kc_max=args.kc_max, ke_min=args.ke_min,
@@ -184,7 +150,8 @@ def _sweep_dataset(args):
     from .sweep_dataset import run_sweep, sweep_spec
     spec = sweep_spec(args.x, args.y, args.z, args.structure, _limits(args))
     ds, summary = run_sweep(args.out, spec, args.chunk_size, args.workers, args.scheduler,
-                            progress=not args.quiet, max_points=args.max_points)
+                            progress=not args.quiet, max_points=args.max_points,
+                            cluster_timeout=args.cluster_timeout)
     if not args.quiet:
         sys.stderr.write(summary.line() + "\n")
     out = {"dataset": args.out, "chunks": summary.chunks, "skipped": summary.skipped,
@@ -192,16 +159,6 @@ def _sweep_dataset(args):
            "workers": summary.workers, "complete": ds.complete, "rows_in_dataset": ds.n_rows}
     emit(out, args.json, list(out.items()))
     return incomplete_exit(ds, "sweep")
-
-
-def incomplete_exit(ds, what):
-    """0 for a complete dataset; else one line saying what is missing and how to resume, and 3."""
-    if ds.complete:
-        return 0
-    missing = ds.manifest["n_chunks"] - len(ds.manifest["chunks"])
-    sys.stderr.write(f"vfcert: {what} incomplete: {missing} of {ds.manifest['n_chunks']} chunks missing "
-                     f"({ds.manifest['n_items'] - ds.n_rows} rows); run the same command again to resume\n")
-    return EXIT_STOPPED
 
 
 def cmd_sweep(args):
@@ -247,26 +204,6 @@ def _add_limits(p, required=True):
                         "(K_c any SPD); K_e's rotation block is always k I3 (default scalar)")
 
 
-def whole_frames(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number of frames, got {text!r}") from None
-    if v < 0 or v > 10:
-        raise argparse.ArgumentTypeError(f"must be from 0 to 10 frames, got {text!r}")
-    return v
-
-
-def _add_camera(p):
-    g = p.add_argument_group("camera (the sampled loop a real camera runs)")
-    g.add_argument("--frame-rate", type=positive, metavar="HZ",
-                   help="camera frame rate F [Hz]: adds F_min, the verdict and gamma_sampled")
-    g.add_argument("--delay", type=whole_frames, metavar="D",
-                   help="latency in whole frames (default 0): frame k's inputs use the image of frame k - D")
-    g.add_argument("--jitter", type=positive, metavar="H_MAX",
-                   help="largest frame interval h_max [s] (>= 1/F) for aperiodic frames")
-
-
 def _sub(sub, name, help_, example):
     return sub.add_parser(name, help=help_, description=help_ + ".",
                           epilog="example:\n  " + example,
@@ -281,7 +218,7 @@ def add_subcommands(sub):
     p.add_argument("--kc", metavar="SPEC", help=_GAIN_HELP.format("control gain K_c"))
     p.add_argument("--ke", metavar="SPEC", help=_GAIN_HELP.format("estimation gain K_e"))
     p.add_argument("--gains", metavar="FILE", help="a gain-set file instead of --pd/--kc/--ke")
-    _add_camera(p)
+    add_camera_options(p)
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=cmd_gamma)
 
@@ -295,7 +232,7 @@ def add_subcommands(sub):
     p.add_argument("--certificate", choices=CERTIFICATES, default="theorem2",
                    help="the certificate the design optimises: theorem2 (one SDP) or tight "
                         "(weighted storage, alternating SDPs) (default theorem2)")
-    _add_camera(p)
+    add_camera_options(p)
     p.add_argument("--stability-margin", type=positive, metavar="MU",
                    help="with --frame-rate: lambda_max(K) <= MU c_d F, MU in (0, 1) (default 0.8)")
     p.add_argument("--out", required=True, metavar="FILE",
@@ -333,12 +270,7 @@ def add_subcommands(sub):
     p.add_argument("--out", required=True, metavar="FILE.csv|DIR",
                    help="a CSV file (small grids, in memory), or a dataset folder: one Parquet file a "
                         "chunk and a manifest, every row a certified gain set, resumable")
-    p.add_argument("--workers", type=int, metavar="N",
-                   help="dataset: N worker processes on a local Dask cluster (1: in this process; "
-                        "default: the machine's cores)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="dataset: run on an existing Dask scheduler (tcp://host:port)")
-    p.add_argument("--chunk-size", type=int, default=1000, metavar="N", help="dataset: poses a chunk (default 1000)")
+    add_workers_options(p, 1000, "dataset: poses")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_sweep)

@@ -87,7 +87,7 @@ def sweep_chunk(chunk):
 
 
 def run_sweep(folder, spec, chunk_size=1000, workers=None, scheduler=None, progress=True,
-              max_points=None):
+              max_points=None, cluster_timeout=None):
     """Run (or resume) a sweep into a dataset folder; returns the :class:`ExecutionSummary`."""
     from .sweep import check_grid_size
     ax = spec["axes"]
@@ -96,7 +96,7 @@ def run_sweep(folder, spec, chunk_size=1000, workers=None, scheduler=None, progr
     for i in (0, n - 1):  # the corners: every pose must lie in the accepted range
         from vfcert.validate import as_pose_position
         as_pose_position(grid_point(spec, i))
-    return fill(folder, "sweep", spec, n, chunk_size, sweep_chunk, workers, scheduler, progress)
+    return fill(folder, "sweep", spec, n, chunk_size, sweep_chunk, workers, scheduler, progress, cluster_timeout)
 
 
 def row_certificate(row, where, tight=True):

@@ -144,6 +144,6 @@ def render_pdf(study, path):
 
 def render_terminal(study):
     """The summary table as plain text."""
-    from vfcert.certify.cli import format_table
+    from vfcert.cliutil import format_table
     headers, rows = summary_table(study)
     return format_table(rows, headers)

@@ -3,9 +3,8 @@
 import argparse
 import os
 
-from vfcert.certify.cli import whole_frames
 from vfcert.certify.sampled import Camera
-from vfcert.cli import finite, positive
+from vfcert.cliutil import finite, positive, whole_frames
 from vfcert.errors import InvalidInputError
 from vfcert.io import write_set
 from .render import render_html, render_pdf, render_terminal

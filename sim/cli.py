@@ -3,10 +3,9 @@
 import argparse
 
 from vfcert.certify.certificate import certify_gains
-from vfcert.certify.cli import emit, incomplete_exit, parse_gain_spec, whole_frames
+from vfcert.cliutil import add_camera_options, add_workers_options, emit, finite, incomplete_exit, parse_gain_spec, positive
 from vfcert.certify.gainfile import load_gainset
 from vfcert.certify.model import K
-from vfcert.cli import finite, positive
 from vfcert.errors import InvalidInputError, VfcertError
 from vfcert.validate import as_gain, as_pose_position
 from .api import simulate
@@ -73,7 +72,7 @@ def cmd_montecarlo(args):
     if args.frame_rate is None and (args.delay or args.jitter is not None or args.noise):
         raise InvalidInputError("--delay, --jitter and --noise go with --frame-rate F")
     ds, summary = run_montecarlo(args.out, spec, args.chunk_size, args.workers, args.scheduler,
-                                 progress=not args.quiet)
+                                 progress=not args.quiet, cluster_timeout=args.cluster_timeout)
     if not args.quiet:
         sys.stderr.write(summary.line() + "\n")
     result = summarise_montecarlo(ds)
@@ -114,14 +113,8 @@ def add_subcommands(sub):
                         + " (default paper)")
     p.add_argument("--trajectory", metavar="CSV",
                    help="target poses from a CSV of t,x,y,z,rx,ry,rz or t,x,y,z,qw,qx,qy,qz [s, m, rad]")
-    p.add_argument("--frame-rate", type=positive, metavar="HZ",
-                   help="camera frame rate [Hz]: the image is sampled and the inputs held (ZOH); "
-                        "default: the paper's continuous-time loop")
-    p.add_argument("--delay", type=whole_frames, metavar="D",
-                   help="latency in whole frames (needs --frame-rate): frame k's inputs use the image "
-                        "of frame k - D; zero inputs until the first image arrives (default 0)")
-    p.add_argument("--jitter", type=positive, metavar="H_MAX",
-                   help="aperiodic frames (needs --frame-rate): intervals drawn uniformly from [1/F, H_MAX] [s]")
+    add_camera_options(p, "camera (default: the paper's continuous-time loop; the image sampled and the "
+                          "inputs held, ZOH, with --frame-rate)")
     p.add_argument("--seed", type=int, default=0, help="seed of the pixel noise and the frame jitter (default 0)")
     p.add_argument("--noise", type=finite, metavar="PX", help="pixel noise sigma [px] (needs --frame-rate)")
     p.add_argument("--duration", type=positive, metavar="S", help="simulated time [s] (default 8)")
@@ -147,13 +140,9 @@ def add_subcommands(sub):
     p.add_argument("--runs", type=int, required=True, metavar="N", help="number of runs (>= 1)")
     p.add_argument("--out", required=True, metavar="DIR", help="dataset folder (resumable)")
     p.add_argument("--seed", type=int, default=0, help="the one seed every run's draws derive from (default 0)")
-    p.add_argument("--workers", type=int, metavar="N", help="local Dask cluster of N workers (1: in process)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (tcp://host:port)")
-    p.add_argument("--chunk-size", type=int, default=50, metavar="N", help="runs a chunk (default 50)")
+    add_workers_options(p, 50, "runs")
     p.add_argument("--duration", type=positive, metavar="S", help="seconds a run (default 4; the target stops at half)")
-    p.add_argument("--frame-rate", type=positive, metavar="HZ", help="camera frame rate [Hz] (default: continuous)")
-    p.add_argument("--delay", type=whole_frames, metavar="D", help="latency in frames (needs --frame-rate)")
-    p.add_argument("--jitter", type=positive, metavar="H_MAX", help="largest frame interval [s] (needs --frame-rate)")
+    add_camera_options(p, "camera (default: continuous)")
     p.add_argument("--noise", type=finite, metavar="PX", help="pixel noise sigma [px] (needs --frame-rate)")
     p.add_argument("--init-position", type=finite, metavar="M", help="largest initial error of p_bar [m] (default 0.02)")
     p.add_argument("--init-rotation", type=finite, metavar="RAD", help="largest initial error of R_bar [rad] (default 0.05)")

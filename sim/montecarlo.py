@@ -112,10 +112,11 @@ def montecarlo_chunk(chunk):
     return rows
 
 
-def run_montecarlo(folder, spec, chunk_size=50, workers=None, scheduler=None, progress=True):
+def run_montecarlo(folder, spec, chunk_size=50, workers=None, scheduler=None, progress=True,
+                   cluster_timeout=None):
     """Run (or resume) a Monte-Carlo study into a dataset folder."""
     return fill(folder, "montecarlo", spec, spec["runs"], chunk_size, montecarlo_chunk, workers, scheduler,
-                progress)
+                progress, cluster_timeout)
 
 
 def wilson(k, n, z=1.96):

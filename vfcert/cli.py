@@ -7,13 +7,13 @@ stderr), 3 a simulation that stopped (the diagnosis in the output), 1 a bug
 
 import argparse
 import logging
-import math
 import os
 import sys
 import traceback
 
 from vfcert._version import __version__
-from vfcert.errors import EXIT_BROKEN_PIPE, VfcertError
+from vfcert.cliutil import finite, positive  # noqa: F401 (the argument types, re-exported)
+from vfcert.errors import EXIT_BROKEN_PIPE, EXIT_STOPPED, StoppedError, VfcertError
 
 __all__ = ["main", "build_parser", "finite", "positive"]
 
@@ -31,25 +31,6 @@ class _Parser(argparse.ArgumentParser):
         sub = self.prog.split()[-1] if " " in self.prog else None
         sys.stderr.write(f"vfcert: error: {message}" + (f" (see vfcert {sub} --help)\n" if sub else "\n"))
         sys.exit(2)
-
-
-def finite(text):
-    """argparse type: a finite real number."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
-    return v
-
-
-def positive(text):
-    """argparse type: a finite number > 0."""
-    v = finite(text)
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
-    return v
 
 
 def build_parser():
@@ -100,6 +81,9 @@ def main(argv=None):
     except BrokenPipeError:  # e.g. piped into head: stop quietly, as a killed-by-SIGPIPE tool does
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_BROKEN_PIPE
+    except StoppedError as exc:
+        sys.stderr.write(f"vfcert {args.command}: stopped: {' '.join(str(exc).split())}\n")
+        return EXIT_STOPPED
     except (VfcertError, OSError) as exc:
         msg = " ".join(str(exc).split())
         sys.stderr.write(f"vfcert: error: {msg}\n")

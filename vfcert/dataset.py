@@ -354,7 +354,8 @@ class Dataset:
         self._save_manifest()
 
 
-def fill(folder, kind, spec, n_items, chunk_size, task, workers=None, scheduler=None, progress=True):
+def fill(folder, kind, spec, n_items, chunk_size, task, workers=None, scheduler=None, progress=True,
+         cluster_timeout=None):
     """Create or resume the dataset of ``n_items`` rows and run ``task`` on the chunks still to do.
 
     Each chunk is ``{"index", "spec", "start", "stop"}``; ``task`` (a module-level function
@@ -377,7 +378,7 @@ def fill(folder, kind, spec, n_items, chunk_size, task, workers=None, scheduler=
         summary = run_chunks(task, chunks(), lambda c, rows: ds.write_chunk(c["index"], rows),
                              lambda c, msg: ds.record_error(c["index"], msg), workers=workers,
                              scheduler=scheduler, progress=progress, skipped=len(done), desc=kind,
-                             total=n_chunks - len(done))
+                             total=n_chunks - len(done), timeout=cluster_timeout)
     finally:
         ds.close()
     return ds, summary

@@ -34,6 +34,7 @@ __all__ = [
     "InfeasibleLimitsError",
     "GainFileError",
     "MissingDependencyError",
+    "StoppedError",
 ]
 
 EXIT_USER_ERROR = 2
@@ -68,6 +69,10 @@ class InfeasibleLimitsError(SolverError):
 
 class GainFileError(VfcertError, ValueError):
     """A gain-set file is unreadable, inconsistent, edited or does not re-verify."""
+
+
+class StoppedError(VfcertError, RuntimeError):
+    """A run stopped before its end for a reason outside the input (a cluster gone); exit 3."""
 
 
 class MissingDependencyError(VfcertError, ImportError):

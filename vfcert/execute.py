@@ -18,16 +18,22 @@ import os
 import sys
 import time
 
-from vfcert.errors import InvalidInputError, MissingDependencyError, VfcertError
+from vfcert.errors import InvalidInputError, MissingDependencyError, StoppedError, VfcertError
 
-__all__ = ["ExecutionSummary", "Interrupted", "run_chunks", "SCHEDULER_TIMEOUT"]
+__all__ = ["ExecutionSummary", "Interrupted", "ClusterStopped", "run_chunks", "SCHEDULER_TIMEOUT"]
 
 
 class Interrupted(KeyboardInterrupt):
     """Ctrl-C during a run: the cluster is stopped, finished chunks are kept."""
 
-#: Seconds to wait for a scheduler that does not answer before giving up with an error.
-SCHEDULER_TIMEOUT = 10.0
+
+class ClusterStopped(StoppedError):
+    """The cluster went away (no scheduler, no workers) for longer than the timeout."""
+
+
+#: Seconds to wait for a scheduler, or for workers, before giving up (``--cluster-timeout``).
+SCHEDULER_TIMEOUT = 30.0
+_POLL = 1.0  # seconds between looks at the cluster
 
 
 @dataclass(frozen=True)
@@ -56,21 +62,46 @@ def _check(workers, scheduler):
         raise InvalidInputError(f"--workers must be a whole number >= 1, got {workers!r}")
 
 
-def _client(workers, scheduler, progress):
+def _quiet_dask(debug):
+    """Dask's own logging stays out of the user's terminal unless --debug."""
+    import logging
+    level = logging.WARNING if debug else logging.CRITICAL
+    for name in list(logging.root.manager.loggerDict):
+        if name.split(".")[0] in ("distributed", "tornado", "bokeh"):
+            logging.getLogger(name).setLevel(level)
+    for name in ("distributed", "tornado", "bokeh"):
+        logging.getLogger(name).setLevel(level)
+
+
+def _debugging():
+    import logging
+    return logging.getLogger("vfcert").isEnabledFor(logging.DEBUG)
+
+
+def _client(workers, scheduler, progress, timeout):
     try:
         from dask.distributed import Client, LocalCluster
     except ImportError:
-        raise MissingDependencyError("dask[distributed]", "running on several workers") from None
+        raise MissingDependencyError("dask[distributed]", "running on several workers", extra="scale") from None
+    debug = _debugging()
+    _quiet_dask(debug)
     if scheduler is not None:
         try:
-            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+            client = Client(scheduler, timeout=timeout)
         except (OSError, TimeoutError) as exc:
             raise InvalidInputError(f"--scheduler {scheduler}: no Dask scheduler answered within "
-                                    f"{SCHEDULER_TIMEOUT:g} s ({type(exc).__name__})") from None
-        n = max(1, len(client.scheduler_info().get("workers", {})))
+                                    f"{timeout:g} s ({type(exc).__name__})") from None
+        n = max(1, len(client.scheduler_info()["workers"]))
         return client, None, n, f"scheduler {scheduler}"
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=":0", silence_logs=40)
+    import signal
+    # the workers ignore Ctrl-C (a terminal sends it to the whole process group): this process
+    # stops them, and their tracebacks stay out of the terminal
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=":0", silence_logs=30 if debug else 50)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     client = Client(cluster)
     if progress:
         sys.stderr.write(f"local Dask cluster of {workers} workers; dashboard {client.dashboard_link}\n")
@@ -78,7 +109,7 @@ def _client(workers, scheduler, progress):
 
 
 def run_chunks(task, chunks, on_result, on_error, workers=None, scheduler=None, progress=True,
-               skipped=0, retries=2, desc="chunks", total=None):
+               skipped=0, retries=2, desc="chunks", total=None, timeout=None):
     """Run ``task`` on every chunk; ``on_result(chunk, rows)`` as each finishes.
 
     Parameters
@@ -97,6 +128,9 @@ def run_chunks(task, chunks, on_result, on_error, workers=None, scheduler=None, 
         Chunks already done (for the summary).
     total : int | None
         How many chunks ``chunks`` yields (for the progress bar), when it is a generator.
+    timeout : float | None
+        Seconds to connect to a scheduler, and to wait for a lost scheduler or for
+        workers, before giving up (default :data:`SCHEDULER_TIMEOUT`).
 
     Returns
     -------
@@ -107,7 +141,10 @@ def run_chunks(task, chunks, on_result, on_error, workers=None, scheduler=None, 
     Interrupted
         On Ctrl-C, after stopping the cluster; the chunks already handed to
         ``on_result`` are kept.
+    ClusterStopped
+        When the scheduler or every worker is gone for ``timeout`` seconds.
     """
+    timeout = SCHEDULER_TIMEOUT if timeout is None else float(timeout)
     _check(workers, scheduler)
     if workers is None and scheduler is None:
         workers = os.cpu_count() or 1
@@ -140,7 +177,7 @@ def run_chunks(task, chunks, on_result, on_error, workers=None, scheduler=None, 
                 else:
                     finished(chunk, out)
         else:
-            n, where = _on_dask(task, chunks, finished, workers, scheduler, progress, retries)
+            n, where = _on_dask(task, chunks, finished, workers, scheduler, progress, retries, timeout)
     except KeyboardInterrupt:
         raise Interrupted("interrupted; the finished chunks are kept: run the same command again to "
                           "resume") from None
@@ -151,35 +188,93 @@ def run_chunks(task, chunks, on_result, on_error, workers=None, scheduler=None, 
                             time.perf_counter() - t0, n, where)
 
 
-def _on_dask(task, chunks, finished, workers, scheduler, progress, retries):
-    """Submit the chunks to Dask, at most ``2 x workers`` in flight; returns (workers, where)."""
-    from dask.distributed import as_completed
-    client, cluster, n, where = _client(workers, scheduler, progress)
+def _workers_alive(client):
+    try:
+        return len(client.scheduler_info()["workers"])
+    except Exception:  # a scheduler going away fails in many ways; the status says which
+        return None
+
+
+def _on_dask(task, chunks, finished, workers, scheduler, progress, retries, timeout):
+    """Submit the chunks to Dask, at most ``2 x workers`` in flight; returns (workers, where).
+
+    Waits a second at a time and looks at the cluster in between: a scheduler that
+    does not answer, or a cluster without workers, for ``timeout`` seconds ends the
+    run with :class:`ClusterStopped` (the finished chunks are kept).
+    """
+    import signal
+    from dask.distributed import wait
+    client, cluster, n, where = _client(workers, scheduler, progress, timeout)
+    # Ctrl-C raised inside Dask's callbacks is swallowed there ("Exception ignored"): note it and
+    # stop at the next look at the cluster; a second Ctrl-C stops at once
+    interrupted = []
+
+    def on_sigint(signum, frame):
+        interrupted.append(True)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    previous = signal.signal(signal.SIGINT, on_sigint)
     try:
         pending = iter(chunks)
-        window = as_completed()
-        keyed = {}
+        inflight = {}
+
+        def submit(chunk, attempt=0):
+            future = client.submit(task, chunk, retries=retries, pure=False)
+            inflight[future] = (chunk, attempt)
 
         def submit_next():
             chunk = next(pending, None)
             if chunk is not None:
-                future = client.submit(task, chunk, retries=retries, pure=False)
-                keyed[future.key] = chunk
-                window.add(future)
+                submit(chunk)
         for _ in range(2 * n):
             submit_next()
-        for future in window:
-            chunk = keyed.pop(future.key)
+        trouble_since = None
+        while inflight:
+            if interrupted:
+                raise KeyboardInterrupt
             try:
-                out = future.result()
-            except Exception as exc:  # a task's error, or a worker lost beyond its retries
-                finished(chunk, error=f"{type(exc).__name__}: {exc}")
-            else:
-                finished(chunk, out)
-            future.release()
-            submit_next()
+                done, _ = wait(list(inflight), timeout=_POLL, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                done = ()
+            except Exception:  # futures cancelled by a lost scheduler (FuturesCancelledError)
+                done = [f for f in inflight if f.done()]
+                time.sleep(min(_POLL, 0.2) if done else _POLL)
+            running = client.status == "running"
+            for future in done:
+                if future.status == "cancelled":
+                    if running:  # the scheduler came back without it: submit again, once
+                        chunk, attempt = inflight.pop(future)
+                        if attempt < 1:
+                            submit(chunk, attempt + 1)
+                        else:
+                            finished(chunk, error="lost twice with the scheduler")
+                    continue  # the scheduler is gone: wait for it, up to the timeout
+                chunk, _ = inflight.pop(future)
+                try:
+                    out = future.result()
+                except Exception as exc:  # a task's error, or a worker lost beyond its retries
+                    finished(chunk, error=f"{type(exc).__name__}: {exc}")
+                else:
+                    finished(chunk, out)
+                future.release()
+                submit_next()
+            problem = None
+            if not running:
+                problem = "the Dask scheduler does not answer"
+            elif _workers_alive(client) == 0:
+                problem = "the Dask cluster has no workers"
+            if problem is None:
+                trouble_since = None
+            elif trouble_since is None:
+                trouble_since = time.monotonic()
+            elif time.monotonic() - trouble_since >= timeout:
+                raise ClusterStopped(f"{problem} (waited {timeout:g} s, --cluster-timeout); the finished "
+                                     "chunks are kept: run the same command again to resume")
     finally:
-        client.close()
+        signal.signal(signal.SIGINT, previous)
+        try:
+            client.close(timeout=5)
+        except Exception:  # closing a client whose scheduler is gone may itself fail
+            pass
         if cluster is not None:
-            cluster.close()
+            cluster.close(timeout=10)
     return n, where

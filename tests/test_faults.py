@@ -1,0 +1,123 @@
+"""Faults outside the process: a scheduler that dies, a cluster without workers, Ctrl-C, signals.
+
+Each runs ``vfcert`` as a separate process, as a user's shell would.
+"""
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+from vfcert.dataset import Dataset
+
+pytest.importorskip("distributed")
+pytest.importorskip("pyarrow")
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _scheduler(tmp_path):
+    port = _free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+                             "--port", str(port), "--no-dashboard"], stdout=open(tmp_path / "s.log", "w"),
+                            stderr=subprocess.STDOUT)
+    deadline = time.time() + 30
+    while time.time() < deadline:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return proc, f"tcp://127.0.0.1:{port}"
+        time.sleep(0.2)
+    proc.kill()
+    pytest.fail("the scheduler did not come up")
+
+
+def _worker(address, tmp_path):
+    return subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
+                             "--no-dashboard"], stdout=open(tmp_path / "w.log", "w"), stderr=subprocess.STDOUT)
+
+
+def _sweep(out, *extra):
+    return [sys.executable, "-m", "vfcert", "sweep", "--x", "-0.4", "0.4", "20", "--y", "-0.2", "0.2", "10",
+            "--z", "0.6", "1.6", "10", "--kc-max", "24", "--ke-max", "2.4", "--chunk-size", "50", "--quiet",
+            "--out", str(out), *extra]
+
+
+@pytest.mark.slow
+def test_a_scheduler_killed_mid_sweep_ends_in_one_line_and_the_dataset_resumes(tmp_path):
+    sched, address = _scheduler(tmp_path)
+    worker = _worker(address, tmp_path)
+    try:
+        run = subprocess.Popen(_sweep(tmp_path / "d", "--scheduler", address, "--cluster-timeout", "5"),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.time() + 60
+        while time.time() < deadline and not (tmp_path / "d" / "chunk-000001.parquet").exists():
+            time.sleep(0.2)
+        sched.kill()
+        t0 = time.time()
+        out, err = run.communicate(timeout=60)
+        assert time.time() - t0 < 60
+        lines = err.strip().splitlines()
+        assert run.returncode == 3, err
+        assert len(lines) == 1 and "scheduler does not answer" in lines[0] and "resume" in lines[0], err
+    finally:
+        for p in (sched, worker):
+            p.kill()
+    done = Dataset.open(tmp_path / "d").done_chunks()
+    assert 0 < len(done) < 40
+    assert subprocess.run(_sweep(tmp_path / "d", "--workers", "1"), capture_output=True).returncode == 0
+    ds = Dataset.open(tmp_path / "d")
+    assert ds.complete and ds.n_rows == 2000
+
+
+@pytest.mark.slow
+def test_a_scheduler_without_workers_ends_in_one_line(tmp_path):
+    sched, address = _scheduler(tmp_path)
+    try:
+        t0 = time.time()
+        proc = subprocess.run(_sweep(tmp_path / "d", "--scheduler", address, "--cluster-timeout", "3"),
+                              capture_output=True, text=True, timeout=60)
+        assert time.time() - t0 < 30
+        lines = proc.stderr.strip().splitlines()
+        assert proc.returncode == 3 and len(lines) == 1 and "no workers" in lines[0], proc.stderr
+    finally:
+        sched.kill()
+
+
+@pytest.mark.slow
+def test_ctrl_c_of_a_two_worker_sweep_is_one_line(tmp_path):
+    proc = subprocess.Popen(_sweep(tmp_path / "d", "--workers", "2"), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.time() + 90
+    while time.time() < deadline and not (tmp_path / "d" / "chunk-000000.parquet").exists():
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal does: the whole process group
+    out, err = proc.communicate(timeout=90)
+    lines = [line for line in err.strip().splitlines() if line]
+    assert proc.returncode == 130, err
+    assert len(lines) == 1 and "interrupted" in lines[0] and "resume" in lines[0], err
+
+
+@pytest.mark.parametrize("command", [
+    ["simulate", "--kc", "24", "--ke", "2.4", "--duration", "4000", "--quiet"],
+    ["report", "--out", "REPORT", "--quiet"],
+])
+@pytest.mark.slow
+def test_ctrl_c_of_simulate_and_report_is_one_line(tmp_path, command):
+    command = [str(tmp_path / "r") if c == "REPORT" else c for c in command]
+    proc = subprocess.Popen([sys.executable, "-m", "vfcert", *command], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    time.sleep(6)
+    os.killpg(proc.pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    lines = [line for line in err.strip().splitlines() if line]
+    assert proc.returncode == 130, err
+    assert len(lines) == 1 and lines[0].startswith(f"vfcert {command[0]}: interrupted"), err
+    assert not (tmp_path / "r").exists() or not any(n.startswith(".vfcert") for n in os.listdir(tmp_path))
