@@ -6,7 +6,7 @@ import numpy as np
 
 from vfcert.errors import InvalidInputError
 from vfcert.validate import as_gain, as_pose_position, as_real_array
-from .loop import LoopConfig, simulate_arrays
+from .loop import LoopConfig, check_run_size, simulate_arrays
 from .result import SimResult, summarise
 
 __all__ = ["simulate", "simulate_batch", "PAPER_INITIAL"]
@@ -88,6 +88,9 @@ def simulate_batch(K_c, K_e, p_d=(0.0, 0.0, 1.0), scenario="paper", config=None,
     for i in range(K_c.shape[0]):
         as_gain(K_c[i], "K_c"), as_gain(K_e[i], "K_e")
     scenario = _scenario(scenario, K_c, K_e, p_d)
+    # refused before any announcement or allocation
+    check_run_size(K_c.shape[0], scenario.duration, config, np.asarray(config.features).shape[0],
+                   scenario.breakpoints)
     compiled = config.frame_rate is None and config.compiled
     update, bar = _bar(progress, f"simulate {scenario.name}", compiled)
     try:

@@ -36,7 +36,7 @@ def cmd_simulate(args):
     else:
         sc = make_scenario(args.scenario, K(Kc, Ke, p_d), args.duration, eps=args.eps)
     cfg = LoopConfig(step=args.step, frame_rate=args.frame_rate, delay=args.delay or 0, jitter=args.jitter,
-                     seed=args.seed, max_steps=args.max_steps,
+                     seed=args.seed, max_steps=args.max_steps, max_memory=args.max_memory,
                      noise_px=args.noise or 0.0,
                      focal_length=args.focal_length,
                      image_size=tuple(args.image_size) if args.image_size else None)
@@ -126,7 +126,10 @@ def add_subcommands(sub):
                    help="finite image [px]: a feature leaving it stops the run")
     p.add_argument("--step", type=positive, default=2e-3, metavar="S", help="integration step [s] (default 0.002)")
     p.add_argument("--max-steps", type=int, default=5_000_000, metavar="N",
-                   help="refuse runs needing more integration steps than N (default 5,000,000, about 1 GB)")
+                   help="refuse runs needing more integration steps than N (default 5,000,000)")
+    p.add_argument("--max-memory", type=positive, default=8.0, metavar="GB",
+                   help="refuse runs estimated to need more memory than GB (default 8; about 1.6 kB a step "
+                        "with 9 features, measured)")
     p.add_argument("--out", metavar="FILE", help="save the run (FILE.npz + FILE.json)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")

@@ -28,7 +28,7 @@ from vfcert.validate import as_pose_position, as_positive
 from .camera import feature_points_camera, grid_features, measured_estimation_error, project
 from vfcert.lie import dexp_inv, e_R, exp, left_jacobian, phi
 
-__all__ = ["LoopConfig", "simulate_arrays", "frame_grid", "estimate_steps", "check_run_size"]
+__all__ = ["LoopConfig", "simulate_arrays", "frame_grid", "estimate_steps", "check_run_size", "bytes_per_step"]
 
 
 @dataclass(frozen=True)
@@ -68,6 +68,9 @@ class LoopConfig:
     max_steps : int
         Refuse a run whose batch needs more integration steps than this (the
         estimate comes before anything is allocated); raise it for long runs.
+    max_memory : float
+        Refuse a run whose batch needs more memory than this many GB (estimated before
+        anything is allocated, from the measured cost of a step; default 8).
     compiled : bool
         Run the continuous-time loop in the compiled kernel (:mod:`vfcert.sim.kernel`);
         False runs this module's numpy code, the reference (same numbers to 1e-12).
@@ -88,6 +91,7 @@ class LoopConfig:
     seed: int = 0
     compiled: bool = True
     max_steps: int = 5_000_000
+    max_memory: float = 8.0
 
     def __post_init__(self):
         f = np.asarray(self.features, dtype=float)
@@ -104,6 +108,7 @@ class LoopConfig:
                            if self.noise_px else 0.0)
         for name in ("cond_max", "error_max"):
             object.__setattr__(self, name, as_positive(getattr(self, name), name))
+        object.__setattr__(self, "max_memory", as_positive(self.max_memory, "max_memory [GB]"))
         if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, (int, np.integer)) or self.max_steps < 1:
             raise InvalidInputError(f"max_steps must be a whole number >= 1, got {self.max_steps!r}")
         if self.image_size is not None:
@@ -324,6 +329,18 @@ def frame_grid(duration, cfg):
 _RK4_STABLE = 2.5
 
 
+# measured (``tests/test_sim.py::test_memory_estimate_is_measured``): the peak resident memory of a
+# run grows by about 1.47 kB a step with 9 features; the records (N_REC + 2n doubles) are held twice
+# (the kernel's array and the result's series) beside the scenario's poses and twists
+_BASE_BYTES = 300e6  # the interpreter, numpy, scipy, numba and the compiled kernel
+
+
+def bytes_per_step(n_features):
+    """Bytes of memory a recorded integration step costs (an upper bound of the measured slope)."""
+    from .kernel import N_REC
+    return 16 * (N_REC + 2 * n_features) + 8 * 3 * 18 + 200
+
+
 def estimate_steps(duration, cfg, breakpoints=()):
     """Integration steps of one run, from the arguments alone (nothing allocated)."""
     if cfg.frame_rate is None:
@@ -338,7 +355,12 @@ def check_run_size(N, duration, cfg, n_features, breakpoints=()):
     if not (math.isfinite(duration) and duration > 0):
         raise InvalidInputError(f"duration must be a finite positive number of seconds, got {duration!r}")
     steps = estimate_steps(duration, cfg, breakpoints) * N
-    gigabytes = steps * (40 + 2 * n_features + 3 * 18 + 2) * 8 / 1e9  # records + scenario arrays
+    gigabytes = (_BASE_BYTES + steps * bytes_per_step(n_features)) / 1e9
+    if gigabytes > cfg.max_memory:
+        raise InvalidInputError(
+            f"the run needs about {gigabytes:.3g} GB of memory ({steps:,.0f} integration steps): above the "
+            f"limit of {cfg.max_memory:g} GB; shorten the duration, raise the step, or raise the limit "
+            "(--max-memory, LoopConfig.max_memory)")
     if steps > cfg.max_steps:
         raise InvalidInputError(
             f"the run needs about {steps:,.0f} integration steps ({gigabytes:.3g} GB): above the limit "

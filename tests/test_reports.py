@@ -141,3 +141,29 @@ def test_killed_writer_leaves_the_old_set(built, tmp_path, monkeypatch):
     assert sorted(p.name for p in folder.iterdir()) == ["results.json"]
     assert (folder / "results.json").read_text() == "old"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".vfcert-")]
+
+
+def test_the_report_folder_belongs_to_the_user(tmp_path):
+    import vfcert.io as vio
+    target = tmp_path / "target"
+    target.mkdir()
+    link = tmp_path / "link"
+    link.symlink_to(target)
+
+    def writes_and_user_meddles(path):
+        (target / "mine.txt").write_text("written while vfcert renders")
+        open(path, "w").write("new")
+    old = os.umask(0o022)
+    try:
+        vio.write_set(str(link), {"report.html": writes_and_user_meddles, "results.json": lambda p: open(p, "w").write("{}")})
+        fresh = tmp_path / "fresh"
+        vio.write_set(str(fresh), {"report.html": lambda p: open(p, "w").write("x")})
+    finally:
+        os.umask(old)
+    assert link.is_symlink() and (target / "report.html").read_text() == "new"  # through the link
+    assert (target / "mine.txt").read_text() == "written while vfcert renders"
+    assert oct(fresh.stat().st_mode & 0o777) == "0o755" and oct((fresh / "report.html").stat().st_mode & 0o777) == "0o644"
+    # a killed run's staged files (a pid that is gone) are cleaned up by the next run
+    (target / ".vfcert-999999999-deadbeef-report.html.tmp").write_text("litter")
+    vio.write_set(str(link), {"report.html": lambda p: open(p, "w").write("again")})
+    assert sorted(p.name for p in target.iterdir()) == ["mine.txt", "report.html", "results.json"]

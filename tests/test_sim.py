@@ -244,3 +244,25 @@ def test_simulate_cli_json_and_errors(tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_:  # refused by the parser, before any work
         main(["simulate", "--kc", "24", "--ke", "2.4", "--image-size", "0", "10", "--quiet"])
     assert exit_.value.code == 2
+
+
+@pytest.mark.slow
+def test_memory_estimate_is_measured(tmp_path):
+    # the peak resident memory of a real run stays within the estimate printed before it, and a
+    # run whose estimate is above --max-memory is refused before anything is allocated
+    import resource
+    import subprocess
+    import sys
+    from vfcert.sim.loop import LoopConfig, check_run_size
+    code = ("import resource; from vfcert.sim.api import simulate; "
+            "from vfcert.sim.scenarios import make_scenario; "
+            "from vfcert.certify.model import K; import numpy as np; "
+            "sc = make_scenario('paper', K(24 * np.eye(6), 2.4 * np.eye(6), [0, 0, 1]), 400.0); "
+            "simulate(24, 2.4, [0, 0, 1], sc, progress=False); "
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    peak_gb = int(out.stdout.split()[-1]) * 1024 / 1e9
+    _, estimate_gb = check_run_size(1, 400.0, LoopConfig(), 9)
+    assert peak_gb <= estimate_gb, (peak_gb, estimate_gb)
+    from vfcert.cli import main
+    assert main(["simulate", "--kc", "24", "--ke", "2.4", "--duration", "9990", "--quiet"]) == 2

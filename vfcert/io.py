@@ -169,30 +169,41 @@ def validate_schema(obj, name, source):
         raise InvalidInputError(f"{source}: field {where}: {error.message[:200]}")
 
 
-def _exchange(a, b):
-    """Atomically swap two paths (Linux renameat2 RENAME_EXCHANGE); False where unsupported."""
-    import ctypes
-    import errno
+def _pid_alive(pid):
     try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        renameat2 = libc.renameat2
-    except (OSError, AttributeError):
+        os.kill(pid, 0)
+    except ProcessLookupError:
         return False
-    AT_FDCWD, RENAME_EXCHANGE = -100, 2
-    if renameat2(AT_FDCWD, os.fsencode(a), AT_FDCWD, os.fsencode(b), RENAME_EXCHANGE) == 0:
+    except PermissionError:
         return True
-    err = ctypes.get_errno()
-    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
-        return False
-    raise OSError(err, f"cannot replace {b}: {os.strerror(err)}")
+    return True
+
+
+def _clean_litter(folder):
+    """Remove what a killed earlier run left: its staged files in ``folder`` (``.vfcert-PID-...``,
+    PID no longer alive), and staging folders of older vfcert versions beside it."""
+    import shutil
+    import time
+    for entry in os.listdir(folder):
+        parts = entry.split("-", 2)
+        if entry.startswith(".vfcert-") and len(parts) == 3 and parts[1].isdigit() and not _pid_alive(int(parts[1])):
+            path = os.path.join(folder, entry)
+            shutil.rmtree(path, ignore_errors=True) if os.path.isdir(path) else os.unlink(path)
+    parent = os.path.dirname(folder)
+    for entry in os.listdir(parent):
+        path = os.path.join(parent, entry)
+        if entry.startswith(".vfcert-set-") and os.path.isdir(path) and time.time() - os.path.getmtime(path) > 600:
+            shutil.rmtree(path, ignore_errors=True)
 
 
 def write_set(folder, writers, drop=()):
-    """Write a set of files into ``folder`` so that a kill leaves the old set or the new one.
+    """Write a set of files into ``folder``, the user's own files in it untouched.
 
-    The set is built in a temporary folder beside ``folder``, with hard links to every
-    other entry already in ``folder`` (nothing of the user's is lost), and then swapped
-    with ``folder`` in one atomic exchange.
+    The folder is created when missing (its mode follows the umask) and never replaced,
+    so a symlink to a folder, or a mount point, is written through.  Each file of the
+    set is written to a hidden temporary file in the folder (``.vfcert-PID-...``) and the
+    set is renamed into place only once every file is complete: a kill while writing
+    leaves the old set.  What a killed run left is removed at the next run.
 
     Parameters
     ----------
@@ -200,48 +211,43 @@ def write_set(folder, writers, drop=()):
     writers : dict
         ``{file name: callable(path)}``; each writes its file at the path it is given.
     drop : sequence of str
-        Names of the set that are not carried over when not rewritten (a stale member
-        of an older set would make the new one inconsistent).
+        Names of the set that are removed when not rewritten (a stale member of an older
+        set would make the new one inconsistent).
 
     Returns
     -------
     list of str
-        The paths written, inside ``folder``.
+        The names written, inside ``folder``.
     """
-    import shutil
+    import uuid
     folder = os.path.abspath(os.fspath(folder))
     if os.path.exists(folder) and not os.path.isdir(folder):
         raise InvalidInputError(f"cannot write the report into {folder}: it is a file, not a folder")
     parent = os.path.dirname(folder)
     if not os.path.isdir(parent):
         raise InvalidInputError(f"cannot write {folder}: folder {parent} does not exist")
+    staged = {}
     try:
-        staging = tempfile.mkdtemp(prefix=".vfcert-set-", dir=parent)
-    except OSError as exc:
-        raise _named(exc, folder) from None
-    try:
-        if os.path.isdir(folder):
-            for entry in os.listdir(folder):
-                if entry in writers or entry in drop:
-                    continue
-                src, dst = os.path.join(folder, entry), os.path.join(staging, entry)
-                if os.path.isdir(src) and not os.path.islink(src):
-                    shutil.copytree(src, dst, symlinks=True, copy_function=os.link)
-                else:
-                    os.link(src, dst, follow_symlinks=False)
+        os.makedirs(folder, exist_ok=True)
+        _clean_litter(folder)
+        umask = os.umask(0)
+        os.umask(umask)
+        tag = f".vfcert-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         for name, write in writers.items():
-            write(os.path.join(staging, name))
-        if not os.path.isdir(folder):
-            os.rename(staging, folder)
-            staging = None
-        elif not _exchange(staging, folder):
-            old = staging + ".old"
-            os.rename(folder, old)  # a kill here leaves the old set at .old, the new one staged
-            os.rename(staging, folder)
-            staging = old
+            staged[name] = os.path.join(folder, f"{tag}-{name}.tmp")
+            write(staged[name])
+            os.chmod(staged[name], 0o666 & ~umask)
+        for name, tmp in list(staged.items()):  # the complete set lands, file after file
+            os.replace(tmp, os.path.join(folder, name))
+            del staged[name]
+        for name in drop:
+            path = os.path.join(folder, name)
+            if name not in writers and os.path.isfile(path):
+                os.unlink(path)
     except OSError as exc:
         raise _named(exc, folder) from None
     finally:
-        if staging is not None and os.path.exists(staging):
-            shutil.rmtree(staging, ignore_errors=True)
+        for tmp in staged.values():
+            if os.path.exists(tmp):
+                os.unlink(tmp)
     return list(writers)
