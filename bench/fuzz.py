@@ -11,7 +11,15 @@ Python API) inside a scratch folder, and is judged by the project's policy:
 * every certificate printed or written verifies: ``P(gamma_theorem2) >= 0`` and the
   weighted LMI at ``gamma_tight`` by eigenvalues, floors below certificates;
 * no temporary file is left behind, and a failed command writes no output file;
-* the API raises only vfcert's errors (``VfcertError``) on bad input.
+* the API raises only vfcert's errors (``VfcertError``) on bad input;
+* a gain file in any format whose carried values were edited is refused (``forged_accepted``);
+  special files (a FIFO, a link to /dev/zero, a folder, a 65 MiB sparse file) are refused
+  within 10 s (``hangs``);
+* within 1e-9 to 1e-3 of F_min the sampled bracket is ordered, its ends proven where given
+  and the command exits 0 (``bracket_errors``);
+* out of process (``process_failures``): Ctrl-C of a running command is one line and exit
+  130, two sweeps started into one folder leave at most one success and a consistent folder,
+  and a scheduler without workers ends a sweep in one line with exit 3.
 
 Prints the counts per category and overall, and exits 1 when any count of a
 failure is not zero.
@@ -32,7 +40,8 @@ import traceback
 import numpy as np
 
 FAILURES = ("tracebacks", "wrong_exit_codes", "multi_line_errors", "stray_warnings", "invalid_json",
-            "unverified_certificates", "files_left_behind", "foreign_exceptions")
+            "unverified_certificates", "files_left_behind", "foreign_exceptions", "forged_accepted", "hangs",
+            "bracket_errors", "process_failures")
 
 
 def _number(rng, kind=None):
@@ -223,9 +232,174 @@ def case_misc(rng, ctx):
     return list(options[int(rng.integers(len(options)))]), None
 
 
-CASES = {"gamma": (case_gamma, 0.30), "design": (case_design, 0.15), "check": (case_check, 0.20),
-         "simulate": (case_simulate, 0.12), "sweep": (case_sweep, 0.08), "report": (case_report, 0.01),
-         "misc": (case_misc, 0.02), "api": (None, 0.12)}
+def _edit_text(rng, data):
+    """Change a text gain file's bytes: a number, a duplicated line, a second node block, a tag."""
+    text = data.decode("utf-8")
+    lines = text.splitlines(keepends=True)
+    action = rng.choice(["number", "duplicate", "node", "tag", "append"])
+    i = int(rng.integers(len(lines)))
+    if action == "number":
+        import re
+        spans = [m.span() for m in re.finditer(r"\d", lines[i])]
+        if spans:
+            a, b = spans[int(rng.integers(len(spans)))]
+            digit = lines[i][a]
+            lines[i] = lines[i][:a] + str((int(digit) + 1 + int(rng.integers(8))) % 10) + lines[i][b:]
+        else:
+            lines[i] = lines[i].rstrip("\n") + " 1\n"
+    elif action == "duplicate":
+        lines.insert(i, lines[i])
+    elif action == "node":
+        lines.append("/visual_servo:\n  ros__parameters:\n    vfcert:\n      K_c: [500.0]\n")
+    elif action == "tag":
+        lines[i] = lines[i].replace(": ", ": !!python/tuple ", 1) if ": " in lines[i] else "!!str " + lines[i]
+    else:
+        lines.append("extra,1,2,3,,,,\n")
+    return "".join(lines).encode("utf-8")
+
+
+def _edit_npz(rng, data):
+    z = np.load(io.BytesIO(data), allow_pickle=False)
+    arrays = {k: z[k] for k in z.files}
+    key = rng.choice([k for k in arrays if arrays[k].dtype.kind == "f"] + ["extra", "drop"])
+    if key == "extra":
+        arrays["extra"] = np.zeros(3)
+    elif key == "drop":
+        arrays.pop(rng.choice(sorted(arrays)))
+    else:
+        flat = arrays[key].astype(float).ravel()
+        j = int(rng.integers(flat.size))
+        flat[j] = flat[j] * (1 + 1e-6) + 1e-9 if np.isfinite(flat[j]) else 1.0
+        arrays[key] = flat.reshape(arrays[key].shape)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def _edit_mat(rng, data):
+    from scipy.io import loadmat, savemat
+    m = {k: v for k, v in loadmat(io.BytesIO(data)).items() if not k.startswith("__")}
+    key = rng.choice([k for k in m if getattr(m[k], "dtype", None) is not None and m[k].dtype.kind == "f"] + ["extra"])
+    if key == "extra":
+        m["extra"] = np.ones(2)
+    else:
+        m[key] = m[key] * (1 + 1e-6) + 1e-9
+    buf = io.BytesIO()
+    savemat(buf, m)
+    return buf.getvalue()
+
+
+def case_formats(rng, ctx):
+    """A gain file in any format with a value beside the certificate edited: it must be refused."""
+    ext = rng.choice([".yaml", ".csv", ".npz", ".mat"])
+    with open(ctx["formats"][ext], "rb") as fh:
+        data = fh.read()
+    if rng.random() < 0.1:
+        data = data[: int(rng.integers(1, len(data)))]  # truncated
+    else:
+        data = {".yaml": _edit_text, ".csv": _edit_text, ".npz": _edit_npz, ".mat": _edit_mat}[ext](rng, data)
+    name = "f" + str(rng.integers(1e9)) + ext
+    with open(name, "wb") as fh:
+        fh.write(data)
+    return ["check", name], None, {"forged": True}
+
+
+def case_special(rng, ctx):
+    """Special files behind a gain file's name: refused at once, never read without bound."""
+    name = "x" + str(rng.integers(1e9)) + rng.choice([".json", ".yaml", ".npz", ".mat", ".csv"])
+    kind = rng.choice(["fifo", "zero", "folder", "sparse", "loop"])
+    if kind == "fifo":
+        os.mkfifo(name)
+    elif kind == "zero":
+        os.symlink("/dev/zero", name)
+    elif kind == "folder":
+        os.mkdir(name)
+    elif kind == "sparse":
+        with open(name, "wb") as fh:
+            fh.truncate(65 * 2 ** 20)
+    else:
+        os.symlink(name, name)
+    return ["check", name], None, {"refuse": True}
+
+
+def case_near_fmin(rng, ctx):
+    """Frame rates within 1e-9 to 1e-3 of F_min: a bracket with proven ends, or the reason, exit 0."""
+    from vfcert.certify.model import K
+    from vfcert.certify.sampled import min_frame_rate
+    kc = [float(10 ** rng.uniform(0, 2)) for _ in range(6)]
+    ke = [float(10 ** rng.uniform(0, 1.5)) for _ in range(3)] + [float(10 ** rng.uniform(0, 1.5))] * 3
+    pd = [float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-0.3, 0.3)), float(rng.uniform(0.5, 2.0))]
+    d = int(rng.integers(0, 3))
+    F = min_frame_rate(K(np.diag(kc), np.diag(ke), pd), d) * (1 + 10 ** rng.uniform(-9, -3))
+    argv = ["gamma", "--pd", *map(repr, pd), "--kc", ",".join(map(repr, kc)), "--ke", ",".join(map(repr, ke)),
+            "--frame-rate", repr(F), "--delay", str(d), "--json"]
+    return argv, None, {"bracket": True}
+
+
+CASES = {"gamma": (case_gamma, 0.28), "design": (case_design, 0.14), "check": (case_check, 0.18),
+         "simulate": (case_simulate, 0.11), "sweep": (case_sweep, 0.07), "report": (case_report, 0.01),
+         "misc": (case_misc, 0.02), "api": (None, 0.10), "formats": (case_formats, 0.05),
+         "special": (case_special, 0.02), "near_fmin": (case_near_fmin, 0.015), "process": (None, 0.003)}
+
+
+def run_process(rng, work):
+    """One out-of-process case: Ctrl-C, two writers into one folder, or a cluster without workers."""
+    import signal
+    import subprocess
+    found = {k: 0 for k in FAILURES}
+    vf = [sys.executable, "-m", "vfcert"]
+    sweep = ["sweep", "--x", "-0.3", "0.3", "6", "--z", "0.6", "1.5", "6", "--ke-max", "2.4", "--quiet",
+             "--chunk-size", "4", "--workers", "1"]
+    which = rng.choice(["sigint", "concurrent", "no-workers"])
+    detail = which
+    try:
+        if which == "sigint":
+            cmd = rng.choice(["simulate", "sweep"])
+            argv = (["simulate", "--kc", "24", "--ke", "2.4", "--duration", "3000", "--quiet"] if cmd == "simulate"
+                    else sweep + ["--kc-max", "24", "--out", f"p{rng.integers(1e9)}/", "--x", "-0.3", "0.3", "60"])
+            p = subprocess.Popen(vf + argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                 start_new_session=True, cwd=work)
+            time.sleep(float(rng.uniform(1.5, 4.0)))
+            os.killpg(p.pid, signal.SIGINT)
+            _, err = p.communicate(timeout=60)
+            lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith("preparing")]
+            ok = (p.returncode == 130 and len(lines) == 1) or (p.returncode == 0 and not lines)
+            detail = f"sigint {cmd}: exit {p.returncode}, {err[-300:]}"
+        elif which == "concurrent":
+            out = f"c{rng.integers(1e9)}/"
+            ps = [subprocess.Popen(vf + sweep + ["--kc-max", kc, "--out", out], stdout=subprocess.PIPE,
+                                   stderr=subprocess.PIPE, text=True, cwd=work) for kc in ("24", "30")]
+            codes = [p.wait(timeout=120) for p in ps]
+            from vfcert.dataset import Dataset
+            ds = Dataset.open(os.path.join(work, out))
+            ok = sorted(codes) == [0, 2] and ds.complete
+            detail = f"concurrent: exits {codes}"
+        else:
+            import socket
+            with socket.socket() as s_:
+                s_.bind(("127.0.0.1", 0))
+                port = s_.getsockname()[1]
+            sched = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+                                      "--port", str(port), "--no-dashboard"], stdout=subprocess.DEVNULL,
+                                     stderr=subprocess.DEVNULL)
+            try:
+                time.sleep(2.5)
+                p = subprocess.run(vf + sweep[:-2] + ["--kc-max", "24", "--out", f"n{rng.integers(1e9)}/",
+                                                      "--scheduler", f"tcp://127.0.0.1:{port}",
+                                                      "--cluster-timeout", "2"],
+                                   capture_output=True, text=True, timeout=60, cwd=work)
+            finally:
+                sched.kill()
+                sched.wait()
+            lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+            ok = p.returncode == 3 and len(lines) == 1
+            detail = f"no workers: exit {p.returncode}, {p.stderr[-300:]}"
+    except subprocess.TimeoutExpired:
+        found["hangs"] += 1
+        return found, detail, None
+    if not ok:
+        found["process_failures"] += 1
+    return found, detail, 0
 
 
 def _strict_json(text):
@@ -252,8 +426,18 @@ def _verify_output(obj):
     return lin is None or all(lin <= g * (1 + 1e-9) for g in (obj["gamma_theorem2"], obj.get("gamma_tight") or math.inf))
 
 
-def run_cli(argv, out_file):
+class _Hang(BaseException):
+    pass
+
+
+def _alarm(signum, frame):
+    raise _Hang
+
+
+def run_cli(argv, out_file, expect=None):
+    import signal
     from vfcert.cli import main
+    expect = expect or {}
     stdout, stderr = io.StringIO(), io.StringIO()
     before = out_file is not None and os.path.exists(out_file)
     escaped = None
@@ -261,14 +445,38 @@ def run_cli(argv, out_file):
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr), \
             warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
+        hung = False
+        previous = signal.signal(signal.SIGALRM, _alarm)
+        signal.alarm(60 if expect.get("bracket") else 10 if expect.get("refuse") else 600)
         try:
             rc = main(argv)
         except SystemExit as exc:
             rc = exc.code if isinstance(exc.code, int) else 2
+        except _Hang:
+            hung, rc = True, None
         except BaseException:  # noqa: B036 - anything escaping main is a traceback
             escaped = traceback.format_exc()
             rc = None
+        finally:
+            signal.alarm(0)
+            signal.signal(signal.SIGALRM, previous)
     found = {k: 0 for k in FAILURES}
+    if hung:
+        found["hangs"] += 1
+        return found, "hung", None
+    if expect.get("forged") and rc == 0:
+        found["forged_accepted"] += 1
+    if expect.get("refuse") and rc != 2:
+        found["wrong_exit_codes"] += 1
+    if expect.get("bracket"):
+        try:
+            obj = _strict_json(stdout.getvalue())
+            lo, up = obj.get("gamma_sampled_lower"), obj.get("gamma_sampled_upper")
+            if rc != 0 or (obj.get("stable_at_frame_rate") and (lo is None or (up is not None and up < lo)
+                                                                 or (up is None and "gamma_sampled_reason" not in obj))):
+                found["bracket_errors"] += 1
+        except (ValueError, AttributeError):
+            found["bracket_errors"] += 1
     err = stderr.getvalue()
     err_lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith("preparing the compiled")]
     if escaped or rc == 1 or "Traceback" in err:
@@ -342,13 +550,17 @@ def _setup(ctx_dir):
         files.append(path)
     with open(files[1]) as fh:
         content = json.load(fh)
+    formats = {}
+    for ext in (".yaml", ".csv", ".npz", ".mat"):
+        formats[ext] = os.path.join(ctx_dir, f"g1{ext}")
+        vfcert.GainSet.load(files[1]).save(formats[ext])
     study_path = os.path.join(ctx_dir, "study.json")
     if not os.path.exists(study_path):
         study = vfcert.run_study(progress=False)
         atomic_write(study_path, json.dumps(study.to_dict()))
     with open(study_path) as fh:
         study = json.load(fh)
-    return {"gainfiles": files, "content": content, "study": study}
+    return {"gainfiles": files, "content": content, "study": study, "formats": formats}
 
 
 def fuzz(cases, seed, quiet=False, cache=None):
@@ -371,9 +583,13 @@ def fuzz(cases, seed, quiet=False, cache=None):
             if kind == "api":
                 found, detail, rc = run_api(rng)
                 argv = ["<api>"]
+            elif kind == "process":
+                found, detail, rc = run_process(rng, work)
+                argv = ["<process>"]
             else:
-                argv, out = CASES[kind][0](rng, ctx)
-                found, detail, rc = run_cli(argv, out)
+                made = CASES[kind][0](rng, ctx)
+                argv, out, expect = made if len(made) == 3 else (*made, None)
+                found, detail, rc = run_cli(argv, out, expect)
             leftovers = [f for f in os.listdir(work) if f.startswith(".vfcert-")]
             if leftovers:
                 found["files_left_behind"] += 1
