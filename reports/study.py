@@ -21,7 +21,8 @@ from vfcert.certify.sweep import sweep
 from vfcert.errors import InvalidInputError
 from vfcert.io import atomic_write, package_versions, validate_schema
 from vfcert.sim import LoopConfig, PaperScenario, check_l2, simulate_batch, worst_case
-from vfcert.sim.result import json_safe, storage_kinds
+from vfcert.io import json_safe
+from vfcert.sim.result import storage_kinds
 from .camera_study import camera_rows
 
 __all__ = ["Study", "run_study", "DEFAULT_LIMITS", "DEFAULT_CAMERA", "PAPER_SETS"]

@@ -10,7 +10,8 @@ from vfcert.errors import InvalidInputError, VfcertError
 from vfcert.validate import as_gain, as_pose_position
 from .api import simulate
 from .loop import LoopConfig
-from .result import check_l2, json_safe, storage_kinds
+from vfcert.io import json_safe
+from .result import check_l2, storage_kinds
 from .scenarios import SCENARIOS, load_trajectory_csv, make_scenario
 
 __all__ = ["add_subcommands"]

@@ -14,24 +14,9 @@ import os
 import numpy as np
 
 from vfcert.errors import InvalidInputError, MissingDependencyError
-from vfcert.io import atomic_write
+from vfcert.io import atomic_write, json_safe
 
-__all__ = ["SimResult", "L2Check", "check_l2", "storage_kinds", "summarise", "json_safe"]
-
-
-def json_safe(obj):
-    """``obj`` with every non-finite float replaced by None (strict JSON), recursively."""
-    if isinstance(obj, dict):
-        return {k: json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_safe(v) for v in obj]
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.ndarray):
-        return json_safe(obj.tolist())
-    return obj
+__all__ = ["SimResult", "L2Check", "check_l2", "storage_kinds", "summarise", "json_safe"]  # json_safe: vfcert.io
 
 
 @dataclass(frozen=True)

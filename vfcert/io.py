@@ -12,7 +12,7 @@ import tempfile
 from vfcert.errors import InvalidInputError
 
 __all__ = ["atomic_write", "write_set", "package_versions", "check_extension", "schema",
-           "validate_schema", "read_bounded", "strict_json_loads", "MAX_FILE_BYTES"]
+           "validate_schema", "read_bounded", "strict_json_loads", "json_safe", "MAX_FILE_BYTES"]
 
 MAX_FILE_BYTES = 64 * 2 ** 20
 """The largest file vfcert reads (gain sets, manifests, studies, trajectories): 64 MiB."""
@@ -61,6 +61,23 @@ def atomic_write(path, data, mode="w"):
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def json_safe(obj):
+    """``obj`` with every non-finite float replaced by None (strict JSON), recursively."""
+    import math
+    import numpy as np
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist())
+    return obj
 
 
 def read_bounded(path, what, limit=MAX_FILE_BYTES, error=InvalidInputError):

@@ -70,7 +70,7 @@ class Bound:
         return self.gamma is not None
 
     def to_dict(self):
-        from vfcert.sim.result import json_safe
+        from vfcert.io import json_safe
         return json_safe({"gamma": self.gamma, "margin": self.margin, "status": self.status,
                           "data": self.data, "solver": self.solver})
 
