@@ -61,6 +61,21 @@ def context_of(K_c, K_e, p_d, R_d=None, camera=None, solve_sdp=True):
                    solve_sdp=solve_sdp)
 
 
+def _to_statespace(cert, camera=None, degree=None):
+    from .kinds.linear import linearised_system
+    if camera is None:
+        return linearised_system(K(cert.K_c, cert.K_e, cert.p_d, cert.R_d if cert.invariance != "exact" else None))
+    import control
+    from .sampled import Camera
+    from .sampled_lifting import LIFT_DEGREE, lifted_system
+    if not isinstance(camera, Camera):
+        from vfcert.errors import InvalidInputError
+        raise InvalidInputError(f"camera must be a vfcert.certify.sampled.Camera, got {type(camera).__name__}")
+    Km = K(cert.K_c, cert.K_e, cert.p_d, cert.R_d if cert.invariance != "exact" else None)
+    Ad, Bd, Cd, Dd = lifted_system(Km, camera.frame_rate, camera.delay, LIFT_DEGREE if degree is None else degree)
+    return control.ss(Ad, Bd, Cd, Dd, 1.0 / camera.frame_rate)
+
+
 @dataclass(frozen=True, eq=False)
 class Certificate:
     """Verified L2-gain bounds of one gain set at one reference pose, one per kind.
@@ -187,15 +202,34 @@ class Certificate:
         return (f"<table><caption>L2-gain certificate at p_d = {escape(str(self.p_d.tolist()))}"
                 f"</caption>{rows}</table>")
 
+    def to_statespace(self, camera=None, degree=None):
+        """The loop as a python-control ``StateSpace``.
+
+    Without a camera: the loop linearised at ``e = 0``, ``e' = -K e + E0 w`` with output e
+    (its H-infinity norm is ``gamma_linear``).  With a :class:`vfcert.certify.sampled.Camera`:
+    the lifted sampled loop as a discrete system of period ``1/F`` whose input is w within
+    a frame as a polynomial of ``degree`` (coordinates in an orthonormal basis) and whose
+    output's squared norm is the energy of e over the frame; its H-infinity norm is a lower
+    bound of the sampled loop's gain (the lower end of ``gamma_sampled``).
+
+    Examples
+    --------
+    >>> import control, vfcert
+    >>> cert = vfcert.certify_gains(24, 2.4, [0, 0, 1], tight=False)
+    >>> bool(abs(control.norm(cert.to_statespace(), "inf") / cert.gamma_linear - 1) < 1e-9)
+    True
+    """
+        return _to_statespace(self, camera, degree)
+
     def plot_sigma(self, ax=None, omegas=None):
         """Singular values of the linearised loop over frequency, with every kind's gamma.
 
-        Draws on ``ax`` (a new figure's axes when None) and returns the axes; the
-        user's matplotlib backend is never changed.
+        Draws on ``ax``, or on pyplot's current axes (``plt.gca()``, visible in a notebook)
+        when None, and returns the axes; the backend is not changed.
         """
         if ax is None:
-            from matplotlib.figure import Figure
-            ax = Figure(figsize=(6.4, 3.6), layout="constrained").subplots()
+            import matplotlib.pyplot as plt
+            ax = plt.gca()
         omegas = np.logspace(-1, 3, 200) if omegas is None else np.asarray(omegas, dtype=float)
         sig = sigma_response(K(self.K_c, self.K_e_certified, self.p_d), omegas)
         ax.loglog(omegas, sig[:, 0], lw=1.4, label="σ_max")

@@ -12,6 +12,7 @@ from vfcert.errors import InvalidInputError
 from .certificate import certify_gains, with_camera
 from .design import CERTIFICATES, STRUCTURES, design
 from .gainfile import GainSet, check_gainset_path, load_gainset
+from .gainformats import EXTENSIONS, format_help
 from .limits import Limits
 from .model import K
 from .sampled import Camera, camera_verdict
@@ -220,6 +221,7 @@ def add_subcommands(sub):
     p.add_argument("--gains", metavar="FILE", help="a gain-set file instead of --pd/--kc/--ke")
     add_camera_options(p)
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.add_argument("--quiet", action="store_true", help="no messages on stderr but errors")
     p.set_defaults(func=cmd_gamma)
 
     p = _sub(sub, "design", "gains that certify the smallest gamma (or the least effort for a target)",
@@ -236,12 +238,12 @@ def add_subcommands(sub):
     p.add_argument("--stability-margin", type=positive, metavar="MU",
                    help="with --frame-rate: lambda_max(K) <= MU c_d F, MU in (0, 1) (default 0.8)")
     p.add_argument("--out", required=True, metavar="FILE",
-                   help="gain-set file: .json (the certificate), .yaml (ROS 2 parameters), "
-                        ".mat (MATLAB), .npz or .csv")
+                   help="gain-set file: " + format_help())
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.add_argument("--quiet", action="store_true", help="no messages on stderr but errors")
     p.set_defaults(func=cmd_design)
 
-    p = _sub(sub, "check", "re-verify a gain-set file (.json, .yaml, .mat or .npz)",
+    p = _sub(sub, "check", "re-verify a gain-set file (" + ", ".join(EXTENSIONS) + ")",
              "vfcert check gains.json    # exit 0 when it re-verifies, 2 with the reason")
     p.add_argument("file", help="the gain-set file, or a sweep dataset folder with --row")
     p.add_argument("--row", type=int, metavar="I", help="the row of a sweep dataset to re-verify")
@@ -253,7 +255,7 @@ def add_subcommands(sub):
     p.add_argument("file", metavar="DATASET", help="a sweep dataset folder")
     p.add_argument("--row", type=int, required=True, metavar="I", help="the row to export")
     p.add_argument("--out", required=True, metavar="FILE",
-                   help="gain-set file: .json, .yaml (ROS 2), .mat, .npz or .csv")
+                   help="gain-set file: " + format_help())
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=cmd_export)
 

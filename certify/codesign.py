@@ -8,7 +8,7 @@ and every candidate is re-certified from its gains alone before it is kept.
 
 import numpy as np
 
-from .design_theorem2 import theorem2_design
+from .design_theorem2 import theorem2_design, user_constraints
 from .lmi import closed_loop_K, gain_variables, limit_constraints, tight_lmi_constraints
 from .verify import Design, verified_design
 from vfcert.errors import InfeasibleLimitsError, NotCertifiableError, SolverError
@@ -18,7 +18,7 @@ from .solver import solve_clarabel
 __all__ = ["tight_design"]
 
 
-def _gain_step(p_d, structure, limits, alpha, objective, target):
+def _gain_step(p_d, structure, limits, alpha, objective, target, constraints=None):
     """Best gains for fixed storage weights alpha: one SDP (not DPP: alpha multiplies K)."""
     import cvxpy as cp
     Bd = B(p_d)
@@ -30,6 +30,7 @@ def _gain_step(p_d, structure, limits, alpha, objective, target):
     effort = wc * cp.trace(Kc) + we * cp.trace(Ke)
     cons = tight_lmi_constraints(Kmat, cp.Constant(alpha), g2)
     cons += limit_constraints(gains, Kmat, effort, limits)
+    cons += user_constraints(constraints, {"K_c": Kc, "K_e": Ke, "K": Kmat})
     if objective == "gamma":
         prob = cp.Problem(cp.Minimize(g2), cons)
     else:
@@ -40,7 +41,7 @@ def _gain_step(p_d, structure, limits, alpha, objective, target):
     return (np.asarray(Kc.value, dtype=float), np.asarray(Ke.value, dtype=float)), info
 
 
-def _positive_start(p_d, R_d, structure, limits):
+def _positive_start(p_d, R_d, structure, limits, constraints=None):
     """Gains within the limits that maximise lambda_min(K), certified with the weighted storage.
 
     The start of the co-design when the limits exclude Theorem 2's storage (slow
@@ -58,6 +59,7 @@ def _positive_start(p_d, R_d, structure, limits):
     effort = wc * cp.trace(Kc) + we * cp.trace(Ke)
     cons = [0.5 * (Kmat + Kmat.T) - t * np.eye(12) >> 0, t <= 1e6]
     cons += limit_constraints(gains, Kmat, effort, limits)
+    cons += user_constraints(constraints, {"K_c": Kc, "K_e": Ke, "K": Kmat})
     info = solve_clarabel(cp.Problem(cp.Maximize(t), cons), "tight design (start)")
     if info["status"] != cp.OPTIMAL or not t.value > 0:
         raise InfeasibleLimitsError(
@@ -67,34 +69,34 @@ def _positive_start(p_d, R_d, structure, limits):
                            structure, limits, "gamma", "tight", None, info)
 
 
-def tight_design(p_d, R_d, structure, limits, objective, target, max_iter=8, rtol=1e-4):
+def tight_design(p_d, R_d, structure, limits, objective, target, max_iter=8, rtol=1e-4, constraints=None):
     """Alternate gain SDPs (alpha fixed) and weight SDPs (gains fixed), keeping the best.
 
     Starts from the Theorem 2 design (tightened), or, when the limits exclude
     Theorem 2's storage, from the gains that maximise lambda_min(K) within them.
     """
     try:
-        best = theorem2_design(p_d, R_d, structure, limits, objective, target)
+        best = theorem2_design(p_d, R_d, structure, limits, objective, target, constraints)
     except InfeasibleLimitsError:
         if objective != "effort":
-            best = _positive_start(p_d, R_d, structure, limits)
+            best = _positive_start(p_d, R_d, structure, limits, constraints)
             max_iter = max(max_iter, 20)  # from a start far from the optimum the rounds count
-            return _alternate(best, p_d, R_d, structure, limits, objective, target, max_iter, rtol)
-        start = tight_design(p_d, R_d, structure, limits, "gamma", None, max_iter, rtol)
+            return _alternate(best, p_d, R_d, structure, limits, objective, target, max_iter, rtol, constraints)
+        start = tight_design(p_d, R_d, structure, limits, "gamma", None, max_iter, rtol, constraints)
         if start.gamma > target:
             raise InfeasibleLimitsError(
                 f"no gains within the limits certify gamma <= {target:g}: the best tight "
                 f"gamma under them is {start.gamma:.6g}") from None
         best = start
-    return _alternate(best, p_d, R_d, structure, limits, objective, target, max_iter, rtol)
+    return _alternate(best, p_d, R_d, structure, limits, objective, target, max_iter, rtol, constraints)
 
 
-def _alternate(best, p_d, R_d, structure, limits, objective, target, max_iter, rtol):
+def _alternate(best, p_d, R_d, structure, limits, objective, target, max_iter, rtol, constraints=None):
     score = (lambda d: d.gamma) if objective == "gamma" else (lambda d: d.effort)
     history = [best.gamma if objective == "gamma" else best.effort]
     it = 0
     for it in range(1, max_iter + 1):
-        gains, info = _gain_step(p_d, structure, limits, best.certificate.alpha, objective, target)
+        gains, info = _gain_step(p_d, structure, limits, best.certificate.alpha, objective, target, constraints)
         if gains is None:
             break
         try:

@@ -29,7 +29,7 @@ CERTIFICATES = ("theorem2", "tight")
 
 
 def design(p_d, structure="scalar", limits=None, objective="gamma", target_gamma=None,
-           certificate="theorem2", R_d=None, camera=None, stability_margin=0.8):
+           certificate="theorem2", R_d=None, camera=None, stability_margin=0.8, constraints=None):
     """Design gains that certify the smallest gamma, or the least effort for a target gamma.
 
     Parameters
@@ -55,6 +55,18 @@ def design(p_d, structure="scalar", limits=None, objective="gamma", target_gamma
         mu, F_min and the sampled-loop gain bracket.
     stability_margin : float
         ``mu`` in (0, 1), default 0.8.
+    constraints : callable, optional
+        The user's own cvxpy constraints: called with ``{"K_c", "K_e", "K"}`` (cvxpy
+        expressions of the gains and of K (47)), it returns a list of constraints that
+        every design SDP adds.  The result is re-verified like every design.
+
+    Examples
+    --------
+    >>> import vfcert
+    >>> d = vfcert.design([0, 0, 1], "diagonal", vfcert.Limits(kc_max=24, ke_max=2.4),
+    ...                   constraints=lambda v: [v["K_c"][0, 0] <= 10])
+    >>> bool(d.certificate.K_c[0, 0] <= 10 * (1 + 1e-6)) and d.certificate.verified
+    True
 
     Returns
     -------
@@ -89,13 +101,13 @@ def design(p_d, structure="scalar", limits=None, objective="gamma", target_gamma
         raise InvalidInputError("a target gamma goes with objective 'effort'")
     if camera is not None:
         return _camera_design(p_d, structure, limits, objective, target_gamma, certificate, R_d,
-                              camera, stability_margin)
+                              camera, stability_margin, constraints)
     if certificate == "tight":
-        return tight_design(p_d, R_d, structure, limits, objective, target_gamma)
-    return theorem2_design(p_d, R_d, structure, limits, objective, target_gamma)
+        return tight_design(p_d, R_d, structure, limits, objective, target_gamma, constraints=constraints)
+    return theorem2_design(p_d, R_d, structure, limits, objective, target_gamma, constraints)
 
 
-def _camera_design(p_d, structure, limits, objective, target_gamma, certificate, R_d, camera, mu):
+def _camera_design(p_d, structure, limits, objective, target_gamma, certificate, R_d, camera, mu, constraints=None):
     from .certificate import with_camera
     from .sampled import Camera, delay_constant
     if not isinstance(camera, Camera):
@@ -110,7 +122,7 @@ def _camera_design(p_d, structure, limits, objective, target_gamma, certificate,
     bound = float(mu) * delay_constant(camera.delay) * rate_hz
     rate = bound if limits.rate_max is None else min(bound, limits.rate_max)
     limited = Limits(**{**limits.to_dict(), "rate_max": rate, "budget_weights": limits.budget_weights})
-    d = design(p_d, structure, limited, objective, target_gamma, certificate, R_d)
+    d = design(p_d, structure, limited, objective, target_gamma, certificate, R_d, constraints=constraints)
     cert = with_camera(d.certificate, camera)
     record = {"frame_rate": camera.frame_rate, "delay": camera.delay, "jitter": camera.jitter,
               "stability_margin": float(mu), "rate_bound": bound}

@@ -23,7 +23,7 @@ from .model import B, s_from_gamma
 from .verify import verified_design
 
 __all__ = ["compiled_theorem2_problem", "pose_solver", "solve_theorem2", "diagnose_infeasible",
-           "theorem2_design"]
+           "theorem2_design", "user_constraints"]
 
 
 @lru_cache(maxsize=64)
@@ -98,19 +98,61 @@ def diagnose_infeasible(p_d, structure, limits, what):
     return InfeasibleLimitsError(f"{what}: the limits admit no gains with a finite gamma: {reason}")
 
 
-def theorem2_design(p_d, R_d, structure, limits, objective, target):
+def user_constraints(constraints, variables):
+    """The user's extra cvxpy constraints: ``constraints({"K_c", "K_e", "K"})`` -> list of constraints."""
+    import cvxpy as cp
+    if constraints is None:
+        return []
+    if not callable(constraints):
+        raise InvalidInputError("constraints must be a callable taking {'K_c', 'K_e', 'K'} (cvxpy expressions) "
+                                "and returning a list of cvxpy constraints")
+    try:
+        extra = constraints({k: variables[k] for k in ("K_c", "K_e", "K")})
+    except Exception as exc:  # the user's code: say where it failed
+        raise InvalidInputError(f"constraints(...) raised {type(exc).__name__}: {exc}") from None
+    extra = [extra] if isinstance(extra, cp.constraints.constraint.Constraint) else list(extra or [])
+    if not all(isinstance(c, cp.constraints.constraint.Constraint) for c in extra):
+        raise InvalidInputError("constraints(...) must return cvxpy constraints (for example [K_c[0, 0] <= 10])")
+    return extra
+
+
+def _solve_with(p_d, structure, limits, objective, target_gamma, constraints):
+    """The Theorem 2 design with the user's constraints: one uncached problem (they change it)."""
+    import cvxpy as cp
+    from .solver import solve_clarabel, status_error
+    variables, cons = theorem2_lmi(B(p_d), structure, limits)
+    cons = cons + user_constraints(constraints, variables)
+    if objective == "gamma":
+        prob = cp.Problem(cp.Maximize(variables["s"]), cons)
+    else:
+        prob = cp.Problem(cp.Minimize(variables["effort"]),
+                          cons + [variables["s"] >= s_from_gamma(target_gamma) * (1 + 1e-7)])
+    info = solve_clarabel(prob, "theorem2 design")
+    if info["status"] != cp.OPTIMAL:
+        raise status_error(info["status"], "theorem2 design (with the given constraints)")
+    return (np.asarray(variables["K_c"].value, dtype=float), np.asarray(variables["K_e"].value, dtype=float),
+            float(variables["s"].value), info)
+
+
+def theorem2_design(p_d, R_d, structure, limits, objective, target, constraints=None):
     """The verified Theorem 2 design (see :func:`vfcert.certify.design.design`)."""
     try:
-        Kc, Ke, s, info = solve_theorem2(p_d, structure, limits, objective, target)
+        if constraints is not None:
+            Kc, Ke, s, info = _solve_with(p_d, structure, limits, objective, target, constraints)
+        else:
+            Kc, Ke, s, info = solve_theorem2(p_d, structure, limits, objective, target)
     except InfeasibleLimitsError:
         if objective == "effort":
             try:
-                best = theorem2_design(p_d, R_d, structure, limits, "gamma", None)
+                best = theorem2_design(p_d, R_d, structure, limits, "gamma", None, constraints)
                 raise InfeasibleLimitsError(
                     f"no gains within the limits certify gamma <= {target:g}: the best "
                     f"Theorem 2 gamma under them is {best.gamma:.6g}") from None
             except NotCertifiableError:
                 pass
+        if constraints is not None:
+            raise InfeasibleLimitsError("theorem2 design: the limits and the given constraints admit no gains "
+                                        "with a finite gamma") from None
         raise diagnose_infeasible(p_d, structure, limits, "theorem2 design") from None
     if objective == "gamma" and s <= 1.0:
         raise diagnose_infeasible(p_d, structure, limits, "theorem2 design")

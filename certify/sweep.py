@@ -80,17 +80,16 @@ def sweep(xs, ys, zs, structure="scalar", limits=None, progress=False, max_point
     structure : str
     limits : Limits
     progress : bool
-        Show a tqdm progress bar on stderr.
+        Show a progress bar (:func:`vfcert.progress.progress_bar`: a terminal or a notebook).
     """
     limits = Limits() if limits is None else limits
     check_grid_size(len(xs) * len(ys) * len(zs), max_points)
     points = [np.array(p, dtype=float) for p in itertools.product(xs, ys, zs)]
     for p in points:
         as_pose_position(p)
+    from vfcert.progress import progress_bar
+    bar = progress_bar(progress, total=len(points), desc="sweep", unit="pose", leave=False)
     it = points
-    if progress:
-        from tqdm.auto import tqdm
-        it = tqdm(points, desc="sweep", unit="pose", leave=False)
     gam, kcs, kes, status = [], [], [], []
     for p in it:
         try:
@@ -104,5 +103,9 @@ def sweep(xs, ys, zs, structure="scalar", limits=None, progress=False, max_point
         except VfcertError as exc:
             gam.append(np.inf), kcs.append(np.nan), kes.append(np.nan)
             status.append(str(exc).replace(",", ";"))
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
     return SweepResult(np.array(points), np.array(gam), np.array(kcs), np.array(kes),
                        tuple(status), structure, limits)

@@ -40,8 +40,10 @@ def _context(study, figures):
                       ", ".join(fmt(v) for v in np.diag(r["certificate"]["K_e"]))) for r in study.rows],
         "figures": figures, "command": study.provenance.get("command", "vfcert report"),
         "created": study.provenance.get("created"),
-        "versions": ", ".join(f"{k} {v}" for k, v in study.provenance.get("versions", {}).items()),
-        "config": ", ".join(f"{k} = {v}" for k, v in cfg.items()) + "; features: 3x3 grid, pitch 0.1 m",
+        "versions": ", ".join(f"{k} {'not installed' if v is None else v}"
+                              for k, v in study.provenance.get("versions", {}).items()),
+        "config": ", ".join(f"{k} = {'none' if v is None else v}" for k, v in cfg.items())
+                  + "; features: 3x3 grid, pitch 0.1 m",
         "assumptions": study.provenance.get("assumptions", []),
     }
 
@@ -121,7 +123,10 @@ def render_pdf(study, path):
     ctx = _context(study, [])
     buf = io.BytesIO()
     # TrueType fonts keep the text extractable; rc_context leaves the user's settings alone
-    with matplotlib.rc_context({"pdf.fonttype": 42}), PdfPages(buf) as pdf:
+    metadata = {"Title": "vfcert report: certified and simulated L2-gain of visual feedback control",
+                "Subject": "Passivity-based 3-D visual feedback control, Theorem 2 and beyond",
+                "Creator": f"vfcert {study.provenance.get('versions', {}).get('vfcert') or ''}".strip()}
+    with matplotlib.rc_context({"pdf.fonttype": 42}), PdfPages(buf, metadata=metadata) as pdf:
         pdf.savefig(_summary_page(ctx))
         pdf.savefig(_verdict_page(ctx))
         # A4 landscape pages; the figures are drawn at that size with larger text

@@ -64,9 +64,18 @@ def cmd_report(args):
         # the file passed its schema yet lacks what a renderer reads: say so, with the file
         raise InvalidInputError(f"{args.load}: results do not hold what the report renders "
                                 f"({type(exc).__name__}: {exc})") from None
+    files = [os.path.join(args.out, name) for name in written]
+    if args.json:  # the study's rows as the report shows them, and where they went
+        import json
+        from vfcert.io import json_safe
+        rows = [{"name": r["name"], "certificate": {k: v for k, v in r["certificate"].items()
+                                                    if k.startswith("gamma_") or k == "verified"},
+                 "camera": (r.get("camera") or {}).get("verdict")} for r in study.rows]
+        print(json.dumps(json_safe({"rows": rows, "files": files}), indent=2, sort_keys=True, allow_nan=False))
+        return 0
     print(render_terminal(study))
-    for name in written:
-        print(f"wrote {os.path.join(args.out, name)}")
+    for path in files:
+        print(f"wrote {path}")
     return 0
 
 
@@ -92,4 +101,5 @@ def add_subcommands(sub):
                    help="re-render a saved results.json without recomputing")
     p.add_argument("--montecarlo", metavar="DIR", help="add a Monte-Carlo dataset (vfcert montecarlo) to the report")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--json", action="store_true", help="print the gain sets' gammas and the files written as JSON")
     p.set_defaults(func=cmd_report)

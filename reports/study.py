@@ -19,9 +19,9 @@ from vfcert.certify.gainfile import load_gainset
 from vfcert.certify.sampled import Camera
 from vfcert.certify.sweep import sweep
 from vfcert.errors import InvalidInputError
-from vfcert.io import atomic_write, package_versions, validate_schema
+from vfcert.io import atomic_write, json_safe, package_versions, validate_schema
+from vfcert.progress import log
 from vfcert.sim import LoopConfig, PaperScenario, check_l2, simulate_batch, worst_case
-from vfcert.io import json_safe
 from vfcert.sim.result import storage_kinds
 from .camera_study import camera_rows
 
@@ -131,8 +131,7 @@ def run_study(gain_files=(), p_d=(0.0, 0.0, 1.0), limits=DEFAULT_LIMITS, config=
 
     def say(i):
         if progress:
-            sys.stderr.write(f"[{i + 1}/{len(steps)}] {steps[i]}...\n")
-            sys.stderr.flush()
+            log.info("[%d/%d] %s...", i + 1, len(steps), steps[i])
 
     say(0)
     sets = []

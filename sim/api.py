@@ -1,10 +1,10 @@
 """Run the loop: single runs and batches in lock-step, with results and a progress bar."""
 
-import sys
 
 import numpy as np
 
 from vfcert.errors import InvalidInputError
+from vfcert.progress import log, progress_bar
 from vfcert.validate import as_gain, as_pose_position, as_real_array
 from .loop import LoopConfig, check_run_size, simulate_arrays
 from .result import SimResult, summarise
@@ -24,10 +24,11 @@ def _bar(progress, desc, compiled):
     if compiled and not _compile_announced:
         # numba compiles the kernel on an install's first run (about 20 s) and loads
         # it from its cache afterwards: say so rather than show a bar that stalls
-        sys.stderr.write("preparing the compiled simulator (compiled once per install)...\n")
+        log.info("preparing the compiled simulator (compiled once per install)...")
         _compile_announced = True
-    from tqdm.auto import tqdm
-    bar = tqdm(total=100, desc=desc, unit="%", leave=False)
+    bar = progress_bar(total=100, desc=desc, unit="%", leave=False)
+    if bar is None:
+        return None, None
     state = {"last": 0}
 
     def update(k, T):
@@ -64,7 +65,7 @@ def simulate_batch(K_c, K_e, p_d=(0.0, 0.0, 1.0), scenario="paper", config=None,
     init : dict, optional
         Initial ``p_wc, R_wc, p_bar, R_bar`` (default: the paper's).
     progress : bool
-        A progress bar on stderr (tqdm, notebook-aware).
+        A progress bar on a terminal or in a notebook (:func:`vfcert.progress.progress_bar`).
 
     Returns
     -------

@@ -112,13 +112,23 @@ class SimResult:
         return pd.DataFrame(cols, index=pd.Index(self.t, name="t"))
 
     def plot(self, ax=None):
-        """Norm of the true error ``e = [e_c; e_e]`` over time, on ``ax`` (or a new figure).
+        """Norm of the true error ``e = [e_c; e_e]`` over time, on ``ax`` (or pyplot's current axes).
 
-        The user's matplotlib backend is never changed; returns the axes.
+        Without ``ax`` it draws on ``plt.gca()``, so that a notebook shows it; the backend is
+        not changed.  Returns the axes.
+
+        Examples
+        --------
+        >>> import matplotlib
+        >>> matplotlib.use("Agg")
+        >>> import vfcert
+        >>> run = vfcert.simulate(24, 2.4, [0, 0, 1], "static", progress=False)  # doctest: +SKIP
+        >>> run.plot().get_xlabel()  # doctest: +SKIP
+        't [s]'
         """
         if ax is None:
-            from matplotlib.figure import Figure
-            ax = Figure(figsize=(6.4, 3.2), layout="constrained").subplots()
+            import matplotlib.pyplot as plt
+            ax = plt.gca()
         e = np.concatenate([self.series["e_c"], self.series["e_e"]], axis=1)
         ax.plot(self.t, np.linalg.norm(e, axis=1), lw=1.2, label="‖e‖")
         ax.set_xlabel("t [s]"), ax.set_ylabel("‖e‖"), ax.grid(alpha=0.3)

@@ -44,7 +44,7 @@ def build_parser():
     parser.add_argument("--version", action="version", version=f"vfcert {__version__}")
     parser.add_argument("--debug", action="store_true",
                         help="on an internal error, print the traceback")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser,
                                 metavar="COMMAND")
     add_certify(sub)
     add_sim(sub)
@@ -52,28 +52,32 @@ def build_parser():
     return parser
 
 
-class _LowerLevel(logging.Formatter):
+class _OneLine(logging.Formatter):
     def format(self, record):
-        return f"vfcert: {record.levelname.lower()}: {' '.join(record.getMessage().split())}"
+        level = "" if record.levelno == logging.INFO else f"{record.levelname.lower()}: "
+        return f"vfcert: {level}{' '.join(record.getMessage().split())}"
 
 
-def _install_log_handler(debug):
+def _install_log_handler(debug, quiet=False):
     """The library logs to the 'vfcert' logger; the command line shows it on stderr, one line a message."""
     logger = logging.getLogger("vfcert")
     if not any(getattr(h, "_vfcert_cli", False) for h in logger.handlers):
         handler = logging.StreamHandler(sys.stderr)
-        handler.setFormatter(_LowerLevel())
+        handler.setFormatter(_OneLine())
         handler._vfcert_cli = True
         logger.addHandler(handler)
         logger.propagate = False
-    logger.setLevel(logging.DEBUG if debug else logging.INFO)
+    logger.setLevel(logging.DEBUG if debug else logging.WARNING if quiet else logging.INFO)
 
 
 def main(argv=None):
     """Run the command line; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    _install_log_handler(args.debug)
+    if args.command is None:  # bare `vfcert`: what it can do, and a user error's exit code
+        parser.print_help(sys.stderr)
+        return 2
+    _install_log_handler(args.debug, getattr(args, "quiet", False))
     try:
         code = args.func(args) or 0
         sys.stdout.flush()  # a reader that went away shows here, not at interpreter exit

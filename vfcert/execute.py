@@ -15,7 +15,6 @@ worker that died) and then recorded by the caller's ``on_error``; the run goes o
 
 from dataclasses import dataclass
 import os
-import sys
 import time
 
 from vfcert.errors import InvalidInputError, MissingDependencyError, StoppedError, VfcertError
@@ -104,7 +103,8 @@ def _client(workers, scheduler, progress, timeout):
         signal.signal(signal.SIGINT, previous)
     client = Client(cluster)
     if progress:
-        sys.stderr.write(f"local Dask cluster of {workers} workers; dashboard {client.dashboard_link}\n")
+        from vfcert.progress import log
+        log.info("local Dask cluster of %d workers; dashboard %s", workers, client.dashboard_link)
     return client, cluster, workers, "local Dask cluster"
 
 
@@ -148,11 +148,9 @@ def run_chunks(task, chunks, on_result, on_error, workers=None, scheduler=None, 
     _check(workers, scheduler)
     if workers is None and scheduler is None:
         workers = os.cpu_count() or 1
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-        n_todo = len(chunks) if total is None else total
-        bar = tqdm(total=n_todo + skipped, initial=skipped, desc=desc, unit="chunk")
+    from vfcert.progress import progress_bar
+    n_todo = len(chunks) if total is None and progress else (total or 0)
+    bar = progress_bar(progress, total=n_todo + skipped, initial=skipped, desc=desc, unit="chunk")
     tally = {"rows": 0, "failed": 0, "done": 0}
 
     def finished(chunk, out=None, error=None):

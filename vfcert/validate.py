@@ -82,6 +82,8 @@ def as_limit(value, name):
 def as_pose_position(p_d, name="p_d"):
     """A reference position: finite, shape (3,), ``z > 0`` (in front of the camera)."""
     p = as_real_array(p_d, name)
+    if p.size == 3 and p.ndim > 1:  # a (1, 3) or (3, 1) array, as scipy.io.loadmat gives a vector
+        p = p.ravel()
     if p.shape != (3,):
         raise InvalidInputError(f"{name} must have shape (3,), got shape {p.shape}")
     if not np.all(np.isfinite(p)):
