@@ -159,6 +159,12 @@ def _read(path):
         raise GainFileError(f"{path}: unreadable gain set ({type(exc).__name__}: {exc})") from None
 
 
+def _required_kinds(sch):
+    """The kinds a file must hold, from the registry: those neither optional nor needing a camera."""
+    from .kinds import KINDS
+    sch["properties"]["bounds"]["required"] = [n for n, k in KINDS.items() if not k.optional and not k.needs_camera]
+
+
 def _close(a, b, rel=_REL):
     return math.isclose(float(a), float(b), rel_tol=rel, abs_tol=0.0)
 
@@ -181,7 +187,7 @@ def _verify_content(content, path):
     if digest != content.get("sha256"):
         raise GainFileError(f"{path}: SHA-256 mismatch, the file was edited after it was certified")
     try:
-        validate_schema(content, "gainset", path)
+        validate_schema(content, "gainset", path, adapt=_required_kinds)
     except InvalidInputError as exc:
         raise GainFileError(str(exc)) from None
     K_c = _matrix_field(content, "K_c", (6, 6), path)

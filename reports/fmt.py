@@ -4,10 +4,16 @@ import math
 
 from vfcert.certify.kinds import KINDS
 
-__all__ = ["fmt", "summary_table", "verdict", "camera_verdict_text", "CONTINUOUS_KINDS"]
+__all__ = ["fmt", "summary_table", "summary_headers", "verdict", "camera_verdict_text", "continuous_kinds"]
 
-# the kinds of the continuous-time loop, in the table's order (the camera has its own columns)
-CONTINUOUS_KINDS = [n for n in ("theorem2", "tight", "linear") if n in KINDS]
+
+def continuous_kinds():
+    """The kinds of the continuous-time loop, in the registry's order (the camera has its own columns).
+
+    Read from :data:`vfcert.certify.kinds.KINDS` at every call, so a kind registered later
+    reaches the table and the figures.
+    """
+    return [n for n, k in KINDS.items() if not k.needs_camera]
 
 
 def fmt(x, digits=4):
@@ -62,9 +68,11 @@ def verdict(row):
     return text
 
 
-SUMMARY_HEADERS = ["gain set"] + [KINDS[k].label for k in CONTINUOUS_KINDS] + [
-    "empirical gain (paper)", "worst-case ratio", "(52) held", "min slack (52)", "max ‖e‖ moving",
-    "settling [s]", "F_min d=0 / d=1 [Hz]", "on the camera"]
+def summary_headers():
+    """The summary table's headers: the gain set, every continuous kind, the simulated columns."""
+    return ["gain set"] + [KINDS[k].label for k in continuous_kinds()] + [
+        "empirical gain (paper)", "worst-case ratio", "(52) held", "min slack (52)", "max ‖e‖ moving",
+        "settling [s]", "F_min d=0 / d=1 [Hz]", "on the camera"]
 
 
 def summary_table(study):
@@ -75,9 +83,9 @@ def summary_table(study):
         cam = r.get("camera")
         fmin = (f"{fmt(cam['verdict']['min_frame_rate_d0'], 4)} / {fmt(cam['verdict']['min_frame_rate_d1'], 4)}"
                 if cam else "n/a")
-        out.append([r["name"]] + [fmt(c.get(f"gamma_{k}")) for k in CONTINUOUS_KINDS] + [
+        out.append([r["name"]] + [fmt(c.get(f"gamma_{k}")) for k in continuous_kinds()] + [
             fmt(p["summary"]["empirical_gain"]), fmt(w["ratio_final"]), fmt(_held(p["l2"])),
             fmt(min(v["min_slack"] for v in p["l2"].values())),
             fmt(p["summary"]["max_error_moving"]), fmt(p["summary"]["settling_time"], 3),
             fmin, camera_verdict_text(r)])
-    return SUMMARY_HEADERS, out
+    return summary_headers(), out

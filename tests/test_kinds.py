@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from vfcert.certify.certificate import certify_gains, context_of
-from vfcert.certify.kinds import KINDS
+from vfcert.certify.kinds import KINDS, CertificateKind
 from vfcert.certify.sampled import Camera
 from vfcert.errors import GainFileError
 
@@ -70,3 +70,69 @@ def test_tight_unavailable_leaves_the_others(monkeypatch):
     cert = certify_gains(24, 2.4, PD)
     assert cert.gamma_tight is None and cert.bounds["tight"].status.startswith("unavailable: ")
     assert cert.gamma_theorem2 == pytest.approx(0.6020290852, abs=5e-11) and cert.verified
+
+
+class Dummy(CertificateKind):
+    """A fifth kind, registered as the README says: Theorem 2's storage at twice its gamma."""
+
+    name = "dummy"
+    label = "γ dummy"
+    storage = True
+    line_style = "--"
+
+    def _P(self, ctx, gamma):
+        from vfcert.certify.model import P
+        return P(ctx.K_c, ctx.K_e_certified, ctx.p_d, gamma)
+
+    def compute(self, ctx, bounds):
+        from vfcert.certify.checks import lambda_min
+        from vfcert.certify.kinds import Bound
+        t2 = bounds["theorem2"]
+        if t2.gamma is None:
+            return Bound(self.name, None, None, "unavailable: no Theorem 2 gamma", {})
+        g = 2.0 * t2.gamma
+        return Bound(self.name, g, lambda_min(self._P(ctx, g)), "verified", {})
+
+    def holds(self, ctx, gamma, data):
+        from vfcert.certify.checks import lambda_min
+        return lambda_min(self._P(ctx, gamma)) >= 0
+
+    def margin_at(self, ctx, gamma, data):
+        from vfcert.certify.checks import lambda_min
+        return lambda_min(self._P(ctx, gamma))
+
+    def storage_weights(self, bound):
+        return np.ones(4)
+
+
+def test_a_new_kind_reaches_every_consumer(monkeypatch, tmp_path, capsys):
+    from vfcert.cli import main
+    import vfcert
+    monkeypatch.setitem(KINDS, "dummy", Dummy())
+    # the gamma table and JSON
+    assert main(["gamma", "--pd", "0", "0", "1", "--kc", "24", "--ke", "2.4", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["gamma_dummy"] == pytest.approx(2 * out["gamma_theorem2"])
+    assert main(["gamma", "--pd", "0", "0", "1", "--kc", "24", "--ke", "2.4"]) == 0
+    assert "gamma_dummy" in capsys.readouterr().out
+    # gain files in every format, and check
+    d = vfcert.design(PD, "scalar", vfcert.Limits(kc_max=24, ke_max=2.4))
+    for ext in (".json", ".yaml", ".mat", ".npz", ".csv"):
+        path = d.save(tmp_path / f"g{ext}")
+        assert vfcert.GainSet.load(path).certificate.gamma("dummy") == d.certificate.gamma("dummy")
+        assert main(["check", str(path), "--json"]) == 0
+        assert "gamma_dummy" in json.loads(capsys.readouterr().out)
+    assert "gamma_dummy" in (tmp_path / "g.yaml").read_text() and "gamma_dummy" in (tmp_path / "g.csv").read_text()
+    # simulate's L2 slack
+    assert main(["simulate", "--kc", "24", "--ke", "2.4", "--duration", "0.3", "--quiet", "--json"]) == 0
+    assert "l2_min_slack_dummy" in json.loads(capsys.readouterr().out)
+    # the report's table and figures
+    from vfcert.reports.fmt import continuous_kinds, summary_headers
+    assert "dummy" in continuous_kinds() and "γ dummy" in summary_headers()
+    # the Monte-Carlo summary
+    from vfcert.sim.montecarlo import montecarlo_spec, run_montecarlo, summarise_montecarlo
+    content = json.loads((tmp_path / "g.json").read_text())
+    pytest.importorskip("pyarrow")
+    ds, _ = run_montecarlo(str(tmp_path / "mc"), montecarlo_spec(content, 2, duration=0.2), 2, workers=1,
+                           progress=False)
+    assert "l2_held_dummy" in summarise_montecarlo(ds)

@@ -176,10 +176,17 @@ def schema(name):
     return json.loads(resources.files("vfcert.schemas").joinpath(f"{name}.schema.json").read_text("utf-8"))
 
 
-def validate_schema(obj, name, source):
-    """Check ``obj`` against a shipped schema; one error naming ``source`` and the field."""
+def validate_schema(obj, name, source, adapt=None):
+    """Check ``obj`` against a shipped schema; one error naming ``source`` and the field.
+
+    ``adapt(schema)``, when given, may complete the schema first (for example with the
+    required certificate kinds, which come from the registry, not from the file).
+    """
     import jsonschema
-    validator = jsonschema.Draft202012Validator(schema(name))
+    sch = schema(name)
+    if adapt is not None:
+        adapt(sch)
+    validator = jsonschema.Draft202012Validator(sch)
     error = jsonschema.exceptions.best_match(validator.iter_errors(obj))
     if error is not None:
         where = "/".join(str(p) for p in error.absolute_path) or "(top level)"
