@@ -18,18 +18,25 @@ References
 .. [1] The paper, Theorem 2 and equations (47), (48), (52).
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from vfcert.errors import NotCertifiableError, SolverError
 from vfcert.validate import as_gain, as_pose_position, as_rotation
 from .checks import classify_invariance, round_up_verified
-from .kinds import KINDS, Context
+from .kinds import KINDS, Bound, Context
 from .kinds.linear import gamma_linear, linearised_system, sigma_response
 from .kinds.theorem2 import gamma_theorem2
 from .kinds.tight import gamma_tight_for_alpha, solve_tight, tight_lmi
 from .model import K
+
+if TYPE_CHECKING:
+    from .sampled import Camera
 
 __all__ = [
     "Certificate",
@@ -48,16 +55,17 @@ __all__ = [
 ]
 
 
-def context_of(K_c, K_e, p_d, R_d=None, camera=None, solve_sdp=True):
+def context_of(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, R_d: ArrayLike | None = None,
+               camera: Camera | None = None, solve_sdp: bool = True) -> Context:
     """Validate gains and pose and build the :class:`vfcert.certify.kinds.Context` of every kind."""
-    p_d = as_pose_position(p_d)
-    R_d = np.eye(3) if R_d is None else as_rotation(R_d)
-    K_c = as_gain(K_c, "K_c")
-    K_e = as_gain(K_e, "K_e")
-    invariance, K_e_cert = classify_invariance(K_e)
-    R_bar = R_d if invariance != "exact" else None
-    return Context(K_c=K_c, K_e=K_e, K_e_certified=K_e_cert, p_d=p_d, R_d=R_d, invariance=invariance,
-                   K_cert=K(K_c, K_e_cert, p_d), K_lin=K(K_c, K_e, p_d, R_bar), camera=camera,
+    p = as_pose_position(p_d)
+    R = np.eye(3) if R_d is None else as_rotation(R_d)
+    Kc = as_gain(K_c, "K_c")
+    Ke = as_gain(K_e, "K_e")
+    invariance, Ke_cert = classify_invariance(Ke)
+    R_bar = R if invariance != "exact" else None
+    return Context(K_c=Kc, K_e=Ke, K_e_certified=Ke_cert, p_d=p, R_d=R, invariance=invariance,
+                   K_cert=K(Kc, Ke_cert, p), K_lin=K(Kc, Ke, p, R_bar), camera=camera,
                    solve_sdp=solve_sdp)
 
 
@@ -101,55 +109,55 @@ class Certificate:
     bounds: dict
     camera: object = None
 
-    def gamma(self, kind):
+    def gamma(self, kind: str) -> float | None:
         """The verified gamma of a kind, or None when the kind has none."""
         b = self.bounds.get(kind)
         return None if b is None else b.gamma
 
     @property
-    def gamma_theorem2(self):
+    def gamma_theorem2(self) -> float | None:
         return self.gamma("theorem2")
 
     @property
-    def gamma_tight(self):
+    def gamma_tight(self) -> float | None:
         """The tight certificate's gamma; Theorem 2's when the tight SDP was not solved."""
         return self.gamma("tight")
 
     @property
-    def gamma_linear(self):
+    def gamma_linear(self) -> float | None:
         return self.gamma("linear")
 
     @property
-    def gamma_theorem2_exact(self):
+    def gamma_theorem2_exact(self) -> float | None:
         """Theorem 2's unrounded minimum, None when the paper's storage certifies no finite gamma."""
         return self.bounds["theorem2"].data.get("exact")
 
     @property
-    def alpha(self):
+    def alpha(self) -> np.ndarray:
         b = self.bounds.get("tight")
         return np.asarray(b.data["alpha"], dtype=float) if b is not None and b.available else np.ones(4)
 
     @property
-    def margin_theorem2(self):
+    def margin_theorem2(self) -> float | None:
         return self.bounds["theorem2"].margin
 
     @property
-    def margin_tight(self):
+    def margin_tight(self) -> float | None:
         b = self.bounds.get("tight")
         return None if b is None else b.margin
 
     @property
-    def best_gamma(self):
+    def best_gamma(self) -> float:
         """The smallest verified certificate gamma of the continuous-time loop."""
         return min(b.gamma for n, b in self.bounds.items()
                    if b.available and not KINDS[n].floor and not KINDS[n].needs_camera)
 
-    def storage_kinds(self):
+    def storage_kinds(self) -> list[str]:
         """Names of the kinds whose storage certified a gamma here (for the L2 check of a run)."""
         return [n for n, b in self.bounds.items() if b.available and KINDS[n].storage]
 
     @property
-    def verified(self):
+    def verified(self) -> bool:
         """True: a Certificate is only ever constructed after its checks passed."""
         floors = [b.gamma for n, b in self.bounds.items() if KINDS[n].floor and b.available]
         for n, b in self.bounds.items():
@@ -165,7 +173,7 @@ class Certificate:
         t, t2 = self.gamma("tight"), self.gamma("theorem2")
         return bool(certificates and (t is None or t2 is None or t <= t2 * (1 + 1e-9)))
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready dictionary: the matrices, every bound, and the headline numbers."""
         out = {"p_d": self.p_d.tolist(), "R_d": self.R_d.tolist(),
                "K_c": self.K_c.tolist(), "K_e": self.K_e.tolist(), "invariance": self.invariance,
@@ -177,7 +185,7 @@ class Certificate:
             out[f"gamma_{n}"] = b.gamma
         return out
 
-    def summary_rows(self):
+    def summary_rows(self) -> list[tuple[str, str]]:
         """``[(quantity, value)]`` as the command line and the notebook show them."""
         rows = []
         for n, b in self.bounds.items():
@@ -202,7 +210,7 @@ class Certificate:
         return (f"<table><caption>L2-gain certificate at p_d = {escape(str(self.p_d.tolist()))}"
                 f"</caption>{rows}</table>")
 
-    def to_statespace(self, camera=None, degree=None):
+    def to_statespace(self, camera: Camera | None = None, degree: int | None = None) -> Any:
         """The loop as a python-control ``StateSpace``.
 
     Without a camera: the loop linearised at ``e = 0``, ``e' = -K e + E0 w`` with output e
@@ -221,7 +229,7 @@ class Certificate:
     """
         return _to_statespace(self, camera, degree)
 
-    def plot_sigma(self, ax=None, omegas=None):
+    def plot_sigma(self, ax: Any = None, omegas: ArrayLike | None = None) -> Any:
         """Singular values of the linearised loop over frequency, with every kind's gamma.
 
         Draws on ``ax``, or on pyplot's current axes (``plt.gca()``, visible in a notebook)
@@ -242,7 +250,8 @@ class Certificate:
         return ax
 
 
-def certify_gains(K_c, K_e, p_d, R_d=None, tight=True, camera=None):
+def certify_gains(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, R_d: ArrayLike | None = None,
+                  tight: bool = True, camera: Camera | None = None) -> Certificate:
     """Certify the L2-gain of the loop with gains ``(K_c, K_e)`` at reference ``p_d``.
 
     Parameters
@@ -273,7 +282,7 @@ def certify_gains(K_c, K_e, p_d, R_d=None, tight=True, camera=None):
     Theorem 2, eqs. (47), (48); docs/theory.rst.
     """
     ctx = context_of(K_c, K_e, p_d, R_d, camera, solve_sdp=tight)
-    bounds = {}
+    bounds: dict[str, Bound] = {}
     for name, kind in KINDS.items():
         if kind.needs_camera and camera is None:
             continue
@@ -291,7 +300,7 @@ def certify_gains(K_c, K_e, p_d, R_d=None, tight=True, camera=None):
     return cert
 
 
-def with_camera(cert, camera):
+def with_camera(cert: Certificate, camera: Camera) -> Certificate:
     """``cert`` with the ``sampled`` bound of the linearised sampled loop on ``camera`` added."""
     ctx = context_of(cert.K_c, cert.K_e, cert.p_d, cert.R_d, camera)
     sampled = KINDS["sampled"].compute(ctx, cert.bounds)

@@ -12,7 +12,12 @@ References
 .. [1] The paper, Theorem 2, eqs. (46)-(48).
 """
 
+from __future__ import annotations
+
 import math
+from typing import TYPE_CHECKING, Any, Callable
+
+from numpy.typing import ArrayLike
 
 from vfcert.errors import InvalidInputError
 from vfcert.validate import as_pose_position
@@ -22,14 +27,19 @@ from .limits import Limits
 from .lmi import STRUCTURES
 from .verify import Design
 
+if TYPE_CHECKING:
+    from .sampled import Camera
+
 __all__ = ["STRUCTURES", "OBJECTIVES", "CERTIFICATES", "design"]
 
 OBJECTIVES = ("gamma", "effort")
 CERTIFICATES = ("theorem2", "tight")
 
 
-def design(p_d, structure="scalar", limits=None, objective="gamma", target_gamma=None,
-           certificate="theorem2", R_d=None, camera=None, stability_margin=0.8, constraints=None):
+def design(p_d: ArrayLike, structure: str = "scalar", limits: Limits | None = None, objective: str = "gamma",
+           target_gamma: float | None = None, certificate: str = "theorem2", R_d: ArrayLike | None = None,
+           camera: Camera | None = None, stability_margin: float = 0.8,
+           constraints: Callable[[dict], Any] | None = None) -> Design:
     """Design gains that certify the smallest gamma, or the least effort for a target gamma.
 
     Parameters

@@ -19,7 +19,10 @@ written to a temporary file in the target folder and renamed, after the written 
 were read back and re-verified.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass, field
+from typing import Any
 from datetime import datetime, timezone
 import hashlib
 import json
@@ -111,7 +114,7 @@ def check_gainset_path(path):
     return check_extension(path, EXTENSIONS, "gain-set file")
 
 
-def save_gainset(path, gainset):
+def save_gainset(path: str | os.PathLike, gainset: Any) -> str:
     """Write a gain set by the file's ending (:data:`GAIN_FORMATS`), atomically.
 
     What is written is first read back by the format's own reader and re-verified, so
@@ -266,7 +269,7 @@ def _verify_camera(cam, K_mat, path):
         raise GainFileError(f"{where}: lambda_max(K) exceeds the camera's rate bound mu c_d F = {bound:.6g}")
 
 
-def load_gainset(path):
+def load_gainset(path: str | os.PathLike) -> tuple[dict, Certificate]:
     """Read a gain set and re-verify it from the gains alone.
 
     Returns
@@ -305,16 +308,16 @@ class GainSet:
     versions: dict = field(default_factory=dict)
 
     @classmethod
-    def from_certificate(cls, certificate):
+    def from_certificate(cls, certificate: Certificate) -> GainSet:
         return cls(certificate=certificate)
 
     @classmethod
-    def from_design(cls, d):
+    def from_design(cls, d: Any) -> GainSet:
         return cls(certificate=d.certificate, structure=d.structure, limits=d.limits,
                    solver=d.solver, design=d.record(), camera=d.camera)
 
     @classmethod
-    def coerce(cls, obj):
+    def coerce(cls, obj: Any) -> GainSet:
         """A GainSet from a GainSet, a Design (anything with ``certificate`` and ``record()``) or a Certificate."""
         if isinstance(obj, GainSet):
             return obj
@@ -325,16 +328,16 @@ class GainSet:
         raise InvalidInputError(f"cannot save a {type(obj).__name__} as a gain set; give a Design, "
                                 "a Certificate or a GainSet")
 
-    def content(self):
+    def content(self) -> dict[str, Any]:
         """The file's JSON content, with its SHA-256."""
         return gainset_content(self.certificate, self.structure, self.limits, self.solver, self.design,
                                self.camera)
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         return self.content()
 
     @classmethod
-    def from_dict(cls, content, source="<dict>"):
+    def from_dict(cls, content: dict, source: str = "<dict>") -> GainSet:
         """Re-verify a content dict (as :meth:`to_dict` gives) and return the GainSet."""
         cert = _verify_content(content, source)
         from .limits import Limits
@@ -343,11 +346,11 @@ class GainSet:
                    solver=content.get("solver"), design=content.get("design"),
                    camera=content.get("camera"), created=content.get("created"), versions=content.get("versions") or {})
 
-    def save(self, path):
+    def save(self, path: str | os.PathLike) -> str:
         return save_gainset(path, self.content())
 
     @classmethod
-    def load(cls, path):
+    def load(cls, path: str | os.PathLike) -> GainSet:
         path = os.fspath(path)
         return cls.from_dict(_read(path), path)
 

@@ -34,8 +34,11 @@ References
 .. [2] T. Chen and B. Francis, "Optimal Sampled-Data Control Systems", Springer, 1995.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 import math
+from typing import Any
 
 import numpy as np
 
@@ -140,7 +143,7 @@ class SampledGain:
                 "lower_theta": self.lower_theta, "lower_degree": self.lower_degree, "reason": self.reason}
 
 
-def gamma_sampled(K_mat, frame_rate, delay=0, rel_gap=_REL_GAP):
+def gamma_sampled(K_mat: np.ndarray, frame_rate: float, delay: int = 0, rel_gap: float = _REL_GAP) -> SampledGain:
     """Bracket ``[lower, upper]`` of the L2-gain of the linearised sampled loop, both ends proven.
 
     Parameters
@@ -185,7 +188,7 @@ def gamma_sampled(K_mat, frame_rate, delay=0, rel_gap=_REL_GAP):
     return SampledGain(cam.frame_rate, cam.delay, lo, hi, True, F_min, n, peak.theta, peak.degree, reason)
 
 
-def camera_verdict(K_mat, camera, bound=None):
+def camera_verdict(K_mat: np.ndarray, camera: Camera, bound: Any = None) -> dict[str, Any]:
     """Everything vfcert says about gains on a camera, as a JSON-ready dict.
 
     Keys: ``frame_rate``, ``delay``, ``jitter``, ``min_frame_rate`` (for this delay),

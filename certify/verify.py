@@ -4,7 +4,10 @@ The solver's own gamma is never reported: every :class:`Design` holds a
 :class:`vfcert.certify.certificate.Certificate` re-derived from the gains alone.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass, field
+import os
 
 import numpy as np
 
@@ -53,17 +56,17 @@ class Design:
     camera: dict | None = None
 
     @property
-    def gamma(self):
+    def gamma(self) -> float | None:
         """The verified gamma of the certificate kind the design optimised."""
         return self.certificate.gamma(self.certificate_kind)
 
-    def record(self):
+    def record(self) -> dict:
         """The ``design`` record a gain-set file keeps."""
         return {"objective": self.objective, "certificate": self.certificate_kind,
                 "target_gamma": self.target_gamma, "effort": self.effort, "rate": self.rate,
                 "iterations": self.iterations, "limit_slacks": self.limit_slacks}
 
-    def save(self, path):
+    def save(self, path: str | os.PathLike) -> str:
         """Write this design as a gain-set file (``.json .yaml .mat .csv .npz``)."""
         from .gainfile import GainSet
         return GainSet.from_design(self).save(path)

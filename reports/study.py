@@ -5,13 +5,18 @@ need, and saves to / loads from JSON so that a report re-renders without
 recomputing.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 import json
 import math
 import sys
 
+from typing import Sequence
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from vfcert.certify import K, Limits, certify_gains, design
 from vfcert.certify.certificate import sigma_response, with_camera
@@ -105,8 +110,9 @@ def _row(name, cert, origin, paper_run, worst_run, eps, camera_record):
     }
 
 
-def run_study(gain_files=(), p_d=(0.0, 0.0, 1.0), limits=DEFAULT_LIMITS, config=None,
-              eps=0.02, duration=8.0, progress=True, sweep_grid=(7, 6), camera=DEFAULT_CAMERA):
+def run_study(gain_files: Sequence[str] = (), p_d: ArrayLike = (0.0, 0.0, 1.0), limits: Limits = DEFAULT_LIMITS,
+              config: LoopConfig | None = None, eps: float = 0.02, duration: float = 8.0, progress: bool = True,
+              sweep_grid: tuple[int, int] = (7, 6), camera: Camera = DEFAULT_CAMERA) -> Study:
     """Certify, design and simulate the report's gain sets.
 
     Parameters
@@ -126,7 +132,7 @@ def run_study(gain_files=(), p_d=(0.0, 0.0, 1.0), limits=DEFAULT_LIMITS, config=
         scenario and the worst case are simulated with it too.
     """
     config = config or LoopConfig(step=4e-3)
-    p_d = np.asarray(p_d, dtype=float)
+    p_d = np.asarray(p_d, dtype=float)  # type: ignore[assignment]  # ArrayLike in, an array from here
     steps = ["certify", "design", "paper scenario", "worst case", "camera", "sweep"]
 
     def say(i):
@@ -151,11 +157,12 @@ def run_study(gain_files=(), p_d=(0.0, 0.0, 1.0), limits=DEFAULT_LIMITS, config=
                      f"ke_max = {limits.ke_max:g}, rate_max = {limits.rate_max:g} 1/s"))
     dc = design(p_d, "diagonal", Limits(kc_max=limits.kc_max, ke_max=limits.ke_max), certificate="tight",
                 camera=camera)
+    record = dc.camera or {}  # a design for a camera always has its record
     sets.append((f"designed for {camera.frame_rate:g} Hz, d = {camera.delay}", dc.certificate,
                  f"vfcert design: diagonal, tight certificate, kc_max = {limits.kc_max:g}, "
                  f"ke_max = {limits.ke_max:g}, camera {camera.frame_rate:g} Hz with {camera.delay} frame(s) "
-                 f"of latency (lambda_max(K) <= {dc.camera['rate_bound']:.4g} 1/s, mu = "
-                 f"{dc.camera['stability_margin']:g})"))
+                 f"of latency (lambda_max(K) <= {record['rate_bound']:.4g} 1/s, mu = "
+                 f"{record['stability_margin']:g})"))
     sets = [(n, c if "sampled" in c.bounds else with_camera(c, camera), o) for n, c, o in sets]
     Kc = np.stack([c.K_c for _, c, _ in sets])
     Ke = np.stack([c.K_e for _, c, _ in sets])

@@ -1,7 +1,12 @@
 """Run the loop: single runs and batches in lock-step, with results and a progress bar."""
 
 
+from __future__ import annotations
+
+from typing import Any
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from vfcert.errors import InvalidInputError
 from vfcert.progress import log, progress_bar
@@ -48,8 +53,9 @@ def _scenario(scenario, K_c, K_e, p_d, duration=None):
     return make_scenario(scenario, Ks, duration)
 
 
-def simulate_batch(K_c, K_e, p_d=(0.0, 0.0, 1.0), scenario="paper", config=None, R_d=None,
-                   init=None, progress=False):
+def simulate_batch(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike = (0.0, 0.0, 1.0), scenario: Any = "paper",
+                   config: LoopConfig | None = None, R_d: ArrayLike | None = None, init: dict | None = None,
+                   progress: bool = False) -> list[SimResult]:
     """Run N loops in lock-step (vectorised over the leading axis of the gains).
 
     Parameters
@@ -115,8 +121,9 @@ def simulate_batch(K_c, K_e, p_d=(0.0, 0.0, 1.0), scenario="paper", config=None,
     return out
 
 
-def simulate(K_c, K_e, p_d=(0.0, 0.0, 1.0), scenario="paper", config=None, R_d=None, init=None,
-             progress=False):
+def simulate(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike = (0.0, 0.0, 1.0), scenario: Any = "paper",
+             config: LoopConfig | None = None, R_d: ArrayLike | None = None, init: dict | None = None,
+             progress: bool = False) -> SimResult:
     """One run of the nonlinear loop; see :func:`simulate_batch`.
 
     Parameters
@@ -129,5 +136,5 @@ def simulate(K_c, K_e, p_d=(0.0, 0.0, 1.0), scenario="paper", config=None, R_d=N
     >>> run = simulate(24, 2.4)                      # doctest: +SKIP
     >>> run.summary["empirical_gain"]                 # doctest: +SKIP
     """
-    K_c, K_e = as_gain(K_c, "K_c"), as_gain(K_e, "K_e")
-    return simulate_batch(K_c[None], K_e[None], p_d, scenario, config, R_d, init, progress)[0]
+    Kc, Ke = as_gain(K_c, "K_c"), as_gain(K_e, "K_e")
+    return simulate_batch(Kc[None], Ke[None], p_d, scenario, config, R_d, init, progress)[0]

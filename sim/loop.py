@@ -78,16 +78,16 @@ class LoopConfig:
 
     features: np.ndarray = field(default_factory=grid_features)
     focal_length: float = 800.0
-    model_focal_length: float = None
-    model_features: np.ndarray = None
+    model_focal_length: float | None = None
+    model_features: np.ndarray | None = None
     step: float = 2e-3
-    frame_rate: float = None
+    frame_rate: float | None = None
     noise_px: float = 0.0
-    image_size: tuple = None
+    image_size: tuple | None = None
     cond_max: float = 1e6
     error_max: float = 1e3
     delay: int = 0
-    jitter: float = None
+    jitter: float | None = None
     seed: int = 0
     compiled: bool = True
     max_steps: int = 5_000_000

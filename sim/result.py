@@ -29,7 +29,7 @@ class L2Check:
     min_slack: float
     at_time: float
     holds: bool
-    max_budget_used: float = None  # max over T of int|e|^2 / (gamma^2 int|w|^2 + 2 V(0))
+    max_budget_used: float | None = None  # max over T of int|e|^2 / (gamma^2 int|w|^2 + 2 V(0))
 
     def to_dict(self):
         return dict(self.__dict__)

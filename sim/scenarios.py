@@ -29,8 +29,8 @@ class Scenario:
 
     name = "scenario"
     duration = 8.0
-    breakpoints = ()
-    moving_until = None  # time after which the target is static (settling time), if any
+    breakpoints: tuple[float, ...] = ()
+    moving_until: float | None = None  # time after which the target is static (settling time), if any
 
     def state(self, t, left=False):
         """Pose and body velocity at t; ``left`` gives the left limit at a breakpoint."""
@@ -93,8 +93,8 @@ class ConstantTwistScenario(Scenario):
 
     twist: np.ndarray
     duration: float = 8.0
-    p0: np.ndarray = None
-    R0: np.ndarray = None
+    p0: np.ndarray | None = None
+    R0: np.ndarray | None = None
     name: str = "constant-twist"
 
     def __post_init__(self):
@@ -141,7 +141,7 @@ def worst_case(K_mats, eps=0.05, duration=8.0):
 class SinusoidScenario(Scenario):
     """Translation ``p0 + amplitude sin(2 pi f t) axis`` (world frame), fixed rotation."""
 
-    axis: np.ndarray = None
+    axis: np.ndarray | None = None
     amplitude: float = 0.1
     frequency: float = 0.5
     duration: float = 8.0

@@ -18,6 +18,7 @@ Names are imported on first use, so ``import vfcert`` stays fast.
 
 from importlib import import_module
 import os as _os
+from typing import TYPE_CHECKING
 
 # Run from a source checkout (the repository root on sys.path, as `python -m vfcert` there
 # does), the subpackages are the folders beside this one: map them into the namespace as
@@ -62,6 +63,20 @@ _LAZY = {
     "render_html": "vfcert.reports.render",
     "render_pdf": "vfcert.reports.render",
 }
+
+if TYPE_CHECKING:  # what the lazy names are, for type checkers and IDEs (kept equal to _LAZY by a test)
+    from vfcert.certify.certificate import certify_gains, Certificate, gamma_theorem2, gamma_linear
+    from vfcert.certify.design import design
+    from vfcert.certify.verify import Design
+    from vfcert.certify.limits import Limits
+    from vfcert.certify.gainfile import GainSet, load_gainset, save_gainset
+    from vfcert.certify.sweep import sweep
+    from vfcert.sim.api import simulate, simulate_batch
+    from vfcert.sim.loop import LoopConfig
+    from vfcert.sim.result import SimResult, check_l2
+    from vfcert.sim.scenarios import SCENARIOS, make_scenario, PaperScenario, ConstantTwistScenario, SinusoidScenario, StaticScenario, worst_case, load_trajectory_csv
+    from vfcert.reports.study import Study, run_study
+    from vfcert.reports.render import render_html, render_pdf
 
 __all__ = ["__version__", "VfcertError", "InvalidInputError", "NotCertifiableError", "SolverError",
            "InfeasibleLimitsError", "GainFileError", "MissingDependencyError", *_LAZY]

@@ -106,7 +106,7 @@ class CertificateKind:
     needs_camera = False
     storage = False
     resolution = 1e-6
-    line_style = "--"
+    line_style: str | tuple = "--"
 
     def compute(self, ctx, bounds):
         """The kind's bound in ``ctx``; ``bounds`` holds the kinds computed before it."""
