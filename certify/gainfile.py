@@ -115,7 +115,7 @@ def check_gainset_path(path):
 
 
 def save_gainset(path: str | os.PathLike, gainset: Any) -> str:
-    """Write a gain set by the file's ending (:data:`GAIN_FORMATS`), atomically.
+    """Write a gain set by the file's ending (:data:`vfcert.certify.gainformats.GAIN_FORMATS`), atomically.
 
     What is written is first read back by the format's own reader and re-verified, so
     ``save`` never writes a file that ``check`` would refuse.
@@ -275,7 +275,7 @@ def load_gainset(path: str | os.PathLike) -> tuple[dict, Certificate]:
     Returns
     -------
     (content, certificate)
-        The file's content and the :class:`vfcert.certify.Certificate` of the stored
+        The file's content and the :class:`vfcert.certify.certificate.Certificate` of the stored
         numbers, each re-checked by eigenvalues.
 
     Raises

@@ -339,6 +339,7 @@ GAIN_FORMATS = {
     ".npz": GainFormat("NumPy arrays", _write_npz, _read_npz, binary=True),
     ".csv": GainFormat("a rectangular table for spreadsheets", _write_csv, _read_csv),
 }
+"""The format table: file ending -> :class:`GainFormat` (description, writer, reader)."""
 EXTENSIONS = tuple(GAIN_FORMATS)
 
 

@@ -211,9 +211,9 @@ def gamma_fast_sampling_lower(K_mat, frame_rate, delay=0, N=16, n_freq=400):
     """A lower bound of the sampled loop's gain: w piecewise constant on h/N sub-intervals.
 
     Over one frame the loop is a discrete LTI system with 6N inputs
-    (:func:`fast_sampling_system`), whose gain on a grid of frequencies (refined around
+    (:func:`vfcert.certify.sampled_lifting.fast_sampling_system`), whose gain on a grid of frequencies (refined around
     the peak) is returned.  It rises as N doubles.  The grid can step over a sharp
-    resonance close to F_min; :func:`lifted_peak` also looks at the modes' angles.
+    resonance close to F_min; :func:`vfcert.certify.sampled_lifting.lifted_peak` also looks at the modes' angles.
     """
     system = fast_sampling_system(K_mat, frame_rate, delay, N)
     thetas = np.linspace(0.0, math.pi, n_freq)

@@ -22,6 +22,8 @@ References
    ch. 13 (the gamma-test of the lifted loop by a Hamiltonian's exponential).
 """
 
+import warnings
+
 import numpy as np
 from scipy.linalg import expm, solve_discrete_lyapunov
 
@@ -76,6 +78,13 @@ class StorageTest:
 
     def _newton(self, Phi, Q):
         """Newton's method on ``F(Q) = Q`` from Q; the stabilising fixed point or None."""
+        with warnings.catch_warnings():
+            # close to F_min scipy perturbs a Stein equation it finds ill-posed and says so; whatever
+            # Newton returns is checked by eigenvalues afterwards, so the warning is not the user's
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return self._newton_steps(Phi, Q)
+
+    def _newton_steps(self, Phi, Q):
         prev = np.inf
         for i in range(_NEWTON_STEPS):
             FQ, M = self._F(Phi, Q)
@@ -117,7 +126,9 @@ class StorageTest:
                 Acl = self.J @ M
                 if np.abs(np.linalg.eigvals(Acl)).max() >= 1.0:
                     continue
-                D = solve_discrete_lyapunov(Acl.T, np.eye(self.N))
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    D = solve_discrete_lyapunov(Acl.T, np.eye(self.N))
                 scale = max(1.0, np.abs(Q).max()) / max(1e-300, np.abs(D).max())
                 grid = self._grid(step) if grid is None else grid
                 for t in _PUSHES:

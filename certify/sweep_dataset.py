@@ -88,7 +88,7 @@ def sweep_chunk(chunk):
 
 def run_sweep(folder, spec, chunk_size=1000, workers=None, scheduler=None, progress=True,
               max_points=None, cluster_timeout=None):
-    """Run (or resume) a sweep into a dataset folder; returns the :class:`ExecutionSummary`."""
+    """Run (or resume) a sweep into a dataset folder; returns the :class:`vfcert.execute.ExecutionSummary`."""
     from .sweep import check_grid_size
     ax = spec["axes"]
     n = ax["x"][2] * ax["y"][2] * ax["z"][2]

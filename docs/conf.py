@@ -15,5 +15,10 @@ numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
 exclude_patterns = ["_build", "examples/.ipynb_checkpoints"]
 html_theme = "alabaster"
-nitpicky = False
-suppress_warnings = ["ref.citation"]  # the References sections cite the paper, not a page
+nitpicky = True
+# no intersphinx: the documentation builds without a network (CI reaches package registries
+# only), so the types of numpy and the standard library that annotations name are not linked
+nitpick_ignore_regex = [(r"py:class", r"(numpy|os|np)\..*"), (r"py:class", r"ArrayLike|callable|optional|array_like")]
+# the References sections cite the paper, not a page; a class re-exported by its package
+# (Context, Bound) has two names, and an annotation naming it is ambiguous, not broken
+suppress_warnings = ["ref.citation", "ref.python"]

@@ -265,13 +265,14 @@ SCENARIOS = {
     "static": (lambda K_mat, duration, eps: StaticScenario(duration=duration),
                "the target at rest at the paper's final pose (Theorem 1's setting)"),
 }
+"""The scenario registry: name -> (factory, description) for ``vfcert simulate --scenario``."""
 
 
 EPS_MAX = 1e3  # the worst-case twist [m/s, rad/s]: beyond it the target's pose overflows in seconds
 
 
 def make_scenario(name="paper", K_mat=None, duration=None, eps=0.02):
-    """A scenario from :data:`SCENARIOS` by name.
+    """A scenario from :data:`vfcert.sim.scenarios.SCENARIOS` by name.
 
     Parameters
     ----------

@@ -72,8 +72,12 @@ def _install_log_handler(debug, quiet=False):
 
 def main(argv=None):
     """Run the command line; returns the exit code."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    try:  # building the parser imports every subcommand's modules: seconds in which Ctrl-C may come
+        parser = build_parser()
+        args = parser.parse_args(argv)
+    except KeyboardInterrupt:
+        sys.stderr.write("vfcert: interrupted; nothing was written\n")
+        return 130
     if args.command is None:  # bare `vfcert`: what it can do, and a user error's exit code
         parser.print_help(sys.stderr)
         return 2

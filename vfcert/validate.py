@@ -19,12 +19,18 @@ __all__ = ["as_real_array", "as_shape", "as_pose_position", "as_rotation", "as_g
 #: The numerical range vfcert accepts (``docs/guide.rst``, *Numerical range*): beyond it
 #: the LMIs, whose entries mix the gains with 1/2 and with products of p_d, lose their
 #: meaning in double precision, and the solver or numpy fails instead of answering.
-POSITION_MAX = 1e3        # |p_d| components [m]
-Z_MIN = 1e-6              # smallest z of p_d [m]
-GAIN_MAX = 1e9            # largest eigenvalue of K_c, K_e [1/s]
-GAIN_MIN = 1e-6           # smallest eigenvalue of K_c, K_e [1/s] (a time constant of 11 days)
-GAIN_CONDITION_MAX = 1e10  # lambda_max / lambda_min of each gain
-LIMIT_MAX = 1e12          # any engineering limit (gain bounds, rate, budget)
+#: Largest absolute value of a component of p_d [m].
+POSITION_MAX = 1e3
+#: Smallest z of p_d [m].
+Z_MIN = 1e-6
+#: Largest eigenvalue of K_c, K_e [1/s].
+GAIN_MAX = 1e9
+#: Smallest eigenvalue of K_c, K_e [1/s] (a time constant of 11 days).
+GAIN_MIN = 1e-6
+#: Largest lambda_max / lambda_min of each gain.
+GAIN_CONDITION_MAX = 1e10
+#: Largest engineering limit (gain bounds, rate, budget).
+LIMIT_MAX = 1e12
 
 _I3 = np.eye(3)
 

@@ -16,3 +16,4 @@ from .tight import Tight
 __all__ = ["KINDS", "Bound", "CertificateKind", "Context"]
 
 KINDS = {k.name: k for k in (Theorem2(), Tight(), Linear(), Sampled())}
+"""The registry: kind name -> :class:`vfcert.certify.kinds.base.CertificateKind`, in computing order."""

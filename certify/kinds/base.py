@@ -134,7 +134,7 @@ class CertificateKind:
         return rows
 
     def verify_stored(self, ctx, stored, where):
-        """Re-verify a stored bound (a :meth:`Bound.to_dict`); returns the Bound.
+        """Re-verify a stored bound (a :meth:`vfcert.certify.kinds.base.Bound.to_dict`); returns the Bound.
 
         Raises
         ------
