@@ -14,6 +14,17 @@ import time
 
 
 def main():
+    import argparse
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="the command alone, HTML only (CI starts every benchmark)")
+    args = ap.parse_args()
+    if args.quick:
+        with tempfile.TemporaryDirectory() as out:
+            t = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "vfcert", "report", "--out", out, "--quiet", "--format", "html"],
+                           check=True, stdout=subprocess.DEVNULL)
+            print(f"vfcert report --format html (fresh process): {time.perf_counter() - t:.1f} s")
+        return
     from vfcert.reports.render import render_html, render_pdf
     from vfcert.reports.study import run_study
     from vfcert.sim import LoopConfig

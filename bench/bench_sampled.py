@@ -9,6 +9,7 @@ Prints, measured in this run:
 Run: ``python bench/bench_sampled.py``
 """
 
+import argparse
 import time
 
 import numpy as np
@@ -28,17 +29,21 @@ def _best(f, repeat=3):
 
 
 def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="a small size (CI starts every benchmark this way)")
+    args = ap.parse_args()
+    n_oracle = 8 if args.quick else 64
     pd = [0.0, 0.0, 1.0]
     cases = [("paper 24/2.4, 60 Hz d=0", 24, 2.4, 60, 0), ("paper 72/24, 230 Hz d=1", 72, 24, 230, 1)]
     for name, kc, ke, F, d in cases:
         Km = K(kc * np.eye(6), ke * np.eye(6), pd)
         t_s, g = _best(lambda: gamma_sampled(Km, F, d))
-        t_f, lb = _best(lambda: gamma_fast_sampling_lower(Km, F, d, N=64), repeat=1)
+        t_f, lb = _best(lambda: gamma_fast_sampling_lower(Km, F, d, N=n_oracle), repeat=1)
         print(f"gamma_sampled {name}: [{g.lower:.8g}, {g.upper:.8g}] in {1e3 * t_s:.0f} ms "
-              f"(target <= 50 ms); fast sampling N=64: {lb:.8g} in {1e3 * t_f:.0f} ms: {t_f / t_s:.2g}x")
-    for kc, ke in ((24, 2.4), (72, 24)):
+              f"(target <= 50 ms); fast sampling N={n_oracle}: {lb:.8g} in {1e3 * t_f:.0f} ms: {t_f / t_s:.2g}x")
+    for kc, ke in ((24, 2.4),) if args.quick else ((24, 2.4), (72, 24)):
         Km = K(kc * np.eye(6), ke * np.eye(6), pd)
-        for d in (0, 1):
+        for d in (0,) if args.quick else (0, 1):
             for rel in (1e-3, 1e-4):
                 F = min_frame_rate(Km, d) * (1 + rel)
                 t_s, g = _best(lambda: gamma_sampled(Km, F, d), repeat=1)

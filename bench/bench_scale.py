@@ -75,20 +75,22 @@ def client_memory(n):
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--full", action="store_true", help="add the 10^6-pose grid to the memory test")
+    parser.add_argument("--quick", action="store_true", help="a small size (CI starts every benchmark this way)")
     args = parser.parse_args()
+    scale = 10 if args.quick else 1
     vfcert.design([0, 0, 1], "scalar", LIMITS)  # compile in this process
-    r1, s1 = throughput(1, 4000)
-    r2, s2 = throughput(2, 16000)
+    r1, s1 = throughput(1, 4000 // scale)
+    r2, s2 = throughput(2, 16000 // scale)
     print(f"throughput: 1 worker {r1:.0f} poses/s, 2 workers {r2:.0f} poses/s (local Dask cluster, start-up "
           f"included): {r2 / r1:.2f}x (target >= 1.7x on two cores)")
-    n = 16000
+    n = 16000 // scale
     t_pool, t_pool_start, _ = pool_time(n)
     t0 = time.perf_counter()
     _, s = throughput(2, n)
     t_dask = time.perf_counter() - t0
     print(f"Dask against multiprocessing.Pool(2), {n} poses in chunks of 250: Dask {t_dask:.1f} s, Pool "
           f"{t_pool:.1f} s: {t_dask / t_pool:.2f}x (target <= 1.15x); Pool's start-up {t_pool_start:.1f} s")
-    sizes = [20_000, 100_000] + ([1_000_000] if args.full else [])
+    sizes = [2_000] if args.quick else [20_000, 100_000] + ([1_000_000] if args.full else [])
     mem = {m: client_memory(m) for m in sizes}
     print("client peak memory: " + ", ".join(f"{m:,} poses {mb:.0f} MB" for m, mb in mem.items())
           + " (target: flat in the grid size, well under 1 GB)")

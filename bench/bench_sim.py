@@ -10,6 +10,7 @@ Run: ``python bench/bench_sim.py``.  Ratios are measured in this run.
    for the numpy reference path on a shorter scenario.
 """
 
+import argparse
 import os
 import sys
 import time
@@ -19,6 +20,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(__file__))
 import straightforward  # noqa: E402
 
+from vfcert.certify.model import K  # noqa: E402
 from vfcert.sim import LoopConfig, PaperScenario, simulate, simulate_batch  # noqa: E402
 from vfcert.sim.camera import grid_features  # noqa: E402
 from vfcert.sim.loop import simulate_arrays  # noqa: E402
@@ -37,6 +39,9 @@ def _timed(fn, repeat=1):
 
 
 def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="a small size (CI starts every benchmark this way)")
+    args = ap.parse_args()
     Kc, Ke, pd = 72 * I6, 24 * I6, np.array([0, 0, 1.0])
     sc = PaperScenario()
     simulate(Kc, Ke, pd, PaperScenario(duration=0.05), LoopConfig(step=4e-3))  # load the compiled kernel
@@ -45,12 +50,14 @@ def main():
     print(f"reference int|e|^2 = {ref:.12g} (RKMK4, h = 2.5e-4); DOP853 at rtol 1e-10 differs by "
           f"{abs(e2_dop / ref - 1):.1e}")
 
-    for h in (1.6e-2, 8e-3, 4e-3, 2e-3, 1e-3):
+    lam = float(np.linalg.eigvalsh(K(Kc, Ke, pd))[-1])
+    # steps beyond the integrator's stability limit are refused by the simulator: start below it
+    for h in [h for h in (1.6e-2, 8e-3, 4e-3, 2e-3, 1e-3) if h * lam <= 2.5]:
         r, t_ours = _timed(lambda: simulate(Kc, Ke, pd, sc, LoopConfig(step=h)), repeat=3)
         err_ours = abs(r.summary["int_e2"] / ref - 1) if r.ok else np.inf
         if err_ours <= TARGET:
             break
-    for rtol in (1e-5, 1e-6, 1e-7, 1e-8):
+    for rtol in (1e-6,) if args.quick else (1e-5, 1e-6, 1e-7, 1e-8):
         (e2, _, nfev), t_ivp = _timed(lambda: straightforward.run(Kc, Ke, pd, grid_features(), rtol, rtol * 1e-2))
         err_ivp = abs(e2 / ref - 1)
         if err_ivp <= TARGET:
@@ -59,7 +66,7 @@ def main():
           f"solve_ivp RK45 (rtol = {rtol:g}, {nfev} evaluations) {t_ivp * 1e3:.0f} ms, error {err_ivp:.1e}; "
           f"ratio {t_ivp / t_ours:.1f}x (target >= 5x)")
 
-    n = 256
+    n = 16 if args.quick else 256
     rng = np.random.default_rng(0)
     kc = rng.uniform(20, 80, n)
     ke = rng.uniform(2, 30, n)
@@ -71,7 +78,7 @@ def main():
           f"ratio {t_single / t_batch:.2f}x (target >= 20x)")
 
     short = PaperScenario(duration=1.0)
-    m, m_single = 64, 4
+    m, m_single = (8, 2) if args.quick else (64, 4)
     _, t_nb = _timed(lambda: simulate_arrays(Kcs[:m], Kes[:m], pd, short, cfg, compiled=False))
     _, t_ns = _timed(lambda: [simulate_arrays(Kcs[i:i + 1], Kes[i:i + 1], pd, short, cfg, compiled=False)
                               for i in range(m_single)])

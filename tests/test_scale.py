@@ -82,7 +82,8 @@ def test_bad_dataset_inputs_are_refused(tmp_path):
         with pytest.raises(InvalidInputError, match=msg):
             run_sweep(str(tmp_path / "e"), SPEC, chunk_size=5, progress=False, **kwargs)
     with pytest.raises(InvalidInputError, match="no Dask scheduler answered"):
-        run_sweep(str(tmp_path / "f"), SPEC, chunk_size=5, scheduler="tcp://127.0.0.1:9", progress=False)
+        run_sweep(str(tmp_path / "f"), SPEC, chunk_size=5, scheduler="tcp://127.0.0.1:9", progress=False,
+                  cluster_timeout=2)
 
 
 def _free_port():
