@@ -25,7 +25,49 @@ def _limits(args):
                   ke_max=args.ke_max, rate_max=args.rate_max, budget=args.budget)
 
 
+def _region(args):
+    """The region of --region / --region-file, or None."""
+    from .region import box_region, load_region
+    if args.region is not None and args.region_file is not None:
+        raise InvalidInputError("give --region (a box) or --region-file (a polytope), not both")
+    if args.region is not None:
+        return box_region(args.region)
+    if args.region_file is not None:
+        return load_region(args.region_file)
+    return None
+
+
+def _gamma_region(args, region):
+    from .region import certify_region, linear_floor_sampled
+    if args.gains or args.pd is not None:
+        raise InvalidInputError("--region takes --kc and --ke (the region replaces --pd); not --gains or --pd")
+    if args.kc is None or args.ke is None:
+        raise InvalidInputError("give --kc SPEC --ke SPEC with --region")
+    Kc, Ke = parse_gain_spec(args.kc, "--kc"), parse_gain_spec(args.ke, "--ke")
+    delays = sorted({0, 1, int(args.delay or 0)})
+    rc = certify_region(Kc, Ke, region, delays)
+    out = {**rc.to_dict(), **linear_floor_sampled(Kc, Ke, region),
+           "gamma_tight_region": None,
+           "gamma_tight_region_reason": "the weighted storage is not offered for regions: no vertex theorem holds "
+                                        "for it (its p-dependence is convex the wrong way)"}
+    rows = [("region", ", ".join(f"{v:g}" for v in rc.region.box) + " (box)" if rc.region.box is not None
+             else f"polytope of {len(rc.region.vertices)} vertices"),
+            ("gamma_theorem2 over the region", f"{rc.gamma_theorem2:.10g} (exact: its largest vertex value)"),
+            ("  attained at the vertex", str(rc.vertex.tolist())),
+            ("  margin (min over vertices)", f"{rc.margin:.3g}")]
+    for d, v in rc.min_frame_rate.items():
+        rows.append((f"F_min over the region, d = {d} [Hz]", f"{v['F_min']:.6g} at {v['vertex']}"))
+    rows += [("gamma_linear (sampled on a grid)", f"{out['gamma_linear_region_sampled']:.6g} "
+              f"(max over {out['gamma_linear_region_points']} points: a sample, not a bound)"),
+             ("gamma_tight over the region", "not offered (no vertex theorem for the weighted storage)")]
+    emit(out, args.json, rows)
+    return 0
+
+
 def cmd_gamma(args):
+    region = _region(args)
+    if region is not None:
+        return _gamma_region(args, region)
     camera = None
     if args.frame_rate is not None:
         camera = _camera(args)
@@ -80,8 +122,20 @@ def cmd_design(args):
     mu = 0.8 if args.stability_margin is None else args.stability_margin
     if not 0 < mu < 1:
         raise InvalidInputError(f"--stability-margin must be in (0, 1), got {mu:g}")
-    d = design(args.pd, args.structure, limits, objective, args.target_gamma, args.certificate,
-               camera=camera, stability_margin=mu)
+    region = _region(args)
+    if region is not None:
+        from .region_design import region_design
+        if args.pd is not None:
+            raise InvalidInputError("--region replaces --pd: give one of them")
+        if args.certificate != "theorem2":
+            raise InvalidInputError("a region design certifies with Theorem 2's storage (the weighted storage "
+                                    "has no vertex theorem): drop --certificate tight")
+        d = region_design(region, args.structure, limits, objective, args.target_gamma, camera, mu)
+    elif args.pd is None:
+        raise InvalidInputError("give --pd X Y Z, or --region (a box) or --region-file (a polytope)")
+    else:
+        d = design(args.pd, args.structure, limits, objective, args.target_gamma, args.certificate,
+                   camera=camera, stability_margin=mu)
     GainSet.from_design(d).save(args.out)
     out = {**d.certificate.to_dict(), "structure": d.structure, "objective": d.objective,
            "certificate": d.certificate_kind, "effort": d.effort, "rate": d.rate,
@@ -101,6 +155,13 @@ def cmd_design(args):
         rows[-1:-1] = [("camera rate bound mu c_d F [1/s]",
                         f"{d.camera['rate_bound']:.6g} (mu = {d.camera['stability_margin']:g})")] \
             + _camera_rows(v)
+    if d.region is not None:
+        r = d.region.to_dict()
+        out.update(r)
+        rows[-1:-1] = [("region", str(r["region"])),
+                       ("gamma_theorem2 over the region", f"{r['gamma_theorem2_region']:.10g} at the vertex "
+                                                          f"{r['gamma_theorem2_region_vertex']}"),
+                       ("rate lambda_max(K), worst vertex [1/s]", f"{d.rate:.6g}")]
     emit(out, args.json, rows)
     return 0
 
@@ -132,6 +193,11 @@ def cmd_check(args):
     if content.get("camera"):
         out["camera"] = content["camera"]
         rows += [("camera record", "re-verified")]
+    if content.get("region"):
+        r = content["region"]
+        out["region"] = r
+        rows += [("region", ", ".join(f"{k} {v}" for k, v in r.items() if k in ("box", "vertices"))),
+                 ("gamma_theorem2 over the region", f"{r['gamma_theorem2']:.10g}: re-verified at every vertex")]
     emit(out, args.json, rows)
     return 0
 
@@ -205,6 +271,15 @@ def _add_limits(p, required=True):
                         "(K_c any SPD); K_e's rotation block is always k I3 (default scalar)")
 
 
+def _add_region(p):
+    g = p.add_argument_group("region (instead of --pd: every reference position of a box or a polytope)")
+    g.add_argument("--region", nargs=6, type=finite, metavar=("XMIN", "XMAX", "YMIN", "YMAX", "ZMIN", "ZMAX"),
+                   help="a box of reference positions [m], z > 0: Theorem 2's gamma over it (exact: the worst "
+                        "vertex) and F_min at its worst vertex")
+    g.add_argument("--region-file", metavar="FILE",
+                   help='a convex polytope of reference positions: JSON {"vertices": [[x, y, z], ...]}')
+
+
 def _sub(sub, name, help_, example):
     return sub.add_parser(name, help=help_, description=help_ + ".",
                           epilog="example:\n  " + example,
@@ -219,6 +294,7 @@ def add_subcommands(sub):
     p.add_argument("--kc", metavar="SPEC", help=_GAIN_HELP.format("control gain K_c"))
     p.add_argument("--ke", metavar="SPEC", help=_GAIN_HELP.format("estimation gain K_e"))
     p.add_argument("--gains", metavar="FILE", help="a gain-set file instead of --pd/--kc/--ke")
+    _add_region(p)
     add_camera_options(p)
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--quiet", action="store_true", help="no messages on stderr but errors")
@@ -227,7 +303,8 @@ def add_subcommands(sub):
     p = _sub(sub, "design", "gains that certify the smallest gamma (or the least effort for a target)",
              "vfcert design --pd 0 0 1 --structure diagonal --kc-max 100 --ke-max 100 "
              "--rate-max 60 --out gains.json")
-    p.add_argument("--pd", nargs=3, type=finite, metavar=("X", "Y", "Z"), required=True, help=_PD_HELP)
+    p.add_argument("--pd", nargs=3, type=finite, metavar=("X", "Y", "Z"), help=_PD_HELP + " (or --region)")
+    _add_region(p)
     _add_limits(p)
     p.add_argument("--target-gamma", type=positive, metavar="G",
                    help="minimise the effort subject to gamma <= G (instead of minimising gamma)")

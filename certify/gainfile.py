@@ -36,6 +36,7 @@ from vfcert.errors import (GainFileError, InvalidInputError, MissingDependencyEr
 from vfcert.io import atomic_write, check_extension, package_versions, read_bounded, validate_schema
 from .certificate import Certificate
 from .gainformats import EXTENSIONS, GAIN_FORMATS
+from .model import K
 
 __all__ = ["SCHEMA", "EXTENSIONS", "GainSet", "gainset_content", "save_gainset", "load_gainset",
            "structure_of", "canonical_sha256", "check_gainset_path"]
@@ -55,6 +56,41 @@ def _matrix_field(content, name, shape, path):
     if a.shape != shape or not np.all(np.isfinite(a)):
         raise GainFileError(f"{path}: field {name!r} must be a finite {shape} array, got shape {a.shape}")
     return a
+
+
+def _region_record(rc):
+    d = rc.to_dict()
+    return {**rc.region.record(), "gamma_theorem2": d["gamma_theorem2_region"],
+            "vertex": d["gamma_theorem2_region_vertex"], "min_frame_rate": d["min_frame_rate_region"]}
+
+
+def _verify_region(record, ctx, path):
+    """The region record: every vertex re-certified from the gains; the stored numbers must agree."""
+    from .region import certify_region, region_from_record
+    where = f"{path}: field 'region'"
+    if not isinstance(record, dict):
+        raise GainFileError(f"{where}: must be an object")
+    shape = {k: v for k, v in record.items() if k in ("box", "vertices")}
+    try:
+        region = region_from_record(shape)
+        rc = certify_region(ctx.K_c, ctx.K_e, region)
+    except VfcertError as exc:
+        raise GainFileError(f"{where}: {exc}") from None
+    fresh = _region_record(rc)
+    if set(record) != set(fresh):
+        raise GainFileError(f"{where}: holds {sorted(record)}, expected {sorted(fresh)}")
+    g = record.get("gamma_theorem2")
+    if not (isinstance(g, (int, float)) and not isinstance(g, bool) and math.isclose(g, fresh["gamma_theorem2"],
+                                                                                      rel_tol=1e-9)):
+        raise GainFileError(f"{where}: gamma_theorem2 = {g!r} is not Theorem 2's gamma over the region "
+                            f"({fresh['gamma_theorem2']!r}, at the vertex {fresh['vertex']})")
+    if record.get("vertex") != fresh["vertex"] or record.get("min_frame_rate") is None or any(
+            not math.isclose(float(record["min_frame_rate"].get(k, -1)), v, rel_tol=1e-9)
+            for k, v in fresh["min_frame_rate"].items()):
+        raise GainFileError(f"{where}: the worst vertex or F_min disagrees with the recomputed region certificate")
+    if not any(np.allclose(ctx.p_d, v) for v in region.vertices) and not np.allclose(ctx.p_d, region.center):
+        raise GainFileError(f"{where}: p_d is not the region's centre")
+    return rc
 
 
 def canonical_sha256(content):
@@ -81,11 +117,13 @@ def structure_of(K_c, K_e, tol=1e-12):
     return "block" if blockdiag(K_c) else "full"
 
 
-def gainset_content(certificate, structure=None, limits=None, solver=None, design=None, camera=None):
+def gainset_content(certificate, structure=None, limits=None, solver=None, design=None, camera=None, region=None):
     """The JSON content of a gain-set file (with its hash) for a verified certificate.
 
     ``bounds`` records which certificate kinds the file holds, each with its gamma,
-    margin, status and data (:meth:`vfcert.certify.kinds.Bound.to_dict`).
+    margin, status and data (:meth:`vfcert.certify.kinds.Bound.to_dict`).  ``region``, a
+    :class:`vfcert.certify.region.RegionCertificate`, adds the region the gains are certified
+    over (``{"box": [...]}`` or ``{"vertices": [...]}``) with Theorem 2's γ over it.
     """
     c = certificate
     if camera is None and c.camera is not None:
@@ -102,6 +140,7 @@ def gainset_content(certificate, structure=None, limits=None, solver=None, desig
         "design": design,
         "camera": camera,
         "solver": solver,
+        **({"region": _region_record(region)} if region is not None else {}),
         "versions": package_versions(),
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
@@ -248,6 +287,13 @@ def _verify_content(content, path):
             raise GainFileError(f"{path}: field 'limits': {exc}") from None
     if content.get("camera") is not None:
         _verify_camera(content["camera"], ctx.K_lin, path)
+        if content.get("region") is not None and "stability_margin" in content["camera"]:
+            from .region import region_from_record
+            region = region_from_record({k: v for k, v in content["region"].items() if k in ("box", "vertices")})
+            for v in region.vertices:  # a region design's rate bound holds at every vertex
+                _verify_camera(content["camera"], K(ctx.K_c, ctx.K_e, v), f"{path} (vertex {v.tolist()})")
+    if content.get("region") is not None:
+        _verify_region(content["region"], ctx, path)
     return cert
 
 
@@ -306,6 +352,7 @@ class GainSet:
     camera: dict | None = None
     created: str | None = None
     versions: dict = field(default_factory=dict)
+    region: Any = None
 
     @classmethod
     def from_certificate(cls, certificate: Certificate) -> GainSet:
@@ -314,7 +361,7 @@ class GainSet:
     @classmethod
     def from_design(cls, d: Any) -> GainSet:
         return cls(certificate=d.certificate, structure=d.structure, limits=d.limits,
-                   solver=d.solver, design=d.record(), camera=d.camera)
+                   solver=d.solver, design=d.record(), camera=d.camera, region=getattr(d, "region", None))
 
     @classmethod
     def coerce(cls, obj: Any) -> GainSet:
@@ -331,7 +378,7 @@ class GainSet:
     def content(self) -> dict[str, Any]:
         """The file's JSON content, with its SHA-256."""
         return gainset_content(self.certificate, self.structure, self.limits, self.solver, self.design,
-                               self.camera)
+                               self.camera, self.region)
 
     def to_dict(self) -> dict[str, Any]:
         return self.content()
@@ -340,11 +387,16 @@ class GainSet:
     def from_dict(cls, content: dict, source: str = "<dict>") -> GainSet:
         """Re-verify a content dict (as :meth:`to_dict` gives) and return the GainSet."""
         cert = _verify_content(content, source)
+        from .certificate import context_of
         from .limits import Limits
+        region = None
+        if content.get("region") is not None:
+            region = _verify_region(content["region"], context_of(cert.K_c, cert.K_e, cert.p_d, cert.R_d), source)
         return cls(certificate=cert, structure=content.get("structure"),
                    limits=Limits.from_dict(content["limits"]) if content.get("limits") else None,
                    solver=content.get("solver"), design=content.get("design"),
-                   camera=content.get("camera"), created=content.get("created"), versions=content.get("versions") or {})
+                   camera=content.get("camera"), created=content.get("created"), versions=content.get("versions") or {},
+                   region=region)
 
     def save(self, path: str | os.PathLike) -> str:
         return save_gainset(path, self.content())

@@ -39,6 +39,8 @@ class Design:
         The solver record of the last SDP (status, tolerance, times).
     camera : dict | None
         The camera the design was made for (frame rate, delay, margin), if any.
+    region : RegionCertificate | None
+        For a design over a region: Theorem 2's γ over it, verified at every vertex.
     """
 
     certificate: Certificate
@@ -54,10 +56,13 @@ class Design:
     iterations: int = 1
     history: tuple = field(default_factory=tuple)
     camera: dict | None = None
+    region: object = None  # a vfcert.certify.region.RegionCertificate for a region design
 
     @property
     def gamma(self) -> float | None:
-        """The verified gamma of the certificate kind the design optimised."""
+        """The verified gamma of the certificate kind the design optimised (over the region, for one)."""
+        if self.region is not None:
+            return self.region.gamma_theorem2
         return self.certificate.gamma(self.certificate_kind)
 
     def record(self) -> dict:

@@ -16,6 +16,7 @@ BENCH = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     ("bench_sampled.py", ["--quick"]),
     ("bench_scale.py", ["--quick"]),
     ("bench_report.py", ["--quick"]),
+    ("bench_region.py", ["--quick"]),
     ("fuzz.py", ["--cases", "40", "--seed", "3", "--quiet"]),
 ])
 def test_benchmark_runs_to_its_end(script, args):
