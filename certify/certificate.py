@@ -210,6 +210,37 @@ class Certificate:
         return (f"<table><caption>L2-gain certificate at p_d = {escape(str(self.p_d.tolist()))}"
                 f"</caption>{rows}</table>")
 
+    def noise_gain(self, gamma_w: float, tight: bool = True) -> Any:
+        """gamma_n, the L2-gain from the measurement error n to e, at ``gamma_w`` (52').
+
+        For Theorem 2's storage, the weighted storage and the joint linear floor
+        (:func:`vfcert.certify.noise.noise_gains`); each certified pair is verified by eigenvalues.
+        """
+        from .noise import noise_gains
+        return noise_gains(self.K_c, self.K_e, self.p_d, gamma_w, tight)
+
+    def frontier(self, tight: bool = True) -> list:
+        """The gamma_w - gamma_n frontier at ten gamma_w (:func:`vfcert.certify.noise.frontier`)."""
+        from .noise import frontier
+        return frontier(self.K_c, self.K_e, self.p_d, tight=tight)
+
+    def plot_frontier(self, ax: Any = None, tight: bool = True) -> Any:
+        """gamma_n against gamma_w for every storage and the floor, on ``ax`` or pyplot's current axes."""
+        if ax is None:
+            import matplotlib.pyplot as plt
+            ax = plt.gca()
+        points = self.frontier(tight)
+        gw = [p.gamma_w for p in points]
+        for key, style, label in (("theorem2", "--", "Theorem 2's storage"), ("tight", "-.", "weighted storage"),
+                                  ("linear", ":", "joint linear floor")):
+            ys = [getattr(p, key) for p in points]
+            ax.loglog([g for g, y in zip(gw, ys) if y is not None], [y for y in ys if y is not None], style,
+                      marker="o", ms=3, label=label)
+        ax.axhline(1.0, color="k", lw=0.6)
+        ax.set_xlabel("γ_w (target motion)"), ax.set_ylabel("γ_n (measurement error)")
+        ax.grid(alpha=0.3, which="both"), ax.legend(fontsize="small")
+        return ax
+
     def to_statespace(self, camera: Camera | None = None, degree: int | None = None) -> Any:
         """The loop as a python-control ``StateSpace``.
 

@@ -64,6 +64,27 @@ def _gamma_region(args, region):
     return 0
 
 
+def _noise(cert, args):
+    """gamma_n at --gamma-w, and the frontier with --frontier (the measurement channel, (52'))."""
+    out, rows = {}, []
+    if args.gamma_w is not None:
+        g = cert.noise_gain(args.gamma_w)
+        out.update(g.to_dict())
+        rows.append(("gamma_w (target motion)", f"{g.gamma_w:g}"))
+        for key in ("theorem2", "tight", "linear"):
+            v = getattr(g, key)
+            rows.append((f"gamma_n_{key}", "no finite gamma_n at this gamma_w" if v is None else f"{v:.10g}"
+                         + (" (floor, not a certificate)" if key == "linear" else "")))
+    if args.frontier:
+        points = cert.frontier()
+        out["frontier"] = [p.to_dict() for p in points]
+        for p in points:
+            rows.append((f"frontier gamma_w = {p.gamma_w:.6g}", " / ".join(
+                "n/a" if v is None else f"{v:.6g}" for v in (p.theorem2, p.tight, p.linear))
+                + "  (gamma_n: Theorem 2 / tight / floor)"))
+    return out, rows
+
+
 def cmd_gamma(args):
     region = _region(args)
     if region is not None:
@@ -85,6 +106,10 @@ def cmd_gamma(args):
         cert = certify_gains(parse_gain_spec(args.kc, "--kc"), parse_gain_spec(args.ke, "--ke"), args.pd,
                              camera=camera)
     out, rows = cert.to_dict(), cert.summary_rows()
+    if args.gamma_w is not None or args.frontier:
+        out_n, rows_n = _noise(cert, args)
+        out.update(out_n)
+        rows += rows_n
     if camera is not None:
         v = camera_verdict(K(cert.K_c, cert.K_e, cert.p_d, cert.R_d if cert.invariance != "exact" else None),
                            camera, cert.bounds["sampled"])
@@ -294,6 +319,11 @@ def add_subcommands(sub):
     p.add_argument("--kc", metavar="SPEC", help=_GAIN_HELP.format("control gain K_c"))
     p.add_argument("--ke", metavar="SPEC", help=_GAIN_HELP.format("estimation gain K_e"))
     p.add_argument("--gains", metavar="FILE", help="a gain-set file instead of --pd/--kc/--ke")
+    g = p.add_argument_group("measurement errors (the camera's calibration, pixel noise: (52'))")
+    g.add_argument("--gamma-w", type=positive, metavar="GW",
+                   help="gamma_n, the gain from the measurement error n to e, at gamma_w = GW, for every storage "
+                        "and the joint linear floor")
+    g.add_argument("--frontier", action="store_true", help="the gamma_w - gamma_n frontier at ten gamma_w")
     _add_region(p)
     add_camera_options(p)
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")

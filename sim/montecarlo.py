@@ -63,7 +63,7 @@ def _run(spec, i, cert):
     from .api import simulate
     from .camera import grid_features
     from .loop import LoopConfig
-    from .result import check_l2, storage_kinds
+    from .result import check_l2, check_l2_two_channel, storage_kinds
     from .scenarios import TrajectoryScenario
     rng = np.random.default_rng([spec["seed"], i])
     p_d = np.array(spec["p_d"])
@@ -91,11 +91,26 @@ def _run(spec, i, cert):
            "empirical_gain": s["empirical_gain"], "settling_time": s["settling_time"],
            "final_error": s["final_error"], "twist_size": float(np.linalg.norm(twist)),
            "focal_error": lam_model / 800.0 - 1.0}
+    row["settled"] = s.get("settled")
+    row["outcome"] = "stopped" if not run.ok else "did not settle" if s.get("settled") is False else "ok"
     for kind in storage_kinds(cert):
         l2 = check_l2(run, cert, kind)
         row[f"l2_held_{kind}"] = l2.holds
         row[f"max_budget_used_{kind}"] = l2.max_budget_used
+        if kind in ("theorem2", "tight") and run.ok:  # (52'): the measurement error as an input
+            try:
+                two = check_l2_two_channel(run, cert, _gamma_w(cert, kind), kind)
+            except VfcertError:  # no measurement channel for these gains (an anisotropic K_e)
+                continue
+            row[f"two_channel_held_{kind}"] = two.holds
+            row[f"two_channel_budget_used_{kind}"] = two.max_budget_used
     return row
+
+
+def _gamma_w(cert, kind):
+    """The gamma_w at which (52') is checked with a storage: twice that storage's own gamma (any
+    gamma_w above it gives a valid pair; this one is a fixed rule, recorded in the summary)."""
+    return 2.0 * cert.gamma(kind)
 
 
 def montecarlo_chunk(chunk):
@@ -150,7 +165,24 @@ def summarise_montecarlo(ds):
            "empirical_gain": _quantiles(r.get("empirical_gain") for r in rows),
            "settling_time": _quantiles(r.get("settling_time") for r in rows),
            "stopped": {"count": len(stopped), "share": len(stopped) / n if n else None,
-                       "ci95": wilson(len(stopped), n), "reasons": reasons}}
+                       "ci95": wilson(len(stopped), n), "reasons": reasons},
+           "not_settled": sum(1 for r in rows if r.get("outcome") == "did not settle"),
+           "l2_held_label": ("(52) has no input for what the camera gets wrong: with calibration errors its share "
+                             "falls as the runs get longer; (52') is the bound that holds")}
+    two = [r for r in rows if any(k.startswith("two_channel_held_") for k in r if r.get(k) is not None)]
+    failed = [r.get("run") for r in two if not all(r[k] for k in r if k.startswith("two_channel_held_")
+                                                   and r.get(k) is not None)]
+    out["two_channel_held"] = len(two) - len(failed)
+    out["two_channel_gamma_w"] = "twice each storage's own gamma"
+    out["two_channel_checked"] = len(two)
+    out["two_channel_failed_runs"] = failed  # a theorem: any entry here is a defect of vfcert
+    if failed:
+        import logging
+        logging.getLogger("vfcert").error("(52') FAILED in runs %s: that is a defect of vfcert, please report it", failed)
+    for kind in ("theorem2", "tight"):
+        used = [r.get(f"two_channel_budget_used_{kind}") for r in rows]
+        if any(u is not None for u in used):
+            out[f"two_channel_budget_used_{kind}"] = _quantiles(used)
     from vfcert.certify.kinds import KINDS
     for kind in (n for n, k in KINDS.items() if k.storage):
         key = f"l2_held_{kind}"

@@ -16,7 +16,8 @@ import numpy as np
 from vfcert.errors import InvalidInputError, MissingDependencyError
 from vfcert.io import atomic_write, json_safe
 
-__all__ = ["SimResult", "L2Check", "check_l2", "storage_kinds", "summarise", "json_safe"]  # json_safe: vfcert.io
+__all__ = ["SimResult", "L2Check", "L2TwoChannelCheck", "check_l2", "check_l2_two_channel", "measurement_error",
+           "storage_kinds", "summarise", "json_safe"]  # json_safe: vfcert.io
 
 
 @dataclass(frozen=True)
@@ -173,18 +174,35 @@ class SimResult:
                               **meta}, os.fspath(path))
 
 
-def _settling_time(t, e_norm, t_stop, rel=0.02, floor=1e-3):
-    """Time after ``t_stop`` from which ``|e|`` stays below ``floor + rel |e(t_stop)|``."""
+def _settling_time(t, e, t_stop, rel=0.02, floor=1e-3):
+    """Time after ``t_stop`` from which ``|e - e(T)|`` stays below ``floor + rel |e(t_stop) - e(T)|``.
+
+    Measured from the final value, not from zero: with a calibration error e settles at a bias.
+    ``inf`` when the run does not settle (the last fifth after ``t_stop`` leaves the band: an
+    oscillation or a drift); None when the target never stops.
+    """
     if t_stop is None or t[-1] <= t_stop:
         return None
     i0 = int(np.searchsorted(t, t_stop))
-    thr = floor + rel * e_norm[i0]
-    above = np.flatnonzero(e_norm[i0:] > thr)
+    dist = np.linalg.norm(e - e[-1], axis=1)
+    thr = floor + rel * dist[i0]
+    tail = i0 + int(0.8 * (len(t) - i0))
+    if np.any(dist[tail:-1] > thr) or _oscillates(e[i0:], floor):
+        return math.inf
+    above = np.flatnonzero(dist[i0:] > thr)
     if above.size == 0:
         return 0.0
-    if above[-1] == len(e_norm) - i0 - 1:
-        return math.inf  # not settled within the run
     return float(t[i0 + above[-1] + 1] - t_stop)
+
+
+def _oscillates(e, floor):
+    """The second half of the rest swings as far as the first half did: no decay (e.g. a limit cycle)."""
+    n = len(e)
+    if n < 8:
+        return False
+    first, second = e[: n // 2], e[n // 2:]
+    spread = lambda x: float(np.linalg.norm(x.max(axis=0) - x.min(axis=0)))  # noqa: E731
+    return spread(second) > max(floor, 0.5 * spread(first))
 
 
 def _finite_or_none(x):
@@ -198,12 +216,14 @@ def summarise(t, series, integrals, moving_until=None):
     int_e2, int_w2 = float(integrals[-1, 0]), float(integrals[-1, 1])
     V0 = float(series["storage"][0].sum())
     moving = t < moving_until if moving_until is not None else np.ones_like(t, dtype=bool)
+    settle = _settling_time(t, e, moving_until)
     return {
         "int_e2": int_e2, "int_w2": int_w2, "V0": V0,
         "empirical_gain": math.sqrt(int_e2 / int_w2) if int_w2 > 0 else None,
         "final_error": float(e_norm[-1]), "max_error_moving": float(e_norm[moving].max()),
-        # None when the target never stops or |e| has not settled by the end of the run
-        "settling_time": _finite_or_none(_settling_time(t, e_norm, moving_until)),
+        # None when the target never stops or e has not settled by the end of the run
+        "settling_time": _finite_or_none(settle),
+        "settled": None if settle is None else bool(math.isfinite(settle)),
         "max_measurement_error": float(np.abs(series["e_e_meas"] - series["e_e"]).max()),
         "max_cond_J": float(series["cond"].max()), "duration": float(t[-1]),
         "max_orthogonality_error": float(series["orthogonality_error"].max()),
@@ -214,6 +234,64 @@ def storage_kinds(certificate):
     """The kinds of a certificate whose bound comes with a storage function for (52)."""
     from vfcert.certify.kinds import KINDS
     return [n for n, b in certificate.bounds.items() if KINDS[n].storage and b.available]
+
+
+@dataclass(frozen=True)
+class L2TwoChannelCheck:
+    """Smallest slack of (52') over every T: ``gamma_w^2 int|w|^2 + gamma_n^2 int|n|^2 + 2 V(0) - int|e|^2``.
+
+    ``int|n|^2`` is the trapezoid rule on the recorded steps of ``n = e~_e - e_e`` (second order in the
+    step; the other integrals are the integrator's own).
+    """
+
+    gamma_w: float
+    gamma_n: float
+    storage: str
+    V0: float
+    min_slack: float
+    at_time: float
+    holds: bool
+    max_budget_used: float
+    int_n2: float
+
+    def to_dict(self):
+        return dict(self.__dict__)
+
+
+def measurement_error(result):
+    """``n(t) = e~_e - e_e``: what the observer used minus the true estimation error, at every step."""
+    return np.asarray(result.series["e_e_meas"]) - np.asarray(result.series["e_e"])
+
+
+def check_l2_two_channel(result, certificate, gamma_w, kind="theorem2"):
+    """(52') along a run: the two-channel bound with the storage of ``kind`` at ``gamma_w``.
+
+    gamma_n is the certified one at gamma_w (:meth:`vfcert.certify.certificate.Certificate.noise_gain`)
+    for Theorem 2's storage (``kind="theorem2"``) or the weighted one (``"tight"``, its own alpha).
+    (52') is a theorem: a run that fails it is a defect, not a finding.
+
+    References
+    ----------
+    Eq. (52) and ``docs/theory.rst``, *The measurement channel*.
+    """
+    g = certificate.noise_gain(gamma_w, tight=(kind == "tight"))
+    gamma_n = g.theorem2 if kind == "theorem2" else g.tight
+    if gamma_n is None:
+        raise InvalidInputError(f"the {kind} storage certifies no finite gamma_n at gamma_w = {gamma_w:g}; "
+                                "raise gamma_w")
+    alpha = np.ones(4) if kind == "theorem2" else np.asarray(g.alpha)
+    n = measurement_error(result)
+    n2 = np.sum(n * n, axis=1)
+    t = result.t
+    In = np.concatenate([[0.0], np.cumsum(0.5 * (n2[1:] + n2[:-1]) * np.diff(t))])
+    I = result.series["integrals"]
+    V0 = float(result.series["storage"][0] @ alpha)
+    budget = gamma_w ** 2 * I[:, 1] + gamma_n ** 2 * In + 2 * V0
+    slack = budget - I[:, 0]
+    k = 1 + int(np.argmin(slack[1:])) if len(slack) > 1 else 0
+    used = np.divide(I[:, 0], budget, out=np.zeros(len(budget)), where=budget > 0)
+    return L2TwoChannelCheck(float(gamma_w), float(gamma_n), kind, V0, float(slack[k]), float(t[k]),
+                             bool(slack[k] >= 0), float(used.max()), float(In[-1]))
 
 
 def check_l2(result, certificate, kind="theorem2"):
