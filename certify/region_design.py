@@ -105,7 +105,7 @@ def region_design(region: Region, structure: str = "scalar", limits: Limits | No
         raise InfeasibleLimitsError("region design: the limits admit no gains with a finite gamma at every vertex "
                                     "of the region (shrink the region or relax the limits)")
     Kc_, Ke_ = tidy_gains(np.asarray(Kc.value, dtype=float), np.asarray(Ke.value, dtype=float), structure, limits)
-    slacks = {}
+    slacks: dict[str, float] = {}
     for v in region.vertices:  # every limit at every vertex, from the gains alone
         for name, slack in check_limits(Kc_, Ke_, v, limits).items():
             slacks[name] = min(slack, slacks.get(name, np.inf))

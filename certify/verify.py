@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import os
+from typing import Any
 
 import numpy as np
 
@@ -56,7 +57,7 @@ class Design:
     iterations: int = 1
     history: tuple = field(default_factory=tuple)
     camera: dict | None = None
-    region: object = None  # a vfcert.certify.region.RegionCertificate for a region design
+    region: Any = None  # a vfcert.certify.region.RegionCertificate for a region design
 
     @property
     def gamma(self) -> float | None:
