@@ -148,7 +148,13 @@ def cmd_design(args):
     if not 0 < mu < 1:
         raise InvalidInputError(f"--stability-margin must be in (0, 1), got {mu:g}")
     region = _region(args)
-    if region is not None:
+    if args.noise_gain_max is not None:
+        from .noise_design import noise_design
+        if region is not None or camera is not None or args.target_gamma is not None or args.pd is None:
+            raise InvalidInputError("--noise-gain-max goes with --pd (not with --region, --frame-rate or "
+                                    "--target-gamma yet)")
+        d = noise_design(args.pd, args.noise_gain_max, args.structure, limits, args.certificate)
+    elif region is not None:
         from .region_design import region_design
         if args.pd is not None:
             raise InvalidInputError("--region replaces --pd: give one of them")
@@ -180,6 +186,11 @@ def cmd_design(args):
         rows[-1:-1] = [("camera rate bound mu c_d F [1/s]",
                         f"{d.camera['rate_bound']:.6g} (mu = {d.camera['stability_margin']:g})")] \
             + _camera_rows(v)
+    if d.noise is not None:
+        out["noise"] = d.noise
+        rows[-1:-1] = [("noise_gain_max G", f"{d.noise['noise_gain_max']:g}"),
+                       ("certified (gamma_w, gamma_n)", f"({d.noise['gamma_w']:.10g}, {d.noise['gamma_n']:.10g}) "
+                                                        f"with {d.noise['storage']}'s storage")]
     if d.region is not None:
         r = d.region.to_dict()
         out.update(r)
@@ -342,6 +353,8 @@ def add_subcommands(sub):
                    help="the certificate the design optimises: theorem2 (one SDP) or tight "
                         "(weighted storage, alternating SDPs) (default theorem2)")
     add_camera_options(p)
+    p.add_argument("--noise-gain-max", type=positive, metavar="G",
+                   help="minimise gamma_w subject to gamma_n <= G (the measurement channel, (52')); G >= 1")
     p.add_argument("--stability-margin", type=positive, metavar="MU",
                    help="with --frame-rate: lambda_max(K) <= MU c_d F, MU in (0, 1) (default 0.8)")
     p.add_argument("--out", required=True, metavar="FILE",

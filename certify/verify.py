@@ -58,6 +58,7 @@ class Design:
     history: tuple = field(default_factory=tuple)
     camera: dict | None = None
     region: Any = None  # a vfcert.certify.region.RegionCertificate for a region design
+    noise: dict | None = None  # the measurement channel's record of a noise-aware design
 
     @property
     def gamma(self) -> float | None:
@@ -68,7 +69,8 @@ class Design:
 
     def record(self) -> dict:
         """The ``design`` record a gain-set file keeps."""
-        return {"objective": self.objective, "certificate": self.certificate_kind,
+        extra = {"noise": self.noise} if self.noise is not None else {}
+        return {**extra, "objective": self.objective, "certificate": self.certificate_kind,
                 "target_gamma": self.target_gamma, "effort": self.effort, "rate": self.rate,
                 "iterations": self.iterations, "limit_slacks": self.limit_slacks}
 

@@ -110,3 +110,40 @@ def test_settling_is_measured_from_the_final_value():
     run = vfcert.simulate(24, 2.4, PD, "paper", cfg)
     assert run.summary["final_error"] > 0.01  # a biased equilibrium, not zero
     assert run.summary["settled"] is True and run.summary["settling_time"] is not None
+
+
+def test_noise_aware_design_reproduces_the_reference_and_the_weighted_storage_is_never_worse(tmp_path):
+    from vfcert.certify.noise_design import noise_design
+    limits = vfcert.Limits(kc_max=100, ke_max=100, rate_max=60)
+    # reference (diagonal gains <= 100, lambda_max(K) <= 60, paper storage): G -> gamma_w
+    for G, gw in ((3.0, 0.455), (2.0, 0.663), (1.5, 0.995), (1.1, 2.690)):
+        d = noise_design(PD, G, "diagonal", limits)
+        assert d.noise["gamma_w"] == pytest.approx(gw, abs=6e-4) and d.noise["gamma_n"] <= G
+        Km = K(d.certificate.K_c, d.certificate.K_e, PD)
+        alpha = np.ones(4)
+        assert np.linalg.eigvalsh(two_channel_lmi(Km, d.certificate.K_e, alpha, d.noise["gamma_w"], G))[0] >= 0
+        assert np.linalg.eigvalsh(two_channel_lmi(Km, d.certificate.K_e, alpha, d.noise["gamma_w"] * (1 - 1e-6),
+                                                  G))[0] < 0
+    paper = noise_design(PD, 1.5, "diagonal", limits)
+    tight = noise_design(PD, 1.5, "diagonal", limits, certificate="tight")
+    assert tight.noise["gamma_w"] <= paper.noise["gamma_w"] and tight.noise["gamma_w"] < 0.35
+    path = tight.save(tmp_path / "g.json")
+    vfcert.GainSet.load(path)
+    from vfcert.certify.gainfile import canonical_sha256
+    content = json.loads(open(path).read())
+    for key, factor in (("gamma_w", 0.9), ("gamma_n", 1.5)):
+        bad = json.loads(json.dumps(content))
+        bad["design"]["noise"][key] *= factor
+        bad["sha256"] = canonical_sha256(bad)
+        (tmp_path / "bad.json").write_text(json.dumps(bad))
+        with pytest.raises(vfcert.GainFileError, match="noise"):
+            vfcert.GainSet.load(tmp_path / "bad.json")
+
+
+def test_a_noise_gain_below_one_is_refused(capsys, tmp_path):
+    from vfcert.cli import main
+    out = tmp_path / "g.json"
+    assert main(["design", "--pd", "0", "0", "1", "--kc-max", "100", "--ke-max", "100", "--noise-gain-max", "0.9",
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "no gain set gets gamma_n < 1" in err and err.count("\n") == 1 and not out.exists()

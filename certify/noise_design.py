@@ -1,0 +1,182 @@
+"""Noise-aware design: the smallest gamma_w subject to gamma_n <= G (the measurement channel, (52')).
+
+With ``gamma_w^2`` and ``gamma_n^2`` as the variables the two-channel LMI of
+:mod:`vfcert.certify.noise` is affine in ``(K_c, K_e, gamma_w^2, gamma_n^2)`` for fixed storage
+weights (``E_n = [K_e; -K_e]`` is affine in K_e): "min gamma_w subject to gamma_n <= G" is one
+SDP with Theorem 2's storage (``s = 1 + 1/gamma^2`` is not jointly convex here).  The weighted
+storage alternates that SDP with the SDP in the weights at fixed gains, starting from Theorem 2's
+design, and keeps a candidate only when its re-derived gamma_w is smaller: never worse than the
+paper storage.  ``G < 1`` is refused: ``K^-1 E_n = -E0`` makes the noise channel's floor 1 for
+every gain set.  Every result is re-derived from the gains alone: gamma_w by bisection on the
+closed form of :func:`vfcert.certify.noise.noise_gain_for_alpha` (monotone in gamma_w), then the
+pair checked by the eigenvalues of the 24x24 LMI.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from vfcert.errors import InfeasibleLimitsError, InvalidInputError, SolverError
+from .checks import ceil_significant, lambda_min
+from .limits import Limits, check_limits
+from .lmi import closed_loop_K, gain_variables, limit_constraints
+from .model import B, E0, K
+from .noise import noise_gain_for_alpha, two_channel_lmi
+from .solver import solve_clarabel
+from .verify import Design, effort, tidy_gains
+
+__all__ = ["noise_design", "verify_noise_record", "smallest_gamma_w"]
+
+
+def _gain_sdp(p_d, structure, limits, G, alpha):
+    """min gamma_w^2 s.t. gamma_n^2 <= G^2, storage weights alpha fixed; the solver's gains or None."""
+    import cvxpy as cp
+    gains, Kc, Ke = gain_variables(structure)
+    Bd = B(p_d)
+    A = Bd.T @ Kc @ Bd
+    Kmat = closed_loop_K(0.5 * (A + A.T), Ke)
+    W = np.diag(np.repeat(alpha, 3))
+    gw2, gn2 = cp.Variable(), cp.Variable()
+    WK, WE, WN = W @ Kmat, W @ E0(), W @ cp.vstack([Ke, -Ke])
+    L = cp.bmat([[0.5 * (WK + WK.T) - 0.5 * np.eye(12), -0.5 * WE, -0.5 * WN],
+                 [-0.5 * WE.T, 0.5 * gw2 * np.eye(6), np.zeros((6, 6))],
+                 [-0.5 * WN.T, np.zeros((6, 6)), 0.5 * gn2 * np.eye(6)]])
+    wc, we = limits.budget_weights
+    cons = [0.5 * (L + L.T) >> 0, gn2 <= (G * (1 - 1e-7)) ** 2]
+    cons += limit_constraints(gains, Kmat, wc * cp.trace(Kc) + we * cp.trace(Ke), limits)
+    info = solve_clarabel(cp.Problem(cp.Minimize(gw2), cons), "noise-aware design")
+    if info["status"] != cp.OPTIMAL:
+        return None, info
+    return (np.asarray(Kc.value, dtype=float), np.asarray(Ke.value, dtype=float)), info
+
+
+def _alpha_sdp(K_mat, K_e, G):
+    """min gamma_w^2 over the weights at fixed gains, gamma_n <= G; the solver's alpha or None."""
+    import cvxpy as cp
+    from .noise import E_n
+    alpha, gw2, gn2 = cp.Variable(4), cp.Variable(), cp.Variable()
+    W = cp.diag(cp.hstack([alpha[i] * np.ones(3) for i in range(4)]))
+    WK, WE, WN = W @ K_mat, W @ E0(), W @ E_n(K_e)
+    L = cp.bmat([[0.5 * (WK + WK.T) - 0.5 * np.eye(12), -0.5 * WE, -0.5 * WN],
+                 [-0.5 * WE.T, 0.5 * gw2 * np.eye(6), np.zeros((6, 6))],
+                 [-0.5 * WN.T, np.zeros((6, 6)), 0.5 * gn2 * np.eye(6)]])
+    info = solve_clarabel(cp.Problem(cp.Minimize(gw2), [0.5 * (L + L.T) >> 0, alpha >= 0,
+                                                        gn2 <= (G * (1 - 1e-7)) ** 2]), "noise-aware design")
+    if info["status"] != cp.OPTIMAL or alpha.value is None:
+        return None
+    return np.asarray(alpha.value, dtype=float)
+
+
+def smallest_gamma_w(K_mat, K_e, alpha, G):
+    """The smallest verified gamma_w with gamma_n <= G for fixed weights: ``(gamma_w, gamma_n, margin)`` or None.
+
+    Bisection on the closed form (gamma_n falls as gamma_w grows), then gamma_w rounded up to 10
+    digits and the pair ``(gamma_w, gamma_n(gamma_w))`` checked by eigenvalues.
+    """
+    f = lambda gw: noise_gain_for_alpha(K_mat, K_e, alpha, gw)  # noqa: E731
+    hi = 1.0
+    while f(hi) > G:
+        hi *= 2.0
+        if hi > 1e8:
+            return None
+    lo = hi / 2.0
+    while f(lo) <= G and lo > 1e-9:
+        hi, lo = lo, lo / 2.0
+    for _ in range(200):
+        mid = math.sqrt(lo * hi)
+        if f(mid) <= G:
+            hi = mid
+        else:
+            lo = mid
+        if hi / lo - 1 < 1e-13:
+            break
+    for rel in (0.0, 1e-12, 1e-10, 1e-8, 1e-6):
+        gw = ceil_significant(hi * (1 + rel))
+        gn = ceil_significant(f(gw))
+        if gn <= G:
+            m = lambda_min(two_channel_lmi(K_mat, K_e, alpha, gw, gn))
+            if m >= 0:
+                return gw, gn, m
+    return None
+
+
+def noise_design(p_d, G, structure="scalar", limits=None, certificate="theorem2", max_iter=8) -> Design:
+    """Gains with the smallest gamma_w subject to gamma_n <= G, verified from the gains alone.
+
+    The returned :class:`vfcert.certify.verify.Design` has ``noise``: ``{"noise_gain_max": G,
+    "gamma_w", "gamma_n", "margin", "storage", "alpha"}``.
+    """
+    from vfcert.validate import as_pose_position, as_positive
+    from .certificate import certify_gains
+    p = as_pose_position(p_d)
+    G = as_positive(G, "--noise-gain-max")
+    if G < 1:
+        raise InvalidInputError(f"--noise-gain-max {G:g} < 1: no gain set gets gamma_n < 1 (K^-1 E_n = -E0 makes "
+                                "the noise channel's linear floor 1 for every gain set)")
+    if certificate not in ("theorem2", "tight"):
+        raise InvalidInputError(f"unknown certificate {certificate!r}; choose theorem2 or tight")
+    limits = Limits() if limits is None else limits
+    ones = np.ones(4)
+    gains, info = _gain_sdp(p, structure, limits, G, ones)
+    if gains is None:
+        raise InfeasibleLimitsError(f"noise-aware design: no gains within the limits certify gamma_n <= {G:g} "
+                                    f"with the paper's storage (solver status {info['status']})")
+
+    def candidate(Kc, Ke, alpha):
+        Kc, Ke = tidy_gains(Kc, Ke, structure, limits)
+        check_limits(Kc, Ke, p, limits)
+        Km = K(Kc, Ke, p)
+        r = smallest_gamma_w(Km, Ke, alpha, G)
+        return None if r is None else (Kc, Ke, alpha, r)
+    best = candidate(*gains, ones)
+    if best is None:
+        raise SolverError("noise-aware design: the solver's gains do not verify")
+    history = [best[3][0]]
+    if certificate == "tight":
+        for _ in range(max_iter):
+            a = _alpha_sdp(K(best[0], best[1], p), best[1], G)
+            if a is None:
+                break
+            cand = candidate(best[0], best[1], a)
+            if cand is not None and cand[3][0] < best[3][0]:
+                best = cand
+            new, _ = _gain_sdp(p, structure, limits, G, best[2])
+            cand = None if new is None else candidate(*new, best[2])
+            if cand is None or cand[3][0] >= best[3][0] * (1 - 1e-4):
+                if cand is not None and cand[3][0] < best[3][0]:
+                    best = cand
+                break
+            best = cand
+            history.append(best[3][0])
+    Kc, Ke, alpha, (gw, gn, margin) = best
+    cert = certify_gains(Kc, Ke, p)
+    record = {"noise_gain_max": G, "gamma_w": gw, "gamma_n": gn, "margin": margin,
+              "storage": "theorem2" if np.array_equal(alpha, ones) else "tight", "alpha": [float(a) for a in alpha]}
+    return Design(certificate=cert, structure=structure, limits=limits, objective="gamma_w at gamma_n <= G",
+                  certificate_kind="theorem2" if record["storage"] == "theorem2" else "tight", target_gamma=None,
+                  effort=effort(Kc, Ke, limits), rate=float(np.linalg.eigvalsh(K(Kc, Ke, p))[-1]),
+                  limit_slacks=check_limits(Kc, Ke, p, limits), solver=info, iterations=len(history),
+                  history=tuple(history), noise=record)
+
+
+def verify_noise_record(record, K_c, K_e, p_d, where):
+    """A stored noise record: the pair passes the 24x24 LMI with its weights, and gamma_n <= G."""
+    from vfcert.errors import GainFileError
+    try:
+        G, gw, gn = (float(record[k]) for k in ("noise_gain_max", "gamma_w", "gamma_n"))
+        alpha = np.array(record["alpha"], dtype=float)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise GainFileError(f"{where}: malformed noise record ({exc})") from None
+    if alpha.shape != (4,) or not np.all(np.isfinite(alpha)) or np.any(alpha < 0) or not all(
+            math.isfinite(v) and v > 0 for v in (G, gw, gn)) or gw > 1e8 or gn > 1e8:
+        raise GainFileError(f"{where}: malformed noise record")
+    if gn > G:
+        raise GainFileError(f"{where}: gamma_n = {gn!r} exceeds the noise_gain_max {G!r}")
+    m = lambda_min(two_channel_lmi(K(K_c, K_e, p_d), K_e, alpha, gw, gn))
+    if not m >= 0:
+        raise GainFileError(f"{where}: the pair (gamma_w, gamma_n) = ({gw!r}, {gn!r}) does not verify "
+                            f"(smallest eigenvalue {m:.3g})")
+    if not math.isclose(float(record.get("margin", -1)), m, rel_tol=1e-6, abs_tol=1e-9):
+        raise GainFileError(f"{where}: stored margin disagrees with the recomputed {m!r}")
