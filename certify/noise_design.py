@@ -130,7 +130,8 @@ def noise_design(p_d, G, structure="scalar", limits=None, certificate="theorem2"
         Km = K(Kc, Ke, p)
         r = smallest_gamma_w(Km, Ke, alpha, G)
         return None if r is None else (Kc, Ke, alpha, r)
-    best = candidate(*gains, ones)
+    Kc0, Ke0 = gains
+    best = candidate(Kc0, Ke0, ones)
     if best is None:
         raise SolverError("noise-aware design: the solver's gains do not verify")
     history = [best[3][0]]
@@ -143,7 +144,7 @@ def noise_design(p_d, G, structure="scalar", limits=None, certificate="theorem2"
             if cand is not None and cand[3][0] < best[3][0]:
                 best = cand
             new, _ = _gain_sdp(p, structure, limits, G, best[2])
-            cand = None if new is None else candidate(*new, best[2])
+            cand = None if new is None else candidate(new[0], new[1], best[2])
             if cand is None or cand[3][0] >= best[3][0] * (1 - 1e-4):
                 if cand is not None and cand[3][0] < best[3][0]:
                     best = cand
