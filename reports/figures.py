@@ -204,12 +204,37 @@ def fig_montecarlo(study):
     return fig
 
 
+def fig_frontier(study):
+    """The measurement channel: gamma_n against gamma_w for every gain set, both storages and the floor."""
+    rows = [r for r in study.rows if r.get("noise")]
+    if not rows:
+        return None
+    fig = _fig(3.6)
+    ax = fig.subplots()
+    for i, r in enumerate(rows):
+        col = _COLORS[i % 5]
+        pts = r["noise"]
+        for key, ls, what in (("gamma_n_tight", "-", "weighted"), ("gamma_n_theorem2", "--", "Theorem 2"),
+                              ("gamma_n_linear", ":", "floor")):
+            xy = [(p["gamma_w"], p[key]) for p in pts if p.get(key) is not None]
+            if xy:
+                ax.loglog(*zip(*xy), ls=ls, color=col, lw=1.2 if ls == "-" else 0.8,
+                          label=f"{r['name']} ({what})" if ls != ":" else None)
+    ax.axhline(1.0, color="k", lw=0.6)
+    ax.set_xlabel("γ_w (target motion)"), ax.set_ylabel("γ_n (measurement error)")
+    ax.set_title("(52'): ∫|e|² ≤ γ_w²∫|w|² + γ_n²∫|n|² + 2V(0); weighted (solid), Theorem 2 (dashed), "
+                 "floor (dotted)", fontsize="small")
+    ax.grid(alpha=0.3, which="both"), ax.legend(fontsize="x-small", ncol=2)
+    return fig
+
+
 FIGURES = [
     ("relative-errors", "Fig. 5/6 reproduced: p_er and e_R(R_er), paper gain sets", fig_relative_errors),
     ("error-norm", "Fig. 7 reproduced: ‖e‖ over 0–8 s", fig_error_norm),
     ("l2-budget", "The L2 budget (52) over time", fig_l2_budget),
     ("worst-case", "Worst-case experiment: running ratio against the γ levels", fig_worst_case),
     ("sigma", "Singular values of the linearised closed loop", fig_sigma),
+    ("frontier", "The measurement channel: the γ_w–γ_n frontier of every gain set", fig_frontier),
     ("sweep", "Best certified γ over reference positions", fig_sweep),
     ("image-plane", "Image-plane trajectories of the feature points", fig_image_plane),
     ("measurement", "Measured against true estimation error", fig_measurement),

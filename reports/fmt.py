@@ -52,6 +52,20 @@ def verdict(row):
             + ", using at most " + " and ".join(
                 f"{fmt(100 * v['max_budget_used'], 3)} % of the {KINDS[k].label.replace('γ ', '')} budget"
                 for k, v in p["l2"].items()))
+    reg = row.get("region")
+    if reg:
+        box = ", ".join(fmt(v, 3) for v in reg["region"]["box"])
+        text += (f". Over the box [{box}] of reference positions: Theorem 2's γ = "
+                 + (f"{fmt(reg['gamma_theorem2_region'], 4)} (exact, at the vertex "
+                    f"{[round(v, 3) for v in reg['gamma_theorem2_region_vertex']]}), F_min (d = 1) = "
+                    f"{fmt(reg['min_frame_rate_region']['1'], 4)} Hz" if reg.get("gamma_theorem2_region") is not None
+                    else f"none ({reg.get('reason')})"))
+    noise = row.get("noise")
+    if noise:
+        p = min(noise, key=lambda q: abs(q["gamma_w"] - 2 * (c.get("gamma_tight") or c["gamma_linear"])))
+        text += (f". Measurement errors: at γ_w = {fmt(p['gamma_w'], 3)}, γ_n = {fmt(p['gamma_n_tight'], 4)} "
+                 f"(weighted storage), {fmt(p['gamma_n_theorem2'], 4)} (Theorem 2's), floor "
+                 f"{fmt(p['gamma_n_linear'], 4)}")
     cam = row.get("camera")
     if cam:
         v, cp = cam["verdict"], cam["paper"]

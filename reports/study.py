@@ -82,6 +82,27 @@ class Study:
         return f"Study({len(self.rows)} gain sets: {', '.join(r['name'] for r in self.rows)})"
 
 
+def _noise_record(cert):
+    """The gamma_w - gamma_n frontier of a gain set (None when its K_e has no measurement channel)."""
+    from vfcert.errors import VfcertError
+    try:
+        return [p.to_dict() for p in cert.frontier()]
+    except VfcertError:
+        return None
+
+
+def _region_record(cert):
+    """Theorem 2 over the default box around p_d: x, y within 0.2 m, z from 0.8 to 1.25 times z_d."""
+    from vfcert.certify.region import box_region, certify_region
+    from vfcert.errors import VfcertError
+    x, y, z = cert.p_d
+    box = [x - 0.2, x + 0.2, y - 0.2, y + 0.2, 0.8 * z, 1.25 * z]
+    try:
+        return certify_region(cert.K_c, cert.K_e, box_region(box)).to_dict()
+    except VfcertError as exc:
+        return {"region": {"box": box}, "gamma_theorem2_region": None, "reason": str(exc)}
+
+
 def _row(name, cert, origin, paper_run, worst_run, eps, camera_record):
     kinds = storage_kinds(cert)
     l2 = {k: check_l2(paper_run, cert, k).to_dict() for k in kinds}
@@ -99,6 +120,7 @@ def _row(name, cert, origin, paper_run, worst_run, eps, camera_record):
     sig = sigma_response(K(cert.K_c, cert.K_e_certified, cert.p_d), omegas)
     return {
         "name": name, "origin": origin, "certificate": cert.to_dict(),
+        "noise": _noise_record(cert), "region": _region_record(cert),
         "paper": {"summary": paper_run.summary, "status": paper_run.status, "l2": l2},
         "worst": {"summary": worst_run.summary, "status": worst_run.status, "l2": lw, "eps": eps,
                   "ratio_final": float(ratio[-1])},
