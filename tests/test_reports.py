@@ -15,7 +15,7 @@ from vfcert.reports.render import render_html, render_pdf
 from vfcert.reports.study import Study, run_study
 from conftest import PAPER_PD
 
-N_FIGURES = 9
+N_FIGURES = 10
 
 
 @pytest.fixture(scope="module")
