@@ -19,6 +19,7 @@ References
 
 from dataclasses import dataclass, field
 import math
+import os
 
 import numpy as np
 
@@ -332,7 +333,17 @@ _RK4_STABLE = 2.5
 # measured (``tests/test_sim.py::test_memory_estimate_is_measured``): the peak resident memory of a
 # run grows by about 1.47 kB a step with 9 features; the records (N_REC + 2n doubles) are held twice
 # (the kernel's array and the result's series) beside the scenario's poses and twists
-_BASE_BYTES = 300e6  # the interpreter, numpy, scipy, numba and the compiled kernel
+_KERNEL_BYTES = 300e6  # compiling or loading the kernel, and BLAS's thread buffers on first use
+
+
+def _base_bytes():
+    """This process's resident memory now (measured), plus what the kernel and BLAS may still add."""
+    try:
+        with open("/proc/self/statm") as fh:
+            rss = int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError, AttributeError):
+        rss = 300e6
+    return max(rss, 300e6) + _KERNEL_BYTES
 
 
 def bytes_per_step(n_features):
@@ -355,7 +366,7 @@ def check_run_size(N, duration, cfg, n_features, breakpoints=()):
     if not (math.isfinite(duration) and duration > 0):
         raise InvalidInputError(f"duration must be a finite positive number of seconds, got {duration!r}")
     steps = estimate_steps(duration, cfg, breakpoints) * N
-    gigabytes = (_BASE_BYTES + steps * bytes_per_step(n_features)) / 1e9
+    gigabytes = (_base_bytes() + steps * bytes_per_step(n_features)) / 1e9
     if gigabytes > cfg.max_memory:
         raise InvalidInputError(
             f"the run needs about {gigabytes:.3g} GB of memory ({steps:,.0f} integration steps): above the "
