@@ -27,8 +27,8 @@ def delay_constant(d):
 
     Examples
     --------
-    >>> delay_constant(0), delay_constant(1)
-    (2.0, 1.0)
+    >>> delay_constant(0), round(delay_constant(1), 12), round(delay_constant(2), 6)
+    (2.0, 1.0, 0.618034)
     """
     return 2.0 * math.sin(math.pi / (2.0 * (2 * d + 1)))
 
