@@ -9,7 +9,7 @@ and every candidate is re-certified from its gains alone before it is kept.
 import numpy as np
 
 from .design_theorem2 import theorem2_design, user_constraints
-from .lmi import closed_loop_K, gain_variables, limit_constraints, tight_lmi_constraints
+from .lmi import gain_expressions, limit_constraints, tight_lmi_constraints
 from .verify import Design, verified_design
 from vfcert.errors import InfeasibleLimitsError, NotCertifiableError, SolverError
 from .model import B
@@ -21,13 +21,8 @@ __all__ = ["tight_design"]
 def _gain_step(p_d, structure, limits, alpha, objective, target, constraints=None):
     """Best gains for fixed storage weights alpha: one SDP (not DPP: alpha multiplies K)."""
     import cvxpy as cp
-    Bd = B(p_d)
-    gains, Kc, Ke = gain_variables(structure)
-    A = Bd.T @ Kc @ Bd
-    Kmat = closed_loop_K(0.5 * (A + A.T), Ke)
+    gains, Kc, Ke, Kmat, effort = gain_expressions(B(p_d), structure, limits)
     g2 = cp.Variable(name="gamma2")
-    wc, we = limits.budget_weights
-    effort = wc * cp.trace(Kc) + we * cp.trace(Ke)
     cons = tight_lmi_constraints(Kmat, cp.Constant(alpha), g2)
     cons += limit_constraints(gains, Kmat, effort, limits)
     cons += user_constraints(constraints, {"K_c": Kc, "K_e": Ke, "K": Kmat})
@@ -50,13 +45,8 @@ def _positive_start(p_d, R_d, structure, limits, constraints=None):
     the limits make K positive definite.
     """
     import cvxpy as cp
-    Bd = B(p_d)
-    gains, Kc, Ke = gain_variables(structure)
-    A = Bd.T @ Kc @ Bd
-    Kmat = closed_loop_K(0.5 * (A + A.T), Ke)
+    gains, Kc, Ke, Kmat, effort = gain_expressions(B(p_d), structure, limits)
     t = cp.Variable(name="lambda_min_K")
-    wc, we = limits.budget_weights
-    effort = wc * cp.trace(Kc) + we * cp.trace(Ke)
     cons = [0.5 * (Kmat + Kmat.T) - t * np.eye(12) >> 0, t <= 1e6]
     cons += limit_constraints(gains, Kmat, effort, limits)
     cons += user_constraints(constraints, {"K_c": Kc, "K_e": Ke, "K": Kmat})

@@ -16,7 +16,7 @@ import numpy as np
 from vfcert.errors import InvalidInputError
 from .model import E0
 
-__all__ = ["STRUCTURES", "gain_variables", "bound_constraints", "limit_constraints",
+__all__ = ["STRUCTURES", "gain_variables", "gain_expressions", "bound_constraints", "limit_constraints",
            "closed_loop_K", "theorem2_lmi", "tight_lmi_constraints"]
 
 STRUCTURES = ("scalar", "diagonal", "block", "full")
@@ -87,6 +87,19 @@ def limit_constraints(gains, K_expr, effort, limits):
     if limits.budget is not None:
         cons.append(effort <= limits.budget)
     return cons
+
+
+def gain_expressions(B_d, structure, limits):
+    """The gains, K (47) at a fixed ``B(p_d)`` and the effort, as cvxpy expressions (no DPP parameter).
+
+    Returns ``(variables, K_c, K_e, K, effort)``; ``variables`` as :func:`gain_variables` gives them.
+    """
+    import cvxpy as cp
+    gains, Kc, Ke = gain_variables(structure)
+    A = B_d.T @ Kc @ B_d
+    Kmat = closed_loop_K(0.5 * (A + A.T), Ke)
+    wc, we = limits.budget_weights
+    return gains, Kc, Ke, Kmat, wc * cp.trace(Kc) + we * cp.trace(Ke)
 
 
 def closed_loop_K(A, K_e):

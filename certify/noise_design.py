@@ -21,7 +21,7 @@ import numpy as np
 from vfcert.errors import InfeasibleLimitsError, InvalidInputError, SolverError
 from .checks import ceil_significant, lambda_min
 from .limits import Limits, check_limits
-from .lmi import closed_loop_K, gain_variables, limit_constraints
+from .lmi import gain_expressions, limit_constraints
 from .model import B, E0, K
 from .noise import noise_gain_for_alpha, two_channel_lmi
 from .solver import solve_clarabel
@@ -33,19 +33,15 @@ __all__ = ["noise_design", "verify_noise_record", "smallest_gamma_w"]
 def _gain_sdp(p_d, structure, limits, G, alpha):
     """min gamma_w^2 s.t. gamma_n^2 <= G^2, storage weights alpha fixed; the solver's gains or None."""
     import cvxpy as cp
-    gains, Kc, Ke = gain_variables(structure)
-    Bd = B(p_d)
-    A = Bd.T @ Kc @ Bd
-    Kmat = closed_loop_K(0.5 * (A + A.T), Ke)
+    gains, Kc, Ke, Kmat, cost = gain_expressions(B(p_d), structure, limits)
     W = np.diag(np.repeat(alpha, 3))
     gw2, gn2 = cp.Variable(), cp.Variable()
     WK, WE, WN = W @ Kmat, W @ E0(), W @ cp.vstack([Ke, -Ke])
     L = cp.bmat([[0.5 * (WK + WK.T) - 0.5 * np.eye(12), -0.5 * WE, -0.5 * WN],
                  [-0.5 * WE.T, 0.5 * gw2 * np.eye(6), np.zeros((6, 6))],
                  [-0.5 * WN.T, np.zeros((6, 6)), 0.5 * gn2 * np.eye(6)]])
-    wc, we = limits.budget_weights
     cons = [0.5 * (L + L.T) >> 0, gn2 <= (G * (1 - 1e-7)) ** 2]
-    cons += limit_constraints(gains, Kmat, wc * cp.trace(Kc) + we * cp.trace(Ke), limits)
+    cons += limit_constraints(gains, Kmat, cost, limits)
     info = solve_clarabel(cp.Problem(cp.Minimize(gw2), cons), "noise-aware design")
     if info["status"] != cp.OPTIMAL:
         return None, info
