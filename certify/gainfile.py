@@ -296,7 +296,7 @@ def _verify_content(content, path):
         _verify_region(content["region"], ctx, path)
     design = content.get("design")
     if isinstance(design, dict) and design.get("noise") is not None:
-        from .noise_design import verify_noise_record
+        from .noise import verify_noise_record
         verify_noise_record(design["noise"], ctx.K_c, ctx.K_e, ctx.p_d, f"{path}: field 'design.noise'")
     return cert
 

@@ -36,7 +36,7 @@ from .checks import classify_invariance, lambda_min, round_up_verified, sym
 from .model import E0, K, storage_weights
 
 __all__ = ["E_n", "two_channel_lmi", "noise_gain_for_alpha", "noise_floor", "NoiseGains", "noise_gains",
-           "frontier", "FRONTIER_FACTORS"]
+           "frontier", "FRONTIER_FACTORS", "verify_noise_record"]
 
 FRONTIER_FACTORS = (1.01, 1.03, 1.1, 1.3, 1.7, 2.5, 4.0, 10.0, 30.0, 1000.0)
 """The frontier's gamma_w, as multiples of the smallest gamma_w of the storage (ten points)."""
@@ -216,3 +216,24 @@ def frontier(K_c, K_e, p_d, factors=FRONTIER_FACTORS, tight=True) -> list[NoiseG
 def lambda_min_lmi(K_mat, K_e, alpha, gamma_w, gamma_n):
     """The 24x24 LMI's smallest eigenvalue (>= 0: the pair is certified)."""
     return lambda_min(two_channel_lmi(K_mat, K_e, alpha, gamma_w, gamma_n))
+
+
+def verify_noise_record(record, K_c, K_e, p_d, where):
+    """A stored noise record: the pair passes the 24x24 LMI with its weights, and gamma_n <= G."""
+    from vfcert.errors import GainFileError
+    try:
+        G, gw, gn = (float(record[k]) for k in ("noise_gain_max", "gamma_w", "gamma_n"))
+        alpha = np.array(record["alpha"], dtype=float)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise GainFileError(f"{where}: malformed noise record ({exc})") from None
+    if alpha.shape != (4,) or not np.all(np.isfinite(alpha)) or np.any(alpha < 0) or not all(
+            math.isfinite(v) and v > 0 for v in (G, gw, gn)) or gw > 1e8 or gn > 1e8:
+        raise GainFileError(f"{where}: malformed noise record")
+    if gn > G:
+        raise GainFileError(f"{where}: gamma_n = {gn!r} exceeds the noise_gain_max {G!r}")
+    m = lambda_min(two_channel_lmi(K(K_c, K_e, p_d), K_e, alpha, gw, gn))
+    if not m >= 0:
+        raise GainFileError(f"{where}: the pair (gamma_w, gamma_n) = ({gw!r}, {gn!r}) does not verify "
+                            f"(smallest eigenvalue {m:.3g})")
+    if not math.isclose(float(record.get("margin", -1)), m, rel_tol=1e-6, abs_tol=1e-9):
+        raise GainFileError(f"{where}: stored margin disagrees with the recomputed {m!r}")

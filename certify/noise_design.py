@@ -27,7 +27,7 @@ from .noise import noise_gain_for_alpha, two_channel_lmi
 from .solver import solve_clarabel
 from .verify import Design, effort, tidy_gains
 
-__all__ = ["noise_design", "verify_noise_record", "smallest_gamma_w"]
+__all__ = ["noise_design", "smallest_gamma_w"]
 
 
 def _gain_sdp(p_d, structure, limits, G, alpha):
@@ -156,24 +156,3 @@ def noise_design(p_d, G, structure="scalar", limits=None, certificate="theorem2"
                   effort=effort(Kc, Ke, limits), rate=float(np.linalg.eigvalsh(K(Kc, Ke, p))[-1]),
                   limit_slacks=check_limits(Kc, Ke, p, limits), solver=info, iterations=len(history),
                   history=tuple(history), noise=record)
-
-
-def verify_noise_record(record, K_c, K_e, p_d, where):
-    """A stored noise record: the pair passes the 24x24 LMI with its weights, and gamma_n <= G."""
-    from vfcert.errors import GainFileError
-    try:
-        G, gw, gn = (float(record[k]) for k in ("noise_gain_max", "gamma_w", "gamma_n"))
-        alpha = np.array(record["alpha"], dtype=float)
-    except (KeyError, TypeError, ValueError) as exc:
-        raise GainFileError(f"{where}: malformed noise record ({exc})") from None
-    if alpha.shape != (4,) or not np.all(np.isfinite(alpha)) or np.any(alpha < 0) or not all(
-            math.isfinite(v) and v > 0 for v in (G, gw, gn)) or gw > 1e8 or gn > 1e8:
-        raise GainFileError(f"{where}: malformed noise record")
-    if gn > G:
-        raise GainFileError(f"{where}: gamma_n = {gn!r} exceeds the noise_gain_max {G!r}")
-    m = lambda_min(two_channel_lmi(K(K_c, K_e, p_d), K_e, alpha, gw, gn))
-    if not m >= 0:
-        raise GainFileError(f"{where}: the pair (gamma_w, gamma_n) = ({gw!r}, {gn!r}) does not verify "
-                            f"(smallest eigenvalue {m:.3g})")
-    if not math.isclose(float(record.get("margin", -1)), m, rel_tol=1e-6, abs_tol=1e-9):
-        raise GainFileError(f"{where}: stored margin disagrees with the recomputed {m!r}")
