@@ -483,7 +483,8 @@ def run_cli(argv, out_file, expect=None):
         found["tracebacks"] += 1
     elif rc not in (0, 2, 3):
         found["wrong_exit_codes"] += 1
-    if rc == 2 and len(err_lines) != 1:
+    usage = rc == 2 and bool(err_lines) and err_lines[0].startswith("usage:")  # bare `vfcert`: its usage
+    if rc == 2 and len(err_lines) != 1 and not usage:
         found["multi_line_errors"] += 1
     if any(issubclass(w.category, RuntimeWarning) for w in caught):
         found["stray_warnings"] += 1
@@ -563,12 +564,12 @@ def _setup(ctx_dir):
     return {"gainfiles": files, "content": content, "study": study, "formats": formats}
 
 
-def fuzz(cases, seed, quiet=False, cache=None):
+def fuzz(cases, seed, quiet=False, cache=None, only=None):
     rng = np.random.default_rng(seed)
     cache = cache or tempfile.mkdtemp(prefix="vfcert-fuzz-cache-")
     ctx = _setup(cache)
     work = tempfile.mkdtemp(prefix="vfcert-fuzz-")
-    names = list(CASES)
+    names = list(CASES) if only is None else [only]
     probs = np.array([CASES[n][1] for n in names])
     totals = {k: 0 for k in FAILURES}
     per_kind = {n: {"cases": 0, "exit": {}, "seconds": 0.0} for n in names}
@@ -600,8 +601,9 @@ def fuzz(cases, seed, quiet=False, cache=None):
             per_kind[kind]["exit"][rc] = per_kind[kind]["exit"].get(rc, 0) + 1
             for k, v in found.items():
                 totals[k] += v
-            if any(found.values()) and len(examples) < 20:
-                examples.append((kind, argv, {k: v for k, v in found.items() if v}, detail))
+            what = {k: v for k, v in found.items() if v}
+            if what and len(examples) < 20 and sum(1 for e in examples if e[2].keys() == what.keys()) < 3:
+                examples.append((kind, argv, what, detail))
             if not quiet and (i + 1) % 500 == 0:
                 sys.stderr.write(f"  {i + 1}/{cases} cases, {time.perf_counter() - t0:.0f} s\n")
     finally:
@@ -616,8 +618,9 @@ def main(argv=None):
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--cache", help="folder for the gain files and the study the cases mutate")
     parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--only", choices=list(CASES), help="one kind of case only")
     args = parser.parse_args(argv)
-    totals, per_kind, examples, seconds = fuzz(args.cases, args.seed, args.quiet, args.cache)
+    totals, per_kind, examples, seconds = fuzz(args.cases, args.seed, args.quiet, args.cache, args.only)
     print(f"fuzz: {args.cases} cases, seed {args.seed}, {seconds:.0f} s")
     for kind, d in per_kind.items():
         codes = ", ".join(f"{k}: {v}" for k, v in sorted(d["exit"].items(), key=lambda kv: str(kv[0])))

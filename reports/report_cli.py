@@ -58,7 +58,7 @@ def cmd_report(args):
         writers["report.pdf"] = lambda p: render_pdf(study, p)
     try:
         written = write_set(args.out, writers, drop=REPORT_SET)
-    except (KeyError, TypeError, ValueError, IndexError) as exc:
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
         if not args.load:
             raise
         # the file passed its schema yet lacks what a renderer reads: say so, with the file

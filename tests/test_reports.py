@@ -1,5 +1,6 @@
 """Reports, tested as a reader would: numbers against the library, figures, PDF text, Chromium."""
 
+import json
 import os
 import re
 import shutil
@@ -167,3 +168,16 @@ def test_the_report_folder_belongs_to_the_user(tmp_path):
     (target / ".vfcert-999999999-deadbeef-report.html.tmp").write_text("litter")
     vio.write_set(str(link), {"report.html": lambda p: open(p, "w").write("again")})
     assert sorted(p.name for p in target.iterdir()) == ["mine.txt", "report.html", "results.json"]
+
+
+@pytest.mark.parametrize("key,value", [("region", [1, 2]), ("noise", {"a": 1}), ("region", {"region": []})])
+def test_a_results_file_whose_new_sections_are_malformed_is_refused(built, tmp_path, capsys, key, value):
+    from vfcert.cli import main
+    _, out, _, _ = built
+    d = json.loads((out / "results.json").read_text())
+    d["rows"][0][key] = value
+    (tmp_path / "r.json").write_text(json.dumps(d))
+    assert main(["report", "--load", str(tmp_path / "r.json"), "--out", str(tmp_path / "rep"), "--format", "html",
+                 "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "results do not hold what the report renders" in err
