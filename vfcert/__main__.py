@@ -1,7 +1,5 @@
 """``python -m vfcert``: the same command line as ``vfcert``."""
 
-import sys
+from vfcert.cli import run
 
-from vfcert.cli import main
-
-sys.exit(main())
+run()

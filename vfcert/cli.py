@@ -15,7 +15,7 @@ from vfcert._version import __version__
 from vfcert.cliutil import finite, positive  # noqa: F401 (the argument types, re-exported)
 from vfcert.errors import EXIT_BROKEN_PIPE, EXIT_STOPPED, StoppedError, VfcertError
 
-__all__ = ["main", "build_parser", "finite", "positive"]
+__all__ = ["main", "run", "build_parser", "finite", "positive"]
 
 EXAMPLES = """examples:
   vfcert gamma --pd 0 0 1 --kc 24 --ke 2.4
@@ -108,5 +108,14 @@ def main(argv=None):
         return 1
 
 
+def run():
+    """The console entry: :func:`main`, then exit; a Ctrl-C once the command has ended is ignored
+    (it would otherwise kill the interpreter's shutdown with no message)."""
+    import signal
+    code = main()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()
