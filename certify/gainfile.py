@@ -211,8 +211,9 @@ def _close(a, b, rel=_REL):
     return math.isclose(float(a), float(b), rel_tol=rel, abs_tol=0.0)
 
 
-def _verify_content(content, path):
-    """Re-verify a gain set's content from its gains; returns the fresh Certificate."""
+def _verify(content, path):
+    """Re-verify a gain set's content from its gains: the fresh Certificate and, for a region,
+    its :class:`vfcert.certify.region.RegionCertificate` (else None)."""
     from .certificate import context_of
     from .kinds import KINDS
     from .sampled import Camera
@@ -287,18 +288,20 @@ def _verify_content(content, path):
             raise GainFileError(f"{path}: field 'limits': {exc}") from None
     if content.get("camera") is not None:
         _verify_camera(content["camera"], ctx.K_lin, path)
-        if content.get("region") is not None and "stability_margin" in content["camera"]:
-            from .region import region_from_record
-            region = region_from_record({k: v for k, v in content["region"].items() if k in ("box", "vertices")})
-            for v in region.vertices:  # a region design's rate bound holds at every vertex
-                _verify_camera(content["camera"], K(ctx.K_c, ctx.K_e, v), f"{path} (vertex {v.tolist()})")
-    if content.get("region") is not None:
-        _verify_region(content["region"], ctx, path)
+    region = _verify_region(content["region"], ctx, path) if content.get("region") is not None else None
+    if region is not None and content.get("camera") is not None and "stability_margin" in content["camera"]:
+        for v in region.region.vertices:  # a region design's rate bound holds at every vertex
+            _verify_camera(content["camera"], K(ctx.K_c, ctx.K_e, v), f"{path} (vertex {v.tolist()})")
     design = content.get("design")
     if isinstance(design, dict) and design.get("noise") is not None:
         from .noise import verify_noise_record
         verify_noise_record(design["noise"], ctx.K_c, ctx.K_e, ctx.p_d, f"{path}: field 'design.noise'")
-    return cert
+    return cert, region
+
+
+def _verify_content(content, path):
+    """Re-verify a gain set's content from its gains; returns the fresh Certificate."""
+    return _verify(content, path)[0]
 
 
 def _verify_camera(cam, K_mat, path):
@@ -390,12 +393,8 @@ class GainSet:
     @classmethod
     def from_dict(cls, content: dict, source: str = "<dict>") -> GainSet:
         """Re-verify a content dict (as :meth:`to_dict` gives) and return the GainSet."""
-        cert = _verify_content(content, source)
-        from .certificate import context_of
+        cert, region = _verify(content, source)
         from .limits import Limits
-        region = None
-        if content.get("region") is not None:
-            region = _verify_region(content["region"], context_of(cert.K_c, cert.K_e, cert.p_d, cert.R_d), source)
         return cls(certificate=cert, structure=content.get("structure"),
                    limits=Limits.from_dict(content["limits"]) if content.get("limits") else None,
                    solver=content.get("solver"), design=content.get("design"),
