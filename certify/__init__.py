@@ -8,7 +8,7 @@ from vfcert.errors import (VfcertError, InvalidInputError, NotCertifiableError, 
 from .model import B, M, K, P, E0, storage_weights
 from .certificate import Certificate, certify_gains, gamma_theorem2, gamma_linear
 from .limits import Limits, check_limits
-from .verify import Design
+from .design_result import Design
 from .design import design
 from .gainfile import GainSet, load_gainset, save_gainset
 

@@ -10,7 +10,8 @@ import numpy as np
 
 from .design_theorem2 import theorem2_design, user_constraints
 from .lmi import gain_expressions, limit_constraints, tight_lmi_constraints
-from .verify import Design, verified_design
+from .design_result import Design
+from .verify import verified_design
 from vfcert.errors import InfeasibleLimitsError, NotCertifiableError, SolverError
 from .model import B
 from .solver import solve_clarabel

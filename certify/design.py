@@ -25,7 +25,7 @@ from .codesign import tight_design
 from .design_theorem2 import theorem2_design
 from .limits import Limits
 from .lmi import STRUCTURES
-from .verify import Design
+from .design_result import Design
 
 if TYPE_CHECKING:
     from .sampled import Camera

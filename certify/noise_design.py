@@ -25,7 +25,8 @@ from .lmi import gain_expressions, limit_constraints
 from .model import B, E0, K
 from .noise import noise_gain_for_alpha, two_channel_lmi
 from .solver import solve_clarabel
-from .verify import Design, effort, tidy_gains
+from .design_result import Design
+from .verify import effort, tidy_gains
 
 __all__ = ["noise_design", "smallest_gamma_w"]
 
@@ -101,7 +102,7 @@ def smallest_gamma_w(K_mat, K_e, alpha, G):
 def noise_design(p_d, G, structure="scalar", limits=None, certificate="theorem2", max_iter=8) -> Design:
     """Gains with the smallest gamma_w subject to gamma_n <= G, verified from the gains alone.
 
-    The returned :class:`vfcert.certify.verify.Design` has ``noise``: ``{"noise_gain_max": G,
+    The returned :class:`vfcert.certify.design_result.Design` has ``noise``: ``{"noise_gain_max": G,
     "gamma_w", "gamma_n", "margin", "storage", "alpha"}``.
     """
     from vfcert.validate import as_pose_position, as_positive

@@ -24,7 +24,8 @@ from .lmi import closed_loop_K, gain_variables, limit_constraints
 from .model import B, K, s_from_gamma
 from .region import Region, certify_region
 from .solver import solve_clarabel, status_error
-from .verify import Design, effort, tidy_gains
+from .design_result import Design
+from .verify import effort, tidy_gains
 
 __all__ = ["region_design"]
 
@@ -71,7 +72,7 @@ def region_design(region: Region, structure: str = "scalar", limits: Limits | No
                   stability_margin: float = 0.8) -> Design:
     """Gains certified by Theorem 2 over a whole region (box or polytope), the smallest γ or least effort.
 
-    Returns a :class:`vfcert.certify.verify.Design` whose certificate is the point certificate at
+    Returns a :class:`vfcert.certify.design_result.Design` whose certificate is the point certificate at
     the region's centre and whose ``region`` holds the :class:`vfcert.certify.region.RegionCertificate` (every vertex
     verified by eigenvalues); with a camera the rate bound ``mu c_d F`` holds at every vertex.
     """

@@ -8,17 +8,20 @@ from dataclasses import dataclass
 import csv
 import io
 import itertools
+import json
 
 import numpy as np
 
 from .design_theorem2 import solve_theorem2
 from .limits import Limits
-from .verify import tidy_gains, verify_theorem2
+from .certificate import certify_gains
+from .verify import tidy_gains
 from vfcert.errors import InvalidInputError, VfcertError
 from vfcert.io import atomic_write
+from vfcert.progress import progress_bar
 from vfcert.validate import as_pose_position
 
-__all__ = ["SweepResult", "sweep", "grid_axis", "check_grid_size", "MAX_POINTS"]
+__all__ = ["SWEEP_COLUMNS", "SweepResult", "design_row", "sweep", "grid_axis", "check_grid_size", "MAX_POINTS"]
 
 
 MAX_POINTS = 200_000  # about 10 minutes of designs on one core (3 ms a pose)
@@ -42,28 +45,69 @@ def check_grid_size(points, max_points=MAX_POINTS, what="the grid"):
             "with --max-points")
 
 
+def _matrix(G):
+    """A 6x6 gain as nested lists (Parquet ``list<list<double>>``: pandas sees 6x6, not 36)."""
+    return [[float(v) for v in r] for r in np.asarray(G)]
+
+
+#: The columns of a sweep row, in order: the CSV sweep's header and the dataset's schema.
+SWEEP_COLUMNS = ("row", "x", "y", "z", "status", "K_c", "K_e", "gamma_theorem2", "margin_theorem2",
+                 "gamma_linear", "invariance", "solver_status", "solver_tolerance")
+
+
+def design_row(p, i, structure, limits):
+    """One sweep row: the best Theorem 2 design at pose ``p``, certified from its gains alone.
+
+    The per-pose function of both sweeps (the CSV file and the dataset folder): a row is
+    a dict with the keys of :data:`SWEEP_COLUMNS`. A pose without a certificate is a row
+    whose ``status`` says why (``"error: ..."``); the sweep goes on.
+    """
+    row = dict.fromkeys(SWEEP_COLUMNS)
+    row.update({"row": int(i), "x": float(p[0]), "y": float(p[1]), "z": float(p[2]), "status": "certified"})
+    try:
+        Kc, Ke, _, info = solve_theorem2(p, structure, limits)
+        Kc, Ke = tidy_gains(Kc, Ke, structure, limits)
+        cert = certify_gains(Kc, Ke, p, tight=False)
+        row.update({"K_c": _matrix(cert.K_c), "K_e": _matrix(cert.K_e), "gamma_theorem2": cert.gamma_theorem2,
+                    "margin_theorem2": cert.margin_theorem2, "gamma_linear": cert.gamma_linear,
+                    "invariance": cert.invariance, "solver_status": info["status"],
+                    "solver_tolerance": float(info["tolerance"])})  # no timings: rows are reproducible
+    except VfcertError as exc:  # recorded with its inputs; the run goes on
+        row["status"] = f"error: {' '.join(str(exc).split())}"
+    return row
+
+
 @dataclass(frozen=True, eq=False)
 class SweepResult:
-    """Best Theorem 2 gamma at each reference position of a grid.
+    """The rows of an in-memory sweep (:data:`SWEEP_COLUMNS`), x slowest and z fastest.
 
-    ``gamma[i]`` is ``inf`` where no finite gamma exists; ``status[i]`` says why.
+    ``gamma_theorem2[i]`` is ``inf`` where no finite gamma exists; ``rows[i]["status"]`` says why.
     """
 
-    positions: np.ndarray
-    gamma_theorem2: np.ndarray
-    k_c: np.ndarray
-    k_e: np.ndarray
-    status: tuple
+    rows: tuple
     structure: str
     limits: Limits
 
-    def to_csv(self):
+    @property
+    def positions(self) -> np.ndarray:
+        return np.array([[r["x"], r["y"], r["z"]] for r in self.rows], dtype=float).reshape(-1, 3)
+
+    @property
+    def gamma_theorem2(self) -> np.ndarray:
+        return np.array([np.inf if r["gamma_theorem2"] is None else r["gamma_theorem2"] for r in self.rows])
+
+    @property
+    def status(self) -> tuple:
+        return tuple(r["status"] for r in self.rows)
+
+    def to_csv(self) -> str:
+        """The rows as CSV with the dataset's columns; the gains as JSON 6x6 nested lists."""
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
-        w.writerow(["x", "y", "z", "gamma_theorem2", "lambda_min_K_c", "lambda_min_K_e", "status"])
-        for p, g, kc, ke, st in zip(self.positions, self.gamma_theorem2, self.k_c, self.k_e, self.status):
-            w.writerow([repr(float(p[0])), repr(float(p[1])), repr(float(p[2])),
-                        repr(float(g)), repr(float(kc)), repr(float(ke)), st])
+        w.writerow(SWEEP_COLUMNS)
+        for r in self.rows:
+            w.writerow(["" if r[c] is None else json.dumps(r[c]) if c in ("K_c", "K_e")
+                        else repr(r[c]) if isinstance(r[c], float) else r[c] for c in SWEEP_COLUMNS])
         return buf.getvalue()
 
     def save_csv(self, path):
@@ -81,31 +125,25 @@ def sweep(xs, ys, zs, structure="scalar", limits=None, progress=False, max_point
     limits : Limits
     progress : bool
         Show a progress bar (:func:`vfcert.progress.progress_bar`: a terminal or a notebook).
+    max_points : int
+        Refuse a larger grid before anything is computed.
+
+    Returns
+    -------
+    SweepResult
+        One row per pose (:func:`design_row`), as a sweep dataset holds them.
     """
     limits = Limits() if limits is None else limits
     check_grid_size(len(xs) * len(ys) * len(zs), max_points)
     points = [np.array(p, dtype=float) for p in itertools.product(xs, ys, zs)]
     for p in points:
         as_pose_position(p)
-    from vfcert.progress import progress_bar
     bar = progress_bar(progress, total=len(points), desc="sweep", unit="pose", leave=False)
-    it = points
-    gam, kcs, kes, status = [], [], [], []
-    for p in it:
-        try:
-            Kc, Ke, _, info = solve_theorem2(p, structure, limits)
-            Kc, Ke = tidy_gains(Kc, Ke, structure, limits)
-            g, _ = verify_theorem2(Kc, Ke, p)
-            gam.append(g)
-            kcs.append(np.linalg.eigvalsh(Kc)[0])
-            kes.append(np.linalg.eigvalsh(Ke)[0])
-            status.append("certified")
-        except VfcertError as exc:
-            gam.append(np.inf), kcs.append(np.nan), kes.append(np.nan)
-            status.append(str(exc).replace(",", ";"))
+    rows = []
+    for i, p in enumerate(points):
+        rows.append(design_row(p, i, structure, limits))
         if bar is not None:
             bar.update(1)
     if bar is not None:
         bar.close()
-    return SweepResult(np.array(points), np.array(gam), np.array(kcs), np.array(kes),
-                       tuple(status), structure, limits)
+    return SweepResult(tuple(rows), structure, limits)

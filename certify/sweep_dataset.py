@@ -18,7 +18,10 @@ import numpy as np
 
 from vfcert.dataset import fill
 from vfcert.errors import GainFileError, InvalidInputError, VfcertError
+from vfcert.validate import as_pose_position
+from .certificate import certify_gains
 from .limits import Limits
+from .sweep import check_grid_size, design_row
 
 __all__ = ["sweep_spec", "grid_point", "sweep_chunk", "run_sweep", "row_certificate", "DATASET_MAX_POINTS"]
 
@@ -54,54 +57,26 @@ def grid_point(spec, i):
     return np.array([_axis(ax["x"], ix), _axis(ax["y"], iy), _axis(ax["z"], iz)])
 
 
-def _matrix(G):
-    """A 6x6 gain as nested lists (Parquet ``list<list<double>>``: pandas sees 6x6, not 36)."""
-    return [[float(v) for v in r] for r in np.asarray(G)]
-
-
 def sweep_chunk(chunk):
-    """One task: design and certify every pose of a chunk (Theorem 2, cached DPP problem)."""
-    from .certificate import certify_gains
-    from .design_theorem2 import solve_theorem2
-    from .verify import tidy_gains
+    """One task: design and certify every pose of a chunk (:func:`vfcert.certify.sweep.design_row`)."""
     spec = chunk["spec"]
     limits = Limits.from_dict(spec["limits"])
-    rows = []
-    for i in range(chunk["start"], chunk["stop"]):
-        p = grid_point(spec, i)
-        row = {"row": i, "x": float(p[0]), "y": float(p[1]), "z": float(p[2]), "status": "certified",
-               "K_c": None, "K_e": None, "gamma_theorem2": None, "margin_theorem2": None, "gamma_linear": None,
-               "invariance": None, "solver_status": None, "solver_tolerance": None}
-        try:
-            Kc, Ke, _, info = solve_theorem2(p, spec["structure"], limits)
-            Kc, Ke = tidy_gains(Kc, Ke, spec["structure"], limits)
-            cert = certify_gains(Kc, Ke, p, tight=False)
-            row.update({"K_c": _matrix(cert.K_c), "K_e": _matrix(cert.K_e), "gamma_theorem2": cert.gamma_theorem2,
-                        "margin_theorem2": cert.margin_theorem2, "gamma_linear": cert.gamma_linear,
-                        "invariance": cert.invariance, "solver_status": info["status"],
-                        "solver_tolerance": float(info["tolerance"])})  # no timings: rows are reproducible
-        except VfcertError as exc:  # recorded with its inputs; the run goes on
-            row["status"] = f"error: {' '.join(str(exc).split())}"
-        rows.append(row)
-    return rows
+    return [design_row(grid_point(spec, i), i, spec["structure"], limits) for i in range(chunk["start"], chunk["stop"])]
 
 
 def run_sweep(folder, spec, chunk_size=1000, workers=None, scheduler=None, progress=True,
               max_points=None, cluster_timeout=None):
     """Run (or resume) a sweep into a dataset folder; returns the :class:`vfcert.execute.ExecutionSummary`."""
-    from .sweep import check_grid_size
     ax = spec["axes"]
     n = ax["x"][2] * ax["y"][2] * ax["z"][2]
     check_grid_size(n, DATASET_MAX_POINTS if max_points is None else max_points)
     for i in (0, n - 1):  # the corners: every pose must lie in the accepted range
-        from vfcert.validate import as_pose_position
         as_pose_position(grid_point(spec, i))
     return fill(folder, "sweep", spec, n, chunk_size, sweep_chunk, workers, scheduler, progress, cluster_timeout)
 
 
 def row_certificate(row, where, tight=True):
     """Re-verify a sweep row from its gains: the certificate, or an error naming the row."""
-    from .certificate import certify_gains
     if row.get("status") != "certified" or row.get("K_c") is None:
         raise GainFileError(f"{where}: not a certified row ({row.get('status')})")
     K_c = np.array(row["K_c"], dtype=float).reshape(6, 6)

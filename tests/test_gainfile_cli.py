@@ -103,12 +103,14 @@ def test_sweep_command(tmp_path, capsys):
     out = tmp_path / "s.csv"
     assert main(["sweep", "--x", "-0.2", "0.2", "2", "--z", "0.5", "1.5", "2", "--kc-max", "24",
                  "--ke-max", "2.4", "--out", str(out), "--quiet", "--json"]) == 0
-    rows = out.read_text().splitlines()
-    assert len(rows) == 1 + 4
-    gam = [float(r.split(",")[3]) for r in rows[1:]]
+    import csv
+    rows = list(csv.DictReader(open(out, newline="")))
+    assert len(rows) == 4 and all(r["status"] == "certified" for r in rows)
     from vfcert.certify import gamma_theorem2
-    x, y, z = (float(v) for v in rows[1].split(",")[:3])
-    assert gam[0] == pytest.approx(gamma_theorem2(24 * np.eye(6), 2.4 * np.eye(6), [x, y, z]), rel=1e-6)
+    x, y, z = (float(rows[0][c]) for c in "xyz")
+    assert float(rows[0]["gamma_theorem2"]) == pytest.approx(gamma_theorem2(24 * np.eye(6), 2.4 * np.eye(6), [x, y, z]),
+                                                          rel=1e-6)
+    assert np.array(json.loads(rows[0]["K_c"])).shape == (6, 6)
 
 
 @pytest.mark.parametrize("argv,msg", [

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import vfcert
+from vfcert.certify.sweep import SWEEP_COLUMNS
 from vfcert.certify.sweep_dataset import run_sweep, sweep_spec
 from vfcert.cli import main
 from vfcert.dataset import Dataset
@@ -33,10 +34,16 @@ def test_sweep_dataset_rows_are_certified_gain_sets_and_match_the_csv(tmp_path, 
     # the same poses and gammas as the in-memory sweep's CSV
     assert main(["sweep", "--x", "-0.3", "0.3", "3", "--z", "0.5", "2", "4", "--kc-max", "24", "--ke-max", "2.4",
                  "--out", str(tmp_path / "g.csv"), "--quiet"]) == 0
-    csv = (tmp_path / "g.csv").read_text().splitlines()[1:]
-    for r, line in zip(rows, csv):
-        x, y, z, g = (float(v) for v in line.split(",")[:4])
-        assert (r["x"], r["y"], r["z"]) == (x, y, z) and r["gamma_theorem2"] == pytest.approx(g, rel=1e-9)
+    import csv
+    with open(tmp_path / "g.csv", newline="") as fh:
+        reader = csv.DictReader(fh)
+        csv_rows = list(reader)
+    assert tuple(reader.fieldnames) == SWEEP_COLUMNS and set(rows[0]) == set(SWEEP_COLUMNS)  # one schema
+    assert len(csv_rows) == len(rows)
+    for r, c in zip(rows, csv_rows):
+        assert (r["x"], r["y"], r["z"]) == (float(c["x"]), float(c["y"]), float(c["z"]))
+        assert r["gamma_theorem2"] == float(c["gamma_theorem2"])  # the same per-pose function, bit for bit
+        assert r["K_c"] == json.loads(c["K_c"]) and r["status"] == c["status"]
     capsys.readouterr()
     assert main(["check", str(tmp_path / "d"), "--row", "7", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["verified"] is True

@@ -39,7 +39,7 @@ _LAZY = {
     "gamma_theorem2": "vfcert.certify.certificate",
     "gamma_linear": "vfcert.certify.certificate",
     "design": "vfcert.certify.design",
-    "Design": "vfcert.certify.verify",
+    "Design": "vfcert.certify.design_result",
     "Limits": "vfcert.certify.limits",
     "GainSet": "vfcert.certify.gainfile",
     "load_gainset": "vfcert.certify.gainfile",
@@ -67,7 +67,7 @@ _LAZY = {
 if TYPE_CHECKING:  # what the lazy names are, for type checkers and IDEs (kept equal to _LAZY by a test)
     from vfcert.certify.certificate import certify_gains, Certificate, gamma_theorem2, gamma_linear
     from vfcert.certify.design import design
-    from vfcert.certify.verify import Design
+    from vfcert.certify.design_result import Design
     from vfcert.certify.limits import Limits
     from vfcert.certify.gainfile import GainSet, load_gainset, save_gainset
     from vfcert.certify.sweep import sweep
