@@ -110,7 +110,13 @@ class Certificate:
     camera: object = None
 
     def gamma(self, kind: str) -> float | None:
-        """The verified gamma of a kind, or None when the kind has none."""
+        """The verified gamma of a kind, or None when the kind has none.
+
+        Parameters
+        ----------
+        kind : str
+            A name of :data:`vfcert.certify.kinds.KINDS` (``"theorem2"``, ``"tight"``, ...).
+        """
         b = self.bounds.get(kind)
         return None if b is None else b.gamma
 
@@ -215,17 +221,42 @@ class Certificate:
 
         For Theorem 2's storage, the weighted storage and the joint linear floor
         (:func:`vfcert.certify.noise.noise_gains`); each certified pair is verified by eigenvalues.
+
+        Parameters
+        ----------
+        gamma_w : float
+            The gain granted to the target's motion w, above the kind's own gamma.
+        tight : bool
+            Also the weighted storage (an SDP); False keeps the closed forms only.
         """
         from .noise import noise_gains
         return noise_gains(self.K_c, self.K_e, self.p_d, gamma_w, tight)
 
     def frontier(self, tight: bool = True) -> list:
-        """The gamma_w - gamma_n frontier at ten gamma_w (:func:`vfcert.certify.noise.frontier`)."""
+        """The gamma_w - gamma_n frontier at ten gamma_w (:func:`vfcert.certify.noise.frontier`).
+
+        Parameters
+        ----------
+        tight : bool
+            Also the weighted storage's curve.
+        """
         from .noise import frontier
         return frontier(self.K_c, self.K_e, self.p_d, tight=tight)
 
     def plot_frontier(self, ax: Any = None, tight: bool = True) -> Any:
-        """gamma_n against gamma_w for every storage and the floor, on ``ax`` or pyplot's current axes."""
+        """gamma_n against gamma_w for every storage and the floor, on ``ax`` or pyplot's current axes.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes | None
+            Where to draw; None draws on ``plt.gca()``.
+        tight : bool
+            Also the weighted storage's curve.
+
+        Returns
+        -------
+        matplotlib Axes
+        """
         if ax is None:
             import matplotlib.pyplot as plt
             ax = plt.gca()
@@ -251,6 +282,13 @@ class Certificate:
     output's squared norm is the energy of e over the frame; its H-infinity norm is a lower
     bound of the sampled loop's gain (the lower end of ``gamma_sampled``).
 
+    Parameters
+    ----------
+    camera : Camera | None
+        None for the continuous linearised loop.
+    degree : int | None
+        The polynomial degree of w within a frame (default 3) for the lifted loop.
+
     Examples
     --------
     >>> import control, vfcert
@@ -265,6 +303,13 @@ class Certificate:
 
         Draws on ``ax``, or on pyplot's current axes (``plt.gca()``, visible in a notebook)
         when None, and returns the axes; the backend is not changed.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes | None
+            Where to draw.
+        omegas : array_like | None
+            Frequencies [rad/s]; default a log grid around the loop's bandwidth.
         """
         if ax is None:
             import matplotlib.pyplot as plt

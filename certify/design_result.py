@@ -35,10 +35,16 @@ class Design:
     limit_slacks : dict
     solver : dict
         The solver record of the last SDP (status, tolerance, times).
+    iterations : int
+        SDPs solved (alternating SDPs for the weighted storage).
+    history : tuple
+        The verified gamma after each iteration.
     camera : dict | None
         The camera the design was made for (frame rate, delay, margin), if any.
     region : RegionCertificate | None
         For a design over a region: Theorem 2's γ over it, verified at every vertex.
+    noise : dict | None
+        For a noise-aware design: the bound G on gamma_n and the certified pair.
     """
 
     certificate: Certificate
@@ -72,7 +78,13 @@ class Design:
                 "iterations": self.iterations, "limit_slacks": self.limit_slacks}
 
     def save(self, path: str | os.PathLike) -> str:
-        """Write this design as a gain-set file (``.json .yaml .mat .csv .npz``)."""
+        """Write this design as a gain-set file (``.json .yaml .mat .csv .npz``).
+
+        Parameters
+        ----------
+        path : str or path-like
+            The format follows the extension; written atomically.
+        """
         return GainSet.from_design(self).save(path)
 
     def __repr__(self):

@@ -325,6 +325,11 @@ def _verify_camera(cam, K_mat, path):
 def load_gainset(path: str | os.PathLike) -> tuple[dict, Certificate]:
     """Read a gain set and re-verify it from the gains alone.
 
+    Parameters
+    ----------
+    path : str or path-like
+        A file of any format of :data:`vfcert.certify.gainformats.GAIN_FORMATS`.
+
     Returns
     -------
     (content, certificate)
@@ -349,6 +354,23 @@ class GainSet:
 
     Build one with :meth:`from_design` or :meth:`from_certificate`; :meth:`save`
     writes any of the formats of this module; :meth:`load` re-verifies.
+
+    Attributes
+    ----------
+    certificate : Certificate
+        Re-derived from the gains alone.
+    structure : str | None
+        ``scalar``, ``diagonal``, ``block`` or ``full``.
+    limits : Limits | None
+        The limits of the design, checked again on load.
+    solver, design, camera : dict | None
+        The solver's record, the design's record and the camera the gains were made for.
+    created : str | None
+        ISO 8601 time of writing.
+    versions : dict
+        The versions of vfcert and its numerical libraries that wrote the file.
+    region : RegionCertificate | None
+        Theorem 2's certificate over a region, re-verified at every vertex.
     """
 
     certificate: Certificate
@@ -363,16 +385,35 @@ class GainSet:
 
     @classmethod
     def from_certificate(cls, certificate: Certificate) -> GainSet:
+        """A gain set of a certificate alone (no design record).
+
+        Parameters
+        ----------
+        certificate : Certificate
+        """
         return cls(certificate=certificate)
 
     @classmethod
     def from_design(cls, d: Any) -> GainSet:
+        """A gain set of a design, with its limits, solver record and camera.
+
+        Parameters
+        ----------
+        d : Design
+            Anything with ``certificate``, ``structure``, ``limits``, ``solver``, ``camera``
+            and ``record()``.
+        """
         return cls(certificate=d.certificate, structure=d.structure, limits=d.limits,
                    solver=d.solver, design=d.record(), camera=d.camera, region=getattr(d, "region", None))
 
     @classmethod
     def coerce(cls, obj: Any) -> GainSet:
-        """A GainSet from a GainSet, a Design (anything with ``certificate`` and ``record()``) or a Certificate."""
+        """A GainSet from a GainSet, a Design (anything with ``certificate`` and ``record()``) or a Certificate.
+
+        Parameters
+        ----------
+        obj : GainSet | Design | Certificate
+        """
         if isinstance(obj, GainSet):
             return obj
         if isinstance(getattr(obj, "certificate", None), Certificate) and callable(getattr(obj, "record", None)):
@@ -392,7 +433,15 @@ class GainSet:
 
     @classmethod
     def from_dict(cls, content: dict, source: str = "<dict>") -> GainSet:
-        """Re-verify a content dict (as :meth:`to_dict` gives) and return the GainSet."""
+        """Re-verify a content dict (as :meth:`to_dict` gives) and return the GainSet.
+
+        Parameters
+        ----------
+        content : dict
+            A gain file's content.
+        source : str
+            Named in error messages.
+        """
         cert, region = _verify(content, source)
         from .limits import Limits
         return cls(certificate=cert, structure=content.get("structure"),
@@ -402,10 +451,23 @@ class GainSet:
                    region=region)
 
     def save(self, path: str | os.PathLike) -> str:
+        """Write the gain set atomically; the format follows the extension.
+
+        Parameters
+        ----------
+        path : str or path-like
+            ``.json``, ``.yaml``, ``.csv``, ``.npz`` or ``.mat`` (:data:`vfcert.certify.gainformats.GAIN_FORMATS`).
+        """
         return save_gainset(path, self.content())
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> GainSet:
+        """Read and re-verify a gain set file (:func:`load_gainset`).
+
+        Parameters
+        ----------
+        path : str or path-like
+        """
         path = os.fspath(path)
         return cls.from_dict(_read(path), path)
 

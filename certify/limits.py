@@ -67,7 +67,13 @@ class Limits:
 
     @classmethod
     def from_dict(cls, d):
-        """Limits from :meth:`to_dict`'s form; unknown or malformed fields are refused."""
+        """Limits from :meth:`to_dict`'s form; unknown or malformed fields are refused.
+
+        Parameters
+        ----------
+        d : dict | None
+            Named limits, as :meth:`to_dict` gives; None for no limits.
+        """
         if d is None:
             return cls()
         if not isinstance(d, dict):
@@ -84,7 +90,13 @@ class Limits:
         return cls(**d)
 
     def without(self, name):
-        """These limits with one of them dropped (for diagnosing infeasibility)."""
+        """These limits with one of them dropped (for diagnosing infeasibility).
+
+        Parameters
+        ----------
+        name : str
+            One of the attribute names, ``"kc_max"`` for instance.
+        """
         d = asdict(self)
         d[name] = None
         return Limits(**d)

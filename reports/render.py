@@ -49,7 +49,14 @@ def _context(study, figures):
 
 
 def render_html(study, path):
-    """One self-contained HTML file: inline SVG figures, no network access."""
+    """One self-contained HTML file: inline SVG figures, no network access.
+
+    Parameters
+    ----------
+    study : Study
+    path : str or path-like
+        Written atomically.
+    """
     import jinja2
     from markupsafe import Markup
     figures = [(k, cap, Markup(_svg(f))) for k, cap, f in all_figures(study)]  # our own SVG
@@ -116,7 +123,14 @@ def _verdict_page(ctx):
 
 
 def render_pdf(study, path):
-    """Paginated PDF: summary page with the table and verdicts, one page per figure, provenance."""
+    """Paginated PDF: summary page with the table and verdicts, one page per figure, provenance.
+
+    Parameters
+    ----------
+    study : Study
+    path : str or path-like
+        Written atomically.
+    """
     import matplotlib
     from matplotlib.backends.backend_pdf import PdfPages
     from matplotlib.figure import Figure

@@ -46,7 +46,19 @@ def _thin(t, *arrays):
 
 @dataclass(frozen=True)
 class Study:
-    """All results of a report, JSON-serialisable (rows are the JSON records of each gain set)."""
+    """All results of a report, JSON-serialisable (rows are the JSON records of each gain set).
+
+    Attributes
+    ----------
+    rows : list of dict
+        One record per gain set: certificate, camera verdict, region, simulations.
+    sweep : dict
+        The best certified gamma over the report's grid of reference positions.
+    params : dict
+        The study's inputs (pose, limits, camera, loop configuration).
+    provenance : dict
+        Versions, platform and time of the run.
+    """
 
     rows: list
     sweep: dict
@@ -60,17 +72,37 @@ class Study:
 
     @classmethod
     def from_dict(cls, d, source="<dict>"):
-        """A Study from :meth:`to_dict`'s form, checked against ``study.schema.json``."""
+        """A Study from :meth:`to_dict`'s form, checked against ``study.schema.json``.
+
+        Parameters
+        ----------
+        d : dict
+            A ``results.json`` content.
+        source : str
+            Named in error messages.
+        """
         if not isinstance(d, dict) or d.get("schema") != SCHEMA:
             raise InvalidInputError(f"{source} is not a vfcert study results file (schema {SCHEMA})")
         validate_schema(d, "study", source)
         return cls(rows=d["rows"], sweep=d["sweep"], params=d["params"], provenance=d["provenance"])
 
     def save(self, path):
+        """Write ``results.json`` atomically.
+
+        Parameters
+        ----------
+        path : str or path-like
+        """
         atomic_write(path, json.dumps(self.to_dict(), allow_nan=False) + "\n")
 
     @classmethod
     def load(cls, path):
+        """A study saved by :meth:`save`, checked against its schema.
+
+        Parameters
+        ----------
+        path : str or path-like
+        """
         try:
             with open(path, encoding="utf-8") as fh:
                 d = json.load(fh)
@@ -141,13 +173,19 @@ def run_study(gain_files: Sequence[str] = (), p_d: ArrayLike = (0.0, 0.0, 1.0), 
     ----------
     gain_files : sequence of paths
         Extra (or, when given, replacing the designed) gain sets from files.
-    p_d : reference position.
-    limits : Limits for the designed gain set.
+    p_d : array_like, shape (3,)
+        Reference position [m].
+    limits : Limits
+        Limits of the designed gain sets.
     config : vfcert.sim.LoopConfig
     eps : float
         Size of the worst-case target twist.
+    duration : float
+        Length of each simulated run [s].
     progress : bool
         Progress on stderr.
+    sweep_grid : (int, int)
+        Points in x and z of the sweep of reference positions.
     camera : vfcert.certify.sampled.Camera
         The study's camera (default 30 Hz, one frame of latency): every gain set gets
         its verdict on it, a set designed for it joins the study, and the paper

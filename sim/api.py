@@ -130,6 +130,22 @@ def simulate(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike = (0.0, 0.0, 1.0), s
     ----------
     K_c, K_e : float, six numbers or array_like (6, 6)
         Gains of the control law (46): ``k`` is ``k I6``, six numbers the diagonal.
+    p_d : array_like, shape (3,)
+        Reference position [m] (default the paper's ``[0, 0, 1]``).
+    scenario : str or vfcert.sim.scenarios.Scenario
+        A name of :data:`vfcert.sim.scenarios.SCENARIOS` or a scenario object.
+    config : LoopConfig | None
+        Camera and integration settings (default: the continuous loop).
+    R_d : array_like (3, 3), optional
+        Reference rotation (default the identity).
+    init : dict, optional
+        Initial ``p_wc, R_wc, p_bar, R_bar`` (default: the paper's).
+    progress : bool
+        A progress bar.
+
+    Returns
+    -------
+    SimResult
 
     Examples
     --------

@@ -43,6 +43,19 @@ class SimResult:
     Series have a leading time axis.  ``status`` is ``"ok"`` or the reason the run
     stopped (a feature behind the camera or out of the image, J losing rank,
     divergence); series then end at the stop.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Sample times [s].
+    series : dict
+        Name -> array with a leading axis of length N (see :meth:`to_pandas` for the names).
+    summary : dict
+        Empirical gain, final error, settling time, the L2 checks, ...
+    status : str
+        ``"ok"`` or why the run stopped.
+    params : dict
+        The gains, pose, scenario and loop configuration of the run.
     """
 
     t: np.ndarray
@@ -64,7 +77,15 @@ class SimResult:
 
     @classmethod
     def from_dict(cls, d, source="<dict>"):
-        """Inverse of :meth:`to_dict`; every missing or mistyped field is named."""
+        """Inverse of :meth:`to_dict`; every missing or mistyped field is named.
+
+        Parameters
+        ----------
+        d : dict
+            As :meth:`to_dict` gives.
+        source : str
+            Named in error messages.
+        """
         if not isinstance(d, dict):
             raise InvalidInputError(f"{source}: a simulation run must be an object")
         for key, kind in (("t", list), ("series", dict), ("summary", dict), ("status", str)):
@@ -118,6 +139,11 @@ class SimResult:
         Without ``ax`` it draws on ``plt.gca()``, so that a notebook shows it; the backend is
         not changed.  Returns the axes.
 
+        Parameters
+        ----------
+        ax : matplotlib Axes | None
+            Where to draw.
+
         Examples
         --------
         >>> import matplotlib
@@ -150,7 +176,13 @@ class SimResult:
         return f"<table><caption>simulation run</caption>{rows}</table>"
 
     def save(self, path):
-        """``path.npz`` (series) and ``path.json`` (summary, status, parameters), atomically."""
+        """``path.npz`` (series) and ``path.json`` (summary, status, parameters), atomically.
+
+        Parameters
+        ----------
+        path : str or path-like
+            With or without the ``.npz`` extension.
+        """
         path = os.fspath(path)
         base = path[:-4] if path.endswith(".npz") else path
         meta = json_safe({"summary": self.summary, "status": self.status, "params": self.params})
@@ -163,6 +195,13 @@ class SimResult:
 
     @classmethod
     def load(cls, path):
+        """A run saved by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or path-like
+            The ``.npz`` file.
+        """
         try:
             with np.load(os.fspath(path), allow_pickle=False) as z:
                 meta = json.loads(str(z["meta"]))

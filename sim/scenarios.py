@@ -33,11 +33,34 @@ class Scenario:
     moving_until: float | None = None  # time after which the target is static (settling time), if any
 
     def state(self, t, left=False):
-        """Pose and body velocity at t; ``left`` gives the left limit at a breakpoint."""
+        """Pose and body velocity at t; ``left`` gives the left limit at a breakpoint.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        left : bool
+            The limit from the left at a breakpoint (where the velocity jumps).
+
+        Returns
+        -------
+        p_wo : ndarray, shape (N, 3)
+        R_wo : ndarray, shape (N, 3, 3)
+        V_wo : ndarray, shape (N, 6)
+            Body velocity, translation then rotation.
+        """
         raise NotImplementedError
 
     def states(self, ts, left=False):
-        """:meth:`state` at many times: arrays with leading axes (len(ts), N)."""
+        """:meth:`state` at many times: arrays with leading axes (len(ts), N).
+
+        Parameters
+        ----------
+        ts : array_like, shape (T,)
+            Times [s].
+        left : bool
+            Left limits at breakpoints.
+        """
         out = [self.state(float(t), left) for t in ts]
         return tuple(np.stack([o[j] for o in out]) for j in range(3))
 
@@ -47,7 +70,13 @@ class Scenario:
 
 @dataclass
 class PaperScenario(Scenario):
-    """Section 6: sinusoidal motion on 0 <= t < 4, static on 4 <= t <= 8 (docs/theory.rst *The Section 6 scenario*)."""
+    """Section 6: sinusoidal motion on 0 <= t < 4, static on 4 <= t <= 8 (docs/theory.rst *The Section 6 scenario*).
+
+    Parameters
+    ----------
+    duration : float
+        Length of the run [s]; the target is static after 4 s.
+    """
 
     duration: float = 8.0
     name = "paper"
@@ -89,7 +118,21 @@ class PaperScenario(Scenario):
 
 @dataclass
 class ConstantTwistScenario(Scenario):
-    """Constant body velocity ``V_wo = twist`` from pose ``(p0, R0)``: exact SE(3) flow."""
+    """Constant body velocity ``V_wo = twist`` from pose ``(p0, R0)``: exact SE(3) flow.
+
+    Parameters
+    ----------
+    twist : array_like, shape (6,) or (N, 6)
+        Body velocity [m/s, rad/s], one per batched run.
+    duration : float
+        Length of the run [s].
+    p0 : array_like, shape (3,) or (N, 3), optional
+        Start position; default ``(0, 0, 1)``.
+    R0 : array_like, shape (3, 3) or (N, 3, 3), optional
+        Start rotation; default the identity.
+    name : str
+        The scenario's name in results.
+    """
 
     twist: np.ndarray
     duration: float = 8.0
@@ -129,7 +172,22 @@ def worst_case_direction(K_mat):
 
 
 def worst_case(K_mats, eps=0.05, duration=8.0):
-    """Constant target twist ``eps v1`` per gain set (batched over K_mats (N,12,12))."""
+    """Constant target twist ``eps v1`` per gain set (batched over K_mats (N,12,12)).
+
+    Parameters
+    ----------
+    K_mats : array_like, shape (12, 12) or (N, 12, 12)
+        Closed-loop matrices K (eq. 38), one per gain set.
+    eps : float
+        Twist magnitude [m/s, rad/s].
+    duration : float
+        Length of the run [s].
+
+    Returns
+    -------
+    ConstantTwistScenario
+        Along each gain set's worst direction ``v1`` (:func:`worst_case_direction`).
+    """
     K_mats = np.asarray(K_mats).reshape(-1, 12, 12)
     twists = np.array([eps * worst_case_direction(Km)[0] for Km in K_mats])
     sc = ConstantTwistScenario(twists, duration=duration, name="worst-case")
@@ -139,7 +197,19 @@ def worst_case(K_mats, eps=0.05, duration=8.0):
 
 @dataclass
 class SinusoidScenario(Scenario):
-    """Translation ``p0 + amplitude sin(2 pi f t) axis`` (world frame), fixed rotation."""
+    """Translation ``p0 + amplitude sin(2 pi f t) axis`` (world frame), fixed rotation.
+
+    Parameters
+    ----------
+    axis : array_like, shape (3,), optional
+        Direction of motion; default x.
+    amplitude : float
+        [m].
+    frequency : float
+        [Hz].
+    duration : float
+        Length of the run [s].
+    """
 
     axis: np.ndarray | None = None
     amplitude: float = 0.1
@@ -166,7 +236,13 @@ class SinusoidScenario(Scenario):
 
 @dataclass
 class StaticScenario(Scenario):
-    """The target at rest at the paper's final pose: Theorem 1's setting (V_wo = 0)."""
+    """The target at rest at the paper's final pose: Theorem 1's setting (V_wo = 0).
+
+    Parameters
+    ----------
+    duration : float
+        Length of the run [s].
+    """
 
     duration: float = 8.0
     name = "static"
@@ -203,6 +279,15 @@ def load_trajectory_csv(path):
     """Read ``t,x,y,z,rx,ry,rz`` (rotation vector) or ``t,x,y,z,qw,qx,qy,qz`` rows.
 
     A header row is allowed; times must start at 0 and strictly increase.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The CSV file.
+
+    Returns
+    -------
+    TrajectoryScenario
     """
     try:
         with open(path, newline="") as fh:

@@ -56,7 +56,15 @@ class NotCertifiableError(VfcertError, ValueError):
 
 
 class SolverError(VfcertError, RuntimeError):
-    """The SDP solver returned anything but an OPTIMAL status."""
+    """The SDP solver returned anything but an OPTIMAL status.
+
+    Parameters
+    ----------
+    message : str
+        One line: what failed and what to do.
+    status : str | None
+        The solver's status.
+    """
 
     def __init__(self, message, status=None):
         super().__init__(message)
@@ -76,7 +84,17 @@ class StoppedError(VfcertError, RuntimeError):
 
 
 class MissingDependencyError(VfcertError, ImportError):
-    """An optional dependency that this feature needs is not installed."""
+    """An optional dependency that this feature needs is not installed.
+
+    Parameters
+    ----------
+    package : str
+        The missing distribution.
+    feature : str
+        What needs it.
+    extra : str | None
+        The vfcert extra that installs it.
+    """
 
     def __init__(self, package, feature, extra=None):
         hint = f"pip install 'vfcert[{extra}]'" if extra else f"pip install {package}"

@@ -33,6 +33,11 @@ def sigma_response(K_mat, omegas):
 def gamma_linear(K_mat):
     """H-infinity norm of the linearised loop ``e' = -K e + E0 w``: ``sigma_max(K^-1 E0)``.
 
+    Parameters
+    ----------
+    K_mat : ndarray, shape (12, 12)
+        The closed-loop matrix K of eq. (38), from :func:`vfcert.certify.model.K`.
+
     Raises
     ------
     NotCertifiableError
