@@ -273,7 +273,7 @@ class Certificate:
         return ax
 
     def to_statespace(self, camera: Camera | None = None, degree: int | None = None) -> Any:
-        """The loop as a python-control ``StateSpace``.
+        """The loop as a python-control :class:`control.StateSpace`.
 
     Without a camera: the loop linearised at ``e = 0``, ``e' = -K e + E0 w`` with output e
     (its H-infinity norm is ``gamma_linear``).  With a :class:`vfcert.certify.sampled.Camera`:

@@ -2,7 +2,7 @@
 
 Nothing here solves: each builder returns expressions and constraints that the
 design and certificate modules put into problems.  Fixed data that changes
-between solves (``B(p_d)``) may be a ``cp.Parameter``; every builder keeps the
+between solves (``B(p_d)``) may be a :class:`cvxpy.Parameter`; every builder keeps the
 problem DPP (parameter x variable products only).
 
 References

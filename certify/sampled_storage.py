@@ -10,7 +10,7 @@ has ``X(h - tau) = (Phi21 + Phi22 S)(Phi11 + Phi12 S)^-1`` (``S = J^T Q J``).  I
 V unchanged across a jump): the L2-gain is <= gamma.
 
 :class:`StorageTest` looks for Q by Newton's method on the fixed point ``F(Q) = Q``
-(each step a Stein equation) and checks the conditions above by eigenvalues on 32
+(each step a Stein equation, :func:`scipy.linalg.solve_discrete_lyapunov`) and checks the conditions above by eigenvalues on 32
 points of the frame.  Newton needs a start inside its basin: from ``Q = 0`` it fails
 at some gammas above the gain, so a failure proves nothing.  :func:`prove_gain_below`
 therefore continues from a larger gamma that passed, warm-starting Newton, down to the

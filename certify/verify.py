@@ -69,7 +69,7 @@ def effort(K_c, K_e, limits):
 
 def verified_design(Kc, Ke, p_d, R_d, structure, limits, objective, kind, target, info,
                     iterations=1, history=()):
-    """Tidy the solver's gains, check every limit, re-certify; a :class:`Design` or an error."""
+    """Tidy the solver's gains, check every limit, re-certify; a :class:`vfcert.certify.design_result.Design` or an error."""
     Kc, Ke = tidy_gains(Kc, Ke, structure, limits)
     slacks = check_limits(Kc, Ke, p_d, limits)
     cert = certify_gains(Kc, Ke, p_d, R_d)

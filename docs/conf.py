@@ -1,13 +1,19 @@
 """Sphinx configuration: autodoc + numpydoc over the installed vfcert package."""
 
+import os
+import sys
+
 import vfcert
+
+sys.path.insert(0, os.path.dirname(__file__))
+from offline_inventories import write_inventories  # noqa: E402
 
 project = "vfcert"
 author = "the vfcert developers"
 copyright = "the vfcert developers, BSD-3-Clause"
 release = version = vfcert.__version__
 
-extensions = ["sphinx.ext.autodoc", "sphinx.ext.mathjax", "numpydoc"]
+extensions = ["sphinx.ext.autodoc", "sphinx.ext.intersphinx", "sphinx.ext.mathjax", "numpydoc"]
 autodoc_default_options = {"members": True, "undoc-members": False}
 autodoc_member_order = "bysource"
 numpydoc_show_class_members = False
@@ -16,9 +22,14 @@ numpydoc_xref_param_type = False
 exclude_patterns = ["_build", "examples/.ipynb_checkpoints"]
 html_theme = "alabaster"
 nitpicky = True
-# no intersphinx: the documentation builds without a network (CI reaches package registries
-# only), so the types of numpy and the standard library that annotations name are not linked
-nitpick_ignore_regex = [(r"py:class", r"(numpy|os|np)\..*"), (r"py:class", r"ArrayLike|callable|optional|array_like")]
+# intersphinx for numpy, scipy, python-control, cvxpy and Python from inventories written
+# offline (docs/offline_inventories.py): the build needs no network
+intersphinx_mapping = write_inventories(os.path.join(os.path.dirname(__file__), "_build", "inventories"))
+intersphinx_timeout = 5
+# numpydoc's free-text types in Parameters sections, and numpy's private typing classes
+# that an evaluated ArrayLike annotation expands to
+nitpick_ignore_regex = [(r"py:class", r"numpy\._typing\..*"), (r"py:class", r"callable|optional|array_like"),
+                        (r"py:class", r"ArrayLike")]  # a string annotation names numpy.typing.ArrayLike by its short name
 # the References sections cite the paper, not a page; a class re-exported by its package
 # (Context, Bound) has two names, and an annotation naming it is ambiguous, not broken
 suppress_warnings = ["ref.citation", "ref.python"]
