@@ -9,6 +9,7 @@ from vfcert.certify.model import K
 from vfcert.errors import InvalidInputError, VfcertError
 from vfcert.validate import as_gain, as_pose_position
 from .api import simulate
+from .calibration_cli import add_subcommands as add_calibration
 from .loop import LoopConfig
 from vfcert.io import json_safe
 from .result import check_l2, storage_kinds
@@ -97,7 +98,7 @@ def cmd_montecarlo(args):
 
 
 def add_subcommands(sub):
-    """Register ``simulate`` and ``montecarlo``."""
+    """Register ``simulate``, ``montecarlo`` and ``calibration``."""
     help_ = "simulate the nonlinear loop with the real camera and check (52) along the run"
     p = sub.add_parser("simulate", help=help_, description=help_ + ".",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -157,3 +158,4 @@ def add_subcommands(sub):
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_montecarlo)
+    add_calibration(sub)

@@ -58,6 +58,8 @@ _LAZY = {
     "StaticScenario": "vfcert.sim.scenarios",
     "worst_case": "vfcert.sim.scenarios",
     "load_trajectory_csv": "vfcert.sim.scenarios",
+    "calibration_analysis": "vfcert.sim.calibration",
+    "biased_equilibrium": "vfcert.sim.calibration",
     "Study": "vfcert.reports.study",
     "run_study": "vfcert.reports.study",
     "render_html": "vfcert.reports.render",
@@ -75,6 +77,7 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and IDEs (kept e
     from vfcert.sim.loop import LoopConfig
     from vfcert.sim.result import SimResult, check_l2
     from vfcert.sim.scenarios import SCENARIOS, make_scenario, PaperScenario, ConstantTwistScenario, SinusoidScenario, StaticScenario, worst_case, load_trajectory_csv
+    from vfcert.sim.calibration import calibration_analysis, biased_equilibrium
     from vfcert.reports.study import Study, run_study
     from vfcert.reports.render import render_html, render_pdf
 

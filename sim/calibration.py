@@ -1,0 +1,521 @@
+"""What a miscalibrated camera does to the loop: the biased equilibrium, its stability, pixel noise.
+
+A camera whose model (the observer's focal length and feature layout) differs from the
+real one has, for a static target, an equilibrium where the controller rests: ``e_c = 0``
+(the estimate at the reference) and a measured estimation error of zero,
+``J(g_d)^+ (f(g) - f_model(g_d)) = 0``. Its pose ``g*`` is solved exactly here (Newton's
+method on those six equations, with the exact image Jacobian of the true camera); the
+first order is 16-26 % off for layout errors. ``g*`` does not depend on the gains: any
+positive definite gains rest there. The gains decide whether the loop comes to rest: the
+eigenvalues of the closed loop's Jacobian at ``g*`` (continuous time) and the spectral
+radius of its frame map (a camera at F Hz with d frames of latency).
+
+Pixel noise: per-frame i.i.d. noise of sigma px enters as ``n = J^+ nu``; the steady-state
+RMS of the linearised sampled loop comes from a discrete Lyapunov equation (exact for the
+linearised loop), beside the bound that the two-channel certificate (52') gives.
+
+Everything uses the simulator's own camera (:mod:`vfcert.sim.camera`) and controller, so
+the numbers are those of ``vfcert simulate`` linearised, not of a separate model.
+
+References
+----------
+.. [1] The paper, eqs. (21), (32), (41), (46); the two-channel bound (52') is in
+   docs/theory.rst *The measurement channel*.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+from scipy.linalg import solve_discrete_lyapunov
+
+from vfcert.certify.hybrid import delay_constant, hybrid_matrices
+from vfcert.certify.model import B
+from vfcert.errors import InvalidInputError, NotCertifiableError
+from vfcert.lie import e_R, exp, hat, log
+from .camera import feature_points_camera, grid_features, image_jacobian, measured_estimation_error, project
+
+__all__ = ["Equilibrium", "biased_equilibrium", "closed_loop_jacobian", "stability", "pixel_noise_rms",
+           "CalibrationAnalysis", "calibration_analysis", "DEFAULT_FOCAL_TOLERANCE", "DEFAULT_LAYOUT_TOLERANCE"]
+
+DEFAULT_FOCAL_TOLERANCE = 0.02   # 2 % focal length
+DEFAULT_LAYOUT_TOLERANCE = 0.002  # 2 mm per coordinate of every feature point
+FOCAL_LENGTH = 800.0  # px; without noise the results do not depend on it (J and f - f_bar scale with it)
+_FD_STEP = 1e-6
+
+
+def _image(p, R, features, lam):
+    return project(feature_points_camera(p[None], R[None], features), lam)[0]
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """The biased equilibrium of a static target: the true relative pose where the loop rests.
+
+    Attributes
+    ----------
+    p, R : ndarray
+        The true pose of the object in the camera frame at rest.
+    p_d, R_d : ndarray
+        The reference pose (where the estimate rests).
+    translation_error_mm, rotation_error_deg : float
+        ``|p - p_d|`` in mm and the angle of ``R R_d^T`` in degrees: the final pose error.
+    residual : float
+        ``|J^+ (f - f_model)|`` at the solution (the equations solved, to rounding).
+    iterations : int
+    """
+
+    p: np.ndarray
+    R: np.ndarray
+    p_d: np.ndarray
+    R_d: np.ndarray
+    translation_error_mm: float
+    rotation_error_deg: float
+    residual: float
+    iterations: int
+
+    def to_dict(self) -> dict:
+        return {"p": self.p.tolist(), "R": self.R.tolist(), "translation_error_mm": self.translation_error_mm,
+                "rotation_error_deg": self.rotation_error_deg, "residual": self.residual,
+                "iterations": self.iterations}
+
+
+def biased_equilibrium(p_d, R_d=None, features=None, focal_error=0.0, layout_error=None, tol=1e-13,
+                       max_iter=50) -> Equilibrium:
+    """The pose at which the loop with a miscalibrated camera rests on a static target (exact).
+
+    Solves ``J(p_d, R_d)^+ (f(p, R) - f_model(p_d, R_d)) = 0`` for the true pose ``(p, R)``
+    by Newton's method; its Jacobian is ``J_model^+ J_true(p, R)`` with the image
+    Jacobian of the real camera (a right perturbation of R, as in (30)).
+
+    Parameters
+    ----------
+    p_d : array_like, shape (3,)
+        Reference position [m].
+    R_d : array_like, shape (3, 3), optional
+        Reference rotation (default the identity).
+    features : array_like, shape (n, 3), optional
+        The real feature layout in the object frame (default the 3x3 grid of pitch 0.1 m).
+    focal_error : float
+        The observer's focal length is ``(1 + focal_error)`` times the camera's.
+    layout_error : array_like, shape (n, 3), optional
+        The observer's layout minus the real one [m].
+    tol : float
+        Stop when the equations' residual is below this.
+    max_iter : int
+
+    Returns
+    -------
+    Equilibrium
+
+    Raises
+    ------
+    NotCertifiableError
+        When Newton does not converge (the calibration error is too large for an equilibrium near p_d).
+    """
+    p_d = np.asarray(p_d, dtype=float)
+    R_d = np.eye(3) if R_d is None else np.asarray(R_d, dtype=float)
+    po = grid_features() if features is None else np.asarray(features, dtype=float)
+    pm = po if layout_error is None else po + np.asarray(layout_error, dtype=float).reshape(po.shape)
+    lam, lam_m = FOCAL_LENGTH, FOCAL_LENGTH * (1.0 + float(focal_error))
+    f_model = _image(p_d, R_d, pm, lam_m)
+    Jm = image_jacobian(p_d[None], R_d[None], pm, lam_m)[0]
+    Jm_pinv = np.linalg.solve(Jm.T @ Jm, Jm.T)
+    p, R = p_d.copy(), R_d.copy()
+    res = math.inf
+    for it in range(1, max_iter + 1):
+        F = Jm_pinv @ (_image(p, R, po, lam) - f_model)
+        res = float(np.linalg.norm(F))
+        if res < tol:
+            break
+        Jt = image_jacobian(p[None], R[None], po, lam)[0]
+        step = np.linalg.solve(Jm_pinv @ Jt, -F)
+        p, R = p + step[:3], R @ exp(step[3:])
+        if not np.all(np.isfinite(p)) or p[2] <= 0:
+            break
+    if not res < max(tol, 1e-10):
+        raise NotCertifiableError(f"no equilibrium near p_d for this calibration error (residual {res:.3g} after "
+                                  f"{it} Newton steps); the error is too large for the loop to rest near p_d")
+    return Equilibrium(p, R, p_d, R_d, float(1e3 * np.linalg.norm(p - p_d)),
+                       float(np.degrees(np.linalg.norm(log(R @ R_d.T)))), res, it)
+
+
+def _input_map(K_c, K_e, eq, po, pm, lam, lam_m):
+    """u(X) near the equilibrium, batched: rows x = (dp_bar, a, dp, b), R_bar = R_d exp(a), R = R* exp(b)."""
+    KcB = K_c @ B(eq.p_d)
+
+    def inputs(X):
+        pb, Rb = eq.p_d + X[:, :3], eq.R_d @ exp(X[:, 3:6])
+        p, R = eq.p + X[:, 6:9], eq.R @ exp(X[:, 9:12])
+        f = project(feature_points_camera(p, R, po), lam)
+        ee, _, _ = measured_estimation_error(f, pb, Rb, pm, lam_m)
+        ec = np.concatenate([pb - eq.p_d, e_R(Rb @ eq.R_d.T)], axis=1)
+        R1t_ec = np.concatenate([ec[:, :3], np.einsum("nji,nj->ni", Rb, ec[:, 3:])], axis=1)
+        return np.concatenate([ec @ KcB.T, (ee - R1t_ec) @ K_e.T], axis=1)
+    return inputs
+
+
+def _rates_map(eq):
+    """G: the first-order rates of x for held inputs u = (v_c, w_c, v_ue, w_ue) at the equilibrium.
+
+    The rates are bilinear in the state and the inputs, and the inputs vanish at rest,
+    so this is the whole linearisation: ``x' = G u`` (camera (5), observer (21)).
+    """
+    G = np.zeros((12, 12))
+    I3 = np.eye(3)
+    G[0:3, 0:3], G[0:3, 3:6], G[0:3, 6:9] = -I3, hat(eq.p_d), I3     # p_bar' = -v_c + p_bar x w_c + v_ue
+    G[3:6, 3:6], G[3:6, 9:12] = -eq.R_d.T, I3                          # a' = -R_d^T w_c + w_ue
+    G[6:9, 0:3], G[6:9, 3:6] = -I3, hat(eq.p)                          # p' = -v_c + p x w_c
+    G[9:12, 3:6] = -eq.R.T                                              # b' = -R*^T w_c
+    return G
+
+
+def closed_loop_jacobian(K_c, K_e, eq, features=None, focal_error=0.0, layout_error=None):
+    """``(A, G, L)``: the closed loop's Jacobian ``A = G L`` at an equilibrium, and its factors.
+
+    ``L = du/dx`` by central differences of the simulator's controller (the image, (32)
+    and (46)); with exact calibration the eigenvalues of A are those of ``-K`` (47).
+
+    Parameters
+    ----------
+    K_c, K_e : ndarray, shape (6, 6)
+    eq : Equilibrium
+    features : array_like, shape (n, 3), optional
+    focal_error : float
+    layout_error : array_like, shape (n, 3), optional
+        As for :func:`biased_equilibrium`.
+    """
+    po = grid_features() if features is None else np.asarray(features, dtype=float)
+    pm = po if layout_error is None else po + np.asarray(layout_error, dtype=float).reshape(po.shape)
+    inputs = _input_map(np.asarray(K_c, float), np.asarray(K_e, float), eq, po, pm, FOCAL_LENGTH,
+                        FOCAL_LENGTH * (1.0 + float(focal_error)))
+    U = inputs(np.vstack([np.eye(12), -np.eye(12)]) * _FD_STEP)  # the 24 central-difference points at once
+    L = ((U[:12] - U[12:]) / (2 * _FD_STEP)).T
+    G = _rates_map(eq)
+    return G @ L, G, L
+
+
+def stability(A, frame_rate=None, delay=0):
+    """Local stability of the equilibrium: continuous (max real part) and, given a camera, its frame map.
+
+    Parameters
+    ----------
+    A : ndarray, shape (12, 12)
+        The closed loop's Jacobian (:func:`closed_loop_jacobian`).
+    frame_rate : float | None
+        Camera frame rate F [Hz].
+    delay : int
+        Latency in whole frames.
+
+    Returns
+    -------
+    dict
+        ``max_real_eigenvalue`` (< 0: stable), ``stable_continuous`` and, with a camera,
+        ``spectral_radius`` (< 1: stable) and ``stable_sampled``.
+    """
+    lam = np.linalg.eigvals(A)
+    out = {"max_real_eigenvalue": float(lam.real.max()), "stable_continuous": bool(lam.real.max() < 0)}
+    if frame_rate is not None:
+        rho = _spectral_radius(A, frame_rate, delay)
+        out.update({"spectral_radius": rho, "stable_sampled": bool(rho < 1.0)})
+    return out
+
+
+def _frame_map(A, frame_rate, delay):
+    # the hybrid loop of vfcert.certify.hybrid with -A in place of K: x' = u held, the jump writes A x
+    Ah, _, _, J = hybrid_matrices(-A, delay)
+    return J @ (np.eye(Ah.shape[0]) + Ah / frame_rate)
+
+
+def _spectral_radius(A, frame_rate, delay):
+    return float(np.abs(np.linalg.eigvals(_frame_map(A, frame_rate, delay))).max())
+
+
+def pixel_noise_rms(K_c, K_e, p_d, noise_px, frame_rate, delay=0, R_d=None, gamma_n=None, features=None):
+    """Steady-state RMS of the error under per-frame i.i.d. pixel noise (linearised sampled loop, exact).
+
+    The noise ``nu ~ N(0, sigma^2 I)`` of each frame enters as ``n = J^+ nu`` (covariance
+    ``sigma^2 (J^T J)^-1``) through ``u_e = K_e (e_e + n - R1^T e_c)``. The state covariance
+    solves a discrete Lyapunov equation of the frame map; the RMS over time includes the
+    motion within each frame (``x + tau u``, averaged over tau exactly).
+
+    Parameters
+    ----------
+    K_c, K_e : ndarray, shape (6, 6)
+    p_d : array_like, shape (3,)
+    noise_px : float
+        sigma [px] at a focal length of 800 px.
+    frame_rate : float
+        F [Hz].
+    delay : int
+        Latency in whole frames.
+    R_d : array_like, shape (3, 3), optional
+    gamma_n : float | None
+        A certified L2-gain from n to e (52'); the bound ``gamma_n RMS(n)`` is reported beside.
+    features : array_like, shape (n, 3), optional
+
+    Returns
+    -------
+    dict
+        ``rms_e`` (|e| with e = [e_c; e_e]), ``rms_translation_mm`` and ``rms_rotation_deg`` of the
+        true pose error, ``rms_n``, and ``rms_e_bound_52prime`` when ``gamma_n`` is given.
+    """
+    eq = biased_equilibrium(p_d, R_d, features)
+    A, G, L = closed_loop_jacobian(K_c, K_e, eq, features)
+    if _spectral_radius(A, frame_rate, delay) >= 1.0:
+        raise NotCertifiableError(f"the linearised loop is unstable at {frame_rate:g} Hz with {delay} frame(s) of "
+                                  "latency: no steady state")
+    po = grid_features() if features is None else np.asarray(features, dtype=float)
+    Jm = image_jacobian(eq.p_d[None], eq.R_d[None], po, FOCAL_LENGTH)[0]
+    Sigma_n = noise_px ** 2 * np.linalg.inv(Jm.T @ Jm)
+    Bn = G @ np.vstack([np.zeros((6, 6)), np.asarray(K_e, float)])  # noise into the rates, as the inputs
+    Ad = _frame_map(A, frame_rate, delay)
+    N = Ad.shape[0]
+    Bd = np.zeros((N, 6))
+    Bd[N - 12:] = Bn  # the jump writes the new (noisy) input into the last register
+    P = solve_discrete_lyapunov(Ad, Bd @ Sigma_n @ Bd.T)
+    h = 1.0 / frame_rate
+    Pxx, Pxu, Puu = P[:12, :12], P[:12, 12:24], P[12:24, 12:24]
+
+    def mean_square(C):  # (1/h) int_0^h E|C (x + tau u)|^2 dtau
+        return float(np.trace(C @ Pxx @ C.T) + h * np.trace(C @ Pxu @ C.T) + h * h / 3 * np.trace(C @ Puu @ C.T))
+    # e = [e_c; e_e] and the pose error to first order in x = (dp_bar, a, dp, b) at exact calibration
+    Ce = np.zeros((12, 12))
+    Ce[0:3, 0:3], Ce[3:6, 3:6] = np.eye(3), eq.R_d
+    Ce[6:9, 6:9], Ce[6:9, 0:3] = np.eye(3), -np.eye(3)
+    Ce[9:12, 9:12], Ce[9:12, 3:6] = np.eye(3), -np.eye(3)
+    Ct, Cr = np.zeros((3, 12)), np.zeros((3, 12))
+    Ct[:, 6:9], Cr[:, 9:12] = np.eye(3), eq.R_d
+    rms_n = math.sqrt(float(np.trace(Sigma_n)))
+    out = {"noise_px": float(noise_px), "rms_e": math.sqrt(mean_square(Ce)),
+           "rms_translation_mm": 1e3 * math.sqrt(mean_square(Ct)),
+           "rms_rotation_deg": math.degrees(math.sqrt(mean_square(Cr))), "rms_n": rms_n,
+           "method": "exact for the linearised sampled loop (discrete Lyapunov equation)"}
+    if gamma_n is not None:
+        out["gamma_n"] = float(gamma_n)
+        out["rms_e_bound_52prime"] = float(gamma_n) * rms_n
+        out["bound_label"] = ("gamma_n x RMS(n): the two-channel bound (52') of the continuous loop, with n held over "
+                              "each frame; not a bound of the sampled loop")
+    return out
+
+
+def _first_order_directions(p_d, R_d, po):
+    """Layout vertices along which the first-order final pose error is largest (translation, rotation)."""
+    n = po.size
+    S = np.zeros((6, n))
+    base = biased_equilibrium(p_d, R_d, po)
+    for j in range(n):
+        d = np.zeros(n)
+        d[j] = 1e-6
+        eq = biased_equilibrium(p_d, R_d, po, layout_error=d.reshape(po.shape))
+        S[:3, j] = (eq.p - base.p) / 1e-6
+        S[3:, j] = log(eq.R @ base.R.T) / 1e-6
+    dirs = []
+    for block in (S[:3], S[3:]):
+        _, _, Vt = np.linalg.svd(block)
+        dirs += [np.sign(Vt[0]), np.sign(Vt[1])]
+    return [np.where(d == 0, 1.0, d) for d in dirs]
+
+
+@dataclass(frozen=True)
+class CalibrationAnalysis:
+    """The calibration analysis of one gain set: worst case over a tolerance box, the largest tolerance.
+
+    Attributes
+    ----------
+    focal_tolerance, layout_tolerance : float
+        The box: focal error in ``[-eps, eps]``, every layout coordinate in ``[-delta, delta]`` [m].
+    camera : dict | None
+        ``frame_rate`` and ``delay`` of the sampled loop checked beside the continuous one.
+    worst : dict
+        Largest final pose error (mm, degrees) and least stable case over the candidates.
+    candidates : int
+        Calibration errors evaluated (each exactly).
+    largest_tolerance : dict
+        The largest scale t of the box (t eps, t delta) at which every candidate is stable.
+    method : str
+        How the box was covered: sampled, not proven.
+    nominal : dict | None
+        The analysis at one given calibration error, when one was given.
+    noise : dict | None
+        Pixel-noise RMS (:func:`pixel_noise_rms`), when a noise level was given.
+    """
+
+    focal_tolerance: float
+    layout_tolerance: float
+    camera: dict | None
+    worst: dict
+    candidates: int
+    largest_tolerance: dict
+    method: str
+    nominal: dict | None = None
+    noise: dict | None = None
+
+    def to_dict(self) -> dict:
+        return {"focal_tolerance": self.focal_tolerance, "layout_tolerance_m": self.layout_tolerance,
+                "camera": self.camera, "worst": self.worst, "candidates": self.candidates,
+                "largest_tolerance": self.largest_tolerance, "method": self.method, "nominal": self.nominal,
+                "noise": self.noise,
+                "gain_independence": "the final pose error does not depend on the gains (any positive definite "
+                                     "gains rest at the same pose); stability does"}
+
+    def table(self) -> list[tuple[str, str]]:
+        """Rows for a terminal table."""
+        w = self.worst
+        rows = [("focal tolerance", f"±{100 * self.focal_tolerance:g} %"),
+                ("layout tolerance", f"±{1e3 * self.layout_tolerance:g} mm per coordinate"),
+                ("worst final translation error", f"{w['translation_error_mm']:.4g} mm"),
+                ("worst final rotation error", f"{w['rotation_error_deg']:.4g} deg"),
+                ("least stable (continuous)", f"max Re(lambda) = {w['max_real_eigenvalue']:.4g} 1/s "
+                                              f"({'stable' if w['stable_continuous'] else 'UNSTABLE'})")]
+        if self.camera is not None:
+            rows.append((f"least stable ({self.camera['frame_rate']:g} Hz, delay {self.camera['delay']})",
+                         f"spectral radius {w['spectral_radius']:.6g} "
+                         f"({'stable' if w['stable_sampled'] else 'UNSTABLE'})"))
+        lt = self.largest_tolerance
+        rows.append(("largest stable tolerance", "n/a" if lt["scale"] is None else
+                     f"x{lt['scale']:.3g}: ±{100 * lt['focal_tolerance']:.3g} %, ±{1e3 * lt['layout_tolerance_m']:.3g} mm"))
+        rows += [("candidates", str(self.candidates)), ("method", self.method)]
+        if self.noise is not None:
+            n = self.noise
+            rows += [(f"pixel noise {n['noise_px']:g} px: RMS |e|", f"{n['rms_e']:.4g}"),
+                     ("  RMS pose error", f"{n['rms_translation_mm']:.4g} mm, {n['rms_rotation_deg']:.4g} deg")]
+            if "rms_e_bound_52prime" in n:
+                rows.append(("  bound from (52')", f"{n['rms_e_bound_52prime']:.4g} (gamma_n = {n['gamma_n']:.4g})"))
+        return rows
+
+
+def _evaluate(K_c, K_e, p_d, R_d, po, eps, delta_vec, camera):
+    try:
+        eq = biased_equilibrium(p_d, R_d, po, eps, delta_vec)
+    except NotCertifiableError:
+        return None
+    A, _, _ = closed_loop_jacobian(K_c, K_e, eq, po, eps, delta_vec)
+    st = stability(A, *((camera["frame_rate"], camera["delay"]) if camera else (None, 0)))
+    return {"focal_error": float(eps), "translation_error_mm": eq.translation_error_mm,
+            "rotation_error_deg": eq.rotation_error_deg, **st}
+
+
+def _stable(r, camera):
+    return r is not None and r["stable_continuous"] and (camera is None or r["stable_sampled"])
+
+
+def calibration_analysis(K_c, K_e, p_d, focal_tolerance=DEFAULT_FOCAL_TOLERANCE,
+                         layout_tolerance=DEFAULT_LAYOUT_TOLERANCE, frame_rate=None, delay=0, samples=32, seed=0,
+                         R_d=None, focal_error=None, layout_error=None, noise_px=None, gamma_n=None,
+                         max_scale=20.0) -> CalibrationAnalysis:
+    """Final pose error and local stability over a box of calibration errors, and the largest stable box.
+
+    The candidates are the focal errors ``-eps, 0, eps`` crossed with layout vertices
+    ``+-delta`` per coordinate: the four vertices along which the first-order final error
+    is largest (translation and rotation) and ``samples`` random ones. Each candidate is
+    solved exactly (:func:`biased_equilibrium`) and its Jacobian's eigenvalues checked.
+    This samples the box; it proves nothing between the candidates, and says so.
+
+    Parameters
+    ----------
+    K_c, K_e : array_like, shape (6, 6)
+    p_d : array_like, shape (3,)
+    focal_tolerance : float
+        eps: the largest relative focal-length error.
+    layout_tolerance : float
+        delta [m]: the largest error of each coordinate of each feature point.
+    frame_rate : float | None
+        A camera at F Hz: the sampled loop's stability too.
+    delay : int
+        Latency in whole frames.
+    samples : int
+        Random layout vertices.
+    seed : int
+    R_d : array_like, shape (3, 3), optional
+    focal_error : float | None
+        One calibration error to analyse on its own (with ``layout_error``).
+    layout_error : array_like, shape (n, 3), optional
+    noise_px : float | None
+        Also the pixel-noise RMS (needs ``frame_rate``).
+    gamma_n : float | None
+        A certified gain from n to e, for the noise bound.
+    max_scale : float
+        The largest tolerance is searched up to this multiple of the box.
+
+    Returns
+    -------
+    CalibrationAnalysis
+    """
+    K_c, K_e = np.asarray(K_c, float), np.asarray(K_e, float)
+    p_d = np.asarray(p_d, float)
+    R_d = np.eye(3) if R_d is None else np.asarray(R_d, float)
+    for name, v in (("focal tolerance", focal_tolerance), ("layout tolerance", layout_tolerance)):
+        if not (math.isfinite(v) and v >= 0):
+            raise InvalidInputError(f"the {name} must be a finite number >= 0, got {v!r}")
+    if focal_tolerance >= 0.5:
+        raise InvalidInputError("the focal tolerance is a relative error and must be below 0.5 (0.02 is 2 %)")
+    if layout_tolerance >= 0.05:
+        raise InvalidInputError("the layout tolerance is in metres and must be below 0.05 (0.002 is 2 mm)")
+    if isinstance(samples, bool) or int(samples) != samples or not 0 <= samples <= 4096:
+        raise InvalidInputError(f"samples must be a whole number of random vertices from 0 to 4096, got {samples!r}")
+    samples = int(samples)
+    if noise_px is not None and frame_rate is None:
+        raise InvalidInputError("the pixel-noise RMS is per frame: give the camera's frame rate too")
+    camera = None if frame_rate is None else {"frame_rate": float(frame_rate), "delay": int(delay),
+                                              "c_d": delay_constant(int(delay))}
+    po = grid_features()
+    rng = np.random.default_rng(seed)
+    signs = _first_order_directions(p_d, R_d, po) + [rng.choice([-1.0, 1.0], size=po.size) for _ in range(samples)]
+
+    def sweep(scale):
+        out = []
+        for eps in sorted({-scale * focal_tolerance, 0.0, scale * focal_tolerance}):
+            for s in (signs if layout_tolerance > 0 else [np.zeros(po.size)]):
+                out.append(_evaluate(K_c, K_e, p_d, R_d, po, eps, (scale * layout_tolerance * s).reshape(po.shape),
+                                     camera))
+        return out
+    results = sweep(1.0)
+    found = [r for r in results if r is not None]
+    if not found:
+        raise NotCertifiableError("no candidate of the tolerance box has an equilibrium near p_d; reduce the tolerances")
+    worst = {"translation_error_mm": max(r["translation_error_mm"] for r in found),
+             "rotation_error_deg": max(r["rotation_error_deg"] for r in found),
+             "max_real_eigenvalue": max(r["max_real_eigenvalue"] for r in found),
+             "stable_continuous": all(r["stable_continuous"] for r in found),
+             "no_equilibrium": len(results) - len(found)}
+    if camera is not None:
+        worst["spectral_radius"] = max(r["spectral_radius"] for r in found)
+        worst["stable_sampled"] = all(r["stable_sampled"] for r in found)
+    largest = _largest_scale(sweep, camera, max_scale) if focal_tolerance > 0 or layout_tolerance > 0 else None
+    nominal = None
+    if focal_error is not None or layout_error is not None:
+        eq = biased_equilibrium(p_d, R_d, po, focal_error or 0.0, layout_error)
+        A, _, _ = closed_loop_jacobian(K_c, K_e, eq, po, focal_error or 0.0, layout_error)
+        nominal = {**eq.to_dict(), "focal_error": float(focal_error or 0.0),
+                   **stability(A, *((frame_rate, delay) if camera else (None, 0))),
+                   "eigenvalues": sorted(np.linalg.eigvals(A).real.tolist())}
+    noise = None if noise_px is None else pixel_noise_rms(K_c, K_e, p_d, noise_px, frame_rate, delay, R_d, gamma_n)
+    method = (f"sampled, not proven: focal errors -eps, 0, +eps x {len(signs) if layout_tolerance > 0 else 1} layout "
+              "vertices (4 along the first-order worst directions, the rest random), each equilibrium solved exactly "
+              "and its Jacobian's eigenvalues checked")
+    return CalibrationAnalysis(float(focal_tolerance), float(layout_tolerance), camera, worst, len(results),
+                               {"scale": largest, "focal_tolerance": None if largest is None else largest * focal_tolerance,
+                                "layout_tolerance_m": None if largest is None else largest * layout_tolerance,
+                                "label": "the largest multiple of the box at which every candidate is stable "
+                                         f"(searched up to x{max_scale:g}; sampled like the box)"},
+                               method, nominal, noise)
+
+
+def _largest_scale(sweep, camera, max_scale, rel=0.02):
+    """The largest t at which every candidate of the box scaled by t is stable (doubling, then bisection)."""
+    def ok(t):
+        return all(_stable(r, camera) for r in sweep(t))
+    if not ok(0.0):
+        return None
+    lo, hi = 0.0, 1.0
+    while ok(hi):
+        lo, hi = hi, 2 * hi
+        if lo >= max_scale:
+            return float(max_scale)
+    while hi - lo > rel * hi:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return float(lo)

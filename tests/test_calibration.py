@@ -1,0 +1,121 @@
+"""The calibration analysis against closed forms, the certificates' own matrices and the simulator."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import vfcert
+from vfcert.certify.hybrid import spectral_radius
+from vfcert.certify.model import K
+from vfcert.cli import main
+from vfcert.errors import InvalidInputError
+from vfcert.lie import e_R
+from vfcert.sim.calibration import (biased_equilibrium, calibration_analysis, closed_loop_jacobian,
+                                    pixel_noise_rms, stability)
+from vfcert.sim.camera import grid_features
+from vfcert.sim.loop import LoopConfig
+
+PO = grid_features()
+PD = np.array([0.0, 0.0, 1.0])
+VERTEX_4MM = np.random.default_rng(0).choice([-1.0, 1.0], size=PO.shape) * 0.004
+
+
+@pytest.mark.parametrize("kc,ke,pd", [(24, 2.4, [0, 0, 1]), (72, 24, [0, 0, 1]), (10, 30, [0.1, -0.2, 1.5])])
+def test_exact_calibration_gives_the_certificates_matrix(kc, ke, pd):
+    # at exact calibration the equilibrium is the reference and the Jacobian is similar to -K (47)
+    eq = biased_equilibrium(pd)
+    assert eq.translation_error_mm == 0 and eq.rotation_error_deg == 0
+    A, _, _ = closed_loop_jacobian(kc * np.eye(6), ke * np.eye(6), eq)
+    Km = K(kc * np.eye(6), ke * np.eye(6), pd)
+    lam = np.sort(np.linalg.eigvals(A).real)
+    assert np.allclose(lam, np.sort(-np.linalg.eigvalsh(Km)), rtol=1e-8, atol=1e-8)
+    assert np.abs(np.linalg.eigvals(A).imag).max() < 1e-6
+    for F, d in ((3 * np.linalg.eigvalsh(Km)[-1], 0), (2 * np.linalg.eigvalsh(Km)[-1], 1)):
+        assert stability(A, F, d)["spectral_radius"] == pytest.approx(spectral_radius(Km, F, d), abs=1e-8)
+
+
+@pytest.mark.parametrize("eps,z", [(0.02, 1.0), (-0.02, 1.0), (0.05, 1.5)])
+def test_a_focal_error_is_a_depth_error_of_eps_over_one_plus_eps(eps, z):
+    # fronto-parallel planar target: n_ss = eps / (1 + eps) z_d e_z exactly (not to first order), and e_r = -n_ss
+    eq = biased_equilibrium([0, 0, z], focal_error=eps)
+    assert eq.p - [0, 0, z] == pytest.approx([0, 0, -eps / (1 + eps) * z], abs=1e-12)
+    assert eq.translation_error_mm == pytest.approx(1e3 * abs(eps) / (1 + eps) * z, rel=1e-9)
+    assert eq.rotation_error_deg < 1e-9 and eq.residual < 1e-12
+
+
+def test_the_equilibrium_is_where_the_simulator_comes_to_rest():
+    d = np.random.default_rng(3).normal(scale=0.002, size=PO.shape)
+    eq = biased_equilibrium(PD, focal_error=0.02, layout_error=d)
+    cfg = LoopConfig(model_features=PO + d, model_focal_length=800 * 1.02)
+    run = vfcert.simulate(24, 2.4, PD, vfcert.StaticScenario(duration=20.0), cfg)
+    assert run.ok
+    assert run.series["e_r"][-1] == pytest.approx(np.concatenate([eq.p - PD, e_R(eq.R)]), abs=1e-7)
+
+
+def test_instability_of_the_equilibrium_is_what_the_simulator_shows():
+    # the same 4 mm layout error: unstable with 72/24 (the run never rests there), stable with 24/2.4
+    eq = biased_equilibrium(PD, layout_error=VERTEX_4MM)
+    star = np.concatenate([eq.p - PD, e_R(eq.R)])
+    cfg = LoopConfig(model_features=PO + VERTEX_4MM)
+    for (kc, ke), stable in (((72, 24), False), ((24, 2.4), True)):
+        A, _, _ = closed_loop_jacobian(kc * np.eye(6), ke * np.eye(6), eq, layout_error=VERTEX_4MM)
+        assert stability(A)["stable_continuous"] is stable
+        run = vfcert.simulate(kc, ke, PD, vfcert.StaticScenario(duration=20.0), cfg)
+        gap = np.abs(run.series["e_r"][-2000:] - star).max()
+        assert (gap < 1e-6) if stable else (gap > 1e-2)
+
+
+def test_pixel_noise_rms_matches_a_long_noisy_run():
+    pr = pixel_noise_rms(24 * np.eye(6), 2.4 * np.eye(6), PD, 0.5, 40.0, 0)
+    sc = vfcert.ConstantTwistScenario(np.zeros(6), duration=60.0, p0=PD)
+    cfg = LoopConfig(frame_rate=40.0, noise_px=0.5, seed=1, step=1 / 160)
+    init = {"p_bar": PD.copy(), "R_bar": np.eye(3), "p_wc": np.zeros(3), "R_wc": np.eye(3)}
+    run = vfcert.simulate(24, 2.4, PD, sc, cfg, init=init)
+    late = run.t > 5
+    e = np.concatenate([run.series["e_c"], run.series["e_e"]], axis=1)[late]
+    assert np.sqrt(np.mean(np.sum(e ** 2, 1))) == pytest.approx(pr["rms_e"], rel=0.1)  # 55 s of one draw
+    er = run.series["e_r"][late]
+    assert 1e3 * np.sqrt(np.mean(np.sum(er[:, :3] ** 2, 1))) == pytest.approx(pr["rms_translation_mm"], rel=0.1)
+    with pytest.raises(vfcert.NotCertifiableError, match="unstable"):
+        pixel_noise_rms(24 * np.eye(6), 2.4 * np.eye(6), PD, 0.5, 60.0, 1)  # below F_min(1) = 65.3 Hz
+
+
+def test_tolerance_box_and_both_sides_of_the_largest_tolerance():
+    Kc, Ke = 72 * np.eye(6), 24 * np.eye(6)
+    a = calibration_analysis(Kc, Ke, PD, 0.02, 0.002, frame_rate=300, delay=1, samples=8)
+    assert a.candidates == 3 * 12 and a.worst["stable_continuous"] and a.worst["stable_sampled"]
+    # the worst final error covers the focal error alone and is gain-independent
+    assert a.worst["translation_error_mm"] >= 1e3 * 0.02 / 1.02
+    b = calibration_analysis(24 * np.eye(6), 2.4 * np.eye(6), PD, 0.02, 0.002, samples=8)
+    assert b.worst["translation_error_mm"] == pytest.approx(a.worst["translation_error_mm"], rel=1e-12)
+    t = a.largest_tolerance["scale"]
+    assert 0 < t < 20
+    at = calibration_analysis(Kc, Ke, PD, 0.02 * t, 0.002 * t, frame_rate=300, delay=1, samples=8)
+    above = calibration_analysis(Kc, Ke, PD, 0.02 * t * 1.03, 0.002 * t * 1.03, frame_rate=300, delay=1, samples=8)
+    assert at.worst["stable_continuous"] and at.worst["stable_sampled"]
+    assert not (above.worst["stable_continuous"] and above.worst["stable_sampled"])
+    assert "sampled, not proven" in a.method
+
+
+@pytest.mark.parametrize("kwargs,msg", [({"focal_tolerance": 0.6}, "below 0.5"), ({"layout_tolerance": -1}, ">= 0"),
+                                        ({"samples": 1.5}, "whole number"), ({"noise_px": 0.5}, "frame rate")])
+def test_bad_input(kwargs, msg):
+    with pytest.raises(InvalidInputError, match=msg):
+        calibration_analysis(24 * np.eye(6), 2.4 * np.eye(6), PD, **kwargs)
+
+
+def test_calibration_command(tmp_path, capsys):
+    assert main(["calibration", "--kc", "24", "--ke", "2.4", "--samples", "4", "--frame-rate", "100", "--delay", "1",
+                 "--noise", "0.5", "--focal-error", "0.02", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["nominal"]["translation_error_mm"] == pytest.approx(1e3 * 0.02 / 1.02, rel=1e-9)
+    assert out["worst"]["stable_sampled"] is True and out["noise"]["rms_e_bound_52prime"] >= out["noise"]["rms_n"]
+    assert "gains" in out["gain_independence"] and out["largest_tolerance"]["scale"] > 1
+    bad = tmp_path / "layout.csv"
+    bad.write_text("0,0\n")
+    proc = subprocess.run([sys.executable, "-m", "vfcert", "calibration", "--kc", "24", "--ke", "2.4",
+                           "--layout-error", str(bad)], capture_output=True, text=True)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and "9 rows" in proc.stderr
