@@ -189,14 +189,18 @@ def fig_montecarlo(study):
             a.set_xscale("log")
         a.hist(g, bins=bins, color="tab:blue", alpha=0.8)
     a.set_xlabel("empirical gain √(∫|e|²/∫|V_wo|²)"), a.set_ylabel("runs"), a.grid(alpha=0.3)
-    title = f"{mc['summary']['runs']} runs of {mc['name']}"
+    s = mc["summary"]
+    title = f"{s['runs']} runs of {mc['name']}"
+    if s.get("two_channel_checked"):
+        title += f": (52') held in {s['two_channel_held']}/{s['two_channel_checked']}"
+    title += f", did not settle: {s.get('not_settled', 0)}"
     if mc.get("complete") is False:
         title = f"INCOMPLETE: {mc['summary']['runs']} of {mc.get('runs_planned')} runs of {mc['name']}"
     a.set_title(title, fontsize="small", color="tab:red" if mc.get("complete") is False else None)
     used = np.array([np.nan if x is None else x for x in mc["max_budget_used"]])
     tw = np.array(mc["twist_size"], dtype=float)
     held = used <= 1
-    b.semilogy(tw[held], used[held], "o", ms=3, color="tab:green", label="(52) held")
+    b.semilogy(tw[held], used[held], "o", ms=3, color="tab:green", label="(52) held (its share depends on the run length)")
     b.semilogy(tw[~held], used[~held], "x", ms=4, color="tab:red", label="(52) failed")
     b.axhline(1.0, color="k", lw=0.8, ls="--")
     b.set_xlabel("target twist size"), b.set_ylabel("largest share of the (52) budget used")

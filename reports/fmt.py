@@ -4,7 +4,7 @@ import math
 
 from vfcert.certify.kinds import KINDS
 
-__all__ = ["fmt", "summary_table", "summary_headers", "verdict", "camera_verdict_text", "continuous_kinds"]
+__all__ = ["calibration_table", "calibration_note", "fmt", "summary_table", "summary_headers", "verdict", "camera_verdict_text", "continuous_kinds"]
 
 
 def continuous_kinds():
@@ -103,3 +103,40 @@ def summary_table(study):
             fmt(p["summary"]["max_error_moving"]), fmt(p["summary"]["settling_time"], 3),
             fmin, camera_verdict_text(r)])
     return summary_headers(), out
+
+
+def calibration_table(study):
+    """Headers and rows of the calibration table (2 % focal, 2 mm layout by default), for both renderers."""
+    cam = study.params.get("camera") or {}
+    where = f"{fmt(cam.get('frame_rate'))} Hz, d = {cam.get('delay')}" if cam else "camera"
+    headers = ["gain set", "worst final error [mm]", "worst final error [deg]", "stable (continuous)",
+               f"stable on the camera ({where})", "largest stable box"]
+    out = []
+    for r in study.rows:
+        c = r.get("calibration")
+        if not c or "worst" not in c:
+            out.append([r["name"]] + ["n/a"] * 4 + [(c or {}).get("reason", "n/a")])
+            continue
+        w, lt = c["worst"], c["largest_tolerance"]
+        out.append([r["name"], fmt(w["translation_error_mm"], 4), fmt(w["rotation_error_deg"], 4),
+                    f"{'yes' if w['stable_continuous'] else 'NO'} (max Re λ = {fmt(w['max_real_eigenvalue'], 3)})",
+                    "n/a" if "spectral_radius" not in w else
+                    f"{'yes' if w['stable_sampled'] else 'NO'} (ρ = {fmt(w['spectral_radius'], 4)})",
+                    "none: unstable at exact calibration" if lt["scale"] is None else
+                    f"×{fmt(lt['scale'], 3)} (±{fmt(100 * lt['focal_tolerance'], 3)} %, "
+                    f"±{fmt(1e3 * lt['layout_tolerance_m'], 3)} mm)"])
+    return headers, out
+
+
+def calibration_note(study):
+    """What the calibration table is, in one paragraph."""
+    c = next((r["calibration"] for r in study.rows if r.get("calibration") and "worst" in r["calibration"]), None)
+    if c is None:
+        return ""
+    return (f"Calibration errors: the observer's focal length within ±{fmt(100 * c['focal_tolerance'])} % and every "
+            f"coordinate of its feature layout within ±{fmt(1e3 * c['layout_tolerance_m'])} mm. For each candidate "
+            "error the equilibrium where the loop comes to rest on a static target is solved exactly; its pose error "
+            "does not depend on the gains (the same column for every gain set), its stability does (eigenvalues of "
+            "the closed loop's Jacobian there, and the frame map on the study's camera). The box is " + c["method"]
+            + ". Largest stable box: the largest multiple of the box at which every candidate is stable, in continuous "
+            "time and on the camera.")

@@ -8,7 +8,7 @@ import numpy as np
 
 from vfcert.io import atomic_write
 from .figures import all_figures
-from .fmt import fmt, summary_table, verdict
+from .fmt import calibration_note, calibration_table, fmt, summary_table, verdict
 
 __all__ = ["render_html", "render_pdf", "render_terminal"]
 
@@ -34,7 +34,8 @@ def _context(study, figures):
     return {
         "p_d": study.params["p_d"], "eps": fmt(study.params["eps"]), "duration": fmt(study.params["duration"]),
         "camera": _camera_text(study.params.get("camera")),
-        "headers": headers, "rows": rows, "verdicts": [(r["name"], verdict(r)) for r in study.rows],
+        "headers": headers, "rows": rows, "calibration": calibration_table(study),
+        "calibration_note": calibration_note(study), "verdicts": [(r["name"], verdict(r)) for r in study.rows],
         "gainsets": [(r["name"], r["origin"],
                       ", ".join(fmt(v) for v in np.diag(r["certificate"]["K_c"])),
                       ", ".join(fmt(v) for v in np.diag(r["certificate"]["K_e"]))) for r in study.rows],
@@ -106,6 +107,28 @@ def _summary_page(ctx):
     return fig
 
 
+def _calibration_page(ctx):
+    """The calibration table on its own page, with what it means."""
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(11.69, 8.27))
+    fig.text(0.03, 0.95, "Calibration errors", fontsize=13, weight="bold")
+    headers, rows = ctx["calibration"]
+    ax = fig.add_axes([0.02, 0.45, 0.96, 0.45])
+    ax.axis("off")
+    tab = ax.table(cellText=[[textwrap.fill(c, 28) for c in r] for r in rows],
+                   colLabels=[_wrap_header(h, 22) for h in headers], loc="upper center", cellLoc="right")
+    tab.auto_set_font_size(False)
+    tab.set_fontsize(8)
+    tab.scale(1, 2.6)
+    for (r, c), cell in tab.get_celld().items():
+        if r == 0:
+            cell.set_facecolor("#f2f4f7")
+        if c == 0:
+            cell.get_text().set_horizontalalignment("left")
+    fig.text(0.03, 0.08, "\n".join(textwrap.wrap(ctx["calibration_note"], 190)), fontsize=8, va="bottom")
+    return fig
+
+
 def _verdict_page(ctx):
     """Page 2: one verdict per gain set, and the gain sets themselves."""
     from matplotlib.figure import Figure
@@ -143,6 +166,8 @@ def render_pdf(study, path):
     with matplotlib.rc_context({"pdf.fonttype": 42}), PdfPages(buf, metadata=metadata) as pdf:
         pdf.savefig(_summary_page(ctx))
         pdf.savefig(_verdict_page(ctx))
+        if ctx["calibration"][1]:
+            pdf.savefig(_calibration_page(ctx))
         # A4 landscape pages; the figures are drawn at that size with larger text
         for i, (key, cap, f) in enumerate(all_figures(study, font_size=13), 1):
             f.set_size_inches(11.69, 8.27)
@@ -165,4 +190,5 @@ def render_terminal(study):
     """The summary table as plain text."""
     from vfcert.cliutil import format_table
     headers, rows = summary_table(study)
-    return format_table(rows, headers)
+    cal_headers, cal_rows = calibration_table(study)
+    return format_table(rows, headers) + "\n\n" + format_table(cal_rows, cal_headers)

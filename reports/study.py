@@ -123,6 +123,17 @@ def _noise_record(cert):
         return None
 
 
+def _calibration_record(cert, camera):
+    """The calibration table's row: the default box (2 % focal, 2 mm layout) on the study's camera."""
+    from vfcert.errors import VfcertError
+    from vfcert.sim.calibration import calibration_analysis
+    try:
+        return calibration_analysis(cert.K_c, cert.K_e, cert.p_d, frame_rate=camera.frame_rate, delay=camera.delay,
+                                    samples=16, R_d=cert.R_d).to_dict()
+    except VfcertError as exc:
+        return {"reason": str(exc)}
+
+
 def _region_record(cert):
     """Theorem 2 over the default box around p_d: x, y within 0.2 m, z from 0.8 to 1.25 times z_d."""
     from vfcert.certify.region import box_region, certify_region
@@ -135,7 +146,7 @@ def _region_record(cert):
         return {"region": {"box": box}, "gamma_theorem2_region": None, "reason": str(exc)}
 
 
-def _row(name, cert, origin, paper_run, worst_run, eps, camera_record):
+def _row(name, cert, origin, paper_run, worst_run, eps, camera_record, camera):
     kinds = storage_kinds(cert)
     l2 = {k: check_l2(paper_run, cert, k).to_dict() for k in kinds}
     lw = {k: check_l2(worst_run, cert, k).to_dict() for k in kinds}
@@ -153,6 +164,7 @@ def _row(name, cert, origin, paper_run, worst_run, eps, camera_record):
     return {
         "name": name, "origin": origin, "certificate": cert.to_dict(),
         "noise": _noise_record(cert), "region": _region_record(cert),
+        "calibration": _calibration_record(cert, camera),
         "paper": {"summary": paper_run.summary, "status": paper_run.status, "l2": l2},
         "worst": {"summary": worst_run.summary, "status": worst_run.status, "l2": lw, "eps": eps,
                   "ratio_final": float(ratio[-1])},
@@ -193,7 +205,7 @@ def run_study(gain_files: Sequence[str] = (), p_d: ArrayLike = (0.0, 0.0, 1.0), 
     """
     config = config or LoopConfig(step=4e-3)
     p_d = np.asarray(p_d, dtype=float)  # type: ignore[assignment]  # ArrayLike in, an array from here
-    steps = ["certify", "design", "paper scenario", "worst case", "camera", "sweep"]
+    steps = ["certify", "design", "paper scenario", "worst case", "camera", "sweep", "calibration, region, frontier"]
 
     def say(i):
         if progress:
@@ -239,7 +251,8 @@ def run_study(gain_files: Sequence[str] = (), p_d: ArrayLike = (0.0, 0.0, 1.0), 
     xs = np.linspace(-0.6, 0.6, sweep_grid[0])
     zs = np.linspace(0.4, 2.0, sweep_grid[1])
     sw = sweep(xs, [0.0], zs, "scalar", Limits(kc_max=24.0, ke_max=2.4))
-    rows = [_row(n, c, o, pr, wr, eps, cr) for (n, c, o), pr, wr, cr in zip(sets, paper_runs, worst_runs, cams)]
+    say(6)
+    rows = [_row(n, c, o, pr, wr, eps, cr, camera) for (n, c, o), pr, wr, cr in zip(sets, paper_runs, worst_runs, cams)]
     params = {"p_d": p_d.tolist(), "R_d": np.eye(3).tolist(), "limits": limits.to_dict(),
               "config": config.params(), "eps": eps, "duration": duration,
               "camera": {"frame_rate": camera.frame_rate, "delay": camera.delay},

@@ -56,12 +56,30 @@ def test_pdf_pages_and_text(built):
     from pypdf import PdfReader
     study, out, _, pdf_path = built
     reader = PdfReader(pdf_path)
-    assert len(reader.pages) == 2 + N_FIGURES + 1  # summary, verdicts, figures, provenance
+    assert len(reader.pages) == 3 + N_FIGURES + 1  # summary, verdicts, calibration, figures, provenance
     text = reader.pages[0].extract_text()
     for row in summary_table(study)[1]:
         for cell in row[1:6]:
             assert cell in text, cell
     assert "Provenance" in reader.pages[-1].extract_text()
+
+
+def test_calibration_table_comes_from_the_analysis(built):
+    from vfcert.reports.fmt import calibration_table
+    from vfcert.sim.calibration import calibration_analysis
+    study, out, html_path, pdf_path = built
+    headers, rows = calibration_table(study)
+    assert len(rows) == len(study.rows) and "stable on the camera (30 Hz, d = 1)" in headers
+    paper = study.rows[0]
+    a = calibration_analysis(paper["certificate"]["K_c"], paper["certificate"]["K_e"], PAPER_PD, frame_rate=30,
+                             delay=1, samples=16)
+    assert paper["calibration"]["worst"] == a.to_dict()["worst"]
+    # the final pose error does not depend on the gains; the paper sets are not stable on a 30 Hz camera
+    assert len({r[1] for r in rows}) == 1 and rows[0][4].startswith("NO") and rows[0][3].startswith("yes")
+    html = open(html_path, encoding="utf-8").read()
+    assert 'id="calibration-table"' in html and all(f"<td>{escape(c)}</td>" in html for c in rows[-1])
+    from pypdf import PdfReader
+    assert "Calibration errors" in PdfReader(pdf_path).pages[2].extract_text()
 
 
 def test_load_rerenders_the_same_table(built, tmp_path):
