@@ -156,7 +156,7 @@ class Certificate:
     def best_gamma(self) -> float:
         """The smallest verified certificate gamma of the continuous-time loop."""
         return min(b.gamma for n, b in self.bounds.items()
-                   if b.available and not KINDS[n].floor and not KINDS[n].needs_camera)
+                   if b.available and not KINDS[n].floor and not KINDS[n].needs_camera and KINDS[n].channel == "w")
 
     def storage_kinds(self) -> list[str]:
         """Names of the kinds whose storage certified a gamma here (for the L2 check of a run)."""
@@ -172,10 +172,10 @@ class Certificate:
                 continue
             if b.margin is not None and not b.margin >= 0:
                 return False
-            if any(f > b.gamma * (1 + 1e-9) for f in floors):
+            if kind.channel == "w" and any(f > b.gamma * (1 + 1e-9) for f in floors):
                 return False
-        certificates = [n for n, b in self.bounds.items()
-                        if b.available and not KINDS[n].floor and not KINDS[n].needs_camera]
+        certificates = [n for n, b in self.bounds.items() if b.available and not KINDS[n].floor
+                        and not KINDS[n].needs_camera and KINDS[n].channel == "w"]
         t, t2 = self.gamma("tight"), self.gamma("theorem2")
         return bool(certificates and (t is None or t2 is None or t <= t2 * (1 + 1e-9)))
 
@@ -366,7 +366,8 @@ def certify_gains(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, R_d: ArrayLike
     cert = Certificate(p_d=ctx.p_d, R_d=ctx.R_d, K_c=ctx.K_c, K_e=ctx.K_e,
                        K_e_certified=ctx.K_e_certified, invariance=ctx.invariance, bounds=bounds,
                        camera=camera)
-    certificates = {n: b for n, b in bounds.items() if not KINDS[n].floor and not KINDS[n].needs_camera}
+    certificates = {n: b for n, b in bounds.items()
+                    if not KINDS[n].floor and not KINDS[n].needs_camera and KINDS[n].channel == "w"}
     if not any(b.available for b in certificates.values()):
         raise NotCertifiableError("no certificate holds: " + "; ".join(
             f"{n}: {b.status.removeprefix('unavailable: ')}" for n, b in certificates.items()))

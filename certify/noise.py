@@ -205,10 +205,9 @@ def frontier(K_c, K_e, p_d, factors=FRONTIER_FACTORS, tight=True) -> list[NoiseG
     The smallest gamma_w is the linear floor's (``gamma_linear``): below it no storage certifies.
     """
     from vfcert.validate import as_gain, as_pose_position
-    from .kinds.linear import gamma_linear
     Kc, Ke, p = as_gain(K_c, "K_c"), as_gain(K_e, "K_e"), as_pose_position(p_d)
     Km = K(Kc, Ke, p)
-    g0 = gamma_linear(Km)
+    g0 = float(np.linalg.svd(np.linalg.solve(Km, E0()), compute_uv=False)[0])  # gamma_linear (its kind's closed form)
     problem = _TightNoiseProblem(Km, Ke) if tight else None  # compiled once for the whole curve
     return [noise_gains(Kc, Ke, p, g0 * f, tight, problem) for f in factors]
 

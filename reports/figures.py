@@ -91,7 +91,7 @@ def fig_sigma(study):
         sig = np.array(s["sigma"])
         ax.loglog(s["omega"], sig[:, 0], color=col, lw=1.4, label=f"σ_max, {r['name']}")
         ax.loglog(s["omega"], sig[:, 1:], color=col, lw=0.5, alpha=0.5)
-        for k in continuous_kinds():
+        for k in (k for k in continuous_kinds() if KINDS[k].channel == "w"):  # gains from w, as sigma is
             if c.get(f"gamma_{k}") is not None:
                 ax.axhline(c[f"gamma_{k}"], color=col, ls=KINDS[k].line_style, lw=0.8)
     ax.set_xlabel("ω [rad/s]"), ax.set_ylabel("σ(G(jω))")

@@ -36,9 +36,15 @@ def test_kind(kind_name, case, certificates):
     cert = certificates[case]
     bound = cert.bounds[kind_name]
     ctx = context_of(*CASES[case], camera=CAMERA)
+    if kind.channel == "n" and cert.invariance != "exact":  # the measurement channel needs an exact K_e
+        assert not bound.available and "diag(K_ep, k I3)" in bound.status
+        return
     assert bound.available, bound.status
-    # the linear floor lies below every kind (and is the floor itself)
-    assert cert.gamma_linear <= bound.gamma * (1 + 1e-12)
+    # the linear floor lies below every kind of its channel (and is the floor itself)
+    if kind.channel == "w":
+        assert cert.gamma_linear <= bound.gamma * (1 + 1e-12)
+    else:
+        assert bound.data["gamma_n_linear"] <= bound.gamma * (1 + 1e-12) and bound.gamma >= 1
     # the kind's own test holds at its gamma and fails just below it
     assert kind.holds(ctx, bound.gamma, bound.data)
     assert not kind.holds(ctx, bound.gamma * (1 - kind.resolution), bound.data)
@@ -57,6 +63,7 @@ def test_registry_shape():
     for name, kind in KINDS.items():
         assert kind.name == name and kind.label and kind.resolution > 0
     assert list(KINDS)[:2] == ["theorem2", "tight"]  # tight uses theorem2's bound
+    assert {k.channel for k in KINDS.values()} == {"w", "n"}
 
 
 def test_tight_unavailable_leaves_the_others(monkeypatch):

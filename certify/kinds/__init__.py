@@ -9,11 +9,12 @@ Order matters: a kind may use the bounds of the kinds before it.
 
 from .base import Bound, CertificateKind, Context
 from .linear import Linear
+from .noise import NoiseChannel
 from .sampled import Sampled
 from .theorem2 import Theorem2
 from .tight import Tight
 
 __all__ = ["KINDS", "Bound", "CertificateKind", "Context"]
 
-KINDS = {k.name: k for k in (Theorem2(), Tight(), Linear(), Sampled())}
+KINDS = {k.name: k for k in (Theorem2(), Tight(), Linear(), Sampled(), NoiseChannel())}
 """The registry: kind name -> :class:`vfcert.certify.kinds.base.CertificateKind`, in computing order."""

@@ -97,6 +97,10 @@ class CertificateKind:
         Relative resolution of its gamma: the test fails at ``gamma (1 - resolution)``.
     line_style : str
         Matplotlib line style of its level in figures.
+    channel : str
+        The input the gain is from: ``"w"`` (the target's motion, eq. (52)) or ``"n"``
+        (the measurement error, (52')). Only ``"w"`` kinds are compared with each other,
+        with the linear floor and with a run's empirical gain.
     """
 
     name = "kind"
@@ -107,6 +111,7 @@ class CertificateKind:
     storage = False
     resolution = 1e-6
     line_style: str | tuple = "--"
+    channel = "w"
 
     def compute(self, ctx, bounds):
         """The kind's bound in ``ctx``; ``bounds`` holds the kinds computed before it."""
