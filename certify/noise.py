@@ -36,7 +36,7 @@ from .checks import classify_invariance, lambda_min, round_up_verified, sym
 from .model import E0, K, storage_weights
 
 __all__ = ["E_n", "two_channel_lmi", "noise_gain_for_alpha", "noise_floor", "NoiseGains", "noise_gains",
-           "frontier", "FRONTIER_FACTORS", "verify_noise_record"]
+           "frontier", "FRONTIER_FACTORS", "verify_noise_record", "verified_noise_gain"]
 
 FRONTIER_FACTORS = (1.01, 1.03, 1.1, 1.3, 1.7, 2.5, 4.0, 10.0, 30.0, 1000.0)
 """The frontier's gamma_w, as multiples of the smallest gamma_w of the storage (ten points)."""
@@ -197,6 +197,28 @@ def noise_gains(K_c, K_e, p_d, gamma_w, tight=True, _problem=None) -> NoiseGains
     return NoiseGains(gw, None if t2 is None else t2[0], None if ti is None else ti[0],
                       (lambda f: None if not math.isfinite(f) else f)(noise_floor(Km, Ke, gw)), margins,
                       tuple(float(x) for x in best_alpha) if ti is not None else None)
+
+
+def verified_noise_gain(K_c, K_e, p_d, alpha, gamma_w) -> float | None:
+    """The smallest gamma_n at ``gamma_w`` with the storage weights ``alpha``, rounded up until the LMI holds.
+
+    None when these weights certify no finite gamma_n at gamma_w.
+
+    Raises
+    ------
+    NotCertifiableError
+        For a K_e with an anisotropic rotation block (no measurement channel).
+    """
+    Ke = np.asarray(K_e, dtype=float)
+    _check_exact(Ke)
+    Km = K(np.asarray(K_c, dtype=float), Ke, np.asarray(p_d, dtype=float))
+    g = noise_gain_for_alpha(Km, Ke, np.asarray(alpha, dtype=float), float(gamma_w))
+    if not math.isfinite(g):
+        return None
+    try:
+        return round_up_verified(g, lambda x: two_channel_lmi(Km, Ke, alpha, float(gamma_w), x))[0]
+    except SolverError:
+        return None
 
 
 def frontier(K_c, K_e, p_d, factors=FRONTIER_FACTORS, tight=True) -> list[NoiseGains]:

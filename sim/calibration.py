@@ -138,6 +138,12 @@ def biased_equilibrium(p_d, R_d=None, features=None, focal_error=0.0, layout_err
     if not res < max(tol, 1e-10):
         raise NotCertifiableError(f"no equilibrium near p_d for this calibration error (residual {res:.3g} after "
                                   f"{it} Newton steps); the error is too large for the loop to rest near p_d")
+    z_true = feature_points_camera(p[None], R[None], po)[0, :, 2]
+    z_model = feature_points_camera(p_d[None], R_d[None], pm)[0, :, 2]
+    if z_true.min() <= 0 or z_model.min() <= 0:
+        which = "a real feature point" if z_true.min() <= 0 else "a model feature point"
+        raise InvalidInputError(f"this calibration error puts {which} behind the camera at the equilibrium; "
+                                "give smaller errors or a reference pose farther from the target")
     return Equilibrium(p, R, p_d, R_d, float(1e3 * np.linalg.norm(p - p_d)),
                        float(np.degrees(np.linalg.norm(log(R @ R_d.T)))), res, it)
 

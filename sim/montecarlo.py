@@ -93,11 +93,12 @@ def _run(spec, i, cert):
            "focal_error": lam_model / 800.0 - 1.0}
     row["settled"] = s.get("settled")
     row["outcome"] = "stopped" if not run.ok else "did not settle" if s.get("settled") is False else "ok"
+    row.update(_predicted_final_pose(p_d, features, lam_model / 800.0 - 1.0, model - features, run))
     for kind in storage_kinds(cert):
         l2 = check_l2(run, cert, kind)
         row[f"l2_held_{kind}"] = l2.holds
         row[f"max_budget_used_{kind}"] = l2.max_budget_used
-        if kind in ("theorem2", "tight") and run.ok:  # (52'): the measurement error as an input
+        if run.ok:  # (52'): the measurement error as an input
             try:
                 two = check_l2_two_channel(run, cert, _gamma_w(cert, kind), kind)
             except VfcertError:  # no measurement channel for these gains (an anisotropic K_e)
@@ -105,6 +106,23 @@ def _run(spec, i, cert):
             row[f"two_channel_held_{kind}"] = two.holds
             row[f"two_channel_budget_used_{kind}"] = two.max_budget_used
     return row
+
+
+def _predicted_final_pose(p_d, features, focal_error, layout_error, run):
+    """The run's final pose error as the biased equilibrium predicts it, and how far the run ended from it."""
+    from vfcert.lie import e_R
+    from .calibration import biased_equilibrium
+    try:
+        eq = biased_equilibrium(p_d, None, features, focal_error, layout_error)
+    except VfcertError:
+        return {"predicted_final_translation_mm": None, "predicted_final_rotation_deg": None,
+                "final_pose_prediction_error": None}
+    star = np.concatenate([eq.p - p_d, e_R(eq.R)])
+    final = run.series["e_r"][-1]
+    scale = max(float(np.linalg.norm(star)), 1e-9)
+    return {"predicted_final_translation_mm": eq.translation_error_mm,
+            "predicted_final_rotation_deg": eq.rotation_error_deg,
+            "final_pose_prediction_error": float(np.linalg.norm(final - star)) / scale if run.ok else None}
 
 
 def _gamma_w(cert, kind):
@@ -179,11 +197,18 @@ def summarise_montecarlo(ds):
     if failed:
         import logging
         logging.getLogger("vfcert").error("(52') FAILED in runs %s: that is a defect of vfcert, please report it", failed)
-    for kind in ("theorem2", "tight"):
+    from vfcert.certify.kinds import KINDS
+    for kind in (n for n, k in KINDS.items() if k.storage):
         used = [r.get(f"two_channel_budget_used_{kind}") for r in rows]
         if any(u is not None for u in used):
             out[f"two_channel_budget_used_{kind}"] = _quantiles(used)
-    from vfcert.certify.kinds import KINDS
+    dev = [r.get("final_pose_prediction_error") for r in rows if r.get("outcome") == "ok"]
+    dev = [d for d in dev if d is not None]
+    if dev:
+        out["final_pose_prediction"] = {
+            "runs": len(dev), "max_relative_error": max(dev),
+            "label": "settled runs: |e_r(T) - e_r*| / |e_r*| with e_r* the biased equilibrium of the run's calibration "
+                     "error (vfcert calibration), solved exactly"}
     for kind in (n for n, k in KINDS.items() if k.storage):
         key = f"l2_held_{kind}"
         held = [r[key] for r in rows if r.get(key) is not None]

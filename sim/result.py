@@ -305,20 +305,31 @@ def measurement_error(result):
 def check_l2_two_channel(result, certificate, gamma_w, kind="theorem2"):
     """(52') along a run: the two-channel bound with the storage of ``kind`` at ``gamma_w``.
 
-    gamma_n is the certified one at gamma_w (:meth:`vfcert.certify.certificate.Certificate.noise_gain`)
-    for Theorem 2's storage (``kind="theorem2"``) or the weighted one (``"tight"``, its own alpha).
+    The storage is the kind's own (its weights alpha, from the registry); gamma_n is the smallest
+    at gamma_w for those weights (closed form), verified by the eigenvalues of the 24x24 LMI.
     (52') is a theorem: a run that fails it is a defect, not a finding.
+
+    Parameters
+    ----------
+    result : SimResult
+    certificate : Certificate
+        Of the run's gains.
+    gamma_w : float
+        The gain granted to the target's motion, above the kind's gamma.
+    kind : str
+        A storage kind of :data:`vfcert.certify.kinds.KINDS`.
 
     References
     ----------
     Eq. (52) and ``docs/theory.rst``, *The measurement channel*.
     """
-    g = certificate.noise_gain(gamma_w, tight=(kind == "tight"))
-    gamma_n = g.theorem2 if kind == "theorem2" else g.tight
+    from vfcert.certify.kinds import KINDS
+    from vfcert.certify.noise import verified_noise_gain
+    alpha = np.asarray(KINDS[kind].storage_weights(certificate.bounds[kind]), dtype=float)
+    gamma_n = verified_noise_gain(certificate.K_c, certificate.K_e, certificate.p_d, alpha, gamma_w)
     if gamma_n is None:
         raise InvalidInputError(f"the {kind} storage certifies no finite gamma_n at gamma_w = {gamma_w:g}; "
                                 "raise gamma_w")
-    alpha = np.ones(4) if kind == "theorem2" else np.asarray(g.alpha)
     n = measurement_error(result)
     n2 = np.sum(n * n, axis=1)
     t = result.t

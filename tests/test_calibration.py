@@ -119,3 +119,17 @@ def test_calibration_command(tmp_path, capsys):
     proc = subprocess.run([sys.executable, "-m", "vfcert", "calibration", "--kc", "24", "--ke", "2.4",
                            "--layout-error", str(bad)], capture_output=True, text=True)
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and "9 rows" in proc.stderr
+
+
+@pytest.mark.slow
+def test_montecarlo_final_pose_is_the_predicted_equilibrium(tmp_path):
+    # 2 % focal and 2 mm layout draws: every settled run ends within 1 % of its biased equilibrium
+    pytest.importorskip("pyarrow")
+    from vfcert.sim.montecarlo import montecarlo_spec, run_montecarlo, summarise_montecarlo
+    d = vfcert.design(PD, "scalar", vfcert.Limits(kc_max=24, ke_max=2.4))
+    content = json.loads(open(d.save(tmp_path / "g.json")).read())
+    ds, _ = run_montecarlo(str(tmp_path / "mc"), montecarlo_spec(content, 4, duration=16.0), 4, workers=1,
+                           progress=False)
+    s = summarise_montecarlo(ds)
+    assert s["final_pose_prediction"]["runs"] == 4 and s["final_pose_prediction"]["max_relative_error"] < 0.01
+    assert s["two_channel_held"] == 4 and s["two_channel_failed_runs"] == []
