@@ -53,6 +53,19 @@ def _scenario(scenario, K_c, K_e, p_d, duration=None):
     return make_scenario(scenario, Ks, duration)
 
 
+def _noise_rms(K_c, K_e, p_d, config):
+    """The steady-state RMS of e that the pixel noise alone causes (the settling band's width), or None."""
+    if not config.noise_px or config.frame_rate is None:
+        return None
+    from vfcert.errors import VfcertError
+    from .calibration import FOCAL_LENGTH, pixel_noise_rms
+    try:  # the noise in pixels at the camera's focal length, as the calibration module's 800 px sees it
+        return pixel_noise_rms(K_c, K_e, p_d, config.noise_px * FOCAL_LENGTH / config.focal_length,
+                               config.frame_rate, config.delay)["rms_e"]
+    except VfcertError:  # the linearised loop is unstable at this rate: no steady state, no band
+        return None
+
+
 def simulate_batch(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike = (0.0, 0.0, 1.0), scenario: Any = "paper",
                    config: LoopConfig | None = None, R_d: ArrayLike | None = None, init: dict | None = None,
                    progress: bool = False) -> list[SimResult]:
@@ -112,7 +125,8 @@ def simulate_batch(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike = (0.0, 0.0, 1
         n = stop[i][0] + 1 if stop[i] else len(t)
         series = {k: v[i, :n] for k, v in rec.items()}
         series["integrals"] = integrals[i, :n]
-        summary = summarise(t[:n], series, integrals[i, :n], scenario.moving_until)
+        summary = summarise(t[:n], series, integrals[i, :n], scenario.moving_until,
+                            _noise_rms(K_c[i], K_e[i], np.broadcast_to(p_d, (K_c.shape[0], 3))[i], config))
         summary["stopped"] = stop[i][1] if stop[i] else None
         out.append(SimResult(t=t[:n].copy(), series=series, summary=summary,
                              status=stop[i][1] if stop[i] else "ok",

@@ -26,7 +26,7 @@ import numpy as np
 from vfcert.dataset import fill
 from vfcert.errors import InvalidInputError, VfcertError
 
-__all__ = ["montecarlo_spec", "montecarlo_chunk", "run_montecarlo", "summarise_montecarlo", "wilson"]
+__all__ = ["montecarlo_spec", "run_inputs", "montecarlo_chunk", "run_montecarlo", "summarise_montecarlo", "wilson"]
 
 DEFAULTS = {"duration": 4.0, "frame_rate": None, "delay": 0, "jitter": None, "noise_px": 0.0,
             "init_position": 0.02, "init_rotation": 0.05, "init_camera": 0.02, "focal_error": 0.02,
@@ -58,12 +58,19 @@ def _unit(rng, n):
     return v / np.linalg.norm(v)
 
 
-def _run(spec, i, cert):
+def run_inputs(spec, i):
+    """The draws of run ``i``: ``(p_d, scenario, config, init, twist)``, as :func:`montecarlo_chunk` runs them.
+
+    Parameters
+    ----------
+    spec : dict
+        As :func:`montecarlo_spec` gives.
+    i : int
+        The run's index (its draws derive from the spec's seed and i alone).
+    """
     from vfcert.lie import exp, se3_exp
-    from .api import simulate
     from .camera import grid_features
     from .loop import LoopConfig
-    from .result import check_l2, check_l2_two_channel, storage_kinds
     from .scenarios import TrajectoryScenario
     rng = np.random.default_rng([spec["seed"], i])
     p_d = np.array(spec["p_d"])
@@ -85,6 +92,14 @@ def _run(spec, i, cert):
                      step=spec["step"], frame_rate=spec["frame_rate"], delay=spec["delay"] if spec["frame_rate"] else 0,
                      jitter=jitter if spec["frame_rate"] else None,
                      noise_px=spec["noise_px"] if spec["frame_rate"] else 0.0, seed=int(rng.integers(2 ** 31)))
+    return p_d, sc, cfg, init, twist
+
+
+def _run(spec, i, cert):
+    from .api import simulate
+    from .result import check_l2, check_l2_two_channel, storage_kinds
+    p_d, sc, cfg, init, twist = run_inputs(spec, i)
+    features, model, lam_model = cfg.features, cfg.model_features, cfg.model_focal_length
     run = simulate(cert.K_c, cert.K_e, p_d, sc, cfg, init=init)
     s = run.summary
     row = {"row": i, "run": i, "status": run.status, "stop_reason": None if run.ok else re.sub(r" at t = .*", "", run.status),

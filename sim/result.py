@@ -213,19 +213,26 @@ class SimResult:
                               **meta}, os.fspath(path))
 
 
-def _settling_time(t, e, t_stop, rel=0.02, floor=1e-3):
+def _settling_time(t, e, t_stop, rel=0.02, floor=1e-3, noise_rms=None):
     """Time after ``t_stop`` from which ``|e - e(T)|`` stays below ``floor + rel |e(t_stop) - e(T)|``.
 
     Measured from the final value, not from zero: with a calibration error e settles at a bias.
-    ``inf`` when the run does not settle (the last fifth after ``t_stop`` leaves the band: an
-    oscillation or a drift); None when the target never stops.
+    With pixel noise (``noise_rms``: the steady-state RMS of e it causes in the linearised
+    loop) the final value is the mean of the last fifth and the band is widened by
+    ``8 noise_rms``. ``inf`` when the run does not settle (the last fifth after ``t_stop``
+    leaves the band: an oscillation or a drift); None when the target never stops.
     """
     if t_stop is None or t[-1] <= t_stop:
         return None
     i0 = int(np.searchsorted(t, t_stop))
-    dist = np.linalg.norm(e - e[-1], axis=1)
-    thr = floor + rel * dist[i0]
     tail = i0 + int(0.8 * (len(t) - i0))
+    if noise_rms:
+        final = e[tail:].mean(axis=0)
+        floor = floor + 8.0 * noise_rms
+    else:
+        final = e[-1]
+    dist = np.linalg.norm(e - final, axis=1)
+    thr = floor + rel * dist[i0]
     if np.any(dist[tail:-1] > thr) or _oscillates(e[i0:], floor):
         return math.inf
     above = np.flatnonzero(dist[i0:] > thr)
@@ -248,14 +255,27 @@ def _finite_or_none(x):
     return None if x is None or not math.isfinite(x) else x
 
 
-def summarise(t, series, integrals, moving_until=None):
-    """Summary numbers of a run (all with the true e)."""
+def summarise(t, series, integrals, moving_until=None, noise_rms=None):
+    """Summary numbers of a run (all with the true e).
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+    series : dict
+        The run's records (``e_c``, ``e_e``, ``storage``, ...).
+    integrals : ndarray, shape (N, 2)
+        ``int |e|^2`` and ``int |w|^2``.
+    moving_until : float | None
+        When the target stops (settling is measured from there).
+    noise_rms : float | None
+        The RMS of e that pixel noise alone causes: the settling band is widened by it.
+    """
     e = np.concatenate([series["e_c"], series["e_e"]], axis=1)
     e_norm = np.linalg.norm(e, axis=1)
     int_e2, int_w2 = float(integrals[-1, 0]), float(integrals[-1, 1])
     V0 = float(series["storage"][0].sum())
     moving = t < moving_until if moving_until is not None else np.ones_like(t, dtype=bool)
-    settle = _settling_time(t, e, moving_until)
+    settle = _settling_time(t, e, moving_until, noise_rms=noise_rms)
     return {
         "int_e2": int_e2, "int_w2": int_w2, "V0": V0,
         "empirical_gain": math.sqrt(int_e2 / int_w2) if int_w2 > 0 else None,
@@ -263,6 +283,7 @@ def summarise(t, series, integrals, moving_until=None):
         # None when the target never stops or e has not settled by the end of the run
         "settling_time": _finite_or_none(settle),
         "settled": None if settle is None else bool(math.isfinite(settle)),
+        "settling_band_noise": noise_rms,
         "max_measurement_error": float(np.abs(series["e_e_meas"] - series["e_e"]).max()),
         "max_cond_J": float(series["cond"].max()), "duration": float(t[-1]),
         "max_orthogonality_error": float(series["orthogonality_error"].max()),

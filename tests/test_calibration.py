@@ -133,3 +133,14 @@ def test_montecarlo_final_pose_is_the_predicted_equilibrium(tmp_path):
     s = summarise_montecarlo(ds)
     assert s["final_pose_prediction"]["runs"] == 4 and s["final_pose_prediction"]["max_relative_error"] < 0.01
     assert s["two_channel_held"] == 4 and s["two_channel_failed_runs"] == []
+
+
+def test_a_noisy_run_settles_into_its_noise_band():
+    # per-frame pixel noise keeps e moving; the band is widened by the RMS the linearised loop predicts
+    cfg = LoopConfig(frame_rate=100.0, delay=1, noise_px=0.5, seed=2, step=2.5e-3)
+    run = vfcert.simulate(24, 2.4, PD, "paper", cfg)
+    assert run.ok and run.summary["settled"] is True
+    rms = pixel_noise_rms(24 * np.eye(6), 2.4 * np.eye(6), PD, 0.5, 100.0, 1)["rms_e"]
+    assert run.summary["settling_band_noise"] == pytest.approx(rms, rel=1e-12)
+    quiet = vfcert.simulate(24, 2.4, PD, "paper", LoopConfig(frame_rate=100.0, delay=1, step=2.5e-3))
+    assert quiet.summary["settling_band_noise"] is None and quiet.summary["settled"] is True
