@@ -265,7 +265,7 @@ def pixel_noise_rms(K_c, K_e, p_d, noise_px, frame_rate, delay=0, R_d=None, gamm
     Returns
     -------
     dict
-        ``rms_e`` (|e| with e = [e_c; e_e]), ``rms_translation_mm`` and ``rms_rotation_deg`` of the
+        ``rms_e`` (of ``|e|`` with ``e = [e_c; e_e]``), ``rms_translation_mm`` and ``rms_rotation_deg`` of the
         true pose error, ``rms_n``, and ``rms_e_bound_52prime`` when ``gamma_n`` is given.
     """
     eq = biased_equilibrium(p_d, R_d, features)
