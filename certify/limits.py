@@ -6,6 +6,8 @@ References
    the rate limit bounds.
 """
 
+from __future__ import annotations
+
 from dataclasses import asdict, dataclass, fields
 
 import numpy as np
@@ -60,13 +62,13 @@ class Limits:
             if a is not None and b is not None and a > b:
                 raise InvalidInputError(f"limits are contradictory: {lo} = {a:g} > {hi} = {b:g}")
 
-    def to_dict(self):
+    def to_dict(self) -> dict:
         d = asdict(self)
         d["budget_weights"] = list(self.budget_weights)
         return d
 
     @classmethod
-    def from_dict(cls, d):
+    def from_dict(cls, d: dict | None) -> Limits:
         """Limits from :meth:`to_dict`'s form; unknown or malformed fields are refused.
 
         Parameters
@@ -89,7 +91,7 @@ class Limits:
             d["budget_weights"] = tuple(d["budget_weights"])
         return cls(**d)
 
-    def without(self, name):
+    def without(self, name: str) -> Limits:
         """These limits with one of them dropped (for diagnosing infeasibility).
 
         Parameters
@@ -101,7 +103,7 @@ class Limits:
         d[name] = None
         return Limits(**d)
 
-    def active(self):
+    def active(self) -> list[str]:
         return [n for n in LIMIT_NAMES if getattr(self, n) is not None]
 
 

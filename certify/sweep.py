@@ -4,6 +4,8 @@ Each grid point is one solve of the cached DPP Theorem 2 design (only the
 parameter ``B(p_d)`` changes), verified in closed form before it is recorded.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 import csv
 import io
@@ -11,6 +13,7 @@ import itertools
 import json
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .design_theorem2 import solve_theorem2
 from .limits import Limits
@@ -114,7 +117,8 @@ class SweepResult:
         atomic_write(path, self.to_csv())
 
 
-def sweep(xs, ys, zs, structure="scalar", limits=None, progress=False, max_points=MAX_POINTS):
+def sweep(xs: ArrayLike, ys: ArrayLike, zs: ArrayLike, structure: str = "scalar", limits: Limits | None = None,
+          progress: bool = False, max_points: int = MAX_POINTS) -> SweepResult:
     """Design the best-gamma gains at every ``(x, y, z)`` of a grid (Theorem 2, DPP).
 
     Parameters
@@ -134,8 +138,9 @@ def sweep(xs, ys, zs, structure="scalar", limits=None, progress=False, max_point
         One row per pose (:func:`design_row`), as a sweep dataset holds them.
     """
     limits = Limits() if limits is None else limits
-    check_grid_size(len(xs) * len(ys) * len(zs), max_points)
-    points = [np.array(p, dtype=float) for p in itertools.product(xs, ys, zs)]
+    axes = [np.asarray(a, dtype=float).ravel() for a in (xs, ys, zs)]
+    check_grid_size(axes[0].size * axes[1].size * axes[2].size, max_points)
+    points = [np.array(p, dtype=float) for p in itertools.product(*axes)]
     for p in points:
         as_pose_position(p)
     bar = progress_bar(progress, total=len(points), desc="sweep", unit="pose", leave=False)

@@ -1,14 +1,21 @@
 """Renderers of a :class:`vfcert.reports.study.Study`: self-contained HTML (Jinja2) and PDF (matplotlib)."""
 
+from __future__ import annotations
+
 import io
+import os
 import re
 import textwrap
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from vfcert.io import atomic_write
 from .figures import all_figures
 from .fmt import calibration_note, calibration_table, fmt, summary_table, verdict
+
+if TYPE_CHECKING:
+    from .study import Study
 
 __all__ = ["render_html", "render_pdf", "render_terminal"]
 
@@ -49,7 +56,7 @@ def _context(study, figures):
     }
 
 
-def render_html(study, path):
+def render_html(study: Study, path: str | os.PathLike) -> str | os.PathLike:
     """One self-contained HTML file: inline SVG figures, no network access.
 
     Parameters
@@ -145,7 +152,7 @@ def _verdict_page(ctx):
     return fig
 
 
-def render_pdf(study, path):
+def render_pdf(study: Study, path: str | os.PathLike) -> str | os.PathLike:
     """Paginated PDF: summary page with the table and verdicts, one page per figure, provenance.
 
     Parameters

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 import json
 import math
+import os
 import sys
 
 from typing import Sequence
@@ -65,13 +66,13 @@ class Study:
     params: dict
     provenance: dict = field(default_factory=dict)
 
-    def to_dict(self):
+    def to_dict(self) -> dict:
         """The ``results.json`` content (strict JSON: a non-finite number becomes null)."""
         return json_safe({"schema": SCHEMA, "rows": self.rows, "sweep": self.sweep,
                           "params": self.params, "provenance": self.provenance})
 
     @classmethod
-    def from_dict(cls, d, source="<dict>"):
+    def from_dict(cls, d: dict, source: str = "<dict>") -> Study:
         """A Study from :meth:`to_dict`'s form, checked against ``study.schema.json``.
 
         Parameters
@@ -86,7 +87,7 @@ class Study:
         validate_schema(d, "study", source)
         return cls(rows=d["rows"], sweep=d["sweep"], params=d["params"], provenance=d["provenance"])
 
-    def save(self, path):
+    def save(self, path: str | os.PathLike) -> None:
         """Write ``results.json`` atomically.
 
         Parameters
@@ -96,7 +97,7 @@ class Study:
         atomic_write(path, json.dumps(self.to_dict(), allow_nan=False) + "\n")
 
     @classmethod
-    def load(cls, path):
+    def load(cls, path: str | os.PathLike) -> Study:
         """A study saved by :meth:`save`, checked against its schema.
 
         Parameters

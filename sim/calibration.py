@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.linalg import solve_discrete_lyapunov
 
 from vfcert.certify.hybrid import delay_constant, hybrid_matrices
@@ -82,8 +83,9 @@ class Equilibrium:
                 "iterations": self.iterations}
 
 
-def biased_equilibrium(p_d, R_d=None, features=None, focal_error=0.0, layout_error=None, tol=1e-13,
-                       max_iter=50) -> Equilibrium:
+def biased_equilibrium(p_d: ArrayLike, R_d: ArrayLike | None = None, features: ArrayLike | None = None,
+                       focal_error: float = 0.0, layout_error: ArrayLike | None = None, tol: float = 1e-13,
+                       max_iter: int = 50) -> Equilibrium:
     """The pose at which the loop with a miscalibrated camera rests on a static target (exact).
 
     Solves ``J(p_d, R_d)^+ (f(p, R) - f_model(p_d, R_d)) = 0`` for the true pose ``(p, R)``
@@ -408,10 +410,12 @@ def _stable(r, camera):
     return r is not None and r["stable_continuous"] and (camera is None or r["stable_sampled"])
 
 
-def calibration_analysis(K_c, K_e, p_d, focal_tolerance=DEFAULT_FOCAL_TOLERANCE,
-                         layout_tolerance=DEFAULT_LAYOUT_TOLERANCE, frame_rate=None, delay=0, samples=32, seed=0,
-                         R_d=None, focal_error=None, layout_error=None, noise_px=None, gamma_n=None,
-                         max_scale=20.0) -> CalibrationAnalysis:
+def calibration_analysis(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, focal_tolerance: float = DEFAULT_FOCAL_TOLERANCE,
+                         layout_tolerance: float = DEFAULT_LAYOUT_TOLERANCE, frame_rate: float | None = None,
+                         delay: int = 0, samples: int = 32, seed: int = 0, R_d: ArrayLike | None = None,
+                         focal_error: float | None = None, layout_error: ArrayLike | None = None,
+                         noise_px: float | None = None, gamma_n: float | None = None,
+                         max_scale: float = 20.0) -> CalibrationAnalysis:
     """Final pose error and local stability over a box of calibration errors, and the largest stable box.
 
     The candidates are the focal errors ``-eps, 0, eps`` crossed with layout vertices

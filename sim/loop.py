@@ -17,6 +17,8 @@ References
 .. [1] The paper, eqs. (5), (21), (32), (33)-(36), (41), (46); docs/theory.rst *The closed loop*.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass, field
 import math
 import os
@@ -140,7 +142,7 @@ class LoopConfig:
         if self.noise_px > 0 and self.frame_rate is None:
             raise InvalidInputError("pixel noise needs a frame rate (the image is sampled)")
 
-    def params(self):
+    def params(self) -> dict:
         return {"features": np.asarray(self.features).tolist(), "focal_length": self.focal_length,
                 "step": self.step, "frame_rate": self.frame_rate, "delay": int(self.delay),
                 "jitter": self.jitter,
@@ -152,16 +154,16 @@ class LoopConfig:
                 + (" (compiled)" if self.uses_kernel else " (numpy)")}
 
     @property
-    def uses_kernel(self):
+    def uses_kernel(self) -> bool:
         """Whether a run goes through :mod:`vfcert.sim.kernel` (else this module's numpy code)."""
         return bool(self.compiled)
 
     @property
-    def observer_features(self):
+    def observer_features(self) -> np.ndarray:
         return np.asarray(self.features if self.model_features is None else self.model_features, dtype=float)
 
     @property
-    def observer_focal_length(self):
+    def observer_focal_length(self) -> float:
         return self.focal_length if self.model_focal_length is None else self.model_focal_length
 
 

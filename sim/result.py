@@ -5,6 +5,8 @@ References
 .. [1] The paper, eq. (52); docs/theory.rst.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass, field
 import io
 import json
@@ -12,6 +14,7 @@ import math
 import os
 
 import numpy as np
+from typing import Any
 
 from vfcert.errors import InvalidInputError, MissingDependencyError
 from vfcert.io import atomic_write, json_safe
@@ -65,18 +68,18 @@ class SimResult:
     params: dict = field(default_factory=dict)
 
     @property
-    def ok(self):
+    def ok(self) -> bool:
         return self.status == "ok"
 
     json_safe = staticmethod(json_safe)
 
-    def to_dict(self):
+    def to_dict(self) -> dict:
         """Everything as JSON-ready lists (strict: a non-finite number becomes None)."""
         return json_safe({"t": self.t, "series": {k: np.asarray(v) for k, v in self.series.items()},
                           "summary": self.summary, "status": self.status, "params": self.params})
 
     @classmethod
-    def from_dict(cls, d, source="<dict>"):
+    def from_dict(cls, d: dict, source: str = "<dict>") -> SimResult:
         """Inverse of :meth:`to_dict`; every missing or mistyped field is named.
 
         Parameters
@@ -102,7 +105,7 @@ class SimResult:
         return cls(t=t, series=series, summary=d["summary"], status=d["status"],
                    params=d.get("params") or {})
 
-    def to_pandas(self):
+    def to_pandas(self) -> Any:
         """The series as a pandas DataFrame indexed by t, one named column per component.
 
         Columns: ``e_c_px ... e_c_wz``, ``e_e_*``, ``e_e_meas_*``, ``e_r_*``, ``u_c_*``,
@@ -133,7 +136,7 @@ class SimResult:
                 cols[name] = v.reshape(len(self.t), -1)[:, 0]
         return pd.DataFrame(cols, index=pd.Index(self.t, name="t"))
 
-    def plot(self, ax=None):
+    def plot(self, ax: Any = None) -> Any:
         """Norm of the true error ``e = [e_c; e_e]`` over time, on ``ax`` (or pyplot's current axes).
 
         Without ``ax`` it draws on ``plt.gca()``, so that a notebook shows it; the backend is
@@ -175,7 +178,7 @@ class SimResult:
                        for k, v in {"status": self.status, **self.summary}.items())
         return f"<table><caption>simulation run</caption>{rows}</table>"
 
-    def save(self, path):
+    def save(self, path: str | os.PathLike) -> str:
         """``path.npz`` (series) and ``path.json`` (summary, status, parameters), atomically.
 
         Parameters
@@ -194,7 +197,7 @@ class SimResult:
         return base + ".npz"
 
     @classmethod
-    def load(cls, path):
+    def load(cls, path: str | os.PathLike) -> SimResult:
         """A run saved by :meth:`save`.
 
         Parameters
@@ -365,7 +368,7 @@ def check_l2_two_channel(result, certificate, gamma_w, kind="theorem2"):
                              bool(slack[k] >= 0), float(used.max()), float(In[-1]))
 
 
-def check_l2(result, certificate, kind="theorem2"):
+def check_l2(result: SimResult, certificate: Any, kind: str = "theorem2") -> L2Check:
     """Evaluate (52) at every T along the run with the certificate's gamma and storage.
 
     Parameters

@@ -10,10 +10,14 @@ References
 .. [1] The paper, Section 6; docs/theory.rst.
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 import csv
+import os
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from vfcert.errors import InvalidInputError
 from vfcert.validate import as_positive
@@ -32,7 +36,7 @@ class Scenario:
     breakpoints: tuple[float, ...] = ()
     moving_until: float | None = None  # time after which the target is static (settling time), if any
 
-    def state(self, t, left=False):
+    def state(self, t: float, left: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Pose and body velocity at t; ``left`` gives the left limit at a breakpoint.
 
         Parameters
@@ -51,7 +55,7 @@ class Scenario:
         """
         raise NotImplementedError
 
-    def states(self, ts, left=False):
+    def states(self, ts: ArrayLike, left: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`state` at many times: arrays with leading axes (len(ts), N).
 
         Parameters
@@ -61,8 +65,8 @@ class Scenario:
         left : bool
             Left limits at breakpoints.
         """
-        out = [self.state(float(t), left) for t in ts]
-        return tuple(np.stack([o[j] for o in out]) for j in range(3))
+        out = [self.state(float(t), left) for t in np.asarray(ts, dtype=float).ravel()]
+        return (np.stack([o[0] for o in out]), np.stack([o[1] for o in out]), np.stack([o[2] for o in out]))
 
     def params(self):
         return {"name": self.name, "duration": self.duration}
@@ -132,6 +136,8 @@ class ConstantTwistScenario(Scenario):
         Start rotation; default the identity.
     name : str
         The scenario's name in results.
+    eps : float | None
+        The twist's size, when it is a worst-case twist (:func:`worst_case`).
     """
 
     twist: np.ndarray
@@ -139,6 +145,7 @@ class ConstantTwistScenario(Scenario):
     p0: np.ndarray | None = None
     R0: np.ndarray | None = None
     name: str = "constant-twist"
+    eps: float | None = None  # the size of a worst-case twist, when it is one
 
     def __post_init__(self):
         self.twist = np.atleast_2d(np.asarray(self.twist, dtype=float))
@@ -171,7 +178,7 @@ def worst_case_direction(K_mat):
     return (v if v[np.argmax(np.abs(v))] > 0 else -v), float(s[0])
 
 
-def worst_case(K_mats, eps=0.05, duration=8.0):
+def worst_case(K_mats: ArrayLike, eps: float = 0.05, duration: float = 8.0) -> ConstantTwistScenario:
     """Constant target twist ``eps v1`` per gain set (batched over K_mats (N,12,12)).
 
     Parameters
@@ -275,7 +282,7 @@ class TrajectoryScenario(Scenario):
                 "samples": int(len(self.t))}
 
 
-def load_trajectory_csv(path):
+def load_trajectory_csv(path: str | os.PathLike) -> TrajectoryScenario:
     """Read ``t,x,y,z,rx,ry,rz`` (rotation vector) or ``t,x,y,z,qw,qx,qy,qz`` rows.
 
     A header row is allowed; times must start at 0 and strictly increase.
@@ -356,7 +363,8 @@ SCENARIOS = {
 EPS_MAX = 1e3  # the worst-case twist [m/s, rad/s]: beyond it the target's pose overflows in seconds
 
 
-def make_scenario(name="paper", K_mat=None, duration=None, eps=0.02):
+def make_scenario(name: str = "paper", K_mat: ArrayLike | None = None, duration: float | None = None,
+                  eps: float = 0.02) -> Scenario:
     """A scenario from :data:`vfcert.sim.scenarios.SCENARIOS` by name.
 
     Parameters

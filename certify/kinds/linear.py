@@ -6,6 +6,8 @@ reached at omega = 0 and equals ``sigma_max(K^-1 E0)`` (proof in ``docs/theory.r
 not itself a certificate.
 """
 
+from __future__ import annotations
+
 import math
 
 import numpy as np
@@ -30,7 +32,7 @@ def sigma_response(K_mat, omegas):
     return np.array([np.linalg.svd(sys_(1j * w), compute_uv=False) for w in np.asarray(omegas)])
 
 
-def gamma_linear(K_mat):
+def gamma_linear(K_mat: np.ndarray) -> float:
     """H-infinity norm of the linearised loop ``e' = -K e + E0 w``: ``sigma_max(K^-1 E0)``.
 
     Parameters

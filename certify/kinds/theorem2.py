@@ -10,6 +10,8 @@ References
 .. [1] The paper, Theorem 2 and eqs. (47), (48).
 """
 
+from __future__ import annotations
+
 import math
 
 import numpy as np
@@ -24,7 +26,7 @@ __all__ = ["Theorem2", "gamma_theorem2", "UNAVAILABLE"]
 UNAVAILABLE = "no finite gamma with the paper's storage"
 
 
-def gamma_theorem2(K_c, K_e, p_d):
+def gamma_theorem2(K_c: np.ndarray, K_e: np.ndarray, p_d: np.ndarray) -> float:
     """Smallest gamma with ``P(gamma) >= 0`` for R_bar-invariant gains, no solver.
 
     Parameters
