@@ -16,6 +16,7 @@ from .gainformats import EXTENSIONS, format_help
 from .limits import Limits
 from .model import K
 from .sampled import Camera, camera_verdict
+from .schedule_cli import add_subcommands as add_schedule
 from .sweep import MAX_POINTS, check_grid_size, grid_axis, sweep
 
 __all__ = ["add_subcommands"]
@@ -203,22 +204,33 @@ def cmd_design(args):
 
 
 def _dataset_row(args):
+    """``(dataset, row, certificate, region, camera record)`` of a sweep or schedule row, re-verified."""
     from vfcert.dataset import Dataset
     from .sweep_dataset import row_certificate
     if args.row is None:
         raise InvalidInputError(f"{args.file} is a dataset folder: give --row I")
     ds = Dataset.open(args.file)
-    if ds.manifest.get("kind") != "sweep":
-        raise InvalidInputError(f"{args.file} is a {ds.manifest.get('kind')} dataset; its rows are not gain sets")
+    kind = ds.manifest.get("kind")
+    if kind not in ("sweep", "schedule"):
+        raise InvalidInputError(f"{args.file} is a {kind} dataset; its rows are not gain sets")
     row = ds.row(args.row)
-    return ds, row, row_certificate(row, f"{args.file} row {args.row}")
+    where = f"{args.file} row {args.row}"
+    if kind == "sweep":
+        return ds, row, row_certificate(row, where), None, None
+    from .schedule import leaf_certificate
+    return (ds, row, *leaf_certificate(row, ds.manifest["spec"], where))
 
 
 def cmd_check(args):
     if os.path.isdir(args.file):
-        ds, row, cert = _dataset_row(args)
+        ds, row, cert, region, _ = _dataset_row(args)
         out = {**cert.to_dict(), "dataset": args.file, "row": args.row}
-        emit(out, args.json, [("dataset", args.file), ("row", args.row)] + cert.summary_rows())
+        rows = [("dataset", args.file), ("row", args.row)] + cert.summary_rows()
+        if region is not None:
+            out.update(region.to_dict())
+            rows += [("box", str(region.region.box)),
+                     ("gamma_theorem2 over the box", f"{region.gamma_theorem2:.10g}: re-verified at every vertex")]
+        emit(out, args.json, rows)
         return 0
     if args.row is not None:
         raise InvalidInputError("--row goes with a dataset folder, not a gain-set file")
@@ -241,10 +253,10 @@ def cmd_check(args):
 def cmd_export(args):
     from .limits import Limits
     check_gainset_path(args.out)
-    ds, row, cert = _dataset_row(args)
+    ds, row, cert, region, camera = _dataset_row(args)
     spec = ds.manifest["spec"]
     GainSet(certificate=cert, structure=spec["structure"], limits=Limits.from_dict(spec["limits"]),
-            design={"sweep": args.file, "row": args.row}).save(args.out)
+            design={ds.manifest["kind"]: args.file, "row": args.row}, camera=camera, region=region).save(args.out)
     emit({**cert.to_dict(), "file": args.out}, args.json, cert.summary_rows() + [("written", args.out)])
     return 0
 
@@ -323,7 +335,7 @@ def _sub(sub, name, help_, example):
 
 
 def add_subcommands(sub):
-    """Register ``gamma``, ``design``, ``check`` and ``sweep``."""
+    """Register ``gamma``, ``design``, ``check``, ``export``, ``sweep`` and ``schedule``."""
     p = _sub(sub, "gamma", "the gamma that given gains certify (Theorem 2, tight, linear floor)",
              "vfcert gamma --pd 0 0 1 --kc 24 --ke 2.4")
     p.add_argument("--pd", nargs=3, type=finite, metavar=("X", "Y", "Z"), help=_PD_HELP)
@@ -365,14 +377,14 @@ def add_subcommands(sub):
 
     p = _sub(sub, "check", "re-verify a gain-set file (" + ", ".join(EXTENSIONS) + ")",
              "vfcert check gains.json    # exit 0 when it re-verifies, 2 with the reason")
-    p.add_argument("file", help="the gain-set file, or a sweep dataset folder with --row")
-    p.add_argument("--row", type=int, metavar="I", help="the row of a sweep dataset to re-verify")
+    p.add_argument("file", help="the gain-set file, or a sweep or schedule dataset folder with --row")
+    p.add_argument("--row", type=int, metavar="I", help="the row of a sweep or schedule dataset to re-verify")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=cmd_check)
 
-    p = _sub(sub, "export", "write one row of a sweep dataset as a gain-set file",
+    p = _sub(sub, "export", "write one row of a sweep or schedule dataset as a gain-set file",
              "vfcert export grid/ --row 17 --out gains.yaml")
-    p.add_argument("file", metavar="DATASET", help="a sweep dataset folder")
+    p.add_argument("file", metavar="DATASET", help="a sweep or schedule dataset folder")
     p.add_argument("--row", type=int, required=True, metavar="I", help="the row to export")
     p.add_argument("--out", required=True, metavar="FILE",
                    help="gain-set file: " + format_help())
@@ -396,3 +408,4 @@ def add_subcommands(sub):
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_sweep)
+    add_schedule(sub, _add_limits, _limits)

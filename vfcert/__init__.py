@@ -85,7 +85,14 @@ __all__ = ["__version__", "VfcertError", "InvalidInputError", "NotCertifiableErr
            "InfeasibleLimitsError", "GainFileError", "MissingDependencyError", *_LAZY]
 
 
+_SUBMODULES = ("schedule",)  # imported on first use: vfcert.schedule.gains_at(p_d, DIR)
+
+
 def __getattr__(name):
+    if name in _SUBMODULES:
+        value = import_module(f"vfcert.{name}")
+        globals()[name] = value
+        return value
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'vfcert' has no attribute {name!r}")
@@ -95,4 +102,4 @@ def __getattr__(name):
 
 
 def __dir__():
-    return sorted(set(globals()) | set(_LAZY))
+    return sorted(set(globals()) | set(_LAZY) | set(_SUBMODULES))

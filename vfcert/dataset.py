@@ -29,12 +29,13 @@ import os
 from vfcert.errors import InvalidInputError, MissingDependencyError
 from vfcert.io import atomic_write, read_bounded, strict_json_loads, validate_schema
 
-__all__ = ["SCHEMA", "MANIFEST", "Dataset", "DatasetLockedError", "spec_hash", "values_hash", "fill"]
+__all__ = ["SCHEMA", "MANIFEST", "WORK", "Dataset", "DatasetLockedError", "spec_hash", "values_hash", "fill"]
 
 SCHEMA = "vfcert.dataset/2"
 MANIFEST = "_manifest.json"
 _OLD_MANIFEST = "manifest.json"
 _LOCK = ".vfcert.lock"
+WORK = "_work"  # a command's own intermediate datasets (a schedule's octree levels); pyarrow skips "_" names
 
 
 class DatasetLockedError(InvalidInputError):
@@ -221,11 +222,11 @@ class Dataset:
             raise InvalidInputError(f"{ds.folder} exists and is not a folder")
         spec = json.loads(json.dumps(spec))
         n_chunks = -(-n_items // chunk_size)
-        fresh = not os.path.isdir(ds.folder) or not os.listdir(ds.folder)
+        fresh = not os.path.isdir(ds.folder) or not [e for e in os.listdir(ds.folder) if e != WORK]
         os.makedirs(ds.folder, exist_ok=True)
         ds._lock()
         try:
-            entries = [e for e in os.listdir(ds.folder) if e != _LOCK]
+            entries = [e for e in os.listdir(ds.folder) if e not in (_LOCK, WORK)]
             if entries:
                 if not os.path.exists(ds._manifest_path) and not fresh and not any(
                         e.startswith("chunk-") for e in entries):

@@ -1,8 +1,8 @@
 """The measurement channel as a kind: gamma_n, the L2-gain from the measurement error n to e.
 
-At ``gamma_w`` twice the best certified gain from the target's motion (Theorem 2's or the
-weighted storage's), the smallest gamma_n of either storage for which the two-channel LMI
-holds (:mod:`vfcert.certify.noise`), so that
+At ``gamma_w`` twice the best certified gain from the target's motion, the smallest gamma_n
+for which the two-channel LMI holds with the storage of a kind that certified a gain from w
+(Theorem 2's, the weighted one: closed forms, :mod:`vfcert.certify.noise`), so that
 
 ``int |e|^2 <= gamma_w^2 int |w|^2 + gamma_n^2 int |n|^2 + 2 V(0)`` for every T  (52').
 
@@ -18,7 +18,7 @@ References
 import numpy as np
 
 from vfcert.errors import VfcertError
-from ..noise import lambda_min_lmi, noise_gains
+from ..noise import lambda_min_lmi, noise_floor, verified_noise_gain
 from .base import Bound, CertificateKind
 
 __all__ = ["NoiseChannel", "GAMMA_W_FACTOR"]
@@ -36,22 +36,29 @@ class NoiseChannel(CertificateKind):
     resolution = 1e-6
 
     def compute(self, ctx, bounds):
-        w = [b.gamma for n in ("tight", "theorem2") if (b := bounds.get(n)) is not None and b.gamma is not None]
+        from . import KINDS
+        w = {n: b for n, b in bounds.items() if KINDS[n].storage and KINDS[n].channel == "w" and b.gamma is not None}
         if not w:
             return Bound(self.name, None, None, "unavailable: no certified gain from w to pair it with")
-        gw = GAMMA_W_FACTOR * min(w)
+        gw = GAMMA_W_FACTOR * min(b.gamma for b in w.values())
+        best = None  # the storages the gains from w were proved with, each in closed form (no SDP)
         try:
-            g = noise_gains(ctx.K_c, ctx.K_e, ctx.p_d, gw, tight=ctx.solve_sdp)
+            for n, b in w.items():
+                alpha = np.asarray(KINDS[n].storage_weights(b), dtype=float)
+                g = verified_noise_gain(ctx.K_c, ctx.K_e, ctx.p_d, alpha, gw)
+                if g is not None and (best is None or g < best[0]):
+                    best = (g, alpha, n)
+            floor = noise_floor(ctx.K_cert, ctx.K_e, gw)
         except VfcertError as exc:
             return Bound(self.name, None, None, f"unavailable: {' '.join(str(exc).split())}")
-        if g.tight is None:
+        if best is None:
             return Bound(self.name, None, None, f"unavailable: no finite gamma_n at gamma_w = {gw:.6g}")
-        alpha = np.ones(4) if g.alpha is None else np.array(g.alpha)
-        storage = "theorem2" if np.all(alpha == 1.0) else "tight"
-        data = {"gamma_w": gw, "alpha": alpha.tolist(), "storage": storage, "gamma_n_theorem2": g.theorem2,
-                "gamma_n_linear": g.linear,
-                "rule": f"gamma_w = {GAMMA_W_FACTOR:g} x the best certified gain from w"}
-        return Bound(self.name, g.tight, g.margins.get("tight"), "verified", data)
+        g, alpha, storage = best
+        data = {"gamma_w": gw, "alpha": alpha.tolist(), "storage": storage,
+                "gamma_n_linear": None if not np.isfinite(floor) else float(floor),
+                "rule": f"gamma_w = {GAMMA_W_FACTOR:g} x the best certified gain from w; the storage of that "
+                        "gain's kind (the SDP over the weights: vfcert gamma --gamma-w)"}
+        return Bound(self.name, g, lambda_min_lmi(ctx.K_cert, ctx.K_e, alpha, gw, g), "verified", data)
 
     def _margin(self, ctx, gamma, data):
         alpha = np.array(data["alpha"], dtype=float)
