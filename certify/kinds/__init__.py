@@ -18,3 +18,4 @@ __all__ = ["KINDS", "Bound", "CertificateKind", "Context"]
 
 KINDS = {k.name: k for k in (Theorem2(), Tight(), Linear(), Sampled(), NoiseChannel())}
 """The registry: kind name -> :class:`vfcert.certify.kinds.base.CertificateKind`, in computing order."""
+CertificateKind.registry = KINDS  # a kind that reads the others' attributes finds them here, without an import

@@ -112,6 +112,7 @@ class CertificateKind:
     resolution = 1e-6
     line_style: str | tuple = "--"
     channel = "w"
+    registry: dict = {}  # the registry this kind is in (set by vfcert.certify.kinds)
 
     def compute(self, ctx, bounds):
         """The kind's bound in ``ctx``; ``bounds`` holds the kinds computed before it."""

@@ -36,15 +36,15 @@ class NoiseChannel(CertificateKind):
     resolution = 1e-6
 
     def compute(self, ctx, bounds):
-        from . import KINDS
-        w = {n: b for n, b in bounds.items() if KINDS[n].storage and KINDS[n].channel == "w" and b.gamma is not None}
+        kinds = self.registry
+        w = {n: b for n, b in bounds.items() if kinds[n].storage and kinds[n].channel == "w" and b.gamma is not None}
         if not w:
             return Bound(self.name, None, None, "unavailable: no certified gain from w to pair it with")
         gw = GAMMA_W_FACTOR * min(b.gamma for b in w.values())
         best = None  # the storages the gains from w were proved with, each in closed form (no SDP)
         try:
             for n, b in w.items():
-                alpha = np.asarray(KINDS[n].storage_weights(b), dtype=float)
+                alpha = np.asarray(kinds[n].storage_weights(b), dtype=float)
                 g = verified_noise_gain(ctx.K_c, ctx.K_e, ctx.p_d, alpha, gw)
                 if g is not None and (best is None or g < best[0]):
                     best = (g, alpha, n)
