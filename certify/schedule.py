@@ -66,7 +66,7 @@ def schedule_spec(box, target_gamma, structure="scalar", limits=None, frame_rate
     target_gamma : float
         G: every leaf's gain set certifies ``gamma <= G`` over its box.
     structure : str
-        One of :data:`vfcert.certify.lmi.STRUCTURES`.
+        One of ``vfcert.certify.lmi.STRUCTURES`` (scalar, diagonal, block, full).
     limits : Limits | None
     frame_rate : float | None
         A camera at F Hz: every leaf's gains meet ``lambda_max(K) <= mu c_d F`` at its vertices.
@@ -123,7 +123,7 @@ def _matrix(G):
 def leaf_row(spec, box, depth):
     """Design and verify one box: a certified leaf, a box to split, or an uncertifiable leaf.
 
-    Returns a dict with the keys of :data:`SCHEDULE_COLUMNS` but ``row``, ``level`` and ``index``.
+    Returns a dict with the keys of ``SCHEDULE_COLUMNS`` but ``row``, ``level`` and ``index``.
     """
     G, structure = spec["target_gamma"], spec["structure"]
     limits = Limits.from_dict(spec["limits"])
