@@ -7,12 +7,17 @@ Prints, measured in this run:
 * the region design of the box (8 vertex LMIs in one SDP) against the point design at its
   centre (target <= 5x).
 
-The gain schedule (an octree of region designs) is not built yet: nothing is printed for it.
+* a gain schedule of the box x, y in [-0.5, 0.5], z in [0.5, 2] for a 30 Hz camera with one
+  frame of latency, diagonal gains <= 100, at gamma <= 2 (no single gain set meets it over the
+  box: the whole box certifies 3.304 at best), octree depth 3: its time, its leaf count, and 2
+  workers against 1 (target >= 1.6x).
 
-Run: ``python bench/bench_region.py [--quick]``
+Run: ``python bench/bench_region.py [--quick]`` (``--quick``: depth 1).
 """
 
 import argparse
+import os
+import tempfile
 import time
 
 import numpy as np
@@ -21,6 +26,7 @@ import vfcert
 from vfcert.certify import gamma_theorem2
 from vfcert.certify.region import box_region, certify_region
 from vfcert.certify.region_design import region_design
+from vfcert.certify.schedule import run_schedule, schedule_spec
 
 
 def _best(f, repeat=5):
@@ -52,6 +58,18 @@ def main():
     t_pd = _best(lambda: vfcert.design(box.center, "diagonal", limits), repeat)
     print(f"region design (diagonal, 8 vertex LMIs): {1e3 * t_rd:.0f} ms; point design {1e3 * t_pd:.0f} ms: "
           f"{t_rd / t_pd:.2f}x (target <= 5x)")
+    spec = schedule_spec([-0.5, 0.5, -0.5, 0.5, 0.5, 2.0], 2.0, "diagonal", vfcert.Limits(kc_max=100, ke_max=100),
+                         30.0, 1, max_depth=1 if args.quick else 3)
+    times = {}
+    for workers in (1, 2):
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            _, summary = run_schedule(os.path.join(tmp, "s"), spec, workers=workers, progress=False)
+            times[workers] = time.perf_counter() - t0
+    print(f"schedule (30 Hz, d = 1, gains <= 100, gamma <= 2, depth {spec['max_depth']}): {summary['boxes']} boxes "
+          f"designed, {summary['leaves']} leaves ({summary['certified']} certified, {summary['uncertifiable']} "
+          f"uncertifiable); 1 worker {times[1]:.1f} s, 2 workers {times[2]:.1f} s: {times[1] / times[2]:.2f}x "
+          "(target >= 1.6x)")
 
 
 if __name__ == "__main__":

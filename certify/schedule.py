@@ -32,6 +32,7 @@ import os
 import numpy as np
 
 from vfcert.dataset import WORK, Dataset, fill
+from vfcert.execute import shared_cluster
 from vfcert.errors import GainFileError, InvalidInputError, NotCertifiableError, SolverError, VfcertError
 from .design_theorem2 import solve_theorem2
 from .hybrid import delay_constant
@@ -227,18 +228,19 @@ def run_schedule(folder, spec, chunk_size=2, workers=None, scheduler=None, progr
         if ds.complete:
             return ds, _summary(ds, None)
     boxes, leaves, level, designed = [spec["box"]], [], 0, 0
-    while boxes:
-        level_spec = {"schedule": spec, "level": level, "boxes": boxes}
-        ds_level, _ = fill(os.path.join(folder, WORK, f"level-{level}"), "schedule-level", level_spec, len(boxes),
-                           chunk_size, schedule_chunk, workers, scheduler, progress, cluster_timeout)
-        designed += len(boxes)
-        if not ds_level.complete:
-            return None, {"levels": level + 1, "boxes": designed, "complete": False}
-        rows = sorted(ds_level.all_rows(), key=lambda r: r["index"])
-        leaves += [r for r in rows if r["status"] != "split"]
-        boxes = [child for r in rows if r["status"] == "split"
-                 for child in split_box([r[k] for k in ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")])]
-        level += 1
+    with shared_cluster(workers, scheduler, progress, cluster_timeout) as (w, address):  # one cluster, every level
+        while boxes:
+            level_spec = {"schedule": spec, "level": level, "boxes": boxes}
+            ds_level, _ = fill(os.path.join(folder, WORK, f"level-{level}"), "schedule-level", level_spec,
+                               len(boxes), chunk_size, schedule_chunk, w, address, progress, cluster_timeout)
+            designed += len(boxes)
+            if not ds_level.complete:
+                return None, {"levels": level + 1, "boxes": designed, "complete": False}
+            rows = sorted(ds_level.all_rows(), key=lambda r: r["index"])
+            leaves += [r for r in rows if r["status"] != "split"]
+            boxes = [child for r in rows if r["status"] == "split"
+                     for child in split_box([r[k] for k in ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")])]
+            level += 1
     n = len(leaves)
     ds = Dataset.create_or_resume(folder, "schedule", spec, max(n, 1), n)
     try:

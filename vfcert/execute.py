@@ -13,13 +13,14 @@ with the number of chunks.  A task that raises is retried (Dask's retries, for a
 worker that died) and then recorded by the caller's ``on_error``; the run goes on.
 """
 
+import contextlib
 from dataclasses import dataclass
 import os
 import time
 
 from vfcert.errors import InvalidInputError, MissingDependencyError, StoppedError, VfcertError
 
-__all__ = ["ExecutionSummary", "Interrupted", "ClusterStopped", "run_chunks", "SCHEDULER_TIMEOUT"]
+__all__ = ["ExecutionSummary", "Interrupted", "ClusterStopped", "run_chunks", "shared_cluster", "SCHEDULER_TIMEOUT"]
 
 
 class Interrupted(KeyboardInterrupt):
@@ -106,6 +107,27 @@ def _client(workers, scheduler, progress, timeout):
         from vfcert.progress import log
         log.info("local Dask cluster of %d workers; dashboard %s", workers, client.dashboard_link)
     return client, cluster, workers, "local Dask cluster"
+
+
+@contextlib.contextmanager
+def shared_cluster(workers=None, scheduler=None, progress=True, timeout=None):
+    """One local Dask cluster for several :func:`run_chunks` calls (a schedule's levels).
+
+    Yields the ``(workers, scheduler)`` to pass on: unchanged for one worker or an existing
+    scheduler; else ``(None, address)`` of a local cluster started once and closed at the end.
+    """
+    _check(workers, scheduler)
+    if workers is None and scheduler is None:
+        workers = os.cpu_count() or 1
+    if scheduler is not None or workers == 1:
+        yield workers, scheduler
+        return
+    client, cluster, _, _ = _client(workers, None, progress, SCHEDULER_TIMEOUT if timeout is None else float(timeout))
+    try:
+        yield None, cluster.scheduler_address
+    finally:
+        client.close()
+        cluster.close()
 
 
 def run_chunks(task, chunks, on_result, on_error, workers=None, scheduler=None, progress=True,
