@@ -114,8 +114,9 @@ def simulate_batch(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike = (0.0, 0.0, 1
     compiled = config.frame_rate is None and config.compiled
     update, bar = _bar(progress, f"simulate {scenario.name}", compiled)
     try:
+        final: dict = {}
         t, rec, integrals, stop = simulate_arrays(K_c, K_e, p_d, scenario, config, R_d,
-                                                  init or PAPER_INITIAL, update)
+                                                  init or PAPER_INITIAL, update, final=final)
     finally:
         if bar is not None:
             bar.close()
@@ -128,6 +129,7 @@ def simulate_batch(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike = (0.0, 0.0, 1
         summary = summarise(t[:n], series, integrals[i, :n], scenario.moving_until,
                             _noise_rms(K_c[i], K_e[i], np.broadcast_to(p_d, (K_c.shape[0], 3))[i], config))
         summary["stopped"] = stop[i][1] if stop[i] else None
+        summary["final_state"] = {k: v[i].tolist() for k, v in final.items()}  # the init of a run that goes on
         out.append(SimResult(t=t[:n].copy(), series=series, summary=summary,
                              status=stop[i][1] if stop[i] else "ok",
                              params={**params, "K_c": K_c[i].tolist(), "K_e": K_e[i].tolist(),

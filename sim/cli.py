@@ -18,7 +18,30 @@ from .scenarios import SCENARIOS, load_trajectory_csv, make_scenario
 __all__ = ["add_subcommands"]
 
 
+def _cmd_simulate_schedule(args):
+    from .schedule_run import simulate_schedule
+    if args.gains or args.kc or args.ke or args.pd or args.trajectory:
+        raise InvalidInputError("--schedule takes its gains from the schedule and its references from --waypoint; "
+                                "give neither --gains, --kc/--ke, --pd nor --trajectory")
+    if not args.waypoint:
+        raise InvalidInputError("--schedule needs at least one --waypoint X Y Z (a reference position a segment)")
+    cfg = LoopConfig(step=args.step, frame_rate=args.frame_rate, delay=args.delay or 0, seed=args.seed,
+                     max_steps=args.max_steps, max_memory=args.max_memory, noise_px=args.noise or 0.0,
+                     focal_length=args.focal_length)
+    res = simulate_schedule(args.schedule, args.waypoint, args.segment_duration, args.scenario, cfg,
+                            progress=not args.quiet)
+    rows = [(f"segment {s['segment']} (t0 = {s['t0']:g} s)",
+             f"p_d {s['p_d']}, leaf {s['row']} (gamma {s['gamma_leaf']:.4g}): {s['status']}"
+             + (f", (52) {'held' if s['l2_holds'] else 'FAILED'} (min slack {s['l2_min_slack']:.3g})"
+                if "l2_holds" in s else "")) for s in res.segments]
+    rows.append(("(52) on every segment", "held" if res.holds else "FAILED"))
+    emit(json_safe(res.to_dict()), args.json, rows)
+    return 0 if all(s["status"] == "ok" for s in res.segments) and len(res.segments) == len(args.waypoint) else 3
+
+
 def cmd_simulate(args):
+    if args.schedule:
+        return _cmd_simulate_schedule(args)
     if args.gains:
         if args.kc or args.ke:
             raise InvalidInputError("give either --gains FILE or --kc/--ke, not both")
@@ -133,6 +156,13 @@ def add_subcommands(sub):
                    help="refuse runs estimated to need more memory than GB (default 8; about 1.6 kB a step "
                         "with 9 features, measured)")
     p.add_argument("--out", metavar="FILE", help="save the run (FILE.npz + FILE.json)")
+    g = p.add_argument_group("a gain schedule (vfcert schedule): the reference moves across its leaves")
+    g.add_argument("--schedule", metavar="DIR", help="the schedule dataset; each segment uses the gains of the "
+                                                     "leaf that holds its waypoint")
+    g.add_argument("--waypoint", nargs=3, type=finite, action="append", metavar=("X", "Y", "Z"),
+                   help="a reference position for one segment [m] (repeat: one per segment)")
+    g.add_argument("--segment-duration", type=positive, default=4.0, metavar="S",
+                   help="seconds a segment (default 4); (52) is checked on each from its own V(t_k+)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=cmd_simulate)

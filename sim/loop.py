@@ -383,8 +383,11 @@ def check_run_size(N, duration, cfg, n_features, breakpoints=()):
 
 
 def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=None,
-                    compiled=None):
+                    compiled=None, final=None):
     """Run the loop for a batch; returns ``(t, records, integrals, stop)``.
+
+    ``final``, a dict, receives the state at the end (at its stop, for an item that stopped):
+    ``R_wc, p_wc, R_bar, p_bar`` with a leading batch axis, the ``init`` of a run that goes on.
 
     ``records[name]`` has shape (N, T, ...); ``integrals`` (N, T, 2) holds the
     running ``int |e|^2`` and ``int |V_wo|^2``; ``stop[i]`` is ``(index, reason)``
@@ -416,7 +419,7 @@ def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=
         t_grid = _time_grid(scenario.duration, cfg.step, scenario.breakpoints)
     use_kernel = cfg.uses_kernel if compiled is None else bool(compiled)
     if use_kernel:
-        return _simulate_compiled(loop, Rc, pc, Rb, pb, progress, t_grid, is_frame if sampled else None)
+        return _simulate_compiled(loop, Rc, pc, Rb, pb, progress, t_grid, is_frame if sampled else None, final)
     q = np.zeros((N, 2))
     T = len(t_grid)
     rec = {}
@@ -465,6 +468,8 @@ def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=
             Rc, pc, Rb, pb, q = _held_step(loop, Rc, pc, Rb, pb, q, ev, h, t, alive)
         else:
             Rc, pc, Rb, pb, q = _rkmk4_step(loop, Rc, pc, Rb, pb, q, ev, h, t, alive)
+    if final is not None:
+        final.update({"R_wc": Rc.copy(), "p_wc": pc.copy(), "R_bar": Rb.copy(), "p_bar": pb.copy()})
     return t_grid[:k + 1], {n: v[:, :k + 1] for n, v in rec.items()}, integrals[:, :k + 1], stop
 
 
@@ -510,7 +515,7 @@ def _held_step(loop, Rc, pc, Rb, pb, q, ev, h, t, alive):
             _freeze(alive, pb_n, pb), _freeze(alive, q + dq, q))
 
 
-def _simulate_compiled(loop, Rc, pc, Rb, pb, progress, t, is_frame=None):
+def _simulate_compiled(loop, Rc, pc, Rb, pb, progress, t, is_frame=None, final=None):
     """A run of the whole batch in compiled calls (:mod:`vfcert.sim.kernel`).
 
     Continuous time (``is_frame`` None): RKMK4 on the grid ``t``.  Sampled data: the
@@ -577,4 +582,7 @@ def _simulate_compiled(loop, Rc, pc, Rb, pb, progress, t, is_frame=None):
     records = {name: rec[:, :, a:b] if b - a > 1 else rec[:, :, a]
                for name, (a, b) in RECORD_SLICES.items() if name in _RECORD}
     records["f"] = rec[:, :, N_REC:]
+    if final is not None:  # the kernel advanced the state in place
+        final.update({"R_wc": state[0].copy(), "p_wc": state[1].copy(), "R_bar": state[2].copy(),
+                      "p_bar": state[3].copy()})
     return t, records, integ, stop

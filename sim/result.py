@@ -282,7 +282,7 @@ def summarise(t, series, integrals, moving_until=None, noise_rms=None):
     return {
         "int_e2": int_e2, "int_w2": int_w2, "V0": V0,
         "empirical_gain": math.sqrt(int_e2 / int_w2) if int_w2 > 0 else None,
-        "final_error": float(e_norm[-1]), "max_error_moving": float(e_norm[moving].max()),
+        "final_error": float(e_norm[-1]), "max_error_moving": float(e_norm[moving].max()) if moving.any() else None,
         # None when the target never stops or e has not settled by the end of the run
         "settling_time": _finite_or_none(settle),
         "settled": None if settle is None else bool(math.isfinite(settle)),

@@ -138,3 +138,17 @@ def test_two_workers_give_the_same_schedule(built, tmp_path):
     _, _, _, rows = built
     ds, _ = run_schedule(str(tmp_path / "s2"), SPEC, workers=2, progress=False)
     assert sorted(ds.all_rows(), key=lambda r: r["row"]) == rows
+
+
+def test_a_reference_moving_across_leaves(built):
+    from vfcert.sim.schedule_run import simulate_schedule
+    folder, _, _, rows = built
+    centres = [[(r["xmin"] + r["xmax"]) / 2, (r["ymin"] + r["ymax"]) / 2, (r["zmin"] + r["zmax"]) / 2]
+               for r in rows if r["certified"]][:3]
+    res = simulate_schedule(folder, centres, segment_duration=2.0, scenario="paper")
+    assert res.holds and len(res.segments) == len(centres) and all(s["status"] == "ok" for s in res.segments)
+    assert all(s["gamma_theorem2_at_p_d"] <= s["gamma_leaf"] <= 1.0 for s in res.segments)
+    for a, b, (p0, p1) in zip(res.runs, res.runs[1:], zip(centres, centres[1:])):
+        # the state carries over: e_e is continuous, e_c jumps by the change of reference
+        assert b.series["e_e"][0] == pytest.approx(a.series["e_e"][-1], abs=1e-12)
+        assert b.series["e_c"][0][:3] - a.series["e_c"][-1][:3] == pytest.approx(np.subtract(p0, p1), abs=1e-12)
