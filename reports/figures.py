@@ -232,6 +232,48 @@ def fig_frontier(study):
     return fig
 
 
+def fig_schedule(study):
+    """A gain schedule: its leaves cut through the box's centre (x-z and y-z), coloured by gamma; uncertifiable hatched."""
+    sch = study.params.get("schedule")
+    if not sch:
+        return None
+    from matplotlib.colors import LogNorm, Normalize
+    from matplotlib.patches import Rectangle
+    fig = _fig(3.8)
+    axes = fig.subplots(1, 2)
+    B = sch["box"]
+    gammas = [lf["gamma"] for lf in sch["leaves"] if lf["certified"]]
+    norm = None
+    if gammas:
+        lo, hi = min(gammas), max(gammas)
+        norm = LogNorm(lo, hi) if hi > 1.5 * lo else Normalize(lo * 0.99, max(hi, lo * 1.01))
+    cmap = __import__("matplotlib").colormaps["viridis"]
+    pad = 0.05 * max(B[1] - B[0], B[3] - B[2], B[5] - B[4])  # a flat axis is drawn this wide
+    for ax, (i, j, k, what) in zip(axes, ((0, 2, 1, "y"), (1, 2, 0, "x"))):
+        cut = 0.5 * (B[2 * k] + B[2 * k + 1])  # the leaves that the plane through the centre meets
+        for lf in sch["leaves"]:
+            b = lf["box"]
+            if not b[2 * k] <= cut <= b[2 * k + 1]:
+                continue
+            lo_i, hi_i = (b[2 * i], b[2 * i + 1]) if b[2 * i + 1] > b[2 * i] else (b[2 * i] - pad, b[2 * i] + pad)
+            xy, w, h = (lo_i, b[2 * j]), hi_i - lo_i, b[2 * j + 1] - b[2 * j]
+            if lf["certified"]:
+                ax.add_patch(Rectangle(xy, w, h, facecolor=cmap(norm(lf["gamma"])), edgecolor="k", lw=0.5))
+            else:
+                ax.add_patch(Rectangle(xy, w, h, facecolor="white", edgecolor="tab:red", hatch="xx", lw=0.5))
+        ax.set_xlim(B[2 * i] - (0 if B[2 * i + 1] > B[2 * i] else pad), B[2 * i + 1] + (0 if B[2 * i + 1] > B[2 * i] else pad))
+        ax.set_ylim(B[2 * j], B[2 * j + 1])
+        ax.set_xlabel(f"{'xyz'[i]}_d [m]"), ax.set_ylabel(f"{'xyz'[j]}_d [m]")
+        ax.set_title(f"cut at {what}_d = {cut:.3g} m", fontsize="small")
+    n_bad = sum(1 for lf in sch["leaves"] if not lf["certified"])
+    fig.suptitle(f"{sch['name']}: {len(sch['leaves'])} leaves for γ ≤ {sch['target_gamma']:g}, {n_bad} uncertifiable "
+                 "(hatched)", fontsize="small")
+    if norm is not None:
+        from matplotlib.cm import ScalarMappable
+        fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=list(axes), label="Theorem 2's γ over the leaf")
+    return fig
+
+
 FIGURES = [
     ("relative-errors", "Fig. 5/6 reproduced: p_er and e_R(R_er), paper gain sets", fig_relative_errors),
     ("error-norm", "Fig. 7 reproduced: ‖e‖ over 0–8 s", fig_error_norm),
@@ -244,6 +286,7 @@ FIGURES = [
     ("measurement", "Measured against true estimation error", fig_measurement),
     ("frame-rate", "The camera: γ of the linearised sampled loop against the frame rate", fig_frame_rate),
     ("montecarlo", "Monte-Carlo robustness of a gain set (vfcert montecarlo)", fig_montecarlo),
+    ("schedule", "A certified gain schedule (vfcert schedule): Theorem 2's γ of each leaf", fig_schedule),
 ]
 
 

@@ -10,7 +10,7 @@ from vfcert.io import write_set
 from .render import render_html, render_pdf, render_terminal
 from .study import Study, run_study
 
-__all__ = ["add_subcommands", "REPORT_SET", "montecarlo_record"]
+__all__ = ["add_subcommands", "REPORT_SET", "montecarlo_record", "schedule_record"]
 
 
 def montecarlo_record(folder):
@@ -32,6 +32,17 @@ def montecarlo_record(folder):
             "max_budget_used": [r.get("max_budget_used_theorem2") for r in rows],
             "twist_size": [r.get("twist_size") or 0.0 for r in rows]}
 
+def schedule_record(folder):
+    """What the report shows of a schedule dataset: its box, target and every leaf (box, certified, gamma)."""
+    from vfcert.certify.schedule import Schedule
+    s = Schedule(folder)
+    return {"name": os.path.basename(os.path.normpath(folder)), "box": s.spec["box"],
+            "target_gamma": s.spec["target_gamma"], "camera": s.spec.get("camera"),
+            "leaves": [{"box": [r[k] for k in ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")],
+                        "certified": bool(r["certified"]), "gamma": r["gamma_theorem2_region"],
+                        "status": r["status"]} for r in s.leaves]}
+
+
 # the files of one report, written and replaced together
 REPORT_SET = ("results.json", "report.html", "report.pdf")
 
@@ -50,6 +61,9 @@ def cmd_report(args):
     if args.montecarlo:
         study = Study(rows=study.rows, sweep=study.sweep, provenance=study.provenance,
                       params={**study.params, "montecarlo": montecarlo_record(args.montecarlo)})
+    if args.schedule:
+        study = Study(rows=study.rows, sweep=study.sweep, provenance=study.provenance,
+                      params={**study.params, "schedule": schedule_record(args.schedule)})
     # the folder's files are written as one set: a kill leaves the old set or the new one
     writers = {"results.json": study.save}
     if "html" in formats:
@@ -100,6 +114,7 @@ def add_subcommands(sub):
     p.add_argument("--load", metavar="RESULTS.json",
                    help="re-render a saved results.json without recomputing")
     p.add_argument("--montecarlo", metavar="DIR", help="add a Monte-Carlo dataset (vfcert montecarlo) to the report")
+    p.add_argument("--schedule", metavar="DIR", help="add a gain schedule (vfcert schedule): its leaves as a figure")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--json", action="store_true", help="print the gain sets' gammas and the files written as JSON")
     p.set_defaults(func=cmd_report)

@@ -82,6 +82,23 @@ def test_calibration_table_comes_from_the_analysis(built):
     assert "Calibration errors" in PdfReader(pdf_path).pages[2].extract_text()
 
 
+def test_a_schedule_adds_its_figure(built, tmp_path):
+    pytest.importorskip("pyarrow")
+    import vfcert
+    from vfcert.certify.schedule import run_schedule, schedule_spec
+    from vfcert.cli import main
+    study, out, _, _ = built
+    spec = schedule_spec([-0.2, 0.2, 0.0, 0.0, 0.8, 1.2], 1.0, "scalar", vfcert.Limits(kc_max=24, ke_max=2.4),
+                         max_depth=1)
+    run_schedule(str(tmp_path / "s"), spec, workers=1, progress=False)
+    assert main(["report", "--load", str(out / "results.json"), "--schedule", str(tmp_path / "s"),
+                 "--out", str(tmp_path / "r"), "--format", "html", "--quiet"]) == 0
+    html = (tmp_path / "r" / "report.html").read_text(encoding="utf-8")
+    assert 'id="fig-schedule"' in html and len(re.findall(r'<figure id="fig-', html)) == N_FIGURES + 1
+    again = Study.load(tmp_path / "r" / "results.json")
+    assert len(again.params["schedule"]["leaves"]) >= 1
+
+
 def test_load_rerenders_the_same_table(built, tmp_path):
     study, out, _, _ = built
     again = Study.load(out / "results.json")
