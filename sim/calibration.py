@@ -85,7 +85,7 @@ class Equilibrium:
 
 def biased_equilibrium(p_d: ArrayLike, R_d: ArrayLike | None = None, features: ArrayLike | None = None,
                        focal_error: float = 0.0, layout_error: ArrayLike | None = None, tol: float = 1e-13,
-                       max_iter: int = 50) -> Equilibrium:
+                       max_iter: int = 50, image_size: tuple | None = None) -> Equilibrium:
     """The pose at which the loop with a miscalibrated camera rests on a static target (exact).
 
     Solves ``J(p_d, R_d)^+ (f(p, R) - f_model(p_d, R_d)) = 0`` for the true pose ``(p, R)``
@@ -107,6 +107,8 @@ def biased_equilibrium(p_d: ArrayLike, R_d: ArrayLike | None = None, features: A
     tol : float
         Stop when the equations' residual is below this.
     max_iter : int
+    image_size : (width, height) | None
+        A finite image [px, at 800 px focal length]: an equilibrium with a feature outside it is refused.
 
     Returns
     -------
@@ -122,6 +124,9 @@ def biased_equilibrium(p_d: ArrayLike, R_d: ArrayLike | None = None, features: A
     po = grid_features() if features is None else np.asarray(features, dtype=float)
     pm = po if layout_error is None else po + np.asarray(layout_error, dtype=float).reshape(po.shape)
     lam, lam_m = FOCAL_LENGTH, FOCAL_LENGTH * (1.0 + float(focal_error))
+    if feature_points_camera(p_d[None], R_d[None], pm)[0, :, 2].min() <= 0:
+        raise InvalidInputError("this calibration error puts a model feature point behind the camera at the "
+                                "reference; give smaller errors or a reference pose farther from the target")
     f_model = _image(p_d, R_d, pm, lam_m)
     Jm = image_jacobian(p_d[None], R_d[None], pm, lam_m)[0]
     Jm_pinv = np.linalg.solve(Jm.T @ Jm, Jm.T)
@@ -140,12 +145,15 @@ def biased_equilibrium(p_d: ArrayLike, R_d: ArrayLike | None = None, features: A
     if not res < max(tol, 1e-10):
         raise NotCertifiableError(f"no equilibrium near p_d for this calibration error (residual {res:.3g} after "
                                   f"{it} Newton steps); the error is too large for the loop to rest near p_d")
-    z_true = feature_points_camera(p[None], R[None], po)[0, :, 2]
-    z_model = feature_points_camera(p_d[None], R_d[None], pm)[0, :, 2]
-    if z_true.min() <= 0 or z_model.min() <= 0:
-        which = "a real feature point" if z_true.min() <= 0 else "a model feature point"
-        raise InvalidInputError(f"this calibration error puts {which} behind the camera at the equilibrium; "
-                                "give smaller errors or a reference pose farther from the target")
+    if feature_points_camera(p[None], R[None], po)[0, :, 2].min() <= 0:
+        raise InvalidInputError("this calibration error puts a real feature point behind the camera at the "
+                                "equilibrium; give smaller errors or a reference pose farther from the target")
+    if image_size is not None:
+        f = _image(p, R, po, lam)
+        if np.abs(f[0::2]).max() > image_size[0] / 2 or np.abs(f[1::2]).max() > image_size[1] / 2:
+            raise InvalidInputError(f"this calibration error puts a feature out of the {image_size[0]:g} x "
+                                    f"{image_size[1]:g} px image at the equilibrium; give smaller errors or a "
+                                    "larger image")
     return Equilibrium(p, R, p_d, R_d, float(1e3 * np.linalg.norm(p - p_d)),
                        float(np.degrees(np.linalg.norm(log(R @ R_d.T)))), res, it)
 
@@ -415,7 +423,7 @@ def calibration_analysis(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, focal_t
                          delay: int = 0, samples: int = 32, seed: int = 0, R_d: ArrayLike | None = None,
                          focal_error: float | None = None, layout_error: ArrayLike | None = None,
                          noise_px: float | None = None, gamma_n: float | None = None,
-                         max_scale: float = 20.0) -> CalibrationAnalysis:
+                         max_scale: float = 20.0, image_size: tuple | None = None) -> CalibrationAnalysis:
     """Final pose error and local stability over a box of calibration errors, and the largest stable box.
 
     The candidates are the focal errors ``-eps, 0, eps`` crossed with layout vertices
@@ -449,6 +457,8 @@ def calibration_analysis(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, focal_t
         A certified gain from n to e, for the noise bound.
     max_scale : float
         The largest tolerance is searched up to this multiple of the box.
+    image_size : (width, height) | None
+        A finite image: a given calibration error with a feature outside it at the equilibrium is refused.
 
     Returns
     -------
@@ -497,7 +507,7 @@ def calibration_analysis(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, focal_t
     largest = _largest_scale(sweep, camera, max_scale) if focal_tolerance > 0 or layout_tolerance > 0 else None
     nominal = None
     if focal_error is not None or layout_error is not None:
-        eq = biased_equilibrium(p_d, R_d, po, focal_error or 0.0, layout_error)
+        eq = biased_equilibrium(p_d, R_d, po, focal_error or 0.0, layout_error, image_size=image_size)
         A, _, _ = closed_loop_jacobian(K_c, K_e, eq, po, focal_error or 0.0, layout_error)
         nominal = {**eq.to_dict(), "focal_error": float(focal_error or 0.0),
                    **stability(A, *((frame_rate, delay) if camera else (None, 0))),

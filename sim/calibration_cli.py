@@ -67,7 +67,8 @@ def cmd_calibration(args):
     layout = _layout_error(args.layout_error) if args.layout_error else None
     res = calibration_analysis(K_c, K_e, p_d, args.focal_tolerance, args.layout_tolerance, args.frame_rate,
                                args.delay or 0, args.samples, args.seed, R_d, args.focal_error, layout,
-                               args.noise, _gamma_n(K_c, K_e, p_d) if args.noise is not None else None)
+                               args.noise, _gamma_n(K_c, K_e, p_d) if args.noise is not None else None,
+                               image_size=tuple(args.image_size) if args.image_size else None)
     rows = res.table()
     if res.nominal is not None:
         nm = res.nominal
@@ -106,5 +107,8 @@ def add_subcommands(sub):
     p.add_argument("--noise", type=positive, metavar="PX",
                    help="pixel noise sigma [px] at 800 px focal length (needs --frame-rate): the RMS error")
     add_camera_options(p, "camera (the sampled loop's stability, and the noise's frame rate)")
+    p.add_argument("--image-size", nargs=2, type=positive, metavar=("W", "H"),
+                   help="a finite image [px]: a given calibration error with a feature outside it at the "
+                        "equilibrium is refused")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=cmd_calibration)

@@ -144,3 +144,11 @@ def test_a_noisy_run_settles_into_its_noise_band():
     assert run.summary["settling_band_noise"] == pytest.approx(rms, rel=1e-12)
     quiet = vfcert.simulate(24, 2.4, PD, "paper", LoopConfig(frame_rate=100.0, delay=1, step=2.5e-3))
     assert quiet.summary["settling_band_noise"] is None and quiet.summary["settled"] is True
+
+
+def test_an_equilibrium_outside_the_image_or_behind_the_camera_is_refused():
+    with pytest.raises(InvalidInputError, match="out of the 100 x 100 px image"):
+        biased_equilibrium(PD, focal_error=0.02, image_size=(100, 100))
+    assert biased_equilibrium(PD, focal_error=0.02, image_size=(1000, 1000)).residual < 1e-12
+    with pytest.raises(InvalidInputError, match="behind the camera"):
+        biased_equilibrium([0, 0, 0.02], layout_error=np.tile([0.0, 0.0, -0.03], (9, 1)))
