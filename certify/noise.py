@@ -199,10 +199,11 @@ def noise_gains(K_c, K_e, p_d, gamma_w, tight=True, _problem=None) -> NoiseGains
                       tuple(float(x) for x in best_alpha) if ti is not None else None)
 
 
-def verified_noise_gain(K_c, K_e, p_d, alpha, gamma_w) -> float | None:
+def verified_noise_gain(K_c, K_e, p_d, alpha, gamma_w, with_margin=False):
     """The smallest gamma_n at ``gamma_w`` with the storage weights ``alpha``, rounded up until the LMI holds.
 
-    None when these weights certify no finite gamma_n at gamma_w.
+    None when these weights certify no finite gamma_n at gamma_w; with ``with_margin`` the pair
+    ``(gamma_n, smallest eigenvalue of the LMI there)``.
 
     Raises
     ------
@@ -216,9 +217,10 @@ def verified_noise_gain(K_c, K_e, p_d, alpha, gamma_w) -> float | None:
     if not math.isfinite(g):
         return None
     try:
-        return round_up_verified(g, lambda x: two_channel_lmi(Km, Ke, alpha, float(gamma_w), x))[0]
+        verified = round_up_verified(g, lambda x: two_channel_lmi(Km, Ke, alpha, float(gamma_w), x))
     except SolverError:
         return None
+    return verified if with_margin else verified[0]
 
 
 def frontier(K_c, K_e, p_d, factors=FRONTIER_FACTORS, tight=True) -> list[NoiseGains]:

@@ -26,6 +26,7 @@ References
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 
@@ -228,7 +229,8 @@ def run_schedule(folder, spec, chunk_size=2, workers=None, scheduler=None, progr
         if ds.complete:
             return ds, _summary(ds, None)
     boxes, leaves, level, designed = [spec["box"]], [], 0, 0
-    with shared_cluster(workers, scheduler, progress, cluster_timeout) as (w, address):  # one cluster, every level
+    warm = functools.partial(_warm, spec)
+    with shared_cluster(workers, scheduler, progress, cluster_timeout, warm) as (w, address):  # one cluster, every level
         while boxes:
             level_spec = {"schedule": spec, "level": level, "boxes": boxes}
             ds_level, _ = fill(os.path.join(folder, WORK, f"level-{level}"), "schedule-level", level_spec,
@@ -249,6 +251,15 @@ def run_schedule(folder, spec, chunk_size=2, workers=None, scheduler=None, progr
     finally:
         ds.close()
     return ds, _summary(ds, designed)
+
+
+def _warm(spec):
+    """Compile the region and point designs of this spec in a worker (a one-vertex box at the centre)."""
+    c = [0.5 * (spec["box"][2 * i] + spec["box"][2 * i + 1]) for i in range(3)]
+    try:
+        leaf_row({**spec, "max_depth": 0, "target_gamma": 1e-9}, [c[0], c[0], c[1], c[1], c[2], c[2]], 0)
+    except VfcertError:
+        pass
 
 
 def _summary(ds, designed):

@@ -110,11 +110,13 @@ def _client(workers, scheduler, progress, timeout):
 
 
 @contextlib.contextmanager
-def shared_cluster(workers=None, scheduler=None, progress=True, timeout=None):
+def shared_cluster(workers=None, scheduler=None, progress=True, timeout=None, warmup=None):
     """One local Dask cluster for several :func:`run_chunks` calls (a schedule's levels).
 
     Yields the ``(workers, scheduler)`` to pass on: unchanged for one worker or an existing
     scheduler; else ``(None, address)`` of a local cluster started once and closed at the end.
+    ``warmup``, a module-level function of no arguments, runs on every worker at once first
+    (the solvers' one-off compilation, in parallel instead of in the first tasks).
     """
     _check(workers, scheduler)
     if workers is None and scheduler is None:
@@ -124,6 +126,9 @@ def shared_cluster(workers=None, scheduler=None, progress=True, timeout=None):
         return
     client, cluster, _, _ = _client(workers, None, progress, SCHEDULER_TIMEOUT if timeout is None else float(timeout))
     try:
+        if warmup is not None:
+            client.wait_for_workers(workers, timeout=SCHEDULER_TIMEOUT if timeout is None else float(timeout))
+            client.run(warmup)
         yield None, cluster.scheduler_address
     finally:
         client.close()

@@ -41,24 +41,27 @@ class NoiseChannel(CertificateKind):
         if not w:
             return Bound(self.name, None, None, "unavailable: no certified gain from w to pair it with")
         gw = GAMMA_W_FACTOR * min(b.gamma for b in w.values())
-        best = None  # the storages the gains from w were proved with, each in closed form (no SDP)
+        best, seen = None, set()  # the storages the gains from w were proved with, each in closed form (no SDP)
         try:
             for n, b in w.items():
                 alpha = np.asarray(kinds[n].storage_weights(b), dtype=float)
-                g = verified_noise_gain(ctx.K_c, ctx.K_e, ctx.p_d, alpha, gw)
-                if g is not None and (best is None or g < best[0]):
-                    best = (g, alpha, n)
+                if tuple(alpha) in seen:  # the same storage twice (e.g. the weighted one at alpha = 1)
+                    continue
+                seen.add(tuple(alpha))
+                got = verified_noise_gain(ctx.K_c, ctx.K_e, ctx.p_d, alpha, gw, with_margin=True)
+                if got is not None and (best is None or got[0] < best[0]):
+                    best = (*got, alpha, n)
             floor = noise_floor(ctx.K_cert, ctx.K_e, gw)
         except VfcertError as exc:
             return Bound(self.name, None, None, f"unavailable: {' '.join(str(exc).split())}")
         if best is None:
             return Bound(self.name, None, None, f"unavailable: no finite gamma_n at gamma_w = {gw:.6g}")
-        g, alpha, storage = best
+        g, margin, alpha, storage = best
         data = {"gamma_w": gw, "alpha": alpha.tolist(), "storage": storage,
                 "gamma_n_linear": None if not np.isfinite(floor) else float(floor),
                 "rule": f"gamma_w = {GAMMA_W_FACTOR:g} x the best certified gain from w; the storage of that "
                         "gain's kind (the SDP over the weights: vfcert gamma --gamma-w)"}
-        return Bound(self.name, g, lambda_min_lmi(ctx.K_cert, ctx.K_e, alpha, gw, g), "verified", data)
+        return Bound(self.name, g, margin, "verified", data)
 
     def _margin(self, ctx, gamma, data):
         alpha = np.array(data["alpha"], dtype=float)
