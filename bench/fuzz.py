@@ -336,10 +336,35 @@ def case_near_fmin(rng, ctx):
     return argv, None, {"bracket": True}
 
 
+def case_calibration(rng, ctx):
+    argv = ["calibration", "--kc", _gain(rng), "--ke", _gain(rng), "--samples", str(int(rng.integers(0, 3)))]
+    if rng.random() < 0.5:
+        argv += ["--pd", *_pose(rng)]
+    for opt, kind in (("--focal-tolerance", None), ("--layout-tolerance", None), ("--focal-error", None),
+                      ("--noise", "positive")):
+        if rng.random() < 0.3:
+            argv += [opt, _number(rng, kind)]
+    return argv + _camera(rng) + (["--json"] if rng.random() < 0.7 else []), None
+
+
+def case_schedule(rng, ctx):
+    out = "sch" + str(rng.integers(1e9)) + "/"
+    lo = [float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-0.3, 0.3)), float(rng.uniform(0.4, 1.5))]
+    box = [repr(v) for c in lo for v in (c, c + float(rng.uniform(-0.05, 0.3)))]
+    if rng.random() < 0.2:
+        box[int(rng.integers(6))] = _number(rng)
+    argv = ["schedule", "--region", *box, "--target-gamma", _number(rng) if rng.random() < 0.2 else
+            repr(float(rng.uniform(0.3, 3))), "--kc-max", _number(rng, "positive"), "--ke-max",
+            _number(rng, "positive"), "--max-depth", str(int(rng.integers(0, 2))) if rng.random() < 0.9 else
+            str(int(rng.integers(-1, 9))), "--workers", "1", "--quiet", "--out", out]
+    return argv + _camera(rng, p=0.3) + (["--json"] if rng.random() < 0.5 else []), out
+
+
 CASES = {"gamma": (case_gamma, 0.28), "design": (case_design, 0.14), "check": (case_check, 0.18),
          "simulate": (case_simulate, 0.11), "sweep": (case_sweep, 0.07), "report": (case_report, 0.01),
          "misc": (case_misc, 0.02), "api": (None, 0.10), "formats": (case_formats, 0.05),
-         "special": (case_special, 0.02), "near_fmin": (case_near_fmin, 0.015), "process": (None, 0.003)}
+         "special": (case_special, 0.02), "near_fmin": (case_near_fmin, 0.015), "process": (None, 0.003),
+         "calibration": (case_calibration, 0.02), "schedule": (case_schedule, 0.01)}
 
 
 def run_process(rng, work):
