@@ -152,3 +152,21 @@ def test_a_reference_moving_across_leaves(built):
         # the state carries over: e_e is continuous, e_c jumps by the change of reference
         assert b.series["e_e"][0] == pytest.approx(a.series["e_e"][-1], abs=1e-12)
         assert b.series["e_c"][0][:3] - a.series["e_c"][-1][:3] == pytest.approx(np.subtract(p0, p1), abs=1e-12)
+
+
+def test_a_killed_schedule_resumes_from_its_levels(built, tmp_path):
+    import shutil
+    folder, _, _, rows = built
+    copy = tmp_path / "s"
+    shutil.copytree(folder, copy)
+    # a kill after the levels, before the leaves were written: the final dataset is missing
+    for f in os.listdir(copy):
+        if f != "_work":
+            os.remove(copy / f)
+    # and one chunk of the last level was lost with it
+    level = copy / "_work" / "level-1"
+    os.remove(level / sorted(f for f in os.listdir(level) if f.startswith("chunk-"))[0])
+    ds, summary = run_schedule(str(copy), SPEC, workers=1, progress=False)
+    assert summary["complete"] and sorted(ds.all_rows(), key=lambda r: r["row"]) == rows
+    import pandas as pd
+    assert len(pd.read_parquet(copy)) == len(rows)  # the levels under _work/ are not read as rows
