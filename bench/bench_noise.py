@@ -22,21 +22,13 @@ import time
 import numpy as np
 
 import vfcert
+from timing import best_time  # bench/: the script's own folder is on the path
 from vfcert.certify.noise import frontier, noise_gains
 from vfcert.sim.calibration import biased_equilibrium, calibration_analysis, closed_loop_jacobian
 from vfcert.sim.montecarlo import montecarlo_chunk, montecarlo_spec, run_inputs
 
 PD = [0.0, 0.0, 1.0]
 SETS = ((24.0, 2.4), (72.0, 24.0))
-
-
-def _best(f, repeat):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def main():
@@ -49,17 +41,17 @@ def main():
     I6 = np.eye(6)
     print("measurement channel and calibration (best of", repeat, "repeats)")
     for kc, ke in SETS:
-        t_front = _best(lambda: frontier(kc * I6, ke * I6, PD), repeat)
-        t_point = _best(lambda: noise_gains(kc * I6, ke * I6, PD, 1.0), repeat)
+        t_front = best_time(lambda: frontier(kc * I6, ke * I6, PD), repeat)
+        t_point = best_time(lambda: noise_gains(kc * I6, ke * I6, PD, 1.0), repeat)
         print(f"  {kc:g}/{ke:g}: frontier (10 points) {1e3 * t_front:.1f} ms (target <= 100 ms; "
               f"{t_front / t_point:.1f}x one point, {1e3 * t_point:.1f} ms)")
         F = 100.0 if kc == 24 else 300.0
-        t_cal = _best(lambda: calibration_analysis(kc * I6, ke * I6, PD, frame_rate=F, delay=1), max(1, repeat // 2))
+        t_cal = best_time(lambda: calibration_analysis(kc * I6, ke * I6, PD, frame_rate=F, delay=1), max(1, repeat // 2))
 
         def one():
             eq = biased_equilibrium(PD, focal_error=0.02)
             closed_loop_jacobian(kc * I6, ke * I6, eq, focal_error=0.02)
-        t_one = _best(one, repeat)
+        t_one = best_time(one, repeat)
         print(f"  {kc:g}/{ke:g}: calibration analysis of the default box at {F:g} Hz, d = 1: {t_cal:.2f} s "
               f"(target <= 2 s; {t_cal / t_one:.0f}x one equilibrium and its Jacobian, {1e3 * t_one:.1f} ms)")
 

@@ -23,19 +23,11 @@ import time
 import numpy as np
 
 import vfcert
+from timing import best_time  # bench/: the script's own folder is on the path
 from vfcert.certify import gamma_theorem2
 from vfcert.certify.region import box_region, certify_region
 from vfcert.certify.region_design import region_design
 from vfcert.certify.schedule import run_schedule, schedule_spec
-
-
-def _best(f, repeat=5):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def main():
@@ -45,17 +37,17 @@ def main():
     repeat = 2 if args.quick else 7
     box = box_region([-0.5, 0.5, -0.5, 0.5, 0.5, 2.0])
     Kc, Ke = 24 * np.eye(6), 2.4 * np.eye(6)
-    t_region = _best(lambda: certify_region(Kc, Ke, box), repeat)
-    t_point = _best(lambda: vfcert.certify_gains(Kc, Ke, box.center), repeat)
-    t_closed = _best(lambda: gamma_theorem2(Kc, Ke, box.center), repeat)
+    t_region = best_time(lambda: certify_region(Kc, Ke, box), repeat)
+    t_point = best_time(lambda: vfcert.certify_gains(Kc, Ke, box.center), repeat)
+    t_closed = best_time(lambda: gamma_theorem2(Kc, Ke, box.center), repeat)
     print(f"region certificate of a box: {1e3 * t_region:.2f} ms; point certificate {1e3 * t_point:.2f} ms: "
           f"{t_region / t_point:.2f}x (target <= 10x); Theorem 2's closed form at one point "
           f"{1e6 * t_closed:.0f} us ({t_region / t_closed:.0f}x)")
     limits = vfcert.Limits(kc_max=100, ke_max=100, rate_max=60)
     region_design(box, "diagonal", limits)
     vfcert.design(box.center, "diagonal", limits)  # both compiled once
-    t_rd = _best(lambda: region_design(box, "diagonal", limits), repeat)
-    t_pd = _best(lambda: vfcert.design(box.center, "diagonal", limits), repeat)
+    t_rd = best_time(lambda: region_design(box, "diagonal", limits), repeat)
+    t_pd = best_time(lambda: vfcert.design(box.center, "diagonal", limits), repeat)
     print(f"region design (diagonal, 8 vertex LMIs): {1e3 * t_rd:.0f} ms; point design {1e3 * t_pd:.0f} ms: "
           f"{t_rd / t_pd:.2f}x (target <= 5x)")
     spec = schedule_spec([-0.5, 0.5, -0.5, 0.5, 0.5, 2.0], 2.0, "diagonal", vfcert.Limits(kc_max=100, ke_max=100),

@@ -119,7 +119,7 @@ def design(p_d: ArrayLike, structure: str = "scalar", limits: Limits | None = No
 
 def _camera_design(p_d, structure, limits, objective, target_gamma, certificate, R_d, camera, mu, constraints=None):
     from .certificate import with_camera
-    from .sampled import Camera, delay_constant
+    from .sampled import Camera
     if not isinstance(camera, Camera):
         raise InvalidInputError(f"camera must be a vfcert.certify.sampled.Camera, got {type(camera).__name__}")
     if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not 0 < mu < 1:
@@ -127,13 +127,8 @@ def _camera_design(p_d, structure, limits, objective, target_gamma, certificate,
     if camera.jitter is not None and camera.delay > 0:
         raise InvalidInputError("with latency (delay >= 1) only periodic frames are certified: "
                                 "design without --jitter, or with delay 0")
-    # with jitter (delay 0) the contraction argument needs h_max lambda_max(K) < 2
-    rate_hz = camera.frame_rate if camera.jitter is None else 1.0 / camera.jitter
-    bound = float(mu) * delay_constant(camera.delay) * rate_hz
-    rate = bound if limits.rate_max is None else min(bound, limits.rate_max)
-    limited = Limits(**{**limits.to_dict(), "rate_max": rate, "budget_weights": limits.budget_weights})
-    d = design(p_d, structure, limited, objective, target_gamma, certificate, R_d, constraints=constraints)
+    record = camera.design_record(mu)
+    d = design(p_d, structure, limits.capped_rate(record["rate_bound"]), objective, target_gamma, certificate, R_d,
+               constraints=constraints)
     cert = with_camera(d.certificate, camera)
-    record = {"frame_rate": camera.frame_rate, "delay": camera.delay, "jitter": camera.jitter,
-              "stability_margin": float(mu), "rate_bound": bound}
     return Design(**{**d.__dict__, "certificate": cert, "camera": record})

@@ -306,7 +306,7 @@ def _verify_content(content, path):
 
 def _verify_camera(cam, K_mat, path):
     """The design's camera record: the rate bound ``mu c_d F`` and that K meets it."""
-    from .sampled import delay_constant
+    from .hybrid import rate_bound
     where = f"{path}: field 'camera'"
     if "stability_margin" not in cam:
         return  # a certificate for a camera, not a design for it
@@ -315,7 +315,7 @@ def _verify_camera(cam, K_mat, path):
     except (KeyError, TypeError, ValueError) as exc:
         raise GainFileError(f"{where}: {exc}") from None
     jitter = cam.get("jitter")
-    bound = mu * delay_constant(d) * (F if jitter is None else 1.0 / float(jitter))
+    bound = rate_bound(F, d, mu, jitter)
     if not 0 < mu < 1 or not _close(cam.get("rate_bound", -1), bound):
         raise GainFileError(f"{where}: rate_bound does not match mu c_d F = {bound:.10g}")
     if float(np.linalg.eigvalsh(K_mat)[-1]) > bound * (1 + 1e-6):

@@ -19,7 +19,7 @@ import numpy as np
 
 from .model import E0
 
-__all__ = ["delay_constant", "min_frame_rate", "hybrid_matrices", "frame_map", "spectral_radius"]
+__all__ = ["delay_constant", "rate_bound", "min_frame_rate", "hybrid_matrices", "frame_map", "spectral_radius"]
 
 
 def delay_constant(d):
@@ -31,6 +31,15 @@ def delay_constant(d):
     (2.0, 1.0, 0.618034)
     """
     return 2.0 * math.sin(math.pi / (2.0 * (2 * d + 1)))
+
+
+def rate_bound(frame_rate, delay=0, stability_margin=0.8, jitter=None):
+    """``mu c_d F``: the largest ``lambda_max(K)`` a design for this camera allows.
+
+    With jitter (delay 0) the contraction argument needs ``h_max lambda_max(K) < 2``, so the
+    bound is ``mu c_0 / h_max``.
+    """
+    return float(stability_margin) * delay_constant(delay) * (frame_rate if jitter is None else 1.0 / float(jitter))
 
 
 def min_frame_rate(K_mat, delay=0):

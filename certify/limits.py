@@ -103,6 +103,17 @@ class Limits:
         d[name] = None
         return Limits(**d)
 
+    def capped_rate(self, bound: float) -> Limits:
+        """These limits with ``rate_max`` at most ``bound`` (a camera's rate bound).
+
+        Parameters
+        ----------
+        bound : float
+            [1/s].
+        """
+        rate = bound if self.rate_max is None else min(bound, self.rate_max)
+        return Limits(**{**self.to_dict(), "rate_max": rate, "budget_weights": self.budget_weights})
+
     def active(self) -> list[str]:
         return [n for n in LIMIT_NAMES if getattr(self, n) is not None]
 

@@ -145,6 +145,16 @@ class NoiseGains:
                                  "floor of the linearised loop, not a certificate"}
 
 
+def _verified_pair(K_mat, K_e, alpha, gamma_w, gamma_n):
+    """``(gamma_n rounded up until the 24x24 LMI holds, its smallest eigenvalue)``, or None (no finite gamma_n)."""
+    if not math.isfinite(gamma_n):
+        return None
+    try:
+        return round_up_verified(gamma_n, lambda x: two_channel_lmi(K_mat, K_e, alpha, gamma_w, x))
+    except SolverError:
+        return None
+
+
 def _check_exact(K_e):
     invariance, _ = classify_invariance(K_e)
     if invariance != "exact":
@@ -172,26 +182,17 @@ def noise_gains(K_c, K_e, p_d, gamma_w, tight=True, _problem=None) -> NoiseGains
     Km = K(Kc, Ke, p)
     ones = np.ones(4)
     margins = {}
-
-    def verified(alpha, g):
-        if not math.isfinite(g):
-            return None
-        try:
-            gv, m = round_up_verified(g, lambda x: two_channel_lmi(Km, Ke, alpha, gw, x))
-        except SolverError:
-            return None
-        return gv, m
-    t2 = verified(ones, noise_gain_for_alpha(Km, Ke, ones, gw))
+    best_alpha, best = ones, noise_gain_for_alpha(Km, Ke, ones, gw)
+    t2 = _verified_pair(Km, Ke, ones, gw, best)
     if t2 is not None:
         margins["theorem2"] = t2[1]
-    best_alpha, best = ones, noise_gain_for_alpha(Km, Ke, ones, gw)
     if tight:
         a = (_problem or _TightNoiseProblem(Km, Ke)).solve(gw)
         if a is not None:
             g = noise_gain_for_alpha(Km, Ke, a, gw)
             if g < best:
                 best_alpha, best = a, g
-    ti = verified(best_alpha, best)
+    ti = _verified_pair(Km, Ke, best_alpha, gw, best)
     if ti is not None:
         margins["tight"] = ti[1]
     return NoiseGains(gw, None if t2 is None else t2[0], None if ti is None else ti[0],
@@ -213,14 +214,11 @@ def verified_noise_gain(K_c, K_e, p_d, alpha, gamma_w, with_margin=False):
     Ke = np.asarray(K_e, dtype=float)
     _check_exact(Ke)
     Km = K(np.asarray(K_c, dtype=float), Ke, np.asarray(p_d, dtype=float))
-    g = noise_gain_for_alpha(Km, Ke, np.asarray(alpha, dtype=float), float(gamma_w))
-    if not math.isfinite(g):
-        return None
-    try:
-        verified = round_up_verified(g, lambda x: two_channel_lmi(Km, Ke, alpha, float(gamma_w), x))
-    except SolverError:
-        return None
-    return verified if with_margin else verified[0]
+    alpha, gw = np.asarray(alpha, dtype=float), float(gamma_w)
+    verified = _verified_pair(Km, Ke, alpha, gw, noise_gain_for_alpha(Km, Ke, alpha, gw))
+    if verified is None or with_margin:
+        return verified
+    return verified[0]
 
 
 def frontier(K_c, K_e, p_d, factors=FRONTIER_FACTORS, tight=True) -> list[NoiseGains]:

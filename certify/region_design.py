@@ -77,7 +77,6 @@ def region_design(region: Region, structure: str = "scalar", limits: Limits | No
     verified by eigenvalues); with a camera the rate bound ``mu c_d F`` holds at every vertex.
     """
     import cvxpy as cp
-    from .hybrid import delay_constant
     limits = Limits() if limits is None else limits
     if objective not in ("gamma", "effort"):
         raise InvalidInputError(f"unknown objective {objective!r}; choose gamma or effort")
@@ -85,10 +84,8 @@ def region_design(region: Region, structure: str = "scalar", limits: Limits | No
     if camera is not None:
         if not 0 < stability_margin < 1:
             raise InvalidInputError(f"stability margin mu must be in (0, 1), got {stability_margin!r}")
-        rate_hz = camera.frame_rate if camera.jitter is None else 1.0 / camera.jitter
-        rate_bound = float(stability_margin) * delay_constant(camera.delay) * rate_hz
-        record = {"frame_rate": camera.frame_rate, "delay": camera.delay, "jitter": camera.jitter,
-                  "stability_margin": float(stability_margin), "rate_bound": rate_bound}
+        record = camera.design_record(stability_margin)
+        rate_bound = record["rate_bound"]
     prob, B_params, s_target, Kc, Ke, s = _region_problem(len(region.vertices), structure, limits, objective,
                                                           rate_bound)
     for Bp, v in zip(B_params, region.vertices):

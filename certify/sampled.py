@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from vfcert.errors import InvalidInputError
-from .hybrid import delay_constant, hybrid_matrices, min_frame_rate, spectral_radius
+from .hybrid import delay_constant, hybrid_matrices, min_frame_rate, rate_bound, spectral_radius
 from .sampled_lifting import gamma_fast_sampling_lower, lifted_peak
 from .sampled_storage import StorageTest, prove_gain_below
 
@@ -75,6 +75,12 @@ class Camera:
     frame_rate: float
     delay: int = 0
     jitter: float | None = None
+
+    def design_record(self, stability_margin: float) -> dict[str, Any]:
+        """The ``camera`` record of a design for this camera, with its rate bound ``mu c_d F``."""
+        return {"frame_rate": self.frame_rate, "delay": self.delay, "jitter": self.jitter,
+                "stability_margin": float(stability_margin),
+                "rate_bound": rate_bound(self.frame_rate, self.delay, stability_margin, self.jitter)}
 
     def __post_init__(self):
         F = self.frame_rate

@@ -36,7 +36,7 @@ from vfcert.dataset import WORK, Dataset, fill
 from vfcert.execute import shared_cluster
 from vfcert.errors import GainFileError, InvalidInputError, NotCertifiableError, SolverError, VfcertError
 from .design_theorem2 import solve_theorem2
-from .hybrid import delay_constant
+from .hybrid import rate_bound
 from .limits import Limits, check_limits
 from .lmi import STRUCTURES
 from .model import K
@@ -151,7 +151,7 @@ def leaf_row(spec, box, depth):
         why = " ".join(str(exc).split())
     bad = []  # vertices that no gains within the limits serve: a box holding one is uncertifiable (proven)
     for v in region.vertices:
-        gv = _best_gamma_at(v, structure, limits, camera, margin)
+        gv = _best_gamma_at(tuple(float(c) for c in v), structure, limits, camera, margin)
         if gv is None or gv > G * (1 + 1e-6):
             bad.append((v, gv))
             if depth < spec["max_depth"] and len(bad) < len(region.vertices):
@@ -174,16 +174,17 @@ def leaf_row(spec, box, depth):
     return row
 
 
+@functools.lru_cache(maxsize=4096)
 def _best_gamma_at(v, structure, limits, camera, margin):
     """The best verified Theorem 2 gamma at one point within the limits and the camera's rate bound; None: none.
 
     The cached DPP point design (as a sweep's), its gains tidied and checked against every limit at
     that point, then gamma in closed form, rounded up until ``P`` passes its eigenvalue check.
+    Remembered per process: neighbouring boxes, and a box and its children, share vertices.
     """
+    v = np.array(v)
     if camera is not None:
-        bound = margin * delay_constant(camera.delay) * camera.frame_rate
-        rate = bound if limits.rate_max is None else min(bound, limits.rate_max)
-        limits = Limits(**{**limits.to_dict(), "rate_max": rate, "budget_weights": limits.budget_weights})
+        limits = limits.capped_rate(rate_bound(camera.frame_rate, camera.delay, margin))
     try:
         Kc, Ke, _, _ = solve_theorem2(v, structure, limits)
         Kc, Ke = tidy_gains(Kc, Ke, structure, limits)
@@ -301,7 +302,7 @@ def verify_leaf(row, spec, where):
                             f"{spec['target_gamma']:g}")
     cam = spec.get("camera")
     if cam:
-        bound = cam["stability_margin"] * delay_constant(cam["delay"]) * cam["frame_rate"]
+        bound = rate_bound(cam["frame_rate"], cam["delay"], cam["stability_margin"])
         for v in rc.region.vertices:
             if np.linalg.eigvalsh(K(Kc, Ke, v))[-1] > bound * (1 + 1e-6):
                 raise GainFileError(f"{where}: lambda_max(K) at the vertex {v.tolist()} exceeds the camera's rate "
@@ -327,10 +328,9 @@ def leaf_certificate(row, spec, where):
                          tight=False)
     cam, record = spec.get("camera"), None
     if cam:
-        cert = with_camera(cert, Camera(cam["frame_rate"], cam["delay"]))
-        record = {"frame_rate": cam["frame_rate"], "delay": cam["delay"], "jitter": None,
-                  "stability_margin": cam["stability_margin"],
-                  "rate_bound": cam["stability_margin"] * delay_constant(cam["delay"]) * cam["frame_rate"]}
+        camera = Camera(cam["frame_rate"], cam["delay"])
+        cert = with_camera(cert, camera)
+        record = camera.design_record(cam["stability_margin"])
     return cert, rc, record
 
 

@@ -237,6 +237,7 @@ def fig_schedule(study):
     sch = study.params.get("schedule")
     if not sch:
         return None
+    import matplotlib
     from matplotlib.colors import LogNorm, Normalize
     from matplotlib.patches import Rectangle
     fig = _fig(3.8)
@@ -247,7 +248,7 @@ def fig_schedule(study):
     if gammas:
         lo, hi = min(gammas), max(gammas)
         norm = LogNorm(lo, hi) if hi > 1.5 * lo else Normalize(lo * 0.99, max(hi, lo * 1.01))
-    cmap = __import__("matplotlib").colormaps["viridis"]
+    cmap = matplotlib.colormaps["viridis"]
     pad = 0.05 * max(B[1] - B[0], B[3] - B[2], B[5] - B[4])  # a flat axis is drawn this wide
     for ax, (i, j, k, what) in zip(axes, ((0, 2, 1, "y"), (1, 2, 0, "x"))):
         cut = 0.5 * (B[2 * k] + B[2 * k + 1])  # the leaves that the plane through the centre meets

@@ -485,13 +485,17 @@ def calibration_analysis(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, focal_t
     rng = np.random.default_rng(seed)
     signs = _first_order_directions(p_d, R_d, po) + [rng.choice([-1.0, 1.0], size=po.size) for _ in range(samples)]
 
+    swept: dict[float, list] = {}  # scale -> results: the box at scale 1 is also the search's first step
+
     def sweep(scale):
-        out = []
-        for eps in sorted({-scale * focal_tolerance, 0.0, scale * focal_tolerance}):
-            for s in (signs if layout_tolerance > 0 else [np.zeros(po.size)]):
-                out.append(_evaluate(K_c, K_e, p_d, R_d, po, eps, (scale * layout_tolerance * s).reshape(po.shape),
-                                     camera))
-        return out
+        if scale not in swept:
+            # at scale 0 every layout vertex is the exact layout: one candidate stands for them all
+            layouts = signs if layout_tolerance > 0 and scale > 0 else [np.zeros(po.size)]
+            swept[scale] = [_evaluate(K_c, K_e, p_d, R_d, po, eps, (scale * layout_tolerance * s).reshape(po.shape),
+                                      camera)
+                            for eps in sorted({-scale * focal_tolerance, 0.0, scale * focal_tolerance})
+                            for s in layouts]
+        return swept[scale]
     results = sweep(1.0)
     found = [r for r in results if r is not None]
     if not found:

@@ -56,10 +56,14 @@ class ExecutionSummary:
 
 
 def _check(workers, scheduler):
+    """The workers to run on: checked, and the machine's cores when neither is given."""
     if scheduler is not None and workers is not None:
         raise InvalidInputError("give --workers N (a local cluster) or --scheduler ADDRESS, not both")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise InvalidInputError(f"--workers must be a whole number >= 1, got {workers!r}")
+    if workers is None and scheduler is None:
+        return os.cpu_count() or 1
+    return workers
 
 
 def _quiet_dask(debug):
@@ -118,9 +122,7 @@ def shared_cluster(workers=None, scheduler=None, progress=True, timeout=None, wa
     ``warmup``, a module-level function of no arguments, runs on every worker at once first
     (the solvers' one-off compilation, in parallel instead of in the first tasks).
     """
-    _check(workers, scheduler)
-    if workers is None and scheduler is None:
-        workers = os.cpu_count() or 1
+    workers = _check(workers, scheduler)
     if scheduler is not None or workers == 1:
         yield workers, scheduler
         return
@@ -172,9 +174,7 @@ def run_chunks(task, chunks, on_result, on_error, workers=None, scheduler=None, 
         When the scheduler or every worker is gone for ``timeout`` seconds.
     """
     timeout = SCHEDULER_TIMEOUT if timeout is None else float(timeout)
-    _check(workers, scheduler)
-    if workers is None and scheduler is None:
-        workers = os.cpu_count() or 1
+    workers = _check(workers, scheduler)
     from vfcert.progress import progress_bar
     n_todo = len(chunks) if total is None and progress else (total or 0)
     bar = progress_bar(progress, total=n_todo + skipped, initial=skipped, desc=desc, unit="chunk")
