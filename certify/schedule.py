@@ -151,7 +151,7 @@ def leaf_row(spec, box, depth):
         why = " ".join(str(exc).split())
     bad = []  # vertices that no gains within the limits serve: a box holding one is uncertifiable (proven)
     for v in region.vertices:
-        gv = _best_gamma_at(tuple(float(c) for c in v), structure, limits, camera, margin)
+        gv = _best_gamma_at(v, structure, limits, camera, margin)
         if gv is None or gv > G * (1 + 1e-6):
             bad.append((v, gv))
             if depth < spec["max_depth"] and len(bad) < len(region.vertices):
@@ -174,15 +174,12 @@ def leaf_row(spec, box, depth):
     return row
 
 
-@functools.lru_cache(maxsize=4096)
 def _best_gamma_at(v, structure, limits, camera, margin):
     """The best verified Theorem 2 gamma at one point within the limits and the camera's rate bound; None: none.
 
     The cached DPP point design (as a sweep's), its gains tidied and checked against every limit at
     that point, then gamma in closed form, rounded up until ``P`` passes its eigenvalue check.
-    Remembered per process: neighbouring boxes, and a box and its children, share vertices.
     """
-    v = np.array(v)
     if camera is not None:
         limits = limits.capped_rate(rate_bound(camera.frame_rate, camera.delay, margin))
     try:
