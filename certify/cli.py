@@ -89,6 +89,9 @@ def _noise(cert, args):
 def cmd_gamma(args):
     region = _region(args)
     if region is not None:
+        if args.gamma_w is not None or args.frontier:
+            raise InvalidInputError("--gamma-w and --frontier certify the measurement channel at one reference (--pd); "
+                                    "over a region there is no vertex theorem for it: drop them or give --pd")
         return _gamma_region(args, region)
     camera = None
     if args.frame_rate is not None:

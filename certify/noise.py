@@ -176,8 +176,9 @@ def noise_gains(K_c, K_e, p_d, gamma_w, tight=True, _problem=None) -> NoiseGains
     from vfcert.validate import as_gain, as_pose_position, as_positive
     Kc, Ke, p = as_gain(K_c, "K_c"), as_gain(K_e, "K_e"), as_pose_position(p_d)
     gw = as_positive(gamma_w, "gamma_w")
-    if gw > 1e6:
-        raise InvalidInputError(f"gamma_w = {gw:g} is outside the numerical range (<= 1e6)")
+    if gw > 1e6 or gw < 1e-6:
+        raise InvalidInputError(f"gamma_w = {gw:g} is outside the numerical range (1e-6 to 1e6); below the linear "
+                                "floor no gamma_n is finite, above 1e6 it is that of gamma_w = infinity")
     _check_exact(Ke)
     Km = K(Kc, Ke, p)
     ones = np.ones(4)

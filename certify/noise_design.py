@@ -62,8 +62,8 @@ def _alpha_sdp(K_mat, K_e, G):
     info = solve_clarabel(cp.Problem(cp.Minimize(gw2), [0.5 * (L + L.T) >> 0, alpha >= 0,
                                                         gn2 <= (G * (1 - 1e-7)) ** 2]), "noise-aware design")
     if info["status"] != cp.OPTIMAL or alpha.value is None:
-        return None
-    return np.asarray(alpha.value, dtype=float)
+        return None, info
+    return np.asarray(alpha.value, dtype=float), info
 
 
 def smallest_gamma_w(K_mat, K_e, alpha, G):
@@ -99,6 +99,38 @@ def smallest_gamma_w(K_mat, K_e, alpha, G):
     return None
 
 
+G_CAP = 1e4
+"""A ``--noise-gain-max`` above this acts as this (the certified gamma_n is <= it, hence <= G)."""
+
+
+def _weighted_seed(p, structure, limits, G, candidate, n=6):
+    """``(candidate, solver record)``: the best verified one over a grid of scalar gains within the limits, each with its weights' SDP."""
+    hi_c = limits.kc_max or 100.0
+    hi_e = limits.ke_max or 100.0
+    lo_c, lo_e = (limits.kc_min or hi_c / 100), (limits.ke_min or hi_e / 1000)
+    best = None
+    for kc in np.geomspace(lo_c, hi_c, n):
+        for ke in np.geomspace(lo_e, hi_e, n):
+            Kc, Ke = kc * np.eye(6), ke * np.eye(6)
+            try:
+                check_limits(Kc, Ke, p, limits)
+            except SolverError:
+                continue
+            try:
+                a, info = _alpha_sdp(K(Kc, Ke, p), Ke, G)
+            except SolverError:  # Clarabel failed at every tolerance here: this seed gives nothing
+                continue
+            if a is None:
+                continue
+            try:
+                cand = candidate(Kc, Ke, a)
+            except SolverError:
+                continue
+            if cand is not None and (best is None or cand[0][3][0] < best[0][3][0]):
+                best = (cand, info)
+    return best
+
+
 def noise_design(p_d, G, structure="scalar", limits=None, certificate="theorem2", max_iter=8) -> Design:
     """Gains with the smallest gamma_w subject to gamma_n <= G, verified from the gains alone.
 
@@ -109,6 +141,10 @@ def noise_design(p_d, G, structure="scalar", limits=None, certificate="theorem2"
     from .certificate import certify_gains
     p = as_pose_position(p_d)
     G = as_positive(G, "--noise-gain-max")
+    G_asked = G
+    # gamma_n <= G_CAP already leaves gamma_w at the one-channel design to within the solver's tolerance; a larger G
+    # only makes G^2 overflow the SDP's scaling (1e8 failed, 1e308 overflowed): it acts as G_CAP
+    G = min(G, G_CAP)
     if G < 1:
         raise InvalidInputError(f"--noise-gain-max {G:g} < 1: no gain set gets gamma_n < 1 (K^-1 E_n = -E0 makes "
                                 "the noise channel's linear floor 1 for every gain set)")
@@ -117,9 +153,6 @@ def noise_design(p_d, G, structure="scalar", limits=None, certificate="theorem2"
     limits = Limits() if limits is None else limits
     ones = np.ones(4)
     gains, info = _gain_sdp(p, structure, limits, G, ones)
-    if gains is None:
-        raise InfeasibleLimitsError(f"noise-aware design: no gains within the limits certify gamma_n <= {G:g} "
-                                    f"with the paper's storage (solver status {info['status']})")
 
     def candidate(Kc, Ke, alpha):
         Kc, Ke = tidy_gains(Kc, Ke, structure, limits)
@@ -127,14 +160,28 @@ def noise_design(p_d, G, structure="scalar", limits=None, certificate="theorem2"
         Km = K(Kc, Ke, p)
         r = smallest_gamma_w(Km, Ke, alpha, G)
         return None if r is None else (Kc, Ke, alpha, r)
-    Kc0, Ke0 = gains
-    best = candidate(Kc0, Ke0, ones)
-    if best is None:
-        raise SolverError("noise-aware design: the solver's gains do not verify")
+    if gains is not None:
+        best = candidate(gains[0], gains[1], ones)
+        if best is None:
+            raise SolverError("noise-aware design: the solver's gains do not verify")
+    elif certificate == "tight":
+        # the paper's storage certifies nothing here; the weighted one may: seed the alternation from scalar gain
+        # sets within the limits, each with its own weights
+        seeded = _weighted_seed(p, structure, limits, G, candidate)
+        if seeded is None:
+            raise InfeasibleLimitsError(f"noise-aware design: no gains within the limits certify gamma_n <= {G:g}, "
+                                        "with the paper's storage (solver status "
+                                        f"{info['status']}) nor with the weighted storage from a grid of scalar gains; "
+                                        "raise --noise-gain-max or relax the limits")
+        best, info = seeded
+    else:
+        raise InfeasibleLimitsError(f"noise-aware design: no gains within the limits certify gamma_n <= {G:g} "
+                                    f"with the paper's storage (solver status {info['status']}); "
+                                    "--certificate tight also searches the weighted storage")
     history = [best[3][0]]
     if certificate == "tight":
         for _ in range(max_iter):
-            a = _alpha_sdp(K(best[0], best[1], p), best[1], G)
+            a, _ = _alpha_sdp(K(best[0], best[1], p), best[1], G)
             if a is None:
                 break
             cand = candidate(best[0], best[1], a)
@@ -150,7 +197,7 @@ def noise_design(p_d, G, structure="scalar", limits=None, certificate="theorem2"
             history.append(best[3][0])
     Kc, Ke, alpha, (gw, gn, margin) = best
     cert = certify_gains(Kc, Ke, p)
-    record = {"noise_gain_max": G, "gamma_w": gw, "gamma_n": gn, "margin": margin,
+    record = {"noise_gain_max": G_asked, "gamma_w": gw, "gamma_n": gn, "margin": margin,
               "storage": "theorem2" if np.array_equal(alpha, ones) else "tight", "alpha": [float(a) for a in alpha]}
     return Design(certificate=cert, structure=structure, limits=limits, objective="gamma_w at gamma_n <= G",
                   certificate_kind="theorem2" if record["storage"] == "theorem2" else "tight", target_gamma=None,

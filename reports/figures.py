@@ -196,14 +196,24 @@ def fig_montecarlo(study):
     title += f", did not settle: {s.get('not_settled', 0)}"
     if mc.get("complete") is False:
         title = f"INCOMPLETE: {mc['summary']['runs']} of {mc.get('runs_planned')} runs of {mc['name']}"
-    a.set_title(title, fontsize="small", color="tab:red" if mc.get("complete") is False else None)
-    used = np.array([np.nan if x is None else x for x in mc["max_budget_used"]])
+    if mc.get("complete") is False:  # matplotlib >= 3.10 refuses color=None
+        a.set_title(title, fontsize="small", color="tab:red")
+    else:
+        a.set_title(title, fontsize="small")
     tw = np.array(mc["twist_size"], dtype=float)
+    two = mc.get("two_channel_budget_used")
+    if two is not None and any(x is not None for x in two):  # (52'): the check with the measurement error as an input
+        used = np.array([np.nan if x is None else x for x in two], dtype=float)
+        what, fail = "(52')", "(52') FAILED: a defect of vfcert"
+    else:
+        used = np.array([np.nan if x is None else x for x in mc["max_budget_used"]], dtype=float)
+        what, fail = "(52) (its share depends on the run length)", "(52) failed"
     held = used <= 1
-    b.semilogy(tw[held], used[held], "o", ms=3, color="tab:green", label="(52) held (its share depends on the run length)")
-    b.semilogy(tw[~held], used[~held], "x", ms=4, color="tab:red", label="(52) failed")
+    b.semilogy(tw[held], used[held], "o", ms=3, color="tab:green", label=f"{what} held")
+    if np.any(used > 1):
+        b.semilogy(tw[used > 1], used[used > 1], "x", ms=4, color="tab:red", label=fail)
     b.axhline(1.0, color="k", lw=0.8, ls="--")
-    b.set_xlabel("target twist size"), b.set_ylabel("largest share of the (52) budget used")
+    b.set_xlabel("target twist size"), b.set_ylabel(f"largest share of the {what.split()[0]} budget used")
     b.grid(alpha=0.3, which="both"), b.legend(fontsize="x-small")
     return fig
 

@@ -2,9 +2,11 @@
 
 import math
 
+import numpy as np
+
 from vfcert.certify.kinds import KINDS
 
-__all__ = ["calibration_table", "calibration_note", "fmt", "summary_table", "summary_headers", "verdict", "camera_verdict_text", "continuous_kinds"]
+__all__ = ["montecarlo_table", "calibration_table", "calibration_note", "fmt", "summary_table", "summary_headers", "verdict", "camera_verdict_text", "continuous_kinds"]
 
 
 def continuous_kinds():
@@ -105,38 +107,74 @@ def summary_table(study):
     return summary_headers(), out
 
 
+def _calibration_evidence(c):
+    """The witness or the proof of a calibration verdict, in one cell."""
+    w, p = c.get("witness"), c.get("proof")
+    if w is not None:
+        where = ("zero error" if w["focal_error"] == 0 and not np.any(w["layout_error"]) else
+                 f"focal {fmt(100 * w['focal_error'], 3)} %, layout up to "
+                 f"{fmt(1e3 * float(np.abs(w['layout_error']).max()), 3)} mm")
+        rho = f", ρ = {fmt(w['spectral_radius'], 5)}" if "spectral_radius" in w else ""
+        return f"witness: {where}: max Re λ = {fmt(w['max_real_eigenvalue'], 3)}{rho}"
+    if p is not None and "small_gain" in p:
+        return "proof: small-gain index " + ", ".join(f"{fmt(v['gain_estimate'], 3)} ({k})"
+                                                      for k, v in p["small_gain"].items()) + " < 1"
+    s = c.get("search") or {}
+    if s.get("evaluations"):
+        return (f"search: {s['evaluations']} evaluations, largest growth rate {fmt(s['growth_rate'], 3)} 1/s "
+                "(not a proof)")
+    return s.get("note", "n/a")
+
+
 def calibration_table(study):
     """Headers and rows of the calibration table (2 % focal, 2 mm layout by default), for both renderers."""
     cam = study.params.get("camera") or {}
-    where = f"{fmt(cam.get('frame_rate'))} Hz, d = {cam.get('delay')}" if cam else "camera"
-    headers = ["gain set", "worst final error [mm]", "worst final error [deg]", "stable (continuous)",
-               f"stable on the camera ({where})", "largest stable box"]
+    where = f"{fmt(cam.get('frame_rate'))} Hz, d = {cam.get('delay')}" if cam else "continuous"
+    headers = ["gain set", f"verdict over the box ({where})", "witness or proof", "worst final error found",
+               "proven stable box", "smallest unstable box"]
     out = []
     for r in study.rows:
         c = r.get("calibration")
-        if not c or "worst" not in c:
+        if not c or "verdict" not in c:
             out.append([r["name"]] + ["n/a"] * 4 + [(c or {}).get("reason", "n/a")])
             continue
-        w, lt = c["worst"], c["largest_tolerance"]
-        out.append([r["name"], fmt(w["translation_error_mm"], 4), fmt(w["rotation_error_deg"], 4),
-                    f"{'yes' if w['stable_continuous'] else 'NO'} (max Re λ = {fmt(w['max_real_eigenvalue'], 3)})",
-                    "n/a" if "spectral_radius" not in w else
-                    f"{'yes' if w['stable_sampled'] else 'NO'} (ρ = {fmt(w['spectral_radius'], 4)})",
-                    "none: unstable at exact calibration" if lt["scale"] is None else
-                    f"×{fmt(lt['scale'], 3)} (±{fmt(100 * lt['focal_tolerance'], 3)} %, "
-                    f"±{fmt(1e3 * lt['layout_tolerance_m'], 3)} mm)"])
+        pb, su = c["proven_box"], c["scale_unstable"]
+        out.append([r["name"], {"unstable": "NOT stable", "proven_stable": "stable (proven)",
+                                "not_found": "no instability found (not proven)"}[c["verdict"]],
+                    _calibration_evidence(c),
+                    f"{fmt(c['worst']['translation_error_mm'], 4)} mm, {fmt(c['worst']['rotation_error_deg'], 4)} deg",
+                    "none" if pb["focal"] == 0 and pb["layout"] == 0 else
+                    f"±{fmt(100 * pb['focal'], 3)} %, ±{fmt(1e3 * pb['layout'], 3)} mm",
+                    "none found" if su is None else
+                    f"×{fmt(su, 3)} (±{fmt(100 * su * c['focal_tolerance'], 3)} %, "
+                    f"±{fmt(1e3 * su * c['layout_tolerance_m'], 3)} mm)"])
     return headers, out
 
 
 def calibration_note(study):
     """What the calibration table is, in one paragraph."""
-    c = next((r["calibration"] for r in study.rows if r.get("calibration") and "worst" in r["calibration"]), None)
+    c = next((r["calibration"] for r in study.rows if r.get("calibration") and "verdict" in r["calibration"]), None)
     if c is None:
         return ""
     return (f"Calibration errors: the observer's focal length within ±{fmt(100 * c['focal_tolerance'])} % and every "
-            f"coordinate of its feature layout within ±{fmt(1e3 * c['layout_tolerance_m'])} mm. For each candidate "
-            "error the equilibrium where the loop comes to rest on a static target is solved exactly; its pose error "
-            "does not depend on the gains (the same column for every gain set), its stability does (eigenvalues of "
-            "the closed loop's Jacobian there, and the frame map on the study's camera). The box is " + c["method"]
-            + ". Largest stable box: the largest multiple of the box at which every candidate is stable, in continuous "
-            "time and on the camera.")
+            f"coordinate of its feature layout within ±{fmt(1e3 * c['layout_tolerance_m'])} mm. The loop rests at an "
+            "equilibrium that each error moves (its pose error does not depend on the gains); whether it comes to rest "
+            "there does (the eigenvalues of the closed loop's Jacobian, and the frame map on the study's camera). "
+            "Verdicts: NOT stable comes with a witness, one calibration error of the box evaluated exactly "
+            "(`vfcert calibration --focal-error ... --layout-error FILE` reproduces it); stable (proven) comes with a "
+            "proof (a unique equilibrium near the reference, a bound on how far the Jacobian moves, and a small-gain "
+            "certificate checked by eigenvalues); otherwise no instability was found by search, which proves nothing. "
+            "Proven stable box: the largest multiple of the box proven stable. Smallest unstable box: the smallest "
+            "multiple with a witness.")
+
+
+def montecarlo_table(study):
+    """Headers and rows of the Monte-Carlo table (empty without a Monte-Carlo study), for every renderer."""
+    mc = study.params.get("montecarlo")
+    if not mc:
+        return ["quantity", "value"], []
+    from vfcert.sim.montecarlo import montecarlo_rows
+    rows = [list(r) for r in montecarlo_rows(mc["summary"])]
+    if mc.get("complete") is False:
+        rows.insert(0, ["WARNING", f"incomplete: {mc['summary']['runs']} of {mc.get('runs_planned')} runs"])
+    return [f"Monte-Carlo study {mc['name']}", "value"], rows

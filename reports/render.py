@@ -12,7 +12,7 @@ import numpy as np
 
 from vfcert.io import atomic_write
 from .figures import all_figures
-from .fmt import calibration_note, calibration_table, fmt, summary_table, verdict
+from .fmt import calibration_note, calibration_table, fmt, montecarlo_table, summary_table, verdict
 
 if TYPE_CHECKING:
     from .study import Study
@@ -42,7 +42,7 @@ def _context(study, figures):
         "p_d": study.params["p_d"], "eps": fmt(study.params["eps"]), "duration": fmt(study.params["duration"]),
         "camera": _camera_text(study.params.get("camera")),
         "headers": headers, "rows": rows, "calibration": calibration_table(study),
-        "calibration_note": calibration_note(study), "verdicts": [(r["name"], verdict(r)) for r in study.rows],
+        "calibration_note": calibration_note(study), "montecarlo": montecarlo_table(study), "verdicts": [(r["name"], verdict(r)) for r in study.rows],
         "gainsets": [(r["name"], r["origin"],
                       ", ".join(fmt(v) for v in np.diag(r["certificate"]["K_c"])),
                       ", ".join(fmt(v) for v in np.diag(r["certificate"]["K_e"]))) for r in study.rows],
@@ -136,6 +136,25 @@ def _calibration_page(ctx):
     return fig
 
 
+def _montecarlo_page(ctx):
+    """The Monte-Carlo table on its own page."""
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(11.69, 8.27))
+    headers, rows = ctx["montecarlo"]
+    fig.text(0.03, 0.95, headers[0], fontsize=13, weight="bold")
+    ax = fig.add_axes([0.02, 0.3, 0.96, 0.6])
+    ax.axis("off")
+    tab = ax.table(cellText=[[textwrap.fill(r[0], 40), textwrap.fill(r[1], 110)] for r in rows],
+                   colLabels=["quantity", "value"], loc="upper center", cellLoc="left", colWidths=[0.3, 0.7])
+    tab.auto_set_font_size(False)
+    tab.set_fontsize(8.5)
+    tab.scale(1, 2.2)
+    for (r, c), cell in tab.get_celld().items():
+        if r == 0:
+            cell.set_facecolor("#f2f4f7")
+    return fig
+
+
 def _verdict_page(ctx):
     """Page 2: one verdict per gain set, and the gain sets themselves."""
     from matplotlib.figure import Figure
@@ -175,6 +194,8 @@ def render_pdf(study: Study, path: str | os.PathLike) -> str | os.PathLike:
         pdf.savefig(_verdict_page(ctx))
         if ctx["calibration"][1]:
             pdf.savefig(_calibration_page(ctx))
+        if ctx["montecarlo"][1]:
+            pdf.savefig(_montecarlo_page(ctx))
         # A4 landscape pages; the figures are drawn at that size with larger text
         for i, (key, cap, f) in enumerate(all_figures(study, font_size=13), 1):
             f.set_size_inches(11.69, 8.27)
@@ -198,4 +219,8 @@ def render_terminal(study):
     from vfcert.cliutil import format_table
     headers, rows = summary_table(study)
     cal_headers, cal_rows = calibration_table(study)
-    return format_table(rows, headers) + "\n\n" + format_table(cal_rows, cal_headers)
+    text = format_table(rows, headers) + "\n\n" + format_table(cal_rows, cal_headers)
+    mc_headers, mc_rows = montecarlo_table(study)
+    if mc_rows:
+        text += "\n\n" + format_table(mc_rows, mc_headers)
+    return text

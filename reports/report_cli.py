@@ -30,6 +30,7 @@ def montecarlo_record(folder):
             "complete": complete, "runs_planned": ds.manifest["n_items"],
             "empirical_gain": [r.get("empirical_gain") for r in rows],
             "max_budget_used": [r.get("max_budget_used_theorem2") for r in rows],
+            "two_channel_budget_used": [r.get("two_channel_budget_used_theorem2") for r in rows],
             "twist_size": [r.get("twist_size") or 0.0 for r in rows]}
 
 def schedule_record(folder):

@@ -127,10 +127,10 @@ def _noise_record(cert):
 def _calibration_record(cert, camera):
     """The calibration table's row: the default box (2 % focal, 2 mm layout) on the study's camera."""
     from vfcert.errors import VfcertError
-    from vfcert.sim.calibration import calibration_analysis
+    from vfcert.sim.calibration_box import calibration_analysis
     try:
         return calibration_analysis(cert.K_c, cert.K_e, cert.p_d, frame_rate=camera.frame_rate, delay=camera.delay,
-                                    samples=16, R_d=cert.R_d).to_dict()
+                                    R_d=cert.R_d).to_dict()
     except VfcertError as exc:
         return {"reason": str(exc)}
 

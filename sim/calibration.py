@@ -14,6 +14,9 @@ Pixel noise: per-frame i.i.d. noise of sigma px enters as ``n = J^+ nu``; the st
 RMS of the linearised sampled loop comes from a discrete Lyapunov equation (exact for the
 linearised loop), beside the bound that the two-channel certificate (52') gives.
 
+The verdict over a tolerance box (a witness, a proof or neither) is
+:mod:`vfcert.sim.calibration_box`.
+
 Everything uses the simulator's own camera (:mod:`vfcert.sim.camera`) and controller, so
 the numbers are those of ``vfcert simulate`` linearised, not of a separate model.
 
@@ -32,14 +35,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.linalg import solve_discrete_lyapunov
 
-from vfcert.certify.hybrid import delay_constant, hybrid_matrices
+from vfcert.certify.hybrid import hybrid_matrices
 from vfcert.certify.model import B
 from vfcert.errors import InvalidInputError, NotCertifiableError
 from vfcert.lie import e_R, exp, hat, log
 from .camera import feature_points_camera, grid_features, image_jacobian, measured_estimation_error, project
 
 __all__ = ["Equilibrium", "biased_equilibrium", "closed_loop_jacobian", "stability", "pixel_noise_rms",
-           "CalibrationAnalysis", "calibration_analysis", "DEFAULT_FOCAL_TOLERANCE", "DEFAULT_LAYOUT_TOLERANCE"]
+           "DEFAULT_FOCAL_TOLERANCE", "DEFAULT_LAYOUT_TOLERANCE"]
 
 DEFAULT_FOCAL_TOLERANCE = 0.02   # 2 % focal length
 DEFAULT_LAYOUT_TOLERANCE = 0.002  # 2 mm per coordinate of every feature point
@@ -315,231 +318,3 @@ def pixel_noise_rms(K_c, K_e, p_d, noise_px, frame_rate, delay=0, R_d=None, gamm
         out["bound_label"] = ("gamma_n x RMS(n): the two-channel bound (52') of the continuous loop, with n held over "
                               "each frame; not a bound of the sampled loop")
     return out
-
-
-def _first_order_directions(p_d, R_d, po):
-    """Layout vertices along which the first-order final pose error is largest (translation, rotation)."""
-    n = po.size
-    S = np.zeros((6, n))
-    base = biased_equilibrium(p_d, R_d, po)
-    for j in range(n):
-        d = np.zeros(n)
-        d[j] = 1e-6
-        eq = biased_equilibrium(p_d, R_d, po, layout_error=d.reshape(po.shape))
-        S[:3, j] = (eq.p - base.p) / 1e-6
-        S[3:, j] = log(eq.R @ base.R.T) / 1e-6
-    dirs = []
-    for block in (S[:3], S[3:]):
-        _, _, Vt = np.linalg.svd(block)
-        dirs += [np.sign(Vt[0]), np.sign(Vt[1])]
-    return [np.where(d == 0, 1.0, d) for d in dirs]
-
-
-@dataclass(frozen=True)
-class CalibrationAnalysis:
-    """The calibration analysis of one gain set: worst case over a tolerance box, the largest tolerance.
-
-    Attributes
-    ----------
-    focal_tolerance, layout_tolerance : float
-        The box: focal error in ``[-eps, eps]``, every layout coordinate in ``[-delta, delta]`` [m].
-    camera : dict | None
-        ``frame_rate`` and ``delay`` of the sampled loop checked beside the continuous one.
-    worst : dict
-        Largest final pose error (mm, degrees) and least stable case over the candidates.
-    candidates : int
-        Calibration errors evaluated (each exactly).
-    largest_tolerance : dict
-        The largest scale t of the box (t eps, t delta) at which every candidate is stable.
-    method : str
-        How the box was covered: sampled, not proven.
-    nominal : dict | None
-        The analysis at one given calibration error, when one was given.
-    noise : dict | None
-        Pixel-noise RMS (:func:`pixel_noise_rms`), when a noise level was given.
-    """
-
-    focal_tolerance: float
-    layout_tolerance: float
-    camera: dict | None
-    worst: dict
-    candidates: int
-    largest_tolerance: dict
-    method: str
-    nominal: dict | None = None
-    noise: dict | None = None
-
-    def to_dict(self) -> dict:
-        return {"focal_tolerance": self.focal_tolerance, "layout_tolerance_m": self.layout_tolerance,
-                "camera": self.camera, "worst": self.worst, "candidates": self.candidates,
-                "largest_tolerance": self.largest_tolerance, "method": self.method, "nominal": self.nominal,
-                "noise": self.noise,
-                "gain_independence": "the final pose error does not depend on the gains (any positive definite "
-                                     "gains rest at the same pose); stability does"}
-
-    def table(self) -> list[tuple[str, str]]:
-        """Rows for a terminal table."""
-        w = self.worst
-        rows = [("focal tolerance", f"±{100 * self.focal_tolerance:g} %"),
-                ("layout tolerance", f"±{1e3 * self.layout_tolerance:g} mm per coordinate"),
-                ("worst final translation error", f"{w['translation_error_mm']:.4g} mm"),
-                ("worst final rotation error", f"{w['rotation_error_deg']:.4g} deg"),
-                ("least stable (continuous)", f"max Re(lambda) = {w['max_real_eigenvalue']:.4g} 1/s "
-                                              f"({'stable' if w['stable_continuous'] else 'UNSTABLE'})")]
-        if self.camera is not None:
-            rows.append((f"least stable ({self.camera['frame_rate']:g} Hz, delay {self.camera['delay']})",
-                         f"spectral radius {w['spectral_radius']:.6g} "
-                         f"({'stable' if w['stable_sampled'] else 'UNSTABLE'})"))
-        lt = self.largest_tolerance
-        rows.append(("largest stable tolerance", "n/a" if lt["scale"] is None else
-                     f"x{lt['scale']:.3g}: ±{100 * lt['focal_tolerance']:.3g} %, ±{1e3 * lt['layout_tolerance_m']:.3g} mm"))
-        rows += [("candidates", str(self.candidates)), ("method", self.method)]
-        if self.noise is not None:
-            n = self.noise
-            rows += [(f"pixel noise {n['noise_px']:g} px: RMS |e|", f"{n['rms_e']:.4g}"),
-                     ("  RMS pose error", f"{n['rms_translation_mm']:.4g} mm, {n['rms_rotation_deg']:.4g} deg")]
-            if "rms_e_bound_52prime" in n:
-                rows.append(("  bound from (52')", f"{n['rms_e_bound_52prime']:.4g} (gamma_n = {n['gamma_n']:.4g})"))
-        return rows
-
-
-def _evaluate(K_c, K_e, p_d, R_d, po, eps, delta_vec, camera):
-    try:
-        eq = biased_equilibrium(p_d, R_d, po, eps, delta_vec)
-    except NotCertifiableError:
-        return None
-    A, _, _ = closed_loop_jacobian(K_c, K_e, eq, po, eps, delta_vec)
-    st = stability(A, *((camera["frame_rate"], camera["delay"]) if camera else (None, 0)))
-    return {"focal_error": float(eps), "translation_error_mm": eq.translation_error_mm,
-            "rotation_error_deg": eq.rotation_error_deg, **st}
-
-
-def _stable(r, camera):
-    return r is not None and r["stable_continuous"] and (camera is None or r["stable_sampled"])
-
-
-def calibration_analysis(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, focal_tolerance: float = DEFAULT_FOCAL_TOLERANCE,
-                         layout_tolerance: float = DEFAULT_LAYOUT_TOLERANCE, frame_rate: float | None = None,
-                         delay: int = 0, samples: int = 32, seed: int = 0, R_d: ArrayLike | None = None,
-                         focal_error: float | None = None, layout_error: ArrayLike | None = None,
-                         noise_px: float | None = None, gamma_n: float | None = None,
-                         max_scale: float = 20.0, image_size: tuple | None = None) -> CalibrationAnalysis:
-    """Final pose error and local stability over a box of calibration errors, and the largest stable box.
-
-    The candidates are the focal errors ``-eps, 0, eps`` crossed with layout vertices
-    ``+-delta`` per coordinate: the four vertices along which the first-order final error
-    is largest (translation and rotation) and ``samples`` random ones. Each candidate is
-    solved exactly (:func:`biased_equilibrium`) and its Jacobian's eigenvalues checked.
-    This samples the box; it proves nothing between the candidates, and says so.
-
-    Parameters
-    ----------
-    K_c, K_e : array_like, shape (6, 6)
-    p_d : array_like, shape (3,)
-    focal_tolerance : float
-        eps: the largest relative focal-length error.
-    layout_tolerance : float
-        delta [m]: the largest error of each coordinate of each feature point.
-    frame_rate : float | None
-        A camera at F Hz: the sampled loop's stability too.
-    delay : int
-        Latency in whole frames.
-    samples : int
-        Random layout vertices.
-    seed : int
-    R_d : array_like, shape (3, 3), optional
-    focal_error : float | None
-        One calibration error to analyse on its own (with ``layout_error``).
-    layout_error : array_like, shape (n, 3), optional
-    noise_px : float | None
-        Also the pixel-noise RMS (needs ``frame_rate``).
-    gamma_n : float | None
-        A certified gain from n to e, for the noise bound.
-    max_scale : float
-        The largest tolerance is searched up to this multiple of the box.
-    image_size : (width, height) | None
-        A finite image: a given calibration error with a feature outside it at the equilibrium is refused.
-
-    Returns
-    -------
-    CalibrationAnalysis
-    """
-    K_c, K_e = np.asarray(K_c, float), np.asarray(K_e, float)
-    p_d = np.asarray(p_d, float)
-    R_d = np.eye(3) if R_d is None else np.asarray(R_d, float)
-    for name, v in (("focal tolerance", focal_tolerance), ("layout tolerance", layout_tolerance)):
-        if not (math.isfinite(v) and v >= 0):
-            raise InvalidInputError(f"the {name} must be a finite number >= 0, got {v!r}")
-    if focal_tolerance >= 0.5:
-        raise InvalidInputError("the focal tolerance is a relative error and must be below 0.5 (0.02 is 2 %)")
-    if layout_tolerance >= 0.05:
-        raise InvalidInputError("the layout tolerance is in metres and must be below 0.05 (0.002 is 2 mm)")
-    if isinstance(samples, bool) or int(samples) != samples or not 0 <= samples <= 4096:
-        raise InvalidInputError(f"samples must be a whole number of random vertices from 0 to 4096, got {samples!r}")
-    samples = int(samples)
-    if noise_px is not None and frame_rate is None:
-        raise InvalidInputError("the pixel-noise RMS is per frame: give the camera's frame rate too")
-    camera = None if frame_rate is None else {"frame_rate": float(frame_rate), "delay": int(delay),
-                                              "c_d": delay_constant(int(delay))}
-    po = grid_features()
-    rng = np.random.default_rng(seed)
-    signs = _first_order_directions(p_d, R_d, po) + [rng.choice([-1.0, 1.0], size=po.size) for _ in range(samples)]
-
-    swept: dict[float, list] = {}  # scale -> results: the box at scale 1 is also the search's first step
-
-    def sweep(scale):
-        if scale not in swept:
-            # at scale 0 every layout vertex is the exact layout: one candidate stands for them all
-            layouts = signs if layout_tolerance > 0 and scale > 0 else [np.zeros(po.size)]
-            swept[scale] = [_evaluate(K_c, K_e, p_d, R_d, po, eps, (scale * layout_tolerance * s).reshape(po.shape),
-                                      camera)
-                            for eps in sorted({-scale * focal_tolerance, 0.0, scale * focal_tolerance})
-                            for s in layouts]
-        return swept[scale]
-    results = sweep(1.0)
-    found = [r for r in results if r is not None]
-    if not found:
-        raise NotCertifiableError("no candidate of the tolerance box has an equilibrium near p_d; reduce the tolerances")
-    worst = {"translation_error_mm": max(r["translation_error_mm"] for r in found),
-             "rotation_error_deg": max(r["rotation_error_deg"] for r in found),
-             "max_real_eigenvalue": max(r["max_real_eigenvalue"] for r in found),
-             "stable_continuous": all(r["stable_continuous"] for r in found),
-             "no_equilibrium": len(results) - len(found)}
-    if camera is not None:
-        worst["spectral_radius"] = max(r["spectral_radius"] for r in found)
-        worst["stable_sampled"] = all(r["stable_sampled"] for r in found)
-    largest = _largest_scale(sweep, camera, max_scale) if focal_tolerance > 0 or layout_tolerance > 0 else None
-    nominal = None
-    if focal_error is not None or layout_error is not None:
-        eq = biased_equilibrium(p_d, R_d, po, focal_error or 0.0, layout_error, image_size=image_size)
-        A, _, _ = closed_loop_jacobian(K_c, K_e, eq, po, focal_error or 0.0, layout_error)
-        nominal = {**eq.to_dict(), "focal_error": float(focal_error or 0.0),
-                   **stability(A, *((frame_rate, delay) if camera else (None, 0))),
-                   "eigenvalues": sorted(np.linalg.eigvals(A).real.tolist())}
-    noise = None if noise_px is None else pixel_noise_rms(K_c, K_e, p_d, noise_px, frame_rate, delay, R_d, gamma_n)
-    method = (f"sampled, not proven: focal errors -eps, 0, +eps x {len(signs) if layout_tolerance > 0 else 1} layout "
-              "vertices (4 along the first-order worst directions, the rest random), each equilibrium solved exactly "
-              "and its Jacobian's eigenvalues checked")
-    return CalibrationAnalysis(float(focal_tolerance), float(layout_tolerance), camera, worst, len(results),
-                               {"scale": largest, "focal_tolerance": None if largest is None else largest * focal_tolerance,
-                                "layout_tolerance_m": None if largest is None else largest * layout_tolerance,
-                                "label": "the largest multiple of the box at which every candidate is stable "
-                                         f"(searched up to x{max_scale:g}; sampled like the box)"},
-                               method, nominal, noise)
-
-
-def _largest_scale(sweep, camera, max_scale, rel=0.02):
-    """The largest t at which every candidate of the box scaled by t is stable (doubling, then bisection)."""
-    def ok(t):
-        return all(_stable(r, camera) for r in sweep(t))
-    if not ok(0.0):
-        return None
-    lo, hi = 0.0, 1.0
-    while ok(hi):
-        lo, hi = hi, 2 * hi
-        if lo >= max_scale:
-            return float(max_scale)
-    while hi - lo > rel * hi:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-    return float(lo)

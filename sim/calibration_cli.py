@@ -11,12 +11,13 @@ from vfcert.certify.gainfile import load_gainset
 from vfcert.certify.noise import noise_gains
 from vfcert.cliutil import add_camera_options, emit, finite, parse_gain_spec, positive
 from vfcert.errors import InvalidInputError, VfcertError
-from vfcert.io import json_safe, read_bounded
+from vfcert.io import atomic_write, json_safe, read_bounded
 from vfcert.validate import as_gain, as_pose_position
-from .calibration import DEFAULT_FOCAL_TOLERANCE, DEFAULT_LAYOUT_TOLERANCE, calibration_analysis
+from .calibration import DEFAULT_FOCAL_TOLERANCE, DEFAULT_LAYOUT_TOLERANCE
+from .calibration_box import calibration_analysis
 from .camera import grid_features
 
-__all__ = ["add_subcommands"]
+__all__ = ["add_subcommands", "read_layout_error"]
 
 
 def _gains(args):
@@ -31,7 +32,8 @@ def _gains(args):
             as_pose_position(args.pd if args.pd else [0.0, 0.0, 1.0], "--pd"), np.eye(3))
 
 
-def _layout_error(path):
+def read_layout_error(path):
+    """A layout-error CSV: one row dx,dy,dz [m] per feature point of the 3x3 grid (``#`` lines are comments)."""
     n = grid_features().shape[0]
     text = read_bounded(path, "layout error file").decode("utf-8", errors="replace")
     rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].lstrip().startswith("#")]
@@ -64,33 +66,49 @@ def cmd_calibration(args):
         raise InvalidInputError("--delay needs --frame-rate")
     if args.noise is not None and (not math.isfinite(args.noise) or args.noise <= 0):
         raise InvalidInputError("--noise must be a pixel noise sigma > 0 [px]")
-    layout = _layout_error(args.layout_error) if args.layout_error else None
+    layout = read_layout_error(args.layout_error) if args.layout_error else None
+    if args.out is not None and not str(args.out).strip():
+        raise InvalidInputError("--out needs a file name for the witness's layout error (CSV)")
     res = calibration_analysis(K_c, K_e, p_d, args.focal_tolerance, args.layout_tolerance, args.frame_rate,
-                               args.delay or 0, args.samples, args.seed, R_d, args.focal_error, layout,
-                               args.noise, _gamma_n(K_c, K_e, p_d) if args.noise is not None else None,
+                               args.delay or 0, starts=args.starts, seed=args.seed, R_d=R_d,
+                               focal_error=args.focal_error, layout_error=layout, noise_px=args.noise,
+                               gamma_n=_gamma_n(K_c, K_e, p_d) if args.noise is not None else None,
                                image_size=tuple(args.image_size) if args.image_size else None)
     rows = res.table()
     if res.nominal is not None:
         nm = res.nominal
         rows = [("given error: final pose error", f"{nm['translation_error_mm']:.4g} mm, {nm['rotation_error_deg']:.4g} deg"),
-                ("given error: stable", f"continuous {nm['stable_continuous']}"
+                ("given error: stable", f"continuous {nm['stable_continuous']} (max Re(lambda) "
+                 f"{nm['max_real_eigenvalue']:.4g} 1/s)"
                  + (f", sampled {nm['stable_sampled']} (spectral radius {nm['spectral_radius']:.6g})"
                     if "stable_sampled" in nm else ""))] + rows
-    emit(json_safe(res.to_dict()), args.json, rows)
+    out = json_safe(res.to_dict())
+    if args.out:
+        if res.witness_layout_csv is None:
+            rows.append(("witness file", f"not written: no witness ({args.out})"))
+            out["witness_file"] = None
+        else:
+            atomic_write(args.out, res.witness_layout_csv)
+            rows.append(("witness file", f"{args.out} (vfcert calibration --focal-error "
+                                         f"{res.witness['focal_error']!r} --layout-error {args.out} reproduces it)"))
+            out["witness_file"] = str(args.out)
+    emit(out, args.json, rows)
     return 0
 
 
 def add_subcommands(sub):
     """Register ``calibration``."""
     help_ = ("calibration errors: the biased equilibrium (the final pose error), its local stability with these "
-             "gains, the worst case over a tolerance box and the largest stable tolerance; pixel-noise RMS")
+             "gains, the verdict over a tolerance box (a witness of instability, a proof of stability, or neither) "
+             "and the tolerances proven and witnessed; pixel-noise RMS")
     p = sub.add_parser("calibration", help=help_, description=help_ + ".",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        epilog="examples:\n  vfcert calibration --kc 24 --ke 2.4\n"
                               "  vfcert calibration --gains gains.json --focal-tolerance 0.02 --layout-tolerance 0.002 "
                               "--frame-rate 100 --delay 1 --noise 0.5 --json\n"
-                              "the final pose error does not depend on the gains; the stability does. The box is "
-                              "sampled (vertices), not proven.")
+                              "the final pose error does not depend on the gains; the stability does. The verdict is "
+                              "one of: NOT stable (a witness, reproducible), stable (proven), or no instability found "
+                              "by search (not proven).")
     p.add_argument("--gains", metavar="FILE", help="gain-set file (instead of --kc/--ke)")
     p.add_argument("--kc", metavar="SPEC", help="K_c: one number (k I6) or six diagonal entries [1/s]")
     p.add_argument("--ke", metavar="SPEC", help="K_e: one number (k I6) or six diagonal entries [1/s]")
@@ -102,8 +120,12 @@ def add_subcommands(sub):
                         f"(default {DEFAULT_LAYOUT_TOLERANCE:g})")
     p.add_argument("--focal-error", type=finite, metavar="REL", help="also analyse this one focal error")
     p.add_argument("--layout-error", metavar="CSV", help="also analyse this layout error: 9 rows dx,dy,dz [m]")
-    p.add_argument("--samples", type=int, default=32, metavar="N", help="random vertices of the box (default 32)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random vertices (default 0)")
+    p.add_argument("--starts", "--samples", dest="starts", type=int, default=4, metavar="N",
+                   help="random starts of the search for an unstable calibration error, besides the four first-order "
+                        "directions (default 4)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the search (default 0)")
+    p.add_argument("--out", metavar="CSV", help="write the witness's layout error here when the box is unstable "
+                                                "(the file --layout-error reads)")
     p.add_argument("--noise", type=positive, metavar="PX",
                    help="pixel noise sigma [px] at 800 px focal length (needs --frame-rate): the RMS error")
     add_camera_options(p, "camera (the sampled loop's stability, and the noise's frame rate)")

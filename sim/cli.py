@@ -9,10 +9,11 @@ from vfcert.certify.model import K
 from vfcert.errors import InvalidInputError, VfcertError
 from vfcert.validate import as_gain, as_pose_position
 from .api import simulate
-from .calibration_cli import add_subcommands as add_calibration
+from .calibration_cli import add_subcommands as add_calibration, read_layout_error
 from .loop import LoopConfig
 from vfcert.io import json_safe
-from .result import check_l2, storage_kinds
+from .camera import grid_features
+from .result import check_l2, check_l2_two_channel, storage_kinds
 from .scenarios import SCENARIOS, load_trajectory_csv, make_scenario
 
 __all__ = ["add_subcommands"]
@@ -60,10 +61,17 @@ def cmd_simulate(args):
         sc = load_trajectory_csv(args.trajectory)
     else:
         sc = make_scenario(args.scenario, K(Kc, Ke, p_d), args.duration, eps=args.eps)
+    if args.focal_error is not None and not -0.5 < args.focal_error < 0.5:
+        raise InvalidInputError("--focal-error is a relative error of the observer's focal length, between -0.5 and 0.5 "
+                                "(0.02 is 2 %)")
+    features = grid_features()
+    model = None if args.layout_error is None else features + read_layout_error(args.layout_error)
     cfg = LoopConfig(step=args.step, frame_rate=args.frame_rate, delay=args.delay or 0, jitter=args.jitter,
                      seed=args.seed, max_steps=args.max_steps, max_memory=args.max_memory,
                      noise_px=args.noise or 0.0,
                      focal_length=args.focal_length,
+                     model_focal_length=None if args.focal_error is None else args.focal_length * (1 + args.focal_error),
+                     model_features=model,
                      image_size=tuple(args.image_size) if args.image_size else None)
     r = simulate(Kc, Ke, p_d, sc, cfg, progress=not args.quiet)
     out = {**r.summary, "status": r.status, "scenario": sc.name}
@@ -74,10 +82,20 @@ def cmd_simulate(args):
             suffix = "" if n == "theorem2" else f"_{n}"
             out.update({f"l2_min_slack{suffix}": l2.min_slack, f"l2_min_slack_time{suffix}": l2.at_time,
                         f"l2_max_budget_used{suffix}": l2.max_budget_used})
+            if r.ok:  # (52'): the measurement error n (calibration, noise, the image's linearisation) as an input
+                try:
+                    two = check_l2_two_channel(r, cert, 2.0 * cert.gamma(n), n)
+                except VfcertError:
+                    continue
+                out.update({f"two_channel_held{suffix}": two.holds, f"two_channel_min_slack{suffix}": two.min_slack,
+                            f"two_channel_budget_used{suffix}": two.max_budget_used,
+                            f"two_channel_gamma_w{suffix}": two.gamma_w, f"two_channel_gamma_n{suffix}": two.gamma_n,
+                            f"int_n2{suffix}": two.int_n2})
     if args.out:
         r.save(args.out)
         out["file"] = args.out
-    rows = [(k, "n/a" if v is None else f"{v:.6g}" if isinstance(v, float) else v) for k, v in out.items()]
+    rows = [(k, "n/a" if v is None else f"{v:.6g}" if isinstance(v, float) else
+             "(in --json)" if isinstance(v, (dict, list)) else v) for k, v in out.items()]
     emit(r.json_safe(out), args.json, rows)
     return 0 if r.ok else 3
 
@@ -87,7 +105,7 @@ def cmd_montecarlo(args):
     import os
     import sys
     from vfcert.io import atomic_write
-    from .montecarlo import montecarlo_spec, run_montecarlo, summarise_montecarlo
+    from .montecarlo import montecarlo_rows, montecarlo_spec, run_montecarlo, summarise_montecarlo
     content, _ = load_gainset(args.gains)
     spec = montecarlo_spec(content, args.runs, args.seed, duration=args.duration, frame_rate=args.frame_rate,
                            delay=args.delay, jitter=args.jitter, noise_px=args.noise,
@@ -102,21 +120,14 @@ def cmd_montecarlo(args):
         sys.stderr.write(summary.line() + "\n")
     result = summarise_montecarlo(ds)
     atomic_write(os.path.join(args.out, "_summary.json"), json.dumps(result, indent=1, allow_nan=False) + "\n")
-    g, st = result["empirical_gain"], result["stopped"]
-    rows = [("runs", result["runs"]), ("stopped", f"{st['count']} ({st['reasons']})")]
-    if g:
-        rows.append(("empirical gain q05 / median / q95 / max",
-                     f"{g['q05']:.4g} / {g['median']:.4g} / {g['q95']:.4g} / {g['max']:.4g}"))
-    from vfcert.certify.kinds import KINDS
-    for kind in (n for n, k in KINDS.items() if k.storage):
-        h = result.get(f"l2_held_{kind}")
-        if h:
-            rows.append((f"(52) held, {kind}", f"{h['count']}/{h['of']} ({100 * h['share']:.1f} %, 95 % CI "
-                                               f"{100 * h['ci95'][0]:.1f}-{100 * h['ci95'][1]:.1f} %)"))
+    rows = montecarlo_rows(result)
     rows.append(("dataset", args.out))
     if not ds.complete:
         rows.append(("WARNING", f"incomplete: {ds.n_rows} of {ds.manifest['n_items']} runs"))
     emit(json_safe({**result, "complete": ds.complete}), args.json, rows)
+    if result["runs"] and result["stopped"]["count"] == result["runs"]:
+        sys.stderr.write(f"vfcert: every run stopped ({result['stopped']['reasons']})\n")
+        return 3
     return incomplete_exit(ds, "montecarlo")
 
 
@@ -142,6 +153,11 @@ def add_subcommands(sub):
                           "inputs held, ZOH, with --frame-rate)")
     p.add_argument("--seed", type=int, default=0, help="seed of the pixel noise and the frame jitter (default 0)")
     p.add_argument("--noise", type=finite, metavar="PX", help="pixel noise sigma [px] (needs --frame-rate)")
+    p.add_argument("--focal-error", type=finite, metavar="REL",
+                   help="the observer's focal length is (1 + REL) times the camera's (a calibration error)")
+    p.add_argument("--layout-error", metavar="CSV",
+                   help="the observer's feature layout minus the real one: 9 rows dx,dy,dz [m] (as vfcert calibration "
+                        "--out writes a witness)")
     p.add_argument("--duration", type=positive, metavar="S", help="simulated time [s] (default 8)")
     p.add_argument("--eps", type=positive, default=0.02, metavar="EPS",
                    help="worst-case twist size [m/s, rad/s] (default 0.02)")

@@ -26,7 +26,7 @@ import numpy as np
 from vfcert.dataset import fill
 from vfcert.errors import InvalidInputError, VfcertError
 
-__all__ = ["montecarlo_spec", "run_inputs", "montecarlo_chunk", "run_montecarlo", "summarise_montecarlo", "wilson"]
+__all__ = ["montecarlo_rows", "montecarlo_spec", "run_inputs", "montecarlo_chunk", "run_montecarlo", "summarise_montecarlo", "wilson"]
 
 DEFAULTS = {"duration": 4.0, "frame_rate": None, "delay": 0, "jitter": None, "noise_px": 0.0,
             "init_position": 0.02, "init_rotation": 0.05, "init_camera": 0.02, "focal_error": 0.02,
@@ -184,6 +184,39 @@ def _quantiles(values):
         return None
     q = np.quantile(v, [0.05, 0.5, 0.95])
     return {"n": int(v.size), "q05": float(q[0]), "median": float(q[1]), "q95": float(q[2]), "max": float(v.max())}
+
+
+def montecarlo_rows(result):
+    """The Monte-Carlo table's rows (terminal and report alike) from :func:`summarise_montecarlo`'s result.
+
+    (52') leads: it is the certificate's check with the measurement error as an input;
+    (52)'s share depends on the run length with calibration errors and is labelled so.
+    """
+    from vfcert.certify.kinds import KINDS
+    n = result["runs"]
+    rows = [("runs", str(n))]
+    k, of = result.get("two_channel_held", 0), result.get("two_channel_checked", 0)
+    if of:
+        lo, hi = wilson(k, of)
+        rows.append(("(52') held: the certificate's check", f"{k}/{of} ({100 * k / of:.1f} %, 95 % CI "
+                                                          f"{100 * lo:.1f}-{100 * hi:.1f} %; gamma_w = 2 gamma)"))
+        used = result.get("two_channel_budget_used_theorem2")
+        if used:
+            rows.append(("(52') budget used median / max", f"{used['median']:.3g} / {used['max']:.3g} (<= 1 holds)"))
+    rows.append(("did not settle", str(result.get("not_settled", 0))))
+    st = result["stopped"]
+    rows.append(("stopped", f"{st['count']}" + (f" ({st['reasons']})" if st["count"] else "")))
+    g = result.get("empirical_gain")
+    if g:
+        rows.append(("empirical gain q05 / median / q95 / max",
+                     f"{g['q05']:.4g} / {g['median']:.4g} / {g['q95']:.4g} / {g['max']:.4g} (sqrt(int|e|^2/int|w|^2): "
+                     "its budget is (52'), which adds the measurement error)"))
+    for kind in (name for name, kd in KINDS.items() if kd.storage):
+        h = result.get(f"l2_held_{kind}")
+        if h:
+            rows.append((f"(52) held, {kind} (run-length dependent)",
+                         f"{h['count']}/{h['of']} ({100 * h['share']:.1f} %): no input for calibration errors"))
+    return rows
 
 
 def summarise_montecarlo(ds):

@@ -13,8 +13,8 @@ from vfcert.certify.model import K
 from vfcert.cli import main
 from vfcert.errors import InvalidInputError
 from vfcert.lie import e_R
-from vfcert.sim.calibration import (biased_equilibrium, calibration_analysis, closed_loop_jacobian,
-                                    pixel_noise_rms, stability)
+from vfcert.sim.calibration import biased_equilibrium, closed_loop_jacobian, pixel_noise_rms, stability
+from vfcert.sim.calibration_box import calibration_analysis
 from vfcert.sim.camera import grid_features
 from vfcert.sim.loop import LoopConfig
 
@@ -83,37 +83,26 @@ def test_pixel_noise_rms_matches_a_long_noisy_run():
         pixel_noise_rms(24 * np.eye(6), 2.4 * np.eye(6), PD, 0.5, 60.0, 1)  # below F_min(1) = 65.3 Hz
 
 
-def test_tolerance_box_and_both_sides_of_the_largest_tolerance():
-    Kc, Ke = 72 * np.eye(6), 24 * np.eye(6)
-    a = calibration_analysis(Kc, Ke, PD, 0.02, 0.002, frame_rate=300, delay=1, samples=8)
-    assert a.candidates == 3 * 12 and a.worst["stable_continuous"] and a.worst["stable_sampled"]
-    # the worst final error covers the focal error alone and is gain-independent
+def test_tolerance_box_worst_final_error_is_gain_independent():
+    a = calibration_analysis(72 * np.eye(6), 24 * np.eye(6), PD, 0.02, 0.002, frame_rate=300, delay=1, starts=0)
+    # the worst final error covers the focal error alone
     assert a.worst["translation_error_mm"] >= 1e3 * 0.02 / 1.02
-    b = calibration_analysis(24 * np.eye(6), 2.4 * np.eye(6), PD, 0.02, 0.002, samples=8)
-    assert b.worst["translation_error_mm"] == pytest.approx(a.worst["translation_error_mm"], rel=1e-12)
-    t = a.largest_tolerance["scale"]
-    assert 0 < t < 20
-    at = calibration_analysis(Kc, Ke, PD, 0.02 * t, 0.002 * t, frame_rate=300, delay=1, samples=8)
-    above = calibration_analysis(Kc, Ke, PD, 0.02 * t * 1.03, 0.002 * t * 1.03, frame_rate=300, delay=1, samples=8)
-    assert at.worst["stable_continuous"] and at.worst["stable_sampled"]
-    assert not (above.worst["stable_continuous"] and above.worst["stable_sampled"])
-    assert "sampled, not proven" in a.method
-
-
-@pytest.mark.parametrize("kwargs,msg", [({"focal_tolerance": 0.6}, "below 0.5"), ({"layout_tolerance": -1}, ">= 0"),
-                                        ({"samples": 1.5}, "whole number"), ({"noise_px": 0.5}, "frame rate")])
-def test_bad_input(kwargs, msg):
-    with pytest.raises(InvalidInputError, match=msg):
-        calibration_analysis(24 * np.eye(6), 2.4 * np.eye(6), PD, **kwargs)
+    # the first-order directions' final errors do not depend on the gains
+    first = [calibration_analysis(k * np.eye(6), k / 10 * np.eye(6), PD, 0.02, 0.002, starts=0, max_scale=1).worst
+             for k in (24, 72)]
+    assert first[0]["translation_error_mm"] == pytest.approx(first[1]["translation_error_mm"], rel=1e-12)
+    assert a.verdict == "unstable"
 
 
 def test_calibration_command(tmp_path, capsys):
-    assert main(["calibration", "--kc", "24", "--ke", "2.4", "--samples", "4", "--frame-rate", "100", "--delay", "1",
-                 "--noise", "0.5", "--focal-error", "0.02", "--json"]) == 0
+    assert main(["calibration", "--kc", "24", "--ke", "2.4", "--samples", "0", "--frame-rate", "100", "--delay", "1",
+                 "--noise", "0.5", "--focal-error", "0.02", "--focal-tolerance", "0.0002", "--layout-tolerance", "2e-5",
+                 "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["nominal"]["translation_error_mm"] == pytest.approx(1e3 * 0.02 / 1.02, rel=1e-9)
-    assert out["worst"]["stable_sampled"] is True and out["noise"]["rms_e_bound_52prime"] >= out["noise"]["rms_n"]
-    assert "gains" in out["gain_independence"] and out["largest_tolerance"]["scale"] > 1
+    assert out["nominal"]["stable_sampled"] is True and out["noise"]["rms_e_bound_52prime"] >= out["noise"]["rms_n"]
+    assert "gains" in out["gain_independence"] and out["verdict"] == "proven_stable" and out["witness"] is None
+    assert out["proof"]["proven"] and out["scale_proven"] >= 1
     bad = tmp_path / "layout.csv"
     bad.write_text("0,0\n")
     proc = subprocess.run([sys.executable, "-m", "vfcert", "calibration", "--kc", "24", "--ke", "2.4",

@@ -147,3 +147,31 @@ def test_a_noise_gain_below_one_is_refused(capsys, tmp_path):
                  "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "no gain set gets gamma_n < 1" in err and err.count("\n") == 1 and not out.exists()
+
+
+def test_noise_design_edges(capsys, tmp_path):
+    from vfcert.cli import main
+    from vfcert.certify.noise_design import G_CAP, noise_design
+    limits = vfcert.Limits(kc_max=100, ke_max=100, rate_max=60)
+    # the paper's storage certifies nothing at G = 1.01; the weighted one does (K_c = 22 I, K_e = 2.2 I is one witness)
+    with pytest.raises(vfcert.InfeasibleLimitsError, match="--certificate tight also searches"):
+        noise_design(PD, 1.01, "diagonal", limits)
+    d = noise_design(PD, 1.01, "diagonal", limits, certificate="tight")
+    assert d.noise["gamma_n"] <= 1.01 and d.noise["storage"] == "tight" and d.solver["status"] == "optimal"
+    Km = K(d.certificate.K_c, d.certificate.K_e, PD)
+    assert np.linalg.eigvalsh(two_channel_lmi(Km, d.certificate.K_e, np.array(d.noise["alpha"]), d.noise["gamma_w"],
+                                              d.noise["gamma_n"]))[0] >= 0
+    # a large G is no constraint: the one-channel design's gamma_w, and gamma_n <= G
+    big = [noise_design(PD, G, "diagonal", limits) for G in (1e8, 1e308)]
+    assert big[0].noise["gamma_w"] == pytest.approx(0.333, abs=1e-3) and big[0].noise["gamma_n"] <= G_CAP
+    assert big[1].noise["gamma_w"] == big[0].noise["gamma_w"] and big[1].noise["noise_gain_max"] == 1e308
+    for argv in (["gamma", "--pd", "0", "0", "1", "--kc", "24", "--ke", "2.4", "--gamma-w", "1e-300"],
+                 ["gamma", "--region", "-0.5", "0.5", "-0.5", "0.5", "0.5", "2", "--kc", "24", "--ke", "2.4",
+                  "--gamma-w", "1"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "internal error" not in err
+    assert main(["design", "--pd", "0", "0", "1", "--kc-max", "100", "--ke-max", "100", "--noise-gain-max", "1e308",
+                 "--out", str(tmp_path / "g.json")]) == 0
+    capsys.readouterr()
+    assert main(["check", str(tmp_path / "g.json")]) == 0

@@ -66,16 +66,17 @@ def test_pdf_pages_and_text(built):
 
 def test_calibration_table_comes_from_the_analysis(built):
     from vfcert.reports.fmt import calibration_table
-    from vfcert.sim.calibration import calibration_analysis
+    from vfcert.sim.calibration_box import calibration_analysis
     study, out, html_path, pdf_path = built
     headers, rows = calibration_table(study)
-    assert len(rows) == len(study.rows) and "stable on the camera (30 Hz, d = 1)" in headers
-    paper = study.rows[0]
-    a = calibration_analysis(paper["certificate"]["K_c"], paper["certificate"]["K_e"], PAPER_PD, frame_rate=30,
-                             delay=1, samples=16)
-    assert paper["calibration"]["worst"] == a.to_dict()["worst"]
-    # the final pose error does not depend on the gains; the paper sets are not stable on a 30 Hz camera
-    assert len({r[1] for r in rows}) == 1 and rows[0][4].startswith("NO") and rows[0][3].startswith("yes")
+    assert len(rows) == len(study.rows) and "verdict over the box (30 Hz, d = 1)" in headers
+    last = study.rows[-1]  # the set designed for the study's camera: stable at exact calibration
+    a = calibration_analysis(last["certificate"]["K_c"], last["certificate"]["K_e"], PAPER_PD, frame_rate=30, delay=1)
+    assert last["calibration"]["verdict"] == a.verdict and last["calibration"]["proven_box"] == a.proven_box
+    assert last["calibration"]["worst"] == a.to_dict()["worst"]
+    # the paper sets are not stable on a 30 Hz camera even at exact calibration: the zero witness
+    assert rows[0][1] == "NOT stable" and rows[0][2].startswith("witness: zero error")
+    assert a.verdict in ("unstable", "not_found") and rows[-1][4] != "none"  # a positive box is proven
     html = open(html_path, encoding="utf-8").read()
     assert 'id="calibration-table"' in html and all(f"<td>{escape(c)}</td>" in html for c in rows[-1])
     from pypdf import PdfReader
@@ -97,6 +98,32 @@ def test_a_schedule_adds_its_figure(built, tmp_path):
     assert 'id="fig-schedule"' in html and len(re.findall(r'<figure id="fig-', html)) == N_FIGURES + 1
     again = Study.load(tmp_path / "r" / "results.json")
     assert len(again.params["schedule"]["leaves"]) >= 1
+
+
+def test_a_montecarlo_study_adds_its_table_and_figure_in_html_and_pdf(built, tmp_path):
+    # on the installed matplotlib (>= 3.10 refuses a None colour): the figure renders, the table leads with (52')
+    pytest.importorskip("pyarrow")
+    import vfcert
+    from vfcert.cli import main
+    from vfcert.sim.montecarlo import montecarlo_spec, run_montecarlo
+    from vfcert.reports.fmt import montecarlo_table
+    from pypdf import PdfReader
+    study, out, _, _ = built
+    d = vfcert.design(PAPER_PD, "scalar", vfcert.Limits(kc_max=24, ke_max=2.4))
+    content = json.loads(open(d.save(tmp_path / "g.json")).read())
+    run_montecarlo(str(tmp_path / "mc"), montecarlo_spec(content, 3, duration=2.0), 3, workers=1, progress=False)
+    assert main(["report", "--load", str(out / "results.json"), "--montecarlo", str(tmp_path / "mc"),
+                 "--out", str(tmp_path / "r"), "--quiet"]) == 0
+    html = (tmp_path / "r" / "report.html").read_text(encoding="utf-8")
+    assert 'id="fig-montecarlo"' in html and 'id="montecarlo-table"' in html
+    again = Study.load(tmp_path / "r" / "results.json")
+    headers, rows = montecarlo_table(again)
+    names = [r[0] for r in rows]
+    assert names.index("(52') held: the certificate's check") < names.index("empirical gain q05 / median / q95 / max")
+    assert "did not settle" in names and any("run-length dependent" in n for n in names)
+    assert rows[names.index("(52') held: the certificate's check")][1].startswith("3/3")
+    text = " ".join(p.extract_text() for p in PdfReader(tmp_path / "r" / "report.pdf").pages)
+    assert "Monte-Carlo study mc" in text and "(52') held" in text
 
 
 def test_load_rerenders_the_same_table(built, tmp_path):

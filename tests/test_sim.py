@@ -1,5 +1,7 @@
 """Simulator: SE(3) helpers, convergence order, Theorem 1, (52) on the paper scenario, worst case."""
 
+import json
+
 import numpy as np
 import pytest
 from scipy.linalg import expm, logm
@@ -266,3 +268,17 @@ def test_memory_estimate_is_measured(tmp_path):
     assert peak_gb <= estimate_gb, (peak_gb, estimate_gb)
     from vfcert.cli import main
     assert main(["simulate", "--kc", "24", "--ke", "2.4", "--duration", "9990", "--quiet"]) == 2
+
+
+def test_simulate_takes_calibration_errors_and_checks_52_prime(tmp_path, capsys):
+    from vfcert.cli import main
+    f = tmp_path / "layout.csv"
+    f.write_text("\n".join(",".join(["0.002", "-0.002", "0.001"]) for _ in range(9)) + "\n")
+    assert main(["simulate", "--kc", "24", "--ke", "2.4", "--focal-error", "0.02", "--layout-error", str(f),
+                 "--duration", "2", "--quiet", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["two_channel_held"] is True and 0 < out["two_channel_budget_used"] <= 1
+    assert out["two_channel_gamma_w"] == pytest.approx(2 * out["gamma_theorem2"]) and out["int_n2"] > 0
+    assert out["final_error"] > 0.01  # the biased equilibrium: a calibration error took effect
+    assert main(["simulate", "--kc", "24", "--ke", "2.4", "--focal-error", "0.9", "--quiet"]) == 2
+    assert "between -0.5 and 0.5" in capsys.readouterr().err

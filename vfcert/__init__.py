@@ -58,7 +58,7 @@ _LAZY = {
     "StaticScenario": "vfcert.sim.scenarios",
     "worst_case": "vfcert.sim.scenarios",
     "load_trajectory_csv": "vfcert.sim.scenarios",
-    "calibration_analysis": "vfcert.sim.calibration",
+    "calibration_analysis": "vfcert.sim.calibration_box",
     "biased_equilibrium": "vfcert.sim.calibration",
     "Study": "vfcert.reports.study",
     "run_study": "vfcert.reports.study",
@@ -77,7 +77,8 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and IDEs (kept e
     from vfcert.sim.loop import LoopConfig
     from vfcert.sim.result import SimResult, check_l2
     from vfcert.sim.scenarios import SCENARIOS, make_scenario, PaperScenario, ConstantTwistScenario, SinusoidScenario, StaticScenario, worst_case, load_trajectory_csv
-    from vfcert.sim.calibration import calibration_analysis, biased_equilibrium
+    from vfcert.sim.calibration import biased_equilibrium
+    from vfcert.sim.calibration_box import calibration_analysis
     from vfcert.reports.study import Study, run_study
     from vfcert.reports.render import render_html, render_pdf
 

@@ -1,0 +1,196 @@
+"""Calibration verdicts: a witness that reproduces, a proof that survives attack, and neither confused.
+
+The witness of the paper's 24/2.4 set at 100 Hz, d = 1 is the one an adversarial search found on
+vfcert's own public functions (max Re lambda = +0.548, spectral radius 1.0073, 22.6 deg of tilt at
+the vertex eps = -2 %, layout +-2 mm); the proof's bounds are attacked at random points of the box
+and along the search, and must hold at every one.
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from vfcert.cli import main
+from vfcert.errors import InvalidInputError
+from vfcert.lie import hat, log
+from vfcert.sim.calibration import _image, biased_equilibrium, closed_loop_jacobian, stability
+from vfcert.sim.calibration_box import calibration_analysis
+from vfcert.sim.calibration_proof import _blocks, nominal_jacobian, perturbation_bound, prove_box
+from vfcert.sim.calibration_search import growth_rate, search_box
+from vfcert.sim.camera import grid_features, image_jacobian
+
+PO = grid_features()
+PD = np.array([0.0, 0.0, 1.0])
+I6, I3 = np.eye(6), np.eye(3)
+PAPER = {"24/2.4": (24 * I6, 2.4 * I6), "72/24": (72 * I6, 24 * I6)}
+
+
+@pytest.fixture(scope="module")
+def paper_100hz():
+    return calibration_analysis(24 * I6, 2.4 * I6, PD, 0.02, 0.002, frame_rate=100, delay=1)
+
+
+@pytest.mark.parametrize("name", PAPER)
+def test_nominal_jacobian_is_the_simulators_at_exact_calibration(name):
+    Kc, Ke = PAPER[name]
+    A0, _, _ = nominal_jacobian(Kc, Ke, PD, I3)
+    A, _, _ = closed_loop_jacobian(Kc, Ke, biased_equilibrium(PD))  # central differences of the controller
+    assert np.abs(A - A0).max() <= 1e-7 * np.abs(A0).max()
+
+
+def _blocks_at(Kc, Ke, eps, delta):
+    """The three perturbation blocks of A - A_0 at one calibration error, from their definitions."""
+    lam = 800.0
+    J0 = image_jacobian(PD[None], I3[None], PO, lam)[0]
+    _, S, Vt = np.linalg.svd(J0, full_matrices=False)
+    W = np.diag(S) @ Vt
+    pm, lm = PO + delta, lam * (1 + eps)
+    eq = biased_equilibrium(PD, None, PO, eps, delta)
+    Jm = image_jacobian(PD[None], I3[None], pm, lm)[0]
+    Jt = image_jacobian(eq.p[None], eq.R[None], PO, lam)[0]
+    r = _image(eq.p, eq.R, PO, lam) - _image(PD, I3, pm, lm)
+    H = np.zeros((6, 6))
+    for j in range(6):  # H xi = (dJ_m[xi])^T r, by central differences of J_m
+        x = np.zeros(6)
+        x[j] = 1e-6
+        from vfcert.lie import exp
+        Jp = image_jacobian((PD + x[:3])[None], exp(x[3:])[None], pm, lm)[0]
+        Jn = image_jacobian((PD - x[:3])[None], exp(-x[3:])[None], pm, lm)[0]
+        H[:, j] = ((Jp - Jn) / 2e-6).T @ r
+    Jp_inv = np.linalg.pinv(Jm)
+    y = np.concatenate([eq.p - PD, log(eq.R)])
+    return eq, {"estimate": W @ Jp_inv @ Jp_inv.T @ H, "true_pose": W @ Jp_inv @ (Jt - Jm),
+                "rates": np.vstack([hat(eq.p - PD), -(eq.R.T - I3)])}, np.linalg.norm(W @ y), np.linalg.norm(r)
+
+
+def test_the_jacobians_decomposition_is_exact():
+    # A(theta) = A_0 + sum_k E_k Delta_k F_k, to the finite differences' error
+    Kc, Ke = PAPER["24/2.4"]
+    eps, delta = 0.004, np.random.default_rng(3).uniform(-4e-4, 4e-4, PO.shape)
+    A0, G0, L0 = nominal_jacobian(Kc, Ke, PD, I3)
+    pb = perturbation_bound(Ke, PD, I3, PO, 1e-6, 1e-7)  # for W^-1 only
+    eq, D, _, _ = _blocks_at(Kc, Ke, eps, delta)
+    blocks = _blocks(Ke, G0, L0, pb["W_inv"])
+    A = A0 + sum(blocks[k][0] @ D[k] @ blocks[k][1] for k in blocks)
+    A_fd, _, _ = closed_loop_jacobian(Kc, Ke, eq, PO, eps, delta)
+    assert np.abs(A - A_fd).max() < 1e-6 * np.abs(A0).max()
+    assert np.abs(A_fd - A0).max() > 1e-3  # the decomposition is tested where A has moved
+
+
+@pytest.mark.parametrize("scale", [0.003, 0.01])
+def test_every_bound_of_the_proof_holds_at_attacked_points(scale):
+    # random vertices and interior points, and the search's worst point: each bound >= its true value
+    Kc, Ke = PAPER["24/2.4"]
+    E, D = 0.02 * scale, 0.002 * scale
+    pb = perturbation_bound(Ke, PD, I3, PO, E, D)
+    assert pb["ok"]
+    rng = np.random.default_rng(int(1e4 * scale))
+    points = [(E * rng.choice([-1, 1]), D * rng.choice([-1.0, 1.0], size=PO.shape)) for _ in range(12)]
+    points += [(E * rng.uniform(-1, 1), D * rng.uniform(-1, 1, size=PO.shape)) for _ in range(6)]
+    s = search_box(Kc, Ke, PD, I3, PO, E, D, starts=0, passes=1, local_iterations=0)
+    points.append((s["focal_error"], s["layout_error"]))
+    for eps, delta in points:
+        _, blocks, wy, r = _blocks_at(Kc, Ke, eps, delta)
+        assert wy <= pb["radius"] and r <= pb["image_residual_px"]
+        for k, Dk in blocks.items():
+            assert np.linalg.norm(Dk, 2) <= pb["blocks"][k], k
+
+
+def test_paper_set_at_100_hz_is_unstable_with_the_witness_an_independent_evaluation_confirms(paper_100hz, tmp_path):
+    a = paper_100hz
+    assert a.verdict == "unstable" and a.proof is None
+    w = a.witness
+    assert abs(w["focal_error"]) <= 0.02 + 1e-15 and np.abs(w["layout_error"]).max() <= 0.002 + 1e-15
+    # independently: Newton's equilibrium, the controller's Jacobian, eigenvalues and the frame map
+    eq = biased_equilibrium(PD, None, PO, w["focal_error"], np.array(w["layout_error"]))
+    A, _, _ = closed_loop_jacobian(24 * I6, 2.4 * I6, eq, PO, w["focal_error"], np.array(w["layout_error"]))
+    st = stability(A, 100.0, 1)
+    assert eq.residual < 1e-12 and st["max_real_eigenvalue"] > 0.4 and st["spectral_radius"] > 1.005
+    assert w["max_real_eigenvalue"] == pytest.approx(st["max_real_eigenvalue"], rel=1e-9)
+    # the search reaches at least what the issue's independent search found
+    assert w["max_real_eigenvalue"] >= 0.5479 and w["spectral_radius"] >= 1.00730
+    assert a.scale_unstable is not None and a.scale_unstable <= 1.0
+    assert 0 < a.scale_proven <= a.scale_unstable
+    # the command line writes the witness and reproduces it
+    f = tmp_path / "witness.csv"
+    f.write_text(a.witness_layout_csv)
+    out = tmp_path / "o.json"
+    assert main(["calibration", "--kc", "24", "--ke", "2.4", "--frame-rate", "100", "--delay", "1",
+                 "--focal-error", repr(w["focal_error"]), "--layout-error", str(f), "--focal-tolerance", "0",
+                 "--layout-tolerance", "0", "--json"]) == 0
+
+
+def test_the_witness_file_reproduces_from_the_command_line(tmp_path, capsys):
+    f = tmp_path / "w.csv"
+    assert main(["calibration", "--kc", "24", "--ke", "2.4", "--out", str(f), "--starts", "0", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["verdict"] == "unstable" and out["witness_file"] == str(f)
+    assert main(["calibration", "--kc", "24", "--ke", "2.4", "--focal-error", repr(out["witness"]["focal_error"]),
+                 "--layout-error", str(f), "--json"]) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert again["nominal"]["stable_continuous"] is False
+    assert again["nominal"]["max_real_eigenvalue"] == pytest.approx(out["witness"]["max_real_eigenvalue"], rel=1e-9)
+
+
+@pytest.mark.parametrize("name", [pytest.param("24/2.4"), pytest.param("72/24", marks=pytest.mark.slow)])
+def test_the_proven_box_is_proven_again_and_survives_a_search(name):
+    Kc, Ke = PAPER[name]
+    a = calibration_analysis(Kc, Ke, PD, 0.02, 0.002, starts=0)
+    assert a.verdict == "unstable" and a.scale_proven > 0
+    box = a.proven_box
+    assert box["focal"] > 0 and box["layout"] > 0
+    assert box["focal"] <= a.scale_proven * 0.02 and box["layout"] <= a.scale_proven * 0.002
+    again = calibration_analysis(Kc, Ke, PD, box["focal"], box["layout"])
+    assert again.verdict == "proven_stable" and again.proof["proven"]
+    # an attack inside the proven box: vertex flips from every start and L-BFGS-B inside
+    s = search_box(Kc, Ke, PD, I3, PO, box["focal"], box["layout"], starts=4, seed=7)
+    assert s["growth_rate"] < 0
+    # the other side: the witness at the smallest unstable scale is unstable, and inside that scale's box
+    w = a.search["scale_unstable_witness"]
+    rec = growth_rate(Kc, Ke, PD, I3, PO, w["focal_error"], np.array(w["layout_error"]))
+    assert rec["max_real_eigenvalue"] > 0
+    assert abs(w["focal_error"]) <= 0.02 * a.scale_unstable * (1 + 1e-12)
+    assert np.abs(w["layout_error"]).max() <= 0.002 * a.scale_unstable * (1 + 1e-12)
+
+
+@pytest.mark.slow
+def test_a_box_neither_witnessed_nor_proven_says_so():
+    # between the proven scale and the witnessed one a short search finds nothing: no claim either way
+    a = calibration_analysis(24 * I6, 2.4 * I6, PD, 0.002, 0.0002, starts=0)
+    assert a.verdict == "not_found" and a.witness is None and a.proof is None
+    assert a.search["evaluations"] > 0 and a.search["growth_rate"] < 0
+    rows = dict(a.table())
+    assert rows["verdict"] == "no instability found by search (not proven)"
+    assert a.scale_proven < 1 and (a.scale_unstable is None or a.scale_unstable > 1)
+
+
+def test_a_loop_unstable_at_exact_calibration_has_the_zero_witness():
+    a = calibration_analysis(72 * I6, 24 * I6, PD, 0.02, 0.002, frame_rate=100, delay=1)
+    assert a.verdict == "unstable" and a.scale_unstable == 0 and a.scale_proven == 0
+    assert a.witness["focal_error"] == 0 and not np.any(a.witness["layout_error"])
+    assert a.witness["spectral_radius"] > 1 and a.witness["unstable_in"] == ["camera"]
+    assert a.proven_box == {"focal": 0.0, "layout": 0.0}
+
+
+def test_the_proof_refuses_what_it_cannot_bound():
+    Kc, Ke = PAPER["24/2.4"]
+    big = prove_box(Kc, Ke, PD, I3, PO, 0.02, 0.002)
+    assert big["proven"] is False and big["reason"]
+    assert prove_box(72 * I6, 24 * I6, PD, I3, PO, 1e-6, 1e-7, 100.0, 1)["reason"].startswith("unstable on the camera")
+
+
+def test_growth_rate_is_the_eigenvalue_or_the_frame_rate_times_log_rho():
+    Kc, Ke = PAPER["24/2.4"]
+    rec = growth_rate(Kc, Ke, PD, I3, PO, 0.01, np.zeros(PO.shape), 100.0, 1)
+    assert rec["growth_rate"] == pytest.approx(max(rec["max_real_eigenvalue"], 100 * math.log(rec["spectral_radius"])),
+                                               rel=1e-12)
+
+
+@pytest.mark.parametrize("kwargs,msg", [({"focal_tolerance": 0.6}, "below 0.5"), ({"layout_tolerance": -1}, ">= 0"),
+                                        ({"starts": 1.5}, "whole number"), ({"noise_px": 0.5}, "frame rate"),
+                                        ({"focal_tolerance": float("nan")}, "finite")])
+def test_bad_input(kwargs, msg):
+    with pytest.raises(InvalidInputError, match=msg):
+        calibration_analysis(24 * I6, 2.4 * I6, PD, **kwargs)
