@@ -3,9 +3,10 @@
 Prints, measured in this run:
 * the gamma_w - gamma_n frontier (10 points, both storages and the floor) per paper gain set
   (target <= 100 ms), against one point of it (``noise_gains`` at one gamma_w);
-* the calibration analysis over the default box (2 % focal, 2 mm layout, 36 layout vertices x 3
-  focal errors, with a 100 Hz camera and one frame of latency) per paper gain set (target <= 2 s),
-  against one biased equilibrium and its Jacobian;
+* the calibration verdict over the default box (2 % focal, 2 mm layout) with a 100 Hz camera and
+  one frame of latency (the search for a witness, the proven and the witnessed scales) per paper
+  gain set and in continuous time (target <= 10 s), against one biased equilibrium and its
+  Jacobian, and the proof of one box against the same;
 * Monte-Carlo runs with calibration errors (``montecarlo_chunk``: the run, (52) and (52') for
   each storage, the predicted final pose) against the compiled kernel running the same runs
   with nothing else (``simulate`` on each run's draws): throughput ratio (target >= 50 %).
@@ -24,7 +25,10 @@ import numpy as np
 import vfcert
 from timing import best_time  # bench/: the script's own folder is on the path
 from vfcert.certify.noise import frontier, noise_gains
-from vfcert.sim.calibration import biased_equilibrium, calibration_analysis, closed_loop_jacobian
+from vfcert.sim.calibration import biased_equilibrium, closed_loop_jacobian
+from vfcert.sim.calibration_box import calibration_analysis
+from vfcert.sim.calibration_proof import prove_box
+from vfcert.sim.camera import grid_features
 from vfcert.sim.montecarlo import montecarlo_chunk, montecarlo_spec, run_inputs
 
 PD = [0.0, 0.0, 1.0]
@@ -45,15 +49,27 @@ def main():
         t_point = best_time(lambda: noise_gains(kc * I6, ke * I6, PD, 1.0), repeat)
         print(f"  {kc:g}/{ke:g}: frontier (10 points) {1e3 * t_front:.1f} ms (target <= 100 ms; "
               f"{t_front / t_point:.1f}x one point, {1e3 * t_point:.1f} ms)")
-        F = 100.0 if kc == 24 else 300.0
-        t_cal = best_time(lambda: calibration_analysis(kc * I6, ke * I6, PD, frame_rate=F, delay=1), max(1, repeat // 2))
 
         def one():
             eq = biased_equilibrium(PD, focal_error=0.02)
             closed_loop_jacobian(kc * I6, ke * I6, eq, focal_error=0.02)
         t_one = best_time(one, repeat)
-        print(f"  {kc:g}/{ke:g}: calibration analysis of the default box at {F:g} Hz, d = 1: {t_cal:.2f} s "
-              f"(target <= 2 s; {t_cal / t_one:.0f}x one equilibrium and its Jacobian, {1e3 * t_one:.1f} ms)")
+        cam = 100.0 if kc == 24 else 300.0  # 72/24 needs F >= 215.5 Hz at d = 1 even at exact calibration
+        for F in (cam, None):
+            res = []
+            t_cal = best_time(lambda: res.append(calibration_analysis(kc * I6, ke * I6, PD, frame_rate=F, delay=1
+                                                                      if F else 0)), 1)
+            a = res[-1]
+            where = f"at {F:g} Hz, d = 1" if F else "continuous"
+            print(f"  {kc:g}/{ke:g}: calibration verdict of the default box {where}: {t_cal:.2f} s (target <= 10 s; "
+                  f"{t_cal / t_one:.0f}x one equilibrium and its Jacobian, {1e3 * t_one:.1f} ms): {a.verdict}, "
+                  f"{a.search.get('evaluations', 0)} evaluations, scale proven x{a.scale_proven:.3g} "
+                  f"(±{100 * a.proven_box['focal']:.3g} %, ±{1e3 * a.proven_box['layout']:.3g} mm), witnessed "
+                  + ("none" if a.scale_unstable is None else f"x{a.scale_unstable:.3g}"))
+        t_proof = best_time(lambda: prove_box(kc * I6, ke * I6, PD, np.eye(3), grid_features(), 2e-5, 2e-6, cam, 1),
+                            repeat)
+        print(f"  {kc:g}/{ke:g}: the proof of one box (±0.002 %, ±0.002 mm, {cam:g} Hz, d = 1): {1e3 * t_proof:.0f} ms "
+              f"({t_proof / t_one:.0f}x one equilibrium and its Jacobian)")
 
     with tempfile.TemporaryDirectory() as tmp:
         d = vfcert.design(PD, "scalar", vfcert.Limits(kc_max=24, ke_max=2.4))

@@ -86,7 +86,7 @@ class CalibrationAnalysis:
     camera : dict | None
         ``frame_rate`` and ``delay`` of the sampled loop checked beside the continuous one.
     verdict : str
-        ``"unstable"``, ``"proven_stable"`` or ``"not_found"`` (:data:`VERDICTS`).
+        ``"unstable"``, ``"proven_stable"`` or ``"not_found"`` (their texts: ``VERDICTS``).
     witness : dict | None
         The unstable calibration error (with ``focal_error``, ``layout_error`` as n x 3 in
         metres, its equilibrium, residual, pose error, eigenvalue and spectral radius), when unstable.
@@ -152,9 +152,10 @@ class CalibrationAnalysis:
                      ("witness: final pose error", f"{w['translation_error_mm']:.4g} mm, {w['rotation_error_deg']:.4g} "
                                                    f"deg (Newton residual {w['residual']:.2g})"),
                      ("witness: max Re(lambda)", f"{w['max_real_eigenvalue']:.4g} 1/s")]
+            cam = self.camera or {}
             if "spectral_radius" in w:
-                rows.append(("witness: spectral radius", f"{w['spectral_radius']:.6g} ({self.camera['frame_rate']:g} "
-                                                         f"Hz, delay {self.camera['delay']})"))
+                rows.append(("witness: spectral radius", f"{w['spectral_radius']:.6g} ({cam.get('frame_rate', 0):g} "
+                                                         f"Hz, delay {cam.get('delay')})"))
         p = self.proof
         if p is not None and "small_gain" in p:
             sg = p["small_gain"]
@@ -295,7 +296,7 @@ def calibration_analysis(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, focal_t
     A0, _, _ = nominal_jacobian(K_c, K_e, p_d, R_d)
     dirs = first_order_directions(p_d, R_d, po) if D > 0 else []
     witness, proof, scale_unstable, ray_point = None, None, None, None
-    search = {"note": "not run: the box is proven stable"}
+    search: dict = {"note": "not run: the box is proven stable"}
     found = []  # evaluations met, for the worst pose error
     for sgn in dirs[:4]:
         for f in ((-1.0, 1.0) if E > 0 else (0.0,)):

@@ -27,7 +27,7 @@ the box (no sampling):
    ``beta < 1/gamma``.
 
 Floating-point rounding is covered by relative allowances (1e-9 on the bounds, an
-absolute 1e-12 |A_0| on the Jacobian); every bound is a closed form, so no solver
+absolute ``1e-12 |A_0|`` on the Jacobian); every bound is a closed form, so no solver
 status is involved.
 
 References
