@@ -101,8 +101,11 @@ def cmd_gamma(args):
     if args.gains:
         if args.kc or args.ke:
             raise InvalidInputError("give either --gains FILE or --kc/--ke, not both")
-        _, cert = load_gainset(args.gains)
-        if camera is not None:
+        from .bare_gains import gains_from_file
+        K_c, K_e, p_d, R_d, cert, _ = gains_from_file(args.gains)
+        if cert is None:  # a bare file (K_c, K_e, p_d from another tool): certified here
+            cert = certify_gains(K_c, K_e, p_d, R_d, camera=camera)
+        elif camera is not None:
             cert = with_camera(cert, camera)
     else:
         if args.kc is None or args.ke is None or args.pd is None:
@@ -253,6 +256,19 @@ def cmd_check(args):
     return 0
 
 
+def cmd_certify(args):
+    """Certify the gains of a bare file (or re-verify a gain set) and write a verified gain-set file."""
+    from .bare_gains import gains_from_file
+    check_gainset_path(args.out)
+    K_c, K_e, p_d, R_d, cert, _ = gains_from_file(args.file)
+    if cert is None:
+        cert = certify_gains(K_c, K_e, p_d, R_d)
+    GainSet(certificate=cert, design={"certified_from": os.path.basename(args.file)}).save(args.out)
+    emit({**cert.to_dict(), "source": args.file, "file": args.out}, args.json,
+         [("source", args.file)] + cert.summary_rows() + [("written", args.out)])
+    return 0
+
+
 def cmd_export(args):
     from .limits import Limits
     check_gainset_path(args.out)
@@ -302,7 +318,8 @@ def cmd_sweep(args):
 
 
 _PD_HELP = "reference position p_d of the object in the camera frame [m], z > 0"
-_GAIN_HELP = "{}: one number k (k I6), six comma-separated numbers (the diagonal) [1/s]"
+_GAIN_HELP = ("{}: one number k (k I6), six comma-separated numbers (the diagonal) or 36 (the matrix, row-major) "
+              "[1/s]")
 
 
 def _add_limits(p, required=True):
@@ -384,6 +401,14 @@ def add_subcommands(sub):
     p.add_argument("--row", type=int, metavar="I", help="the row of a sweep or schedule dataset to re-verify")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=cmd_check)
+
+    p = _sub(sub, "certify", "certify the gains of a file another tool wrote (K_c, K_e, p_d in .mat, .npz, .json, "
+                             "ROS 2 .yaml or .csv) and write a verified gain-set file",
+             "vfcert certify gains_from_matlab.mat --out gains.json")
+    p.add_argument("file", help="a bare file holding K_c, K_e and p_d (or a vfcert gain set, re-verified)")
+    p.add_argument("--out", required=True, metavar="FILE", help="the gain-set file to write (" + ", ".join(EXTENSIONS) + ")")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.set_defaults(func=cmd_certify)
 
     p = _sub(sub, "export", "write one row of a sweep or schedule dataset as a gain-set file",
              "vfcert export grid/ --row 17 --out gains.yaml")

@@ -13,7 +13,8 @@ author = "the vfcert developers"
 copyright = "the vfcert developers, BSD-3-Clause"
 release = version = vfcert.__version__
 
-extensions = ["sphinx.ext.autodoc", "sphinx.ext.intersphinx", "sphinx.ext.mathjax", "numpydoc"]
+# sphinx-mathjax-offline ships MathJax 3 and copies it into _static: the maths renders with no network
+extensions = ["sphinx.ext.autodoc", "sphinx.ext.intersphinx", "sphinx.ext.mathjax", "sphinx-mathjax-offline", "numpydoc"]
 autodoc_default_options = {"members": True, "undoc-members": False}
 autodoc_member_order = "bysource"
 numpydoc_show_class_members = False
@@ -21,6 +22,8 @@ numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
 exclude_patterns = ["_build", "examples/.ipynb_checkpoints"]
 html_theme = "alabaster"
+html_static_path = ["_static"]
+html_css_files = ["vfcert.css"]
 nitpicky = True
 # intersphinx for numpy, scipy, python-control, cvxpy and Python from inventories written
 # offline (docs/offline_inventories.py): the build needs no network

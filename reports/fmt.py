@@ -6,7 +6,7 @@ import numpy as np
 
 from vfcert.certify.kinds import KINDS
 
-__all__ = ["montecarlo_table", "calibration_table", "calibration_note", "fmt", "summary_table", "summary_headers", "verdict", "camera_verdict_text", "continuous_kinds"]
+__all__ = ["montecarlo_table", "calibration_table", "calibration_note", "fmt", "summary_table", "summary_headers", "verdict", "verdict_lines", "camera_verdict_text", "continuous_kinds"]
 
 
 def continuous_kinds():
@@ -46,42 +46,52 @@ def camera_verdict_text(row):
     return f"stable, γ_s ≤ {fmt(v['gamma_sampled_upper'], 4)}"
 
 
-def verdict(row):
+def verdict_lines(row):
+    """One gain set's verdict as short labelled lines: certified, real loop, camera, measurement, region, calibration."""
     c, w, p = row["certificate"], row["worst"], row["paper"]
-    text = (f"certified {fmt(c['gamma_tight'], 3)} (Theorem 2: {fmt(c['gamma_theorem2'], 3)}), "
-            f"attained {fmt(w['ratio_final'], 3)} in the worst-case run; "
-            + ("(52) held along the paper scenario" if _held(p["l2"]) else "(52) FAILED on the paper scenario")
-            + ", using at most " + " and ".join(
-                f"{fmt(100 * v['max_budget_used'], 3)} % of the {KINDS[k].label.replace('γ ', '')} budget"
-                for k, v in p["l2"].items()))
-    reg = row.get("region")
-    if reg:
-        box = ", ".join(fmt(v, 3) for v in reg["region"]["box"])
-        text += (f". Over the box [{box}] of reference positions: Theorem 2's γ = "
-                 + (f"{fmt(reg['gamma_theorem2_region'], 4)} (exact, at the vertex "
-                    f"{[round(v, 3) for v in reg['gamma_theorem2_region_vertex']]}), F_min (d = 1) = "
-                    f"{fmt(reg['min_frame_rate_region']['1'], 4)} Hz" if reg.get("gamma_theorem2_region") is not None
-                    else f"none ({reg.get('reason')})"))
-    noise = row.get("noise")
-    if noise:
-        p = min(noise, key=lambda q: abs(q["gamma_w"] - 2 * (c.get("gamma_tight") or c["gamma_linear"])))
-        text += (f". Measurement errors: at γ_w = {fmt(p['gamma_w'], 3)}, γ_n = {fmt(p['gamma_n_tight'], 4)} "
-                 f"(weighted storage), {fmt(p['gamma_n_theorem2'], 4)} (Theorem 2's), floor "
-                 f"{fmt(p['gamma_n_linear'], 4)}")
+    lines = [("certified", f"γ = {fmt(c['gamma_tight'], 3)} (weighted storage; Theorem 2: {fmt(c['gamma_theorem2'], 3)}, "
+                           f"floor {fmt(c['gamma_linear'], 3)}), for the loop without the image's linearisation error")]
+    lines.append(("real loop", ("(52) held" if _held(p["l2"]) else "(52) FAILED") + " along the paper scenario, using at "
+                  "most " + " and ".join(f"{fmt(100 * v['max_budget_used'], 3)} % of the "
+                                         f"{KINDS[k].label.replace('γ ', '')} budget" for k, v in p["l2"].items())
+                  + f"; the worst-case target attained {fmt(w['ratio_final'], 3)}"))
     cam = row.get("camera")
     if cam:
         v, cp = cam["verdict"], cam["paper"]
-        where = f"{fmt(v['frame_rate'])} Hz with {v['delay']} frame(s) of latency"
-        if v["stable_at_frame_rate"]:
-            text += (f". On the camera ({where}): stable, F_min = {fmt(v['min_frame_rate'], 4)} Hz, "
-                     f"linearised sampled-loop gain in [{fmt(v['gamma_sampled_lower'], 5)}, "
-                     f"{fmt(v['gamma_sampled_upper'], 5)}]; the paper scenario "
-                     + ("ran" if cp["status"] == "ok" else f"stopped: {cp['status']}"))
-        else:
-            text += (f". On the camera ({where}): NOT stable, these gains need F ≥ "
-                     f"{fmt(v['min_frame_rate'], 4)} Hz; the paper scenario "
-                     + ("ran anyway" if cp["status"] == "ok" else f"stopped: {cp['status']}"))
-    return text
+        where = f"{fmt(v['frame_rate'])} Hz, {v['delay']} frame(s) of latency"
+        ran = "ran" if cp["status"] == "ok" else f"stopped: {cp['status']}"
+        lines.append(("camera", f"{where}: stable, F_min = {fmt(v['min_frame_rate'], 4)} Hz, sampled-loop gain in "
+                                f"[{fmt(v['gamma_sampled_lower'], 5)}, {fmt(v['gamma_sampled_upper'], 5)}]; the paper "
+                                f"scenario {ran}" if v["stable_at_frame_rate"] else
+                      f"{where}: NOT stable, these gains need F ≥ {fmt(v['min_frame_rate'], 4)} Hz; the paper scenario "
+                      + ("ran anyway" if cp["status"] == "ok" else ran)))
+    noise = row.get("noise")
+    if noise:
+        q = min(noise, key=lambda x: abs(x["gamma_w"] - 2 * (c.get("gamma_tight") or c["gamma_linear"])))
+        lines.append(("measurement", f"at γ_w = {fmt(q['gamma_w'], 3)}: γ_n = {fmt(q['gamma_n_tight'], 4)} (weighted), "
+                                     f"{fmt(q['gamma_n_theorem2'], 4)} (Theorem 2's), floor {fmt(q['gamma_n_linear'], 4)}"))
+    reg = row.get("region")
+    if reg:
+        box = ", ".join(fmt(v, 3) for v in reg["region"]["box"])
+        lines.append(("region", f"box [{box}]: " + (
+            f"Theorem 2's γ = {fmt(reg['gamma_theorem2_region'], 4)} (exact, at the vertex "
+            f"{[round(v, 3) for v in reg['gamma_theorem2_region_vertex']]}), F_min (d = 1) = "
+            f"{fmt(reg['min_frame_rate_region']['1'], 4)} Hz" if reg.get("gamma_theorem2_region") is not None
+            else f"none ({reg.get('reason')})")))
+    cal = row.get("calibration")
+    if cal and "verdict" in cal:
+        pb = cal["proven_box"]
+        lines.append(("calibration", {"unstable": "NOT stable over the box (a witness)",
+                                      "proven_stable": "stable over the box (proven)",
+                                      "not_found": "no instability found (not proven)"}[cal["verdict"]]
+                      + (f"; proven stable within ±{fmt(100 * pb['focal'], 3)} %, ±{fmt(1e3 * pb['layout'], 3)} mm"
+                         if pb["focal"] or pb["layout"] else "")))
+    return lines
+
+
+def verdict(row):
+    """One gain set's verdict in one paragraph (the lines of :func:`verdict_lines`)."""
+    return ". ".join(f"{k.capitalize()}: {v}" for k, v in verdict_lines(row))
 
 
 def summary_headers():
@@ -89,6 +99,12 @@ def summary_headers():
     return ["gain set"] + [KINDS[k].label for k in continuous_kinds()] + [
         "empirical gain (paper)", "worst-case ratio", "(52) held", "min slack (52)", "max ‖e‖ moving",
         "settling [s]", "F_min d=0 / d=1 [Hz]", "on the camera"]
+
+
+SUMMARY_GROUPS = {"certified": lambda h: h == "gain set" or h.startswith("γ") or h.startswith("F_min")
+                  or h == "on the camera",
+                  "simulated": lambda h: not (h.startswith("γ") or h.startswith("F_min") or h == "on the camera")}
+"""The summary's two halves for a narrow page: what is certified, and what the simulator measured."""
 
 
 def summary_table(study):
@@ -145,7 +161,7 @@ def calibration_table(study):
                     f"{fmt(c['worst']['translation_error_mm'], 4)} mm, {fmt(c['worst']['rotation_error_deg'], 4)} deg",
                     "none" if pb["focal"] == 0 and pb["layout"] == 0 else
                     f"±{fmt(100 * pb['focal'], 3)} %, ±{fmt(1e3 * pb['layout'], 3)} mm",
-                    "none found" if su is None else
+                    "none found" if su is None else "×0: unstable at exact calibration" if su == 0 else
                     f"×{fmt(su, 3)} (±{fmt(100 * su * c['focal_tolerance'], 3)} %, "
                     f"±{fmt(1e3 * su * c['layout_tolerance_m'], 3)} mm)"])
     return headers, out
@@ -161,7 +177,7 @@ def calibration_note(study):
             "equilibrium that each error moves (its pose error does not depend on the gains); whether it comes to rest "
             "there does (the eigenvalues of the closed loop's Jacobian, and the frame map on the study's camera). "
             "Verdicts: NOT stable comes with a witness, one calibration error of the box evaluated exactly "
-            "(`vfcert calibration --focal-error ... --layout-error FILE` reproduces it); stable (proven) comes with a "
+            "('vfcert calibration --focal-error ... --layout-error FILE' reproduces it); stable (proven) comes with a "
             "proof (a unique equilibrium near the reference, a bound on how far the Jacobian moves, and a small-gain "
             "certificate checked by eigenvalues); otherwise no instability was found by search, which proves nothing. "
             "Proven stable box: the largest multiple of the box proven stable. Smallest unstable box: the smallest "

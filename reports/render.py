@@ -12,7 +12,8 @@ import numpy as np
 
 from vfcert.io import atomic_write
 from .figures import all_figures
-from .fmt import calibration_note, calibration_table, fmt, montecarlo_table, summary_table, verdict
+from .fmt import (SUMMARY_GROUPS, calibration_note, calibration_table, fmt, montecarlo_table, summary_table, verdict,
+                  verdict_lines)
 
 if TYPE_CHECKING:
     from .study import Study
@@ -34,6 +35,15 @@ def _camera_text(cam):
     return f"{cam['frame_rate']:g} Hz, {cam['delay']} frame(s) of latency"
 
 
+def _split(headers, rows):
+    """The summary as two narrower tables (certified, simulated) that fit a 1280 px page."""
+    out = {}
+    for name, keep in SUMMARY_GROUPS.items():
+        idx = [i for i, h in enumerate(headers) if keep(h)]
+        out[name] = ([headers[i] for i in idx], [[r[i] for i in idx] for r in rows])
+    return out
+
+
 def _context(study, figures):
     headers, rows = summary_table(study)
     cfg = dict(study.params["config"])
@@ -41,7 +51,8 @@ def _context(study, figures):
     return {
         "p_d": study.params["p_d"], "eps": fmt(study.params["eps"]), "duration": fmt(study.params["duration"]),
         "camera": _camera_text(study.params.get("camera")),
-        "headers": headers, "rows": rows, "calibration": calibration_table(study),
+        "headers": headers, "rows": rows, "summary_parts": _split(headers, rows),
+        "verdict_blocks": [(r["name"], verdict_lines(r)) for r in study.rows], "calibration": calibration_table(study),
         "calibration_note": calibration_note(study), "montecarlo": montecarlo_table(study), "verdicts": [(r["name"], verdict(r)) for r in study.rows],
         "gainsets": [(r["name"], r["origin"],
                       ", ".join(fmt(v) for v in np.diag(r["certificate"]["K_c"])),

@@ -7,7 +7,6 @@ import math
 import numpy as np
 
 from vfcert.certify.certificate import certify_gains
-from vfcert.certify.gainfile import load_gainset
 from vfcert.certify.noise import noise_gains
 from vfcert.cliutil import add_camera_options, emit, finite, parse_gain_spec, positive
 from vfcert.errors import InvalidInputError, VfcertError
@@ -24,8 +23,9 @@ def _gains(args):
     if args.gains:
         if args.kc or args.ke or args.pd:
             raise InvalidInputError("give either --gains FILE or --kc/--ke/--pd, not both")
-        _, cert = load_gainset(args.gains)
-        return cert.K_c, cert.K_e, cert.p_d, cert.R_d
+        from vfcert.certify.bare_gains import gains_from_file
+        K_c, K_e, p_d, R_d, _, _ = gains_from_file(args.gains)  # a gain set re-verified, or a bare file
+        return K_c, K_e, p_d, R_d
     if args.kc is None or args.ke is None:
         raise InvalidInputError("give --gains FILE or --kc SPEC --ke SPEC")
     return (as_gain(parse_gain_spec(args.kc, "--kc"), "--kc"), as_gain(parse_gain_spec(args.ke, "--ke"), "--ke"),
@@ -110,8 +110,8 @@ def add_subcommands(sub):
                               "one of: NOT stable (a witness, reproducible), stable (proven), or no instability found "
                               "by search (not proven).")
     p.add_argument("--gains", metavar="FILE", help="gain-set file (instead of --kc/--ke)")
-    p.add_argument("--kc", metavar="SPEC", help="K_c: one number (k I6) or six diagonal entries [1/s]")
-    p.add_argument("--ke", metavar="SPEC", help="K_e: one number (k I6) or six diagonal entries [1/s]")
+    p.add_argument("--kc", metavar="SPEC", help="K_c: one number (k I6), six diagonal entries or 36 (row-major) [1/s]")
+    p.add_argument("--ke", metavar="SPEC", help="K_e: one number (k I6), six diagonal entries or 36 (row-major) [1/s]")
     p.add_argument("--pd", nargs=3, type=finite, metavar=("X", "Y", "Z"), help="reference position p_d [m] (default 0 0 1)")
     p.add_argument("--focal-tolerance", type=finite, default=DEFAULT_FOCAL_TOLERANCE, metavar="EPS",
                    help=f"largest relative error of the observer's focal length (default {DEFAULT_FOCAL_TOLERANCE:g})")

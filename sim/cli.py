@@ -46,8 +46,13 @@ def cmd_simulate(args):
     if args.gains:
         if args.kc or args.ke:
             raise InvalidInputError("give either --gains FILE or --kc/--ke, not both")
-        content, cert = load_gainset(args.gains)
-        Kc, Ke, p_d = cert.K_c, cert.K_e, cert.p_d
+        from vfcert.certify.bare_gains import gains_from_file
+        Kc, Ke, p_d, _, cert, content = gains_from_file(args.gains)
+        if cert is None:  # a bare file: certified here, simulated anyway if it certifies nothing
+            try:
+                cert = certify_gains(Kc, Ke, p_d)
+            except VfcertError:
+                cert = None
     else:
         if args.kc is None or args.ke is None:
             raise InvalidInputError("give --gains FILE or --kc SPEC --ke SPEC")
@@ -140,8 +145,8 @@ def add_subcommands(sub):
                               "  vfcert simulate --gains gains.json --frame-rate 60 --json\n"
                               "exit code 3: the run stopped (the reason is in the output)")
     p.add_argument("--gains", metavar="FILE", help="gain-set file (instead of --kc/--ke)")
-    p.add_argument("--kc", metavar="SPEC", help="K_c: one number (k I6) or six diagonal entries [1/s]")
-    p.add_argument("--ke", metavar="SPEC", help="K_e: one number (k I6) or six diagonal entries [1/s]")
+    p.add_argument("--kc", metavar="SPEC", help="K_c: one number (k I6), six diagonal entries or 36 (row-major) [1/s]")
+    p.add_argument("--ke", metavar="SPEC", help="K_e: one number (k I6), six diagonal entries or 36 (row-major) [1/s]")
     p.add_argument("--pd", nargs=3, type=finite, metavar=("X", "Y", "Z"),
                    help="reference position p_d [m] (default 0 0 1)")
     p.add_argument("--scenario", choices=tuple(SCENARIOS), default="paper",

@@ -22,3 +22,51 @@ def random_rotation(rng):
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+def chromium():
+    """Headless Chromium's path: skipped locally without it, a failure in CI (.ci/run installs it)."""
+    import shutil
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    if os.environ.get("CI"):
+        pytest.fail("Chromium is required in CI (.ci/run installs Debian's chromium)")
+    pytest.skip("no Chromium on this machine")
+
+
+# What a page measures of itself once loaded: horizontal overflow of the body and of every table, and MathJax's output
+_PROBE = """<script>window.addEventListener('load', function () { setTimeout(function () {
+  var doc = document.documentElement, wide = [];
+  document.querySelectorAll('table, pre, .table-wrap').forEach(function (t) {
+    if (t.scrollWidth > t.clientWidth + 1 || t.getBoundingClientRect().right > window.innerWidth + 1)
+      wide.push(t.id || t.tagName); });
+  var out = document.createElement('pre'); out.id = 'vfcert-probe';
+  out.textContent = JSON.stringify({body: doc.scrollWidth, window: window.innerWidth, wide: wide,
+                                    math: document.querySelectorAll('mjx-container').length});
+  document.body.appendChild(out); }, 1500); });</script>"""
+
+
+def browser_probe(html_path, tmp_path, width=1280, height=1600):
+    """Open a page in headless Chromium with no network and return what it measured of itself (dict)."""
+    import json
+    import re
+    import subprocess
+    src = open(html_path, encoding="utf-8").read()
+    probe = os.path.join(os.path.dirname(os.path.abspath(html_path)), "_vfcert_probe.html")
+    with open(probe, "w", encoding="utf-8") as f:
+        f.write(src.replace("</body>", _PROBE + "</body>"))
+    try:
+        proc = subprocess.run(
+            [chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+             "--disable-background-networking", "--disable-component-update", "--disable-sync",
+             "--proxy-server=127.0.0.1:9",  # no network: anything fetched from outside fails
+             f"--user-data-dir={tmp_path / 'probe-profile'}", f"--window-size={width},{height}",
+             "--virtual-time-budget=10000", "--dump-dom", f"file://{probe}"],
+            capture_output=True, text=True, timeout=120)
+    finally:
+        os.remove(probe)
+    m = re.search(r'<pre id="vfcert-probe">(.*?)</pre>', proc.stdout, re.S)
+    assert m, proc.stderr[-2000:]
+    return json.loads(m.group(1).replace("&quot;", '"'))

@@ -154,6 +154,12 @@ def _chromium():
     pytest.skip("no Chromium on this machine")
 
 
+def test_the_report_fits_a_1280_px_page(built, tmp_path):
+    from conftest import browser_probe
+    got = browser_probe(built[2], tmp_path, 1280)
+    assert got["body"] <= got["window"] and got["wide"] == [], got
+
+
 @pytest.mark.parametrize("width,height", [(1280, 2400), (390, 2400)])  # desktop and phone
 def test_html_in_headless_chromium(built, tmp_path, width, height):
     import matplotlib.image as mpimg

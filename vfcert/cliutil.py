@@ -51,17 +51,20 @@ def whole_frames(text):
 
 
 def parse_gain_spec(spec, name):
-    """``"24"`` -> 24 I6; ``"1,2,3,4,5,6"`` -> diag(1..6)."""
+    """``"24"`` -> 24 I6; ``"1,2,3,4,5,6"`` -> diag(1..6); 36 numbers -> the matrix, row-major."""
+    what = "one number, six comma-separated numbers (the diagonal) or 36 (the matrix, row-major)"
     try:
-        values = [float(v) for v in str(spec).split(",")]
+        values = [float(v) for v in str(spec).replace(";", ",").split(",")]
     except ValueError:
-        raise InvalidInputError(f"{name} must be one number or six comma-separated numbers, got {spec!r}") from None
-    if len(values) == 1:
-        values = values * 6
-    if len(values) != 6:
-        raise InvalidInputError(f"{name} must be one number or six comma-separated numbers, got {len(values)}")
+        raise InvalidInputError(f"{name} must be {what}, got {spec!r}") from None
     if not all(math.isfinite(v) for v in values):
         raise InvalidInputError(f"{name} must be finite, got {spec!r}")
+    if len(values) == 1:
+        values = values * 6
+    if len(values) == 36:
+        return np.array(values).reshape(6, 6)
+    if len(values) != 6:
+        raise InvalidInputError(f"{name} must be {what}, got {len(values)}")
     return np.diag(values)
 
 
