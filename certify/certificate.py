@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from vfcert.errors import NotCertifiableError, SolverError
+from vfcert.errors import InvalidInputError, NotCertifiableError, SolverError
 from vfcert.validate import as_gain, as_pose_position, as_rotation
 from .checks import classify_invariance, round_up_verified
 from .kinds import KINDS, Bound, Context
@@ -298,11 +298,14 @@ class Certificate:
     """
         return _to_statespace(self, camera, degree)
 
-    def plot_sigma(self, ax: Any = None, omegas: ArrayLike | None = None) -> Any:
-        """Singular values of the linearised loop over frequency, with every kind's gamma.
+    def plot_sigma(self, ax: Any = None, omegas: ArrayLike | None = None, channel: str = "w") -> Any:
+        """Singular values of the linearised loop over frequency from one input channel, with its kinds' gammas.
 
-        Draws on ``ax``, or on pyplot's current axes (``plt.gca()``, visible in a notebook)
-        when None, and returns the axes; the backend is not changed.
+        ``channel="w"`` (the target's motion, ``(sI + K)^-1 E0``) draws the gains from w;
+        ``channel="n"`` (the measurement error, ``(sI + K)^-1 E_n``) the gains from n. A gain
+        from one input is never drawn on the other's plot; each kind has the line style of
+        the registry (:data:`vfcert.certify.kinds.KINDS`). Draws on ``ax``, or on pyplot's
+        current axes when None, and returns the axes; the backend is not changed.
 
         Parameters
         ----------
@@ -310,18 +313,29 @@ class Certificate:
             Where to draw.
         omegas : array_like | None
             Frequencies [rad/s]; default a log grid around the loop's bandwidth.
+        channel : str
+            ``"w"`` or ``"n"``.
         """
+        if channel not in ("w", "n"):
+            raise InvalidInputError(f"channel must be 'w' (target motion) or 'n' (measurement error), got {channel!r}")
         if ax is None:
             import matplotlib.pyplot as plt
             ax = plt.gca()
         omegas = np.logspace(-1, 3, 200) if omegas is None else np.asarray(omegas, dtype=float)
-        sig = sigma_response(K(self.K_c, self.K_e_certified, self.p_d), omegas)
-        ax.loglog(omegas, sig[:, 0], lw=1.4, label="σ_max")
+        Km = K(self.K_c, self.K_e_certified, self.p_d)
+        if channel == "w":
+            sig = sigma_response(Km, omegas)
+        else:
+            from .noise import E_n
+            En = E_n(self.K_e_certified)
+            sig = np.array([np.linalg.svd(np.linalg.solve(1j * w * np.eye(12) + Km, En), compute_uv=False)
+                            for w in omegas])
+        ax.loglog(omegas, sig[:, 0], lw=1.4, label=f"σ_max from {channel}")
         ax.loglog(omegas, sig[:, 1:6], lw=0.5, alpha=0.5, color="gray")
         for n, b in self.bounds.items():
-            if b.available:
-                ax.axhline(b.gamma, ls=KINDS[n].line_style, lw=0.8, color="k", label=KINDS[n].label)
-        ax.set_xlabel("ω [rad/s]"), ax.set_ylabel("σ(G(jω))"), ax.grid(alpha=0.3, which="both")
+            if b.available and KINDS[n].channel == channel:
+                ax.axhline(b.gamma, ls=KINDS[n].line_style, lw=0.9, color="k", label=KINDS[n].label)
+        ax.set_xlabel("ω [rad/s]"), ax.set_ylabel(f"σ(G_{channel}(jω))"), ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize="small")
         return ax
 

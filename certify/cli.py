@@ -117,11 +117,16 @@ def cmd_gamma(args):
         out_n, rows_n = _noise(cert, args)
         out.update(out_n)
         rows += rows_n
+    if args.require_stable and camera is None:
+        raise InvalidInputError("--require-stable checks the camera verdict: give --frame-rate F (and --delay D)")
     if camera is not None:
         v = camera_verdict(K(cert.K_c, cert.K_e, cert.p_d, cert.R_d if cert.invariance != "exact" else None),
                            camera, cert.bounds["sampled"])
         out.update(v)
         rows += _camera_rows(v)
+        if args.require_stable and not v["stable_at_frame_rate"]:
+            emit(out, args.json, rows)
+            return 3  # for scripts: the camera verdict is NOT stable (the table says why)
     emit(out, args.json, rows)
     return 0
 
@@ -143,7 +148,8 @@ def _camera_rows(v):
 
 
 def cmd_design(args):
-    check_gainset_path(args.out)  # before the solve, not after
+    if args.out is not None:
+        check_gainset_path(args.out)  # before the solve, not after
     limits = _limits(args)
     objective = "effort" if args.target_gamma is not None else "gamma"
     camera = None
@@ -174,18 +180,22 @@ def cmd_design(args):
     else:
         d = design(args.pd, args.structure, limits, objective, args.target_gamma, args.certificate,
                    camera=camera, stability_margin=mu)
-    GainSet.from_design(d).save(args.out)
+    if args.out is not None:
+        GainSet.from_design(d).save(args.out)
     out = {**d.certificate.to_dict(), "structure": d.structure, "objective": d.objective,
            "certificate": d.certificate_kind, "effort": d.effort, "rate": d.rate,
            "limit_slacks": d.limit_slacks, "solver": d.solver, "file": args.out}
+    point = d.certificate.summary_rows()
+    if d.region is not None:  # the point certificate is at the box's centre: the region's numbers lead
+        point = [(f"at the box's centre: {k}", v) for k, v in point]
     rows = [("structure", d.structure), ("objective", d.objective),
-            ("certificate optimised", d.certificate_kind)] + d.certificate.summary_rows() + [
+            ("certificate optimised", d.certificate_kind)] + point + [
         ("effort w_c tr K_c + w_e tr K_e", f"{d.effort:.6g}"),
         ("rate lambda_max(K) [1/s]", f"{d.rate:.6g}"),
         ("diag K_c", ", ".join(f"{v:.6g}" for v in np.diag(d.certificate.K_c))),
         ("diag K_e", ", ".join(f"{v:.6g}" for v in np.diag(d.certificate.K_e))),
         ("solver", f"{d.solver['name']} {d.solver['status']} (tol {d.solver['tolerance']:g})"),
-        ("written", args.out)]
+        ("written", args.out if args.out is not None else "nothing (no --out)")]
     if d.camera is not None:
         c = d.certificate
         v = camera_verdict(K(c.K_c, c.K_e, c.p_d), c.camera, c.bounds["sampled"])
@@ -201,10 +211,13 @@ def cmd_design(args):
     if d.region is not None:
         r = d.region.to_dict()
         out.update(r)
-        rows[-1:-1] = [("region", str(r["region"])),
-                       ("gamma_theorem2 over the region", f"{r['gamma_theorem2_region']:.10g} at the vertex "
-                                                          f"{r['gamma_theorem2_region_vertex']}"),
-                       ("rate lambda_max(K), worst vertex [1/s]", f"{d.rate:.6g}")]
+        fmin = r.get("min_frame_rate_region") or {}
+        rows[3:3] = [("region", str(r["region"])),
+                     ("gamma_theorem2 over the region", f"{r['gamma_theorem2_region']:.10g} at the vertex "
+                                                        f"{r['gamma_theorem2_region_vertex']}"),
+                     *[(f"F_min over the region, d = {k} [Hz]", f"{v:.6g} at {r['min_frame_rate_region_vertex'][k]}")
+                       for k, v in fmin.items()],
+                     ("rate lambda_max(K), worst vertex [1/s]", f"{d.rate:.6g}")]
     emit(out, args.json, rows)
     return 0
 
@@ -369,6 +382,8 @@ def add_subcommands(sub):
     g.add_argument("--frontier", action="store_true", help="the gamma_w - gamma_n frontier at ten gamma_w")
     _add_region(p)
     add_camera_options(p)
+    p.add_argument("--require-stable", action="store_true",
+                   help="exit 3 when the camera verdict is NOT stable (with --frame-rate; for scripts)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--quiet", action="store_true", help="no messages on stderr but errors")
     p.set_defaults(func=cmd_gamma)
@@ -389,8 +404,8 @@ def add_subcommands(sub):
                    help="minimise gamma_w subject to gamma_n <= G (the measurement channel, (52')); G >= 1")
     p.add_argument("--stability-margin", type=positive, metavar="MU",
                    help="with --frame-rate: lambda_max(K) <= MU c_d F, MU in (0, 1) (default 0.8)")
-    p.add_argument("--out", required=True, metavar="FILE",
-                   help="gain-set file: " + format_help())
+    p.add_argument("--out", metavar="FILE",
+                   help="gain-set file: " + format_help() + " (without it the design is printed and nothing written)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--quiet", action="store_true", help="no messages on stderr but errors")
     p.set_defaults(func=cmd_design)

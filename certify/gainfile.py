@@ -93,9 +93,17 @@ def _verify_region(record, ctx, path):
     return rc
 
 
-def canonical_sha256(content):
-    """SHA-256 of the canonical JSON of ``content`` without its ``sha256`` key."""
-    body = {k: v for k, v in content.items() if k != "sha256"}
+PROVENANCE = ("created", "versions")
+"""Keys beside the certified content: when and with what it was written. The hash leaves them out, so the same
+gains, certificate and design give the same SHA-256 whenever they are saved."""
+
+
+def canonical_sha256(content, provenance=False):
+    """SHA-256 of the canonical JSON of ``content`` without its ``sha256`` key and its provenance.
+
+    ``provenance=True`` hashes the provenance too, as files written before this rule did (they still verify).
+    """
+    body = {k: v for k, v in content.items() if k != "sha256" and (provenance or k not in PROVENANCE)}
     text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -227,7 +235,7 @@ def _verify(content, path):
         digest = canonical_sha256(content)
     except (TypeError, ValueError) as exc:
         raise GainFileError(f"{path}: content is not canonical JSON ({exc})") from None
-    if digest != content.get("sha256"):
+    if digest != content.get("sha256") and canonical_sha256(content, provenance=True) != content.get("sha256"):
         raise GainFileError(f"{path}: SHA-256 mismatch, the file was edited after it was certified")
     try:
         validate_schema(content, "gainset", path, adapt=_required_kinds)

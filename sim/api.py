@@ -22,11 +22,16 @@ PAPER_INITIAL = {"p_wc": np.zeros(3), "R_wc": np.eye(3), "p_bar": np.array([0, 0
 _compile_announced = False
 
 
+def _needs_compiling():
+    from .kernel import needs_compiling
+    return needs_compiling()
+
+
 def _bar(progress, desc, compiled):
     global _compile_announced
     if not progress:
         return None, None
-    if compiled and not _compile_announced:
+    if compiled and not _compile_announced and _needs_compiling():
         # numba compiles the kernel on an install's first run (about 20 s) and loads
         # it from its cache afterwards: say so rather than show a bar that stalls
         log.info("preparing the compiled simulator (compiled once per install)...")

@@ -14,7 +14,7 @@ References
 import numpy as np
 from numba import njit
 
-__all__ = ["run_rkmk4", "run_sampled", "RECORD_LAYOUT", "RECORD_SLICES", "N_REC"]
+__all__ = ["run_rkmk4", "run_sampled", "RECORD_LAYOUT", "RECORD_SLICES", "N_REC", "needs_compiling"]
 
 # The record of one time step, named once: (name, width); the image coordinates f
 # (2n values) follow the fixed part.  vfcert.sim.loop reads the records by these names.
@@ -434,3 +434,14 @@ def run_sampled(t, is_frame, delay, k_begin, k_end, P0, R0, V0, P1, R1, V1, Rc, 
             q[1] += 0.5 * h * (w2 + w2n)
             Rci, pci, Rbi, pbi = Rc_n, pc_n, Rb_n, pb_n
         Rc[i], pc[i], Rb[i], pb[i], q_all[i] = Rci, pci, Rbi, pbi, q
+
+
+def needs_compiling():
+    """Will the next run compile the kernel (about 20 s)? False once it is compiled here or cached on disk."""
+    import os
+    try:
+        if run_rkmk4.signatures:
+            return False
+        return not os.path.exists(run_rkmk4._cache._cache_file._index_path)
+    except AttributeError:  # another numba's internals: say it, to be safe
+        return True

@@ -36,8 +36,8 @@ from vfcert.errors import (GainFileError, InfeasibleLimitsError, InvalidInputErr
 _LAZY = {
     "certify_gains": "vfcert.certify.certificate",
     "Certificate": "vfcert.certify.certificate",
-    "gamma_theorem2": "vfcert.certify.certificate",
-    "gamma_linear": "vfcert.certify.certificate",
+    "gamma_theorem2": "vfcert.certify.closed_forms",
+    "gamma_linear": "vfcert.certify.closed_forms",
     "design": "vfcert.certify.design",
     "Design": "vfcert.certify.design_result",
     "Limits": "vfcert.certify.limits",
@@ -60,6 +60,7 @@ _LAZY = {
     "load_trajectory_csv": "vfcert.sim.scenarios",
     "calibration_analysis": "vfcert.sim.calibration_box",
     "biased_equilibrium": "vfcert.sim.calibration",
+    "read_dataset": "vfcert.dataset",
     "Study": "vfcert.reports.study",
     "run_study": "vfcert.reports.study",
     "render_html": "vfcert.reports.render",
@@ -67,7 +68,8 @@ _LAZY = {
 }
 
 if TYPE_CHECKING:  # what the lazy names are, for type checkers and IDEs (kept equal to _LAZY by a test)
-    from vfcert.certify.certificate import certify_gains, Certificate, gamma_theorem2, gamma_linear
+    from vfcert.certify.certificate import certify_gains, Certificate
+    from vfcert.certify.closed_forms import gamma_theorem2, gamma_linear
     from vfcert.certify.design import design
     from vfcert.certify.design_result import Design
     from vfcert.certify.limits import Limits
@@ -79,6 +81,7 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and IDEs (kept e
     from vfcert.sim.scenarios import SCENARIOS, make_scenario, PaperScenario, ConstantTwistScenario, SinusoidScenario, StaticScenario, worst_case, load_trajectory_csv
     from vfcert.sim.calibration import biased_equilibrium
     from vfcert.sim.calibration_box import calibration_analysis
+    from vfcert.dataset import read_dataset
     from vfcert.reports.study import Study, run_study
     from vfcert.reports.render import render_html, render_pdf
 

@@ -26,10 +26,13 @@ import hashlib
 import json
 import os
 
+import numpy as np
+
 from vfcert.errors import InvalidInputError, MissingDependencyError
 from vfcert.io import atomic_write, read_bounded, strict_json_loads, validate_schema
 
-__all__ = ["SCHEMA", "MANIFEST", "WORK", "Dataset", "DatasetLockedError", "spec_hash", "values_hash", "fill"]
+__all__ = ["SCHEMA", "MANIFEST", "WORK", "Dataset", "DatasetLockedError", "spec_hash", "values_hash", "fill",
+           "read_dataset"]
 
 SCHEMA = "vfcert.dataset/2"
 MANIFEST = "_manifest.json"
@@ -383,3 +386,42 @@ def fill(folder, kind, spec, n_items, chunk_size, task, workers=None, scheduler=
     finally:
         ds.close()
     return ds, summary
+
+
+def _as_matrix(v):
+    """A cell that holds a matrix (a list of equal rows of numbers) as a float ndarray; anything else unchanged."""
+    if isinstance(v, (list, tuple)) and v and all(isinstance(r, (list, tuple)) for r in v) \
+            and len({len(r) for r in v}) == 1:
+        try:
+            return np.array(v, dtype=float)
+        except (TypeError, ValueError):
+            return v
+    return v
+
+
+def read_dataset(folder):
+    """A sweep, schedule or Monte-Carlo dataset as a pandas DataFrame, its matrices as (6, 6) float arrays.
+
+    Every chunk is read through the manifest (its checksum verified, chunks in the spec's
+    order); ``pandas.read_parquet(folder)`` reads the same rows but gives each matrix as an
+    object array of row arrays.
+
+    Parameters
+    ----------
+    folder : str or path-like
+        A dataset folder written by ``vfcert sweep``, ``vfcert schedule`` or ``vfcert montecarlo``.
+
+    Returns
+    -------
+    pandas.DataFrame
+    """
+    try:
+        import pandas as pd
+    except ImportError:
+        raise MissingDependencyError("pandas", "read_dataset (datasets as DataFrames)", extra="pandas") from None
+    rows = list(Dataset.open(folder).all_rows())
+    df = pd.DataFrame(rows)
+    for col in df.columns:
+        if len(df) and isinstance(df[col].iloc[0], (list, tuple)):
+            df[col] = [_as_matrix(v) for v in df[col]]
+    return df

@@ -20,10 +20,19 @@ from .base import Bound, CertificateKind
 __all__ = ["Linear", "gamma_linear", "linearised_system", "sigma_response"]
 
 
+# the signals in the paper's names: w = V_wo (translation first, (10)), e = [e_c; e_e] (39)
+INPUT_NAMES = [f"V_wo[{a}]" for a in ("vx", "vy", "vz", "wx", "wy", "wz")]
+ERROR_NAMES = [f"{e}[{a}]" for e in ("e_c", "e_e") for a in ("px", "py", "pz", "Rx", "Ry", "Rz")]
+
+
 def linearised_system(K_mat):
-    """The loop linearised at e = 0, ``e' = -K e + E0 w``, output e, as a python-control system."""
+    """The loop linearised at e = 0, ``e' = -K e + E0 w``, output e, as a named python-control system.
+
+    Inputs ``V_wo[vx] ... V_wo[wz]``, states and outputs ``e_c[px] ... e_e[Rz]``.
+    """
     import control
-    return control.ss(-K_mat, E0(), np.eye(12), np.zeros((12, 6)))
+    return control.ss(-K_mat, E0(), np.eye(12), np.zeros((12, 6)), inputs=INPUT_NAMES, outputs=ERROR_NAMES,
+                      states=[f"x_{n}" for n in ERROR_NAMES], name="vfcert linearised loop")
 
 
 def sigma_response(K_mat, omegas):

@@ -1,0 +1,117 @@
+"""What a user meets at the edges of the API and the command line, each as the issue states it."""
+
+import json
+import logging
+import time
+
+import numpy as np
+import pytest
+
+import vfcert
+from vfcert.cli import main
+
+
+def test_the_same_gains_saved_twice_have_the_same_content_hash(tmp_path):
+    cert = vfcert.certify_gains(24, 2.4, [0, 0, 1])
+    a = json.loads(open(vfcert.GainSet.from_certificate(cert).save(tmp_path / "a.json")).read())
+    time.sleep(1.1)  # the provenance's timestamp moves on (seconds)
+    b = json.loads(open(vfcert.GainSet.from_certificate(cert).save(tmp_path / "b.json")).read())
+    assert a["created"] != b["created"] and a["sha256"] == b["sha256"]
+    other = json.loads(open(vfcert.GainSet.from_certificate(vfcert.certify_gains(25, 2.4, [0, 0, 1]))
+                            .save(tmp_path / "c.json")).read())
+    assert other["sha256"] != a["sha256"]
+    # a file hashed with its provenance, as earlier versions wrote them, still verifies
+    from vfcert.certify.gainfile import canonical_sha256
+    a["sha256"] = canonical_sha256(a, provenance=True)
+    (tmp_path / "old.json").write_text(json.dumps(a))
+    assert main(["check", str(tmp_path / "old.json")]) == 0
+
+
+def test_require_stable_exits_3_on_a_negative_camera_verdict(capsys):
+    base = ["gamma", "--pd", "0", "0", "1", "--kc", "24", "--ke", "2.4", "--require-stable"]
+    assert main(base + ["--frame-rate", "30", "--delay", "1"]) == 3
+    assert "camera" in capsys.readouterr().out  # the table is printed before the exit
+    assert main(base + ["--frame-rate", "100", "--delay", "1"]) == 0
+    assert main(base) == 2  # nothing to require without a camera
+
+
+def test_design_without_out_prints_and_writes_nothing(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["design", "--pd", "0", "0", "1", "--kc-max", "24", "--ke-max", "2.4", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["file"] is None and out["gamma_theorem2"] == pytest.approx(0.6020290852, abs=1e-9)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_design_region_leads_with_the_regions_numbers(capsys):
+    assert main(["design", "--region", "-0.5", "0.5", "-0.5", "0.5", "0.5", "2", "--structure", "diagonal",
+                 "--kc-max", "100", "--ke-max", "100", "--frame-rate", "30", "--delay", "1"]) == 0
+    lines = [l.split("  ")[0] for l in capsys.readouterr().out.splitlines()[2:]]
+    first_gamma = next(l for l in lines if "gamma" in l)
+    assert first_gamma == "gamma_theorem2 over the region"
+    assert lines.index("F_min over the region, d = 1 [Hz]") < lines.index("at the box's centre: gamma_theorem2")
+
+
+@pytest.mark.parametrize("args", [(24, 2.4, [0, 0, 1]), ([24] * 6, 2.4, np.array([0, 0, 1.0])),
+                                  (24 * np.eye(6), [2.4] * 6, (0, 0, 1))])
+def test_top_level_functions_take_what_certify_gains_takes(args):
+    cert = vfcert.certify_gains(*args)
+    assert vfcert.gamma_theorem2(*args) == pytest.approx(cert.gamma_theorem2_exact, rel=1e-12)
+    assert vfcert.gamma_linear(*args) == pytest.approx(cert.gamma_linear, rel=1e-12)
+
+
+def test_top_level_functions_refuse_bad_input_in_one_line():
+    with pytest.raises(vfcert.InvalidInputError, match="in front of the camera"):
+        vfcert.gamma_theorem2(24, 2.4, [0, 0, -1])
+    with pytest.raises(vfcert.InvalidInputError, match="12 x 12"):
+        vfcert.gamma_linear(np.eye(3))
+
+
+def test_the_sigma_plot_draws_each_channels_own_gains():
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+    from vfcert.certify.kinds import KINDS
+    cert = vfcert.certify_gains(24, 2.4, [0, 0, 1])
+    fig = Figure()
+    aw, an = fig.subplots(1, 2)
+    cert.plot_sigma(aw)
+    cert.plot_sigma(an, channel="n")
+    labels = {ax: {l.get_label(): l.get_linestyle() for l in ax.get_lines() if not l.get_label().startswith("_")}
+              for ax in (aw, an)}
+    w_kinds = {KINDS[k].label for k in cert.bounds if KINDS[k].channel == "w" and cert.bounds[k].available}
+    n_kinds = {KINDS[k].label for k in cert.bounds if KINDS[k].channel == "n" and cert.bounds[k].available}
+    assert set(labels[aw]) == {"σ_max from w"} | w_kinds and set(labels[an]) == {"σ_max from n"} | n_kinds
+    styles = [v for k, v in labels[aw].items() if k in w_kinds]
+    assert len(styles) == len(set(styles))  # one line style per kind
+
+
+def test_state_space_signals_are_named():
+    s = vfcert.certify_gains(24, 2.4, [0, 0, 1]).to_statespace()
+    assert s.input_labels[0] == "V_wo[vx]" and s.output_labels[6] == "e_e[px]" and len(set(s.state_labels)) == 12
+
+
+def test_the_compile_message_only_when_compiling(monkeypatch, caplog):
+    import vfcert.sim.api as api
+    import vfcert.sim.kernel as kernel
+    monkeypatch.setattr(api, "_compile_announced", False)
+    monkeypatch.setattr(api, "progress_bar", lambda **kw: None)
+    caplog.set_level(logging.INFO, logger="vfcert")
+    monkeypatch.setattr(kernel, "needs_compiling", lambda: False)
+    api._bar(True, "x", True)
+    assert "preparing the compiled" not in caplog.text
+    monkeypatch.setattr(kernel, "needs_compiling", lambda: True)
+    api._bar(True, "x", True)
+    assert "preparing the compiled" in caplog.text
+
+
+def test_read_dataset_gives_the_gains_as_6x6_float_arrays(tmp_path):
+    pytest.importorskip("pyarrow")
+    pytest.importorskip("pandas")
+    assert main(["sweep", "--x", "-0.2", "0.2", "3", "--z", "0.8", "1.2", "2", "--kc-max", "24", "--ke-max", "2.4",
+                 "--out", str(tmp_path / "grid"), "--workers", "1", "--quiet"]) == 0
+    df = vfcert.read_dataset(tmp_path / "grid")
+    assert len(df) == 6 and list(df["row"]) == list(range(6))
+    for col in ("K_c", "K_e"):
+        assert all(isinstance(v, np.ndarray) and v.shape == (6, 6) and v.dtype == float for v in df[col])
+    assert np.allclose(df["K_c"][0], 24 * np.eye(6))
