@@ -126,6 +126,16 @@ def test_a_montecarlo_study_adds_its_table_and_figure_in_html_and_pdf(built, tmp
     assert "Monte-Carlo study mc" in text and "(52') held" in text
 
 
+def test_the_readmes_table_is_the_default_reports(built):
+    # the README shows the default study's summary as docs/make_readme_assets.py prints it
+    import sys
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs"))
+    from make_readme_assets import markdown_table
+    readme = open(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "README.md"),
+                  encoding="utf-8").read()
+    assert markdown_table(built[0]) in readme
+
+
 def test_load_rerenders_the_same_table(built, tmp_path):
     study, out, _, _ = built
     again = Study.load(out / "results.json")
