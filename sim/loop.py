@@ -387,7 +387,11 @@ def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=
     """Run the loop for a batch; returns ``(t, records, integrals, stop)``.
 
     ``final``, a dict, receives the state at the end (at its stop, for an item that stopped):
-    ``R_wc, p_wc, R_bar, p_bar`` with a leading batch axis, the ``init`` of a run that goes on.
+    ``R_wc, p_wc, R_bar, p_bar`` with a leading batch axis, the ``init`` of a run that goes on;
+    with a camera also the controller's pipeline (``held``, ``queue``, ``n_queued``: the inputs
+    being applied and those waiting out the latency), so that a run continued from it goes on
+    with the same frames in flight (its first grid point is then not a new frame: the frame at
+    that instant was taken at the end of the run before).
 
     ``records[name]`` has shape (N, T, ...); ``integrals`` (N, T, 2) holds the
     running ``int |e|^2`` and ``int |V_wo|^2``; ``stop[i]`` is ``(index, reason)``
@@ -413,13 +417,18 @@ def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=
     loop = _Loop(K_c, K_e, p_d, R_d, scenario, cfg)
     Rc, pc, Rb, pb = _initial(N, init)
     sampled = cfg.frame_rate is not None
+    ctrl = _initial_controller(N, init, cfg) if sampled else None
     if sampled:
         t_grid, is_frame = frame_grid(scenario.duration, cfg)
+        if ctrl is not None:  # a continued run: the frame at t = 0 was the last one of the run before
+            is_frame = is_frame.copy()
+            is_frame[0] = False
     else:
         t_grid = _time_grid(scenario.duration, cfg.step, scenario.breakpoints)
     use_kernel = cfg.uses_kernel if compiled is None else bool(compiled)
     if use_kernel:
-        return _simulate_compiled(loop, Rc, pc, Rb, pb, progress, t_grid, is_frame if sampled else None, final)
+        return _simulate_compiled(loop, Rc, pc, Rb, pb, progress, t_grid, is_frame if sampled else None, final,
+                                  ctrl)
     q = np.zeros((N, 2))
     T = len(t_grid)
     rec = {}
@@ -443,6 +452,11 @@ def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=
 
     held = None
     waiting = []  # inputs computed from past frames, oldest first (latency)
+    if ctrl is not None:  # the pipeline of the run this one continues (one count for the batch: common frames)
+        queue0, n0, held0 = ctrl
+        held = (held0[:, 0:6].copy(), held0[:, 6:12].copy(), held0[:, 12:18].copy())
+        waiting = [(queue0[:, j, 0:6].copy(), queue0[:, j, 6:12].copy(), queue0[:, j, 12:18].copy())
+                   for j in range(int(n0.max()))]
     for k, t in enumerate(t_grid):
         if sampled:
             new_frame = bool(is_frame[k])
@@ -470,7 +484,31 @@ def simulate_arrays(K_c, K_e, p_d, scenario, cfg, R_d=None, init=None, progress=
             Rc, pc, Rb, pb, q = _rkmk4_step(loop, Rc, pc, Rb, pb, q, ev, h, t, alive)
     if final is not None:
         final.update({"R_wc": Rc.copy(), "p_wc": pc.copy(), "R_bar": Rb.copy(), "p_bar": pb.copy()})
+        if sampled:
+            d = int(cfg.delay)
+            queue = np.zeros((N, d + 1, 18))
+            for j, w in enumerate(waiting):
+                queue[:, j] = np.concatenate(w, axis=1)
+            final.update({"held": (np.zeros((N, 18)) if held is None else np.concatenate(held, axis=1)),
+                          "queue": queue, "n_queued": np.full(N, len(waiting), dtype=np.int64)})
     return t_grid[:k + 1], {n: v[:, :k + 1] for n, v in rec.items()}, integrals[:, :k + 1], stop
+
+
+def _initial_controller(N, init, cfg):
+    """``(queue, n_queued, held)`` of a continued run's camera pipeline, or None for a run that starts afresh."""
+    if not init or "held" not in init:
+        return None
+    d = int(cfg.delay)
+    try:
+        held = np.broadcast_to(np.asarray(init["held"], dtype=float), (N, 18)).copy()
+        queue = np.broadcast_to(np.asarray(init["queue"], dtype=float), (N, d + 1, 18)).copy()
+        n_q = np.broadcast_to(np.asarray(init["n_queued"], dtype=np.int64), (N,)).copy()
+    except (KeyError, ValueError) as exc:
+        raise InvalidInputError(f"init: the camera pipeline (held, queue, n_queued) does not fit this camera's "
+                                f"latency of {d} frame(s) ({exc})") from None
+    if np.any(n_q < 0) or np.any(n_q > d):
+        raise InvalidInputError(f"init: n_queued must be 0 to {d} (the latency)")
+    return queue, n_q, held
 
 
 def _freeze(alive, new, old):
@@ -515,7 +553,7 @@ def _held_step(loop, Rc, pc, Rb, pb, q, ev, h, t, alive):
             _freeze(alive, pb_n, pb), _freeze(alive, q + dq, q))
 
 
-def _simulate_compiled(loop, Rc, pc, Rb, pb, progress, t, is_frame=None, final=None):
+def _simulate_compiled(loop, Rc, pc, Rb, pb, progress, t, is_frame=None, final=None, ctrl=None):
     """A run of the whole batch in compiled calls (:mod:`vfcert.sim.kernel`).
 
     Continuous time (``is_frame`` None): RKMK4 on the grid ``t``.  Sampled data: the
@@ -550,8 +588,12 @@ def _simulate_compiled(loop, Rc, pc, Rb, pb, progress, t, is_frame=None, final=N
             noise = loop.rng.normal(scale=cfg.noise_px, size=(frames_total, N, 2 * n))
         else:
             noise = np.zeros((1, N, 2 * n))
-        controller = [np.zeros((N, d + 1, 18)), np.zeros(N, dtype=np.int64), np.zeros((N, 18)),
-                      np.zeros(N, dtype=np.int64), noise]
+        if ctrl is None:
+            controller = [np.zeros((N, d + 1, 18)), np.zeros(N, dtype=np.int64), np.zeros((N, 18)),
+                          np.zeros(N, dtype=np.int64), noise]
+        else:  # the pipeline of the run this one continues
+            controller = [c(ctrl[0]), np.array(ctrl[1], dtype=np.int64), c(ctrl[2]), np.zeros(N, dtype=np.int64),
+                          noise]
         frames = np.ascontiguousarray(is_frame, dtype=np.bool_)
 
         def step(k0, k1):
@@ -585,4 +627,7 @@ def _simulate_compiled(loop, Rc, pc, Rb, pb, progress, t, is_frame=None, final=N
     if final is not None:  # the kernel advanced the state in place
         final.update({"R_wc": state[0].copy(), "p_wc": state[1].copy(), "R_bar": state[2].copy(),
                       "p_bar": state[3].copy()})
+        if is_frame is not None:
+            final.update({"held": controller[2].copy(), "queue": controller[0].copy(),
+                          "n_queued": controller[1].copy()})
     return t, records, integ, stop

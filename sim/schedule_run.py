@@ -114,7 +114,13 @@ def simulate_schedule(schedule, waypoints, segment_duration=4.0, scenario="paper
     else:
         base = scenario
     config = config or LoopConfig()
-    state = dict(PAPER_INITIAL)
+    if config.frame_rate is not None and config.jitter is None and len(W) > 1:
+        frames = T * config.frame_rate
+        if abs(frames - round(frames)) > 1e-9 * max(1.0, frames):
+            raise InvalidInputError(f"with a camera the segment duration must be a whole number of frames (it is "
+                                    f"{frames:g} at {config.frame_rate:g} Hz), so that the frame clock, the held "
+                                    "inputs and the frames in flight run on across the waypoints")
+    state = dict(PAPER_INITIAL)  # the camera pipeline joins it after the first segment (vfcert.sim.loop)
     segments, runs, holds = [], [], True
     for k, p_d in enumerate(W):
         g = sched.gains_at(p_d)  # re-verified over its leaf's box; an uncertifiable leaf is refused

@@ -93,13 +93,17 @@ def test_a_schedule_adds_its_figure(built, tmp_path):
                          max_depth=1)
     run_schedule(str(tmp_path / "s"), spec, workers=1, progress=False)
     assert main(["report", "--load", str(out / "results.json"), "--schedule", str(tmp_path / "s"),
-                 "--out", str(tmp_path / "r"), "--format", "html", "--quiet"]) == 0
+                 "--out", str(tmp_path / "r"), "--quiet"]) == 0
     html = (tmp_path / "r" / "report.html").read_text(encoding="utf-8")
     assert 'id="fig-schedule"' in html and len(re.findall(r'<figure id="fig-', html)) == N_FIGURES + 1
+    from pypdf import PdfReader
+    text = " ".join(p.extract_text() for p in PdfReader(tmp_path / "r" / "report.pdf").pages)
+    assert "schedule" in text.lower()
     again = Study.load(tmp_path / "r" / "results.json")
     assert len(again.params["schedule"]["leaves"]) >= 1
 
 
+@pytest.mark.slow
 def test_a_montecarlo_study_adds_its_table_and_figure_in_html_and_pdf(built, tmp_path):
     # on the installed matplotlib (>= 3.10 refuses a None colour): the figure renders, the table leads with (52')
     pytest.importorskip("pyarrow")
@@ -124,6 +128,19 @@ def test_a_montecarlo_study_adds_its_table_and_figure_in_html_and_pdf(built, tmp
     assert rows[names.index("(52') held: the certificate's check")][1].startswith("3/3")
     text = " ".join(p.extract_text() for p in PdfReader(tmp_path / "r" / "report.pdf").pages)
     assert "Monte-Carlo study mc" in text and "(52') held" in text
+
+
+@pytest.mark.slow
+def test_a_report_of_gain_files_renders_every_figure(tmp_path):
+    # --gains: the study of the user's own gain sets, HTML and PDF, every figure
+    import vfcert
+    from vfcert.cli import main
+    from pypdf import PdfReader
+    g = vfcert.GainSet.from_certificate(vfcert.certify_gains(30, 3, PAPER_PD)).save(tmp_path / "mine.yaml")
+    assert main(["report", "--gains", str(g), "--out", str(tmp_path / "r"), "--quiet"]) == 0
+    html = (tmp_path / "r" / "report.html").read_text(encoding="utf-8")
+    assert "mine" in html and len(re.findall(r'<figure id="fig-', html)) >= N_FIGURES - 1
+    assert len(PdfReader(tmp_path / "r" / "report.pdf").pages) >= 5
 
 
 def test_the_readmes_table_is_the_default_reports(built):

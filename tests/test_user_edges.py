@@ -115,3 +115,21 @@ def test_read_dataset_gives_the_gains_as_6x6_float_arrays(tmp_path):
     for col in ("K_c", "K_e"):
         assert all(isinstance(v, np.ndarray) and v.shape == (6, 6) and v.dtype == float for v in df[col])
     assert np.allclose(df["K_c"][0], 24 * np.eye(6))
+
+
+@pytest.mark.parametrize("rate,delay,compiled", [(100.0, 1, True), (150.0, 2, True), (100.0, 1, False)])
+def test_a_run_split_in_two_continues_the_camera_pipeline(rate, delay, compiled):
+    # the same gains across a waypoint: the split run is the unsplit one (held inputs, frames in flight, clock)
+    from vfcert.sim.schedule_run import ShiftedScenario
+    from vfcert.sim.scenarios import make_scenario
+    cfg = vfcert.LoopConfig(frame_rate=rate, delay=delay, step=2.5e-3, compiled=compiled)  # stable: F > F_min(d)
+    base = make_scenario("paper", duration=4.0)
+    whole = vfcert.simulate(24, 2.4, [0, 0, 1], base, cfg)
+    assert whole.ok
+    first = vfcert.simulate(24, 2.4, [0, 0, 1], ShiftedScenario(base, 0.0, 2.0), cfg)
+    state = {k: np.array(v) for k, v in first.summary["final_state"].items()}
+    assert {"held", "queue", "n_queued"} <= set(state)
+    second = vfcert.simulate(24, 2.4, [0, 0, 1], ShiftedScenario(base, 2.0, 2.0), cfg, init=state)
+    split = first.series["integrals"][-1, 0] + second.series["integrals"][-1, 0]
+    assert split == pytest.approx(whole.series["integrals"][-1, 0], rel=1e-9)
+    assert np.allclose(second.series["e_r"][-1], whole.series["e_r"][-1], atol=1e-9)
