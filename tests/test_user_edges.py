@@ -133,3 +133,23 @@ def test_a_run_split_in_two_continues_the_camera_pipeline(rate, delay, compiled)
     split = first.series["integrals"][-1, 0] + second.series["integrals"][-1, 0]
     assert split == pytest.approx(whole.series["integrals"][-1, 0], rel=1e-9)
     assert np.allclose(second.series["e_r"][-1], whole.series["e_r"][-1], atol=1e-9)
+
+
+def test_ctrl_c_while_the_command_line_imports_is_one_line():
+    import subprocess
+    import sys
+    code = ("import signal, sys\n"
+            "def stop(*a):\n    raise KeyboardInterrupt\n"
+            "signal.signal(signal.SIGALRM, stop)\n"
+            "signal.setitimer(signal.ITIMER_REAL, 0.05)  # while main() imports the subcommands (about 1 s)\n"
+            "sys.argv = ['vfcert', 'gamma', '--pd', '0', '0', '1', '--kc', '24', '--ke', '2.4']\n"
+            "from vfcert.cli import run\nrun()\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 130 and proc.stderr.strip() == "vfcert: interrupted; nothing was written", proc.stderr
+
+
+def test_negative_numbers_in_exponent_form_parse(capsys):
+    assert main(["gamma", "--region", "-1e-3", "0.5", "-0.5", "0.5", "0.5", "2", "--kc", "24", "--ke", "2.4",
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["region"]["box"][0] == -0.001
+    assert main(["gamma", "--pd", "-1E-2", "0", "1", "--kc", "24", "--ke", "2.4"]) == 0

@@ -8,11 +8,11 @@ stderr), 3 a simulation that stopped (the diagnosis in the output), 1 a bug
 import argparse
 import logging
 import os
+import re
 import sys
 import traceback
 
 from vfcert._version import __version__
-from vfcert.cliutil import finite, positive  # noqa: F401 (the argument types, re-exported)
 from vfcert.errors import EXIT_BROKEN_PIPE, EXIT_STOPPED, StoppedError, VfcertError
 
 __all__ = ["main", "run", "build_parser", "finite", "positive"]
@@ -26,7 +26,22 @@ EXAMPLES = """examples:
 """
 
 
+def __getattr__(name):  # the argument types, re-exported lazily: importing this module stays free of numpy,
+    if name in ("finite", "positive"):  # so a Ctrl-C while the subcommands import is one line (main catches it)
+        from vfcert import cliutil
+        return getattr(cliutil, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+# argparse reads "-1e-3" as an option (its negative-number pattern has no exponent): this one has
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
+
     def error(self, message):  # one line, no usage dump
         sub = self.prog.split()[-1] if " " in self.prog else None
         sys.stderr.write(f"vfcert: error: {message}" + (f" (see vfcert {sub} --help)\n" if sub else "\n"))
