@@ -236,7 +236,8 @@ def _dataset_row(args):
     where = f"{args.file} row {args.row}"
     if kind == "sweep":
         return ds, row, row_certificate(row, where), None, None
-    from .schedule import leaf_certificate
+    from .schedule import leaf_certificate, verify_tiling
+    verify_tiling(sorted(ds.all_rows(), key=lambda r: r["row"]), ds.manifest["spec"]["box"], args.file)
     return (ds, row, *leaf_certificate(row, ds.manifest["spec"], where))
 
 

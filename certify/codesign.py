@@ -37,6 +37,28 @@ def _gain_step(p_d, structure, limits, alpha, objective, target, constraints=Non
     return (np.asarray(Kc.value, dtype=float), np.asarray(Ke.value, dtype=float)), info
 
 
+def _feasible(p_d, structure, limits, constraints=None):
+    """Do any gains satisfy these limits at all (K > 0 aside)?"""
+    import cvxpy as cp
+    gains, Kc, Ke, Kmat, effort = gain_expressions(B(p_d), structure, limits)
+    cons = limit_constraints(gains, Kmat, effort, limits)
+    cons += user_constraints(constraints, {"K_c": Kc, "K_e": Ke, "K": Kmat})
+    try:
+        info = solve_clarabel(cp.Problem(cp.Minimize(0), cons), "limits")
+    except SolverError:
+        return True  # unknown: say nothing about it
+    return info["status"] == cp.OPTIMAL
+
+
+def _conflict(p_d, structure, limits, constraints=None):
+    """Which limits exclude every gain set, named: each one without which some gains satisfy the rest."""
+    names = [n for n in limits.active() if limits.without(n).active() and _feasible(p_d, structure, limits.without(n),
+                                                                                    constraints)]
+    which = ", ".join(f"{n} = {getattr(limits, n):g}" for n in names) or "the limits together"
+    return (f"no gains satisfy the limits: {which} conflict (a camera's rate bound is rate_max = mu c_d F); "
+            "relax one of them")
+
+
 def _positive_start(p_d, R_d, structure, limits, constraints=None):
     """Gains within the limits that maximise lambda_min(K), certified with the weighted storage.
 
@@ -52,6 +74,8 @@ def _positive_start(p_d, R_d, structure, limits, constraints=None):
     cons += limit_constraints(gains, Kmat, effort, limits)
     cons += user_constraints(constraints, {"K_c": Kc, "K_e": Ke, "K": Kmat})
     info = solve_clarabel(cp.Problem(cp.Maximize(t), cons), "tight design (start)")
+    if info["status"] in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+        raise InfeasibleLimitsError("tight design: " + _conflict(p_d, structure, limits, constraints))
     if info["status"] != cp.OPTIMAL or not t.value > 0:
         raise InfeasibleLimitsError(
             "tight design: no gains within the limits make K positive definite (lambda_min(K) <= 0 "

@@ -68,6 +68,8 @@ def _same_text(path, found, content, write):
     if found == expected:
         return content
     a, b = found.splitlines(), expected.splitlines()
+    if a == b:  # the same lines with other line endings (CRLF from a Windows editor or git): the same file
+        return content
     for i, (x, y) in enumerate(zip(a, b), start=1):
         if x != y:
             shown = x if len(x) <= 80 else x[:77] + "..."

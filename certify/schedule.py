@@ -45,7 +45,7 @@ from .region_design import region_design
 from .sampled import Camera
 from .verify import tidy_gains, verify_theorem2
 
-__all__ = ["MAX_DEPTH", "SCHEDULE_COLUMNS", "schedule_spec", "split_box", "leaf_row", "schedule_chunk",
+__all__ = ["verify_tiling", "MAX_DEPTH", "SCHEDULE_COLUMNS", "schedule_spec", "split_box", "leaf_row", "schedule_chunk",
            "run_schedule", "verify_leaf", "leaf_certificate", "ScheduledGains", "Schedule", "gains_at"]
 
 MAX_DEPTH = 6
@@ -352,6 +352,47 @@ class ScheduledGains:
         return f"ScheduledGains(row={self.row}, box={self.box}, gamma={self.gamma:.6g})"
 
 
+def verify_tiling(leaves, box, where):
+    """Refuse a schedule whose leaves do not tile its region: every leaf an octree cell of it, no overlap, no hole.
+
+    Parameters
+    ----------
+    leaves : list of dict
+        The rows (``xmin`` ... ``zmax``).
+    box : sequence of 6 floats
+        The schedule's region.
+    where : str
+        The dataset, for the message.
+    """
+    region = np.asarray(box, dtype=float).reshape(3, 2)
+    size = region[:, 1] - region[:, 0]
+    live = size > 0
+    boxes = np.array([_box(r) for r in leaves], dtype=float).reshape(-1, 3, 2)
+    if not len(boxes):
+        raise InvalidInputError(f"{where}: the schedule has no leaves")
+    for r, b in zip(leaves, boxes):
+        if np.any(b[~live] != region[~live]) or np.any(b[:, 0] < region[:, 0] - 1e-12 * (1 + abs(region[:, 0])))\
+                or np.any(b[:, 1] > region[:, 1] + 1e-12 * (1 + abs(region[:, 1]))) or np.any(b[live, 1] <= b[live, 0]):
+            raise InvalidInputError(f"{where}: leaf {r.get('row')} lies outside the schedule's region {list(box)}")
+        # an octree cell: its bounds are whole multiples of the region's size over a power of two
+        cells = (b[live] - region[live, :1]) / size[live, None] * 2.0 ** int(r.get("depth") or 0)
+        if np.any(np.abs(cells - np.round(cells)) > 1e-6):
+            raise InvalidInputError(f"{where}: leaf {r.get('row')} is not a cell of the schedule's octree (edited?)")
+    vol = np.prod(boxes[:, live, 1] - boxes[:, live, 0], axis=1)
+    total = float(np.prod(size[live]))
+    if abs(vol.sum() - total) > 1e-9 * total:
+        raise InvalidInputError(f"{where}: the leaves cover {vol.sum() / total:.6%} of the region: they do not tile it "
+                                "(a hole or an overlap; the dataset was edited): run vfcert schedule again")
+    lo, hi = boxes[:, :, 0], boxes[:, :, 1]
+    for i in range(len(boxes)):  # interiors pairwise disjoint (equal total volume then means no hole)
+        inter = np.prod(np.clip(np.minimum(hi[i, live], hi[i + 1:, live]) - np.maximum(lo[i, live], lo[i + 1:, live]),
+                                0, None), axis=1) if i + 1 < len(boxes) else np.zeros(0)
+        if np.any(inter > 1e-12 * total):
+            j = i + 1 + int(np.argmax(inter))
+            raise InvalidInputError(f"{where}: leaves {leaves[i].get('row')} and {leaves[j].get('row')} overlap: they "
+                                    "do not tile the region (the dataset was edited)")
+
+
 class Schedule:
     """A schedule dataset, read: its leaves, and the gains at a reference position.
 
@@ -367,6 +408,7 @@ class Schedule:
             raise InvalidInputError(f"{folder} is a {self.dataset.manifest.get('kind')} dataset, not a gain schedule")
         self.spec = self.dataset.manifest["spec"]
         self.leaves = sorted(self.dataset.all_rows(), key=lambda r: r["row"])
+        verify_tiling(self.leaves, self.spec["box"], str(folder))
 
     def leaf_at(self, p_d):
         """The leaf whose box holds ``p_d`` (on a shared face, the first in row order).

@@ -5,7 +5,7 @@ import os
 
 from vfcert.certify.sampled import Camera
 from vfcert.cliutil import finite, positive, whole_frames
-from vfcert.errors import InvalidInputError
+from vfcert.errors import InvalidInputError, VfcertError
 from vfcert.io import write_set
 from .render import render_html, render_pdf, render_terminal
 from .study import Study, run_study
@@ -73,6 +73,8 @@ def cmd_report(args):
         writers["report.pdf"] = lambda p: render_pdf(study, p)
     try:
         written = write_set(args.out, writers, drop=REPORT_SET)
+    except VfcertError:  # the output folder's own refusal (a file in its place, no permission): not the input's
+        raise
     except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
         if not args.load:
             raise

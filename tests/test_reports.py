@@ -162,6 +162,15 @@ def test_load_rerenders_the_same_table(built, tmp_path):
     assert (tmp_path / "report.html").exists() and not (tmp_path / "report.pdf").exists()
 
 
+def test_an_output_that_is_a_file_is_blamed_not_the_input(built, tmp_path, capsys):
+    from vfcert.cli import main
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    assert main(["report", "--load", str(built[1] / "results.json"), "--out", str(afile), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "it is a file, not a folder" in err and "results.json" not in err
+
+
 def test_report_errors(tmp_path, capsys):
     from vfcert.cli import main
     bad = tmp_path / "r.json"

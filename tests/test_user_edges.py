@@ -153,3 +153,55 @@ def test_negative_numbers_in_exponent_form_parse(capsys):
                  "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["region"]["box"][0] == -0.001
     assert main(["gamma", "--pd", "-1E-2", "0", "1", "--kc", "24", "--ke", "2.4"]) == 0
+
+
+def test_a_schedule_whose_leaves_do_not_tile_its_region_is_refused():
+    from vfcert.certify.schedule import verify_tiling
+    box = [-0.2, 0.2, -0.2, 0.2, 0.8, 1.2]
+
+    def leaf(row, b, depth):
+        return dict(zip(("xmin", "xmax", "ymin", "ymax", "zmin", "zmax"), b), row=row, depth=depth)
+    halves = [leaf(0, [-0.2, 0.0, -0.2, 0.2, 0.8, 1.2], 1), leaf(1, [0.0, 0.2, -0.2, 0.2, 0.8, 1.2], 1)]
+    octants = [leaf(i, [x, x + 0.2, y, y + 0.2, z, z + 0.2], 1) for i, (x, y, z) in
+               enumerate((x, y, z) for x in (-0.2, 0.0) for y in (-0.2, 0.0) for z in (0.8, 1.0))]
+    verify_tiling(octants, box, "s")  # the octree's own leaves pass
+    hole = octants[:-1] + [leaf(7, [0.0, 0.1, 0.0, 0.2, 1.0, 1.2], 2)]  # a leaf's box halved
+    with pytest.raises(vfcert.InvalidInputError, match="do not tile"):
+        verify_tiling(hole, box, "s")
+    with pytest.raises(vfcert.InvalidInputError, match="overlap"):
+        verify_tiling(octants[:-1] + [leaf(7, [0.0, 0.2, 0.0, 0.2, 0.8, 1.0], 1)], box, "s")  # a duplicate, a hole
+    with pytest.raises(vfcert.InvalidInputError, match="not a cell"):
+        verify_tiling([leaf(0, [-0.2, 0.05, -0.2, 0.2, 0.8, 1.2], 1)] + halves[1:], box, "s")
+    with pytest.raises(vfcert.InvalidInputError, match="outside"):
+        verify_tiling([leaf(0, [-0.4, 0.0, -0.2, 0.2, 0.8, 1.2], 1)] + halves[1:], box, "s")
+
+
+def test_a_crlf_ros2_file_reads_as_the_same_gain_set(tmp_path):
+    cert = vfcert.certify_gains(24, 2.4, [0, 0, 1])
+    path = vfcert.GainSet.from_certificate(cert).save(tmp_path / "g.yaml")
+    text = open(path, encoding="utf-8").read()
+    (tmp_path / "crlf.yaml").write_bytes(text.replace("\n", "\r\n").encode())
+    assert vfcert.GainSet.load(tmp_path / "crlf.yaml").certificate.gamma_theorem2 == cert.gamma_theorem2
+    edited = text.replace("2.4", "2.5", 1).replace("\n", "\r\n")
+    (tmp_path / "edited.yaml").write_bytes(edited.encode())
+    with pytest.raises(vfcert.GainFileError, match="edited"):
+        vfcert.GainSet.load(tmp_path / "edited.yaml")
+
+
+def test_refusals_leave_the_users_folder_as_it_was(tmp_path, capsys):
+    pytest.importorskip("pyarrow")
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    (folder / "notes.txt").write_text("mine")
+    args = ["sweep", "--x", "-0.2", "0.2", "3", "--z", "0.8", "1.2", "2", "--kc-max", "24", "--ke-max", "2.4",
+            "--workers", "1", "--quiet", "--out"]
+    assert main(args + [str(folder)]) == 2
+    assert sorted(p.name for p in folder.iterdir()) == ["notes.txt"]  # no .vfcert.lock left behind
+    assert "not empty and not a vfcert dataset" in capsys.readouterr().err
+
+
+def test_a_conflict_between_limits_names_them(capsys):
+    assert main(["design", "--pd", "0", "0", "1", "--kc-min", "50", "--kc-max", "100", "--ke-max", "100",
+                 "--frame-rate", "30", "--delay", "1", "--certificate", "tight"]) == 2
+    err = capsys.readouterr().err
+    assert "kc_min = 50" in err and "rate_max = 24" in err and "positive definite" not in err

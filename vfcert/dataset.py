@@ -226,6 +226,8 @@ class Dataset:
         spec = json.loads(json.dumps(spec))
         n_chunks = -(-n_items // chunk_size)
         fresh = not os.path.isdir(ds.folder) or not [e for e in os.listdir(ds.folder) if e != WORK]
+        made = not os.path.isdir(ds.folder)
+        lock_was_there = os.path.exists(os.path.join(ds.folder, _LOCK))
         os.makedirs(ds.folder, exist_ok=True)
         ds._lock()
         try:
@@ -255,6 +257,13 @@ class Dataset:
             return ds
         except BaseException:
             ds.close()
+            if not lock_was_there and not os.path.exists(ds._manifest_path):  # refused: leave the folder as it was
+                try:
+                    os.remove(os.path.join(ds.folder, _LOCK))
+                    if made and not os.listdir(ds.folder):
+                        os.rmdir(ds.folder)
+                except OSError:
+                    pass
             raise
 
     def _save_manifest(self, force=True):
