@@ -301,10 +301,75 @@ def _verify(content, path):
         for v in region.region.vertices:  # a region design's rate bound holds at every vertex
             _verify_camera(content["camera"], K(ctx.K_c, ctx.K_e, v), f"{path} (vertex {v.tolist()})")
     design = content.get("design")
+    _verify_design_record(design, ctx, content, path, region)
     if isinstance(design, dict) and design.get("noise") is not None:
         from .noise import verify_noise_record
         verify_noise_record(design["noise"], ctx.K_c, ctx.K_e, ctx.p_d, f"{path}: field 'design.noise'")
     return cert, region
+
+
+def _size(obj, depth=0):
+    """(elements, depth) of a JSON value, stopping early past the bounds."""
+    if depth > _DESIGN_DEPTH:
+        return 0, depth
+    if isinstance(obj, dict):
+        items = list(obj.values())
+    elif isinstance(obj, list):
+        items = obj
+    else:
+        return 1, depth
+    n, d = 1, depth
+    for v in items:
+        k, dv = _size(v, depth + 1)
+        n, d = n + k, max(d, dv)
+        if n > _DESIGN_ELEMENTS:
+            break
+    return n, d
+
+
+_DESIGN_DEPTH, _DESIGN_ELEMENTS = 8, 10_000
+
+
+def _verify_design_record(design, ctx, content, path, region=None):
+    """The design record: bounded, and every number of it that the gains determine re-derived from them.
+
+    For a region design the rate and the limits' slacks are the worst over the region's vertices."""
+    where = f"{path}: field 'design'"
+    if design is None:
+        return
+    if not isinstance(design, dict):
+        raise GainFileError(f"{where}: must be an object")
+    n, depth = _size(design)
+    if depth > _DESIGN_DEPTH or n > _DESIGN_ELEMENTS:
+        raise GainFileError(f"{where}: larger than any record vfcert writes ({n} elements, depth {depth})")
+    points = [ctx.p_d] if region is None else list(region.region.vertices)
+    if "rate" in design:
+        rate = max(float(np.linalg.eigvalsh(K(ctx.K_c, ctx.K_e, v))[-1]) for v in points)
+        if not (isinstance(design["rate"], (int, float)) and not isinstance(design["rate"], bool)
+                and math.isclose(design["rate"], rate, rel_tol=1e-6, abs_tol=1e-9)):
+            raise GainFileError(f"{where}: rate {design['rate']!r} is not lambda_max(K) = {rate:.10g} of the gains: "
+                                "the file was edited")
+    limits = content.get("limits")
+    if limits is not None and ("effort" in design or "limit_slacks" in design):
+        from .limits import Limits, check_limits
+        from .verify import effort
+        lim = Limits.from_dict(limits)
+        if "effort" in design:
+            e = effort(ctx.K_c, ctx.K_e, lim)
+            if not (isinstance(design["effort"], (int, float)) and math.isclose(design["effort"], e, rel_tol=1e-6,
+                                                                                abs_tol=1e-9)):
+                raise GainFileError(f"{where}: effort {design['effort']!r} is not that of the gains ({e:.10g}): the "
+                                    "file was edited")
+        if "limit_slacks" in design:
+            fresh: dict = {}
+            for v in points:
+                for k, val in check_limits(ctx.K_c, ctx.K_e, v, lim).items():
+                    fresh[k] = min(val, fresh.get(k, math.inf))
+            got = design["limit_slacks"]
+            if not isinstance(got, dict) or set(got) != set(fresh) or any(
+                    not isinstance(got[k], (int, float)) or not math.isclose(got[k], v, rel_tol=1e-6, abs_tol=1e-6)
+                    for k, v in fresh.items()):
+                raise GainFileError(f"{where}: limit_slacks are not those of the gains and limits: the file was edited")
 
 
 def _verify_content(content, path):
@@ -312,10 +377,20 @@ def _verify_content(content, path):
     return _verify(content, path)[0]
 
 
+_CAMERA_KEYS = {"frame_rate", "delay", "jitter"}
+_CAMERA_DESIGN_KEYS = {"stability_margin", "rate_bound"}
+
+
 def _verify_camera(cam, K_mat, path):
-    """The design's camera record: the rate bound ``mu c_d F`` and that K meets it."""
+    """The camera record, every field accounted for: a design's rate bound ``mu c_d F``, and that K meets it."""
     from .hybrid import rate_bound
     where = f"{path}: field 'camera'"
+    unknown = sorted(set(cam) - _CAMERA_KEYS - _CAMERA_DESIGN_KEYS)
+    if unknown:
+        raise GainFileError(f"{where}: holds fields vfcert does not write ({', '.join(unknown)}): the file was edited")
+    if ("stability_margin" in cam) != ("rate_bound" in cam):
+        raise GainFileError(f"{where}: a design's camera record has both stability_margin and rate_bound, a "
+                            "certificate's neither: the file was edited")
     if "stability_margin" not in cam:
         return  # a certificate for a camera, not a design for it
     try:

@@ -178,7 +178,7 @@ def _read_yaml(data, path):
             if isinstance(token, yaml.TagToken):
                 raise GainFileError(f"{path}: YAML tags are not read (line {token.start_mark.line + 1}); "
                                     "a vfcert gain set has none")
-        tree = yaml.safe_load(text)
+        tree = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))  # libyaml: 10x faster
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
@@ -194,6 +194,9 @@ def _read_yaml(data, path):
 
 
 def _text(data, path, what):
+    if len(data) > TEXT_BYTES:
+        raise GainFileError(f"{path}: {len(data)} bytes; a {what} gain set vfcert writes is a few kB (at most "
+                            f"{TEXT_BYTES} read)")
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError:
@@ -224,15 +227,18 @@ def _check_arrays(path, found, content, expected):
             ok = str(np.ravel(got)[0]) == want if np.size(got) == 1 else False
         else:
             try:
-                g = np.asarray(got)
-                ok = g.dtype.kind == np.asarray(want).dtype.kind and np.array_equal(
-                    np.ravel(g), np.ravel(want), equal_nan=g.dtype.kind == "f")
+                g, w = np.asarray(got), np.asarray(want)
+                ok = g.dtype.kind == w.dtype.kind and g.shape == w.shape and np.array_equal(
+                    g, w, equal_nan=g.dtype.kind == "f")
             except (TypeError, ValueError):
                 ok = False
         if not ok:
             raise GainFileError(f"{path}: {key} is not what the embedded certificate gives: the file was "
                                 "edited; re-export it")
     return content
+
+
+_NPZ_MEMBERS = ("K_c", "K_e", "p_d", "R_d", "alpha", "gamma_kinds", "gamma", "certificate_json")
 
 
 def _write_npz(content):
@@ -244,13 +250,54 @@ def _write_npz(content):
     return buf.getvalue()
 
 
+_MEMBER_BYTES = 1 << 20  # a member of a vfcert archive is a few kB: anything larger is refused before it expands
+TEXT_BYTES = 1 << 20  # likewise a YAML or CSV gain set (a few kB): parsing a larger one would take seconds
+
+
+def _contiguous(data, infos, path):
+    """The members' local records tile the file from byte 0 to the central directory: nothing hidden between."""
+    import struct
+    size_cd, offset_cd = struct.unpack("<II", data[-10:-2])
+    if offset_cd + size_cd != len(data) - 22:
+        raise GainFileError(f"{path}: data before the archive (a second archive prepended?): the file was edited")
+    pos = 0
+    for info in sorted(infos, key=lambda i: i.header_offset):
+        if info.header_offset != pos or data[pos:pos + 4] != b"PK\x03\x04":
+            raise GainFileError(f"{path}: bytes between the archive's members: the file was edited")
+        name_len, extra_len = struct.unpack("<HH", data[pos + 26:pos + 30])
+        pos += 30 + name_len + extra_len + info.compress_size
+        if info.flag_bits & 0x08:  # a data descriptor follows the data (signature optional, zip64 sizes)
+            for size in (16, 12, 24, 20):
+                if data[pos + size:pos + size + 4] in (b"PK\x03\x04", b"PK\x01\x02"):
+                    pos += size
+                    break
+    if pos != offset_cd:
+        raise GainFileError(f"{path}: bytes between the archive's members and its directory: the file was edited")
+
+
 def _read_npz(data, path):
     import zipfile
+    # exactly one archive, as numpy writes it: nothing before it, nothing after, no comment
+    if not data.startswith(b"PK\x03\x04") or len(data) < 22 or data[-22:-18] != b"PK\x05\x06":
+        raise GainFileError(f"{path}: not an .npz archive as vfcert writes it (data before or after the archive, "
+                            "or an archive comment): the file was edited; re-export it")
     try:
         with zipfile.ZipFile(io.BytesIO(data)) as z:
             names = z.namelist()
             if len(names) != len(set(names)):
                 raise GainFileError(f"{path}: duplicate members in the archive: the file was edited")
+            if z.comment:
+                raise GainFileError(f"{path}: an archive comment: the file was edited; re-export it")
+            for info in z.infolist():
+                if info.file_size > _MEMBER_BYTES or info.compress_size > _MEMBER_BYTES:
+                    raise GainFileError(f"{path}: member {info.filename} would expand to {info.file_size} bytes; a "
+                                        "vfcert archive holds a few kB")
+            _contiguous(data, z.infolist(), path)
+            want = {k + ".npy" for k in _NPZ_MEMBERS}
+            if set(names) != want:
+                odd = sorted(set(names) ^ want)
+                raise GainFileError(f"{path}: the archive's members are not the writer's ({', '.join(odd)}): the file "
+                                    "was edited; re-export it")
             bad = z.testzip()
             if bad is not None:
                 raise GainFileError(f"{path}: member {bad} is corrupted")
@@ -289,9 +336,14 @@ def _write_mat(content):
 def _read_mat(data, path):
     from scipy.io import loadmat, whosmat
     try:
-        names = [w[0] for w in whosmat(io.BytesIO(data))]
+        who = whosmat(io.BytesIO(data))
+        names = [w[0] for w in who]
         if len(names) != len(set(names)):
             raise GainFileError(f"{path}: duplicate variables in the MAT file: the file was edited")
+        for name, shape, _ in who:  # read from the headers: nothing is expanded yet
+            if int(np.prod(shape, dtype=float)) > _MEMBER_BYTES // 8:
+                raise GainFileError(f"{path}: variable {name} holds {int(np.prod(shape, dtype=float))} elements; a "
+                                    "vfcert MAT file holds a few")
         m = loadmat(io.BytesIO(data))
     except GainFileError:
         raise
@@ -308,6 +360,8 @@ def _read_mat(data, path):
         raise GainFileError(f"{path}: the embedded certificate is malformed ({exc})") from None
     expected = {**arrays, "sha256": str(content.get("sha256")), "certificate_json": _certificate_json(content)}
     expected.update({f"gamma_{k}": np.array(float(g)) for k, g in gammas.items() if g is not None})
+    # as loadmat gives back what the writer saves: 2-D, a scalar 1 x 1, a vector a row
+    expected = {k: (v if isinstance(v, str) else np.atleast_2d(np.asarray(v))) for k, v in expected.items()}
     return _check_arrays(path, found, content, expected)
 
 

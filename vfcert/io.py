@@ -140,12 +140,19 @@ def _no_constant(name):
     raise ValueError(f"{name} is not JSON")
 
 
+def _bounded_int(text):
+    # an integer that no float holds (10**400 in a limit or a gain) is refused where it is read, not deep in numpy
+    if len(text.lstrip("-")) > 300:
+        raise ValueError(f"an integer of {len(text.lstrip('-'))} digits is beyond any number vfcert reads")
+    return int(text)
+
+
 def strict_json_loads(data):
     """JSON as vfcert writes it: no duplicate keys, no NaN or Infinity (ValueError otherwise)."""
     import json
     if isinstance(data, bytes):
         data = data.decode("utf-8")
-    return json.loads(data, object_pairs_hook=_no_duplicates, parse_constant=_no_constant)
+    return json.loads(data, object_pairs_hook=_no_duplicates, parse_constant=_no_constant, parse_int=_bounded_int)
 
 
 def check_extension(path, allowed, what):

@@ -158,9 +158,11 @@ class CertificateKind:
         if gamma is None:
             if status in ("verified", "floor"):
                 raise GainFileError(f"{where}: status {status!r} without a gamma")
+            if stored.get("margin") is not None:
+                raise GainFileError(f"{where}: a margin without a gamma")
             return Bound(self.name, None, None, status, data, stored.get("solver") or {})
         want = "floor" if self.floor else "verified"
-        if not status.startswith(want):
+        if status != want:  # exactly as the kind writes it: "verified for every camera..." is not "verified"
             raise GainFileError(f"{where}: status {status!r} with a gamma (a bound with a gamma is {want!r})")
         if isinstance(gamma, bool) or not isinstance(gamma, (int, float)) or not math.isfinite(gamma) \
                 or gamma <= 0:
@@ -176,6 +178,8 @@ class CertificateKind:
             raise GainFileError(f"{where}: gamma = {gamma!r} does not verify "
                                 f"({'below the floor' if self.floor else 'its test fails'})")
         stored_margin = stored.get("margin")
+        if margin is None and stored_margin is not None:  # a number the kind does not compute is not carried
+            raise GainFileError(f"{where}: a margin {stored_margin!r} where this kind has none")
         if margin is not None and not (isinstance(stored_margin, (int, float))
                                        and math.isclose(stored_margin, margin, rel_tol=1e-6, abs_tol=1e-9)):
             raise GainFileError(f"{where}: stored margin {stored_margin!r} disagrees with the "

@@ -98,8 +98,11 @@ class Sampled(CertificateKind):
                 raise GainFileError(f"{where}: the lower end {data['lower']!r} is not attained at its frequency "
                                     f"({again!r})")
         if gamma is not None:
-            bound = super().verify_stored(ctx, stored, where)  # the storage test at the stored gamma itself
+            # the storage test at the stored gamma itself (the status was compared with the fresh one above)
+            bound = super().verify_stored(ctx, {**stored, "status": "verified"}, where)
             if not data["lower"] <= bound.gamma:
                 raise GainFileError(f"{where}: the bracket [{data['lower']!r}, {gamma!r}] is not ordered")
             return Bound(self.name, bound.gamma, None, fresh.status, fresh.data, bound.solver)
+        if stored.get("margin") is not None:
+            raise GainFileError(f"{where}: a margin without a gamma")
         return Bound(self.name, None, None, fresh.status, fresh.data)
