@@ -19,6 +19,7 @@ import csv
 import io
 import json
 import os
+from typing import NamedTuple
 
 import numpy as np
 
@@ -31,15 +32,13 @@ _NAMES = {"K_c": ("k_c", "kc"), "K_e": ("k_e", "ke"), "p_d": ("p_d", "pd")}
 BINARY = (".mat", ".npz")
 
 
-class BareGains(tuple):
-    """``(K_c, K_e, p_d)`` read from a bare file (a tuple, with ``source`` saying which file and keys)."""
+class BareGains(NamedTuple):
+    """``(K_c, K_e, p_d)`` read from a bare file, with ``source`` saying which file and format."""
 
-    source: str
-
-    def __new__(cls, K_c, K_e, p_d, source=""):
-        obj = super().__new__(cls, (K_c, K_e, p_d))
-        obj.source = source
-        return obj
+    K_c: np.ndarray
+    K_e: np.ndarray
+    p_d: np.ndarray
+    source: str = ""
 
 
 def is_vfcert_gain_set(data: bytes, ext: str) -> bool:
@@ -82,7 +81,7 @@ def _position(value, path):
     return a
 
 
-def _pick(found, path, where):
+def _pick(found, path, where) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """K_c, K_e, p_d from a name -> value mapping, names matched loosely (case, underscore)."""
     norm = {str(k).lower().replace("vfcert.", ""): v for k, v in found.items()}
     out = {}
@@ -147,11 +146,11 @@ def read_bare_gains(path: str | os.PathLike) -> BareGains:
                 found = {k: z[k] for k in z.files}
         except (zipfile.BadZipFile, ValueError, OSError, EOFError) as exc:
             raise GainFileError(f"{path}: not a readable .npz file ({type(exc).__name__})") from None
-        return BareGains(*_pick(found, path, "the archive"), source=f"{path} (npz)")
+        return BareGains(*_pick(found, path, "the archive"), f"{path} (npz)")
     if ext == ".mat":
         from scipy.io import loadmat
         try:
-            m = loadmat(io.BytesIO(data))
+            m = loadmat(io.BytesIO(data))  # type: ignore[arg-type]
         except Exception as exc:  # scipy raises many types on a file that is not MAT
             raise GainFileError(f"{path}: not a readable .mat file (MATLAB v5/v7; {type(exc).__name__})") from None
         return BareGains(*_pick({k: v for k, v in m.items() if not k.startswith("__")}, path, "the MAT file"),
@@ -164,24 +163,24 @@ def read_bare_gains(path: str | os.PathLike) -> BareGains:
             raise GainFileError(f"{path}: not valid JSON ({exc})") from None
         if not isinstance(obj, dict):
             raise GainFileError(f"{path}: a JSON object with K_c, K_e and p_d is expected")
-        return BareGains(*_pick(obj, path, "the JSON object"), source=f"{path} (json)")
+        return BareGains(*_pick(obj, path, "the JSON object"), f"{path} (json)")
     if ext in (".yaml", ".yml"):
         import yaml
         try:
             tree = yaml.safe_load(text)
         except yaml.YAMLError as exc:
             raise GainFileError(f"{path}: not valid YAML ({getattr(exc, 'problem', None) or exc})") from None
-        return BareGains(*_pick(_ros_parameters(tree, path), path, "ros__parameters"), source=f"{path} (ROS 2)")
+        return BareGains(*_pick(_ros_parameters(tree, path), path, "ros__parameters"), f"{path} (ROS 2)")
     if ext == ".csv":
         rows = [r for r in csv.reader(io.StringIO(text)) if r and r[0].strip() and not r[0].lstrip().startswith("#")]
-        found: dict[str, list] = {}
+        values: dict[str, list] = {}
         for r in rows:  # name, then values: one row a matrix or one row a matrix row
             vals = [c for c in r[1:] if c.strip()]
             try:
-                found.setdefault(r[0].strip(), []).extend(float(v) for v in vals)
+                values.setdefault(r[0].strip(), []).extend(float(v) for v in vals)
             except ValueError:
                 raise GainFileError(f"{path}: row {r[0].strip()!r} must be a name followed by numbers") from None
-        return BareGains(*_pick(found, path, "the CSV rows"), source=f"{path} (csv)")
+        return BareGains(*_pick(values, path, "the CSV rows"), f"{path} (csv)")
     raise GainFileError(f"{path}: unknown file type {ext or '(none)'!r}; bare gains are read from .mat, .npz, "
                         ".json, .yaml/.yml or .csv")
 
@@ -204,5 +203,5 @@ def gains_from_file(path: str | os.PathLike):
     if is_vfcert_gain_set(data, ext):
         content, cert = load_gainset(path)
         return cert.K_c, cert.K_e, cert.p_d, cert.R_d, cert, content
-    K_c, K_e, p_d = read_bare_gains(path)
-    return K_c, K_e, p_d, np.eye(3), None, None
+    bare = read_bare_gains(path)
+    return bare.K_c, bare.K_e, bare.p_d, np.eye(3), None, None

@@ -351,8 +351,7 @@ def _verify_design_record(design, ctx, content, path, region=None):
                                 "the file was edited")
     limits = content.get("limits")
     if limits is not None and ("effort" in design or "limit_slacks" in design):
-        from .limits import Limits, check_limits
-        from .verify import effort
+        from .limits import Limits, check_limits, effort
         lim = Limits.from_dict(limits)
         if "effort" in design:
             e = effort(ctx.K_c, ctx.K_e, lim)

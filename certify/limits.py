@@ -16,7 +16,7 @@ from vfcert.errors import InvalidInputError, SolverError
 from vfcert.validate import as_limit, as_positive
 from .model import K
 
-__all__ = ["Limits", "check_limits", "LIMIT_NAMES"]
+__all__ = ["Limits", "check_limits", "effort", "LIMIT_NAMES"]
 
 LIMIT_NAMES = ("kc_min", "kc_max", "ke_min", "ke_max", "rate_max", "budget")
 _LIMIT_RTOL = 1e-6
@@ -142,3 +142,9 @@ def check_limits(K_c, K_e, p_d, limits, rtol=_LIMIT_RTOL):
             raise SolverError(f"the gains violate {name}: {value:.9g} against {bound:.9g}")
         slacks[name] = float(slack)
     return slacks
+
+
+def effort(K_c, K_e, limits):
+    """``w_c tr K_c + w_e tr K_e`` with the limits' weights (the effort a budget bounds)."""
+    wc, we = limits.budget_weights
+    return float(wc * np.trace(K_c) + we * np.trace(K_e))

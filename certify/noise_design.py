@@ -26,7 +26,8 @@ from .model import B, E0, K
 from .noise import noise_gain_for_alpha, two_channel_lmi
 from .solver import solve_clarabel
 from .design_result import Design
-from .verify import effort, tidy_gains
+from .limits import effort
+from .verify import tidy_gains
 
 __all__ = ["noise_design", "smallest_gamma_w"]
 

@@ -25,7 +25,8 @@ from .model import B, K, s_from_gamma
 from .region import Region, certify_region
 from .solver import solve_clarabel, status_error
 from .design_result import Design
-from .verify import effort, tidy_gains
+from .limits import effort
+from .verify import tidy_gains
 
 __all__ = ["region_design"]
 

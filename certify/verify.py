@@ -10,7 +10,7 @@ import numpy as np
 
 from vfcert.errors import NotCertifiableError, SolverError
 from .certificate import certify_gains, classify_invariance, gamma_theorem2, round_up_verified
-from .limits import check_limits
+from .limits import check_limits, effort  # effort is re-exported: it lives with the limits' weights
 from .design_result import Design
 from .model import K, P
 
@@ -59,12 +59,6 @@ def verify_theorem2(K_c, K_e, p_d):
     _, Ke_cert = classify_invariance(K_e)
     g = gamma_theorem2(K_c, Ke_cert, p_d)
     return round_up_verified(g, lambda x: P(K_c, Ke_cert, p_d, x))
-
-
-def effort(K_c, K_e, limits):
-    """``w_c tr K_c + w_e tr K_e`` with the limits' weights."""
-    wc, we = limits.budget_weights
-    return float(wc * np.trace(K_c) + we * np.trace(K_e))
 
 
 def verified_design(Kc, Ke, p_d, R_d, structure, limits, objective, kind, target, info,

@@ -46,6 +46,21 @@ def schedule_record(folder):
 
 # the files of one report, written and replaced together
 REPORT_SET = ("results.json", "report.html", "report.pdf")
+# what marks a file of the set as vfcert's (only those are dropped when a run does not rewrite them)
+_MARKS = {"results.json": b'"vfcert.study/', "report.html": b"<title>vfcert report", "report.pdf": b"vfcert report"}
+
+
+def _ours(name, path):
+    """Is the report-set file at ``path`` one vfcert wrote? (a user's own report.pdf stays)"""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(1 << 16)
+            f.seek(max(0, os.path.getsize(path) - (1 << 16)))
+            tail = f.read()
+    except OSError:
+        return False
+    mark = _MARKS.get(name)
+    return mark is not None and (mark in head or mark in tail)
 
 
 def cmd_report(args):
@@ -72,7 +87,7 @@ def cmd_report(args):
     if "pdf" in formats:
         writers["report.pdf"] = lambda p: render_pdf(study, p)
     try:
-        written = write_set(args.out, writers, drop=REPORT_SET)
+        written = write_set(args.out, writers, drop=REPORT_SET, owned=_ours)
     except VfcertError:  # the output folder's own refusal (a file in its place, no permission): not the input's
         raise
     except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:

@@ -42,7 +42,7 @@ def _files(tmp_path):
 
 def test_every_bare_format_gives_the_gamma_of_the_same_gains(tmp_path, capsys):
     for name, path in _files(tmp_path).items():
-        K_c, K_e, p_d = read_bare_gains(path)
+        K_c, K_e, p_d, _ = read_bare_gains(path)
         assert np.array_equal(K_c, KC) and np.array_equal(K_e, KE) and np.array_equal(p_d, PD), name
         assert main(["gamma", "--gains", str(path), "--json"]) == 0, name
         assert json.loads(capsys.readouterr().out)["gamma_theorem2"] == pytest.approx(GAMMA, rel=1e-12), name

@@ -222,13 +222,18 @@ def test_report_folder_is_replaced_as_one_set(built, tmp_path):
     folder = tmp_path / "rep"
     folder.mkdir()
     (folder / "notes.txt").write_text("mine")
-    (folder / "report.pdf").write_text("a stale PDF of another study")
+    shutil.copy(built[3], folder / "report.pdf")  # a stale PDF of an older vfcert set: it goes
     assert main(["report", "--load", str(out / "results.json"), "--out", str(folder), "--format", "html",
                  "--quiet"]) == 0
     names = sorted(p.name for p in folder.iterdir())
     assert names == ["notes.txt", "report.html", "results.json"]
     assert (folder / "notes.txt").read_text() == "mine"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".vfcert-")]
+    # the user's own report.pdf (not vfcert's) stays on an html-only run
+    (folder / "report.pdf").write_text("my own PDF")
+    assert main(["report", "--load", str(out / "results.json"), "--out", str(folder), "--format", "html",
+                 "--quiet"]) == 0
+    assert (folder / "report.pdf").read_text() == "my own PDF"
 
 
 def test_killed_writer_leaves_the_old_set(built, tmp_path, monkeypatch):
@@ -268,10 +273,38 @@ def test_the_report_folder_belongs_to_the_user(tmp_path):
     assert link.is_symlink() and (target / "report.html").read_text() == "new"  # through the link
     assert (target / "mine.txt").read_text() == "written while vfcert renders"
     assert oct(fresh.stat().st_mode & 0o777) == "0o755" and oct((fresh / "report.html").stat().st_mode & 0o777) == "0o644"
-    # a killed run's staged files (a pid that is gone) are cleaned up by the next run
-    (target / ".vfcert-999999999-deadbeef-report.html.tmp").write_text("litter")
+    # a killed run's staged files (its random token, old) are cleaned up by a later run; the user's files are not,
+    # whatever their names look like, nor a folder beside the report's
+    litter = target / f".vfcert-staged-{'ab' * 16}-report.html.tmp"
+    litter.write_text("litter")
+    os.utime(litter, (0, 0))
+    (target / ".vfcert-99999-notes.txt").write_text("mine too")
+    (tmp_path / ".vfcert-set-myproject").mkdir()
+    (tmp_path / ".vfcert-set-myproject" / "data.txt").write_text("mine")
+    os.utime(tmp_path / ".vfcert-set-myproject", (0, 0))
     vio.write_set(str(link), {"report.html": lambda p: open(p, "w").write("again")})
-    assert sorted(p.name for p in target.iterdir()) == ["mine.txt", "report.html", "results.json"]
+    assert sorted(p.name for p in target.iterdir()) == [".vfcert-99999-notes.txt", "mine.txt", "report.html",
+                                                        "results.json"]
+    assert (tmp_path / ".vfcert-set-myproject" / "data.txt").read_text() == "mine"
+
+
+def test_sigterm_cleans_up_like_ctrl_c(built, tmp_path):
+    import signal
+    import sys
+    import time
+    folder = tmp_path / "rep"
+    proc = subprocess.Popen([sys.executable, "-m", "vfcert", "report", "--load", str(built[1] / "results.json"),
+                             "--out", str(folder), "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and not (folder.exists() and any(p.name.endswith(".tmp") for p in folder.iterdir())):
+        time.sleep(0.02)  # until it is staging
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode in (143, 0), err  # 0: it finished before the signal came
+    if proc.returncode == 143:
+        assert err.strip() == "vfcert report: terminated; what it was writing was removed"
+    assert not [p for p in folder.iterdir() if p.name.endswith(".tmp")]
 
 
 @pytest.mark.parametrize("key,value", [("region", [1, 2]), ("noise", {"a": 1}), ("region", {"region": []})])

@@ -97,6 +97,7 @@ def main(argv=None):
         parser.print_help(sys.stderr)
         return 2
     _install_log_handler(args.debug, getattr(args, "quiet", False))
+    previous = _terminate_like_interrupt()
     try:
         code = args.func(args) or 0
         sys.stdout.flush()  # a reader that went away shows here, not at interpreter exit
@@ -111,6 +112,9 @@ def main(argv=None):
         msg = " ".join(str(exc).split())
         sys.stderr.write(f"vfcert: error: {msg}\n")
         return 2
+    except _Terminated:
+        sys.stderr.write(f"vfcert {args.command}: terminated; what it was writing was removed\n")
+        return 143
     except KeyboardInterrupt as exc:
         sys.stderr.write(f"vfcert {args.command}: {str(exc) or 'interrupted; nothing was written'}\n")
         return 130
@@ -121,6 +125,35 @@ def main(argv=None):
                          f"{' '.join(str(exc).split())[:200]}); please report it with the command "
                          f"line{'' if args.debug else ' and the output of --debug'}\n")
         return 1
+    finally:
+        _restore(previous)
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the command is, so that its clean-up (``finally``, staged files) runs as for Ctrl-C."""
+
+
+def _terminate_like_interrupt():
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum, frame):
+        raise _Terminated()
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except (ValueError, OSError):
+        return None
+
+
+def _restore(previous):
+    import signal
+    if previous is not None:
+        try:
+            signal.signal(signal.SIGTERM, previous)
+        except (ValueError, OSError):
+            pass
 
 
 def run():

@@ -7,6 +7,7 @@ number is written as ``null`` by the caller, with a reason beside it.
 """
 
 import os
+import re
 import tempfile
 
 from vfcert.errors import InvalidInputError
@@ -200,41 +201,34 @@ def validate_schema(obj, name, source, adapt=None):
         raise InvalidInputError(f"{source}: field {where}: {error.message[:200]}")
 
 
-def _pid_alive(pid):
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+_STAGED = re.compile(r"^\.vfcert-staged-[0-9a-f]{32}-[A-Za-z0-9._-]+\.tmp$")
+_STALE_SECONDS = 600  # a staged file this old belongs to no run still writing (a report takes seconds)
 
 
 def _clean_litter(folder):
-    """Remove what a killed earlier run left: its staged files in ``folder`` (``.vfcert-PID-...``,
-    PID no longer alive), and staging folders of older vfcert versions beside it."""
-    import shutil
+    """Remove what a killed earlier run left in ``folder``: only files named as this module stages them, with a
+    random 128-bit token (``.vfcert-staged-<token>-<name>.tmp``) and older than any run takes; nothing else."""
     import time
+    now = time.time()
     for entry in os.listdir(folder):
-        parts = entry.split("-", 2)
-        if entry.startswith(".vfcert-") and len(parts) == 3 and parts[1].isdigit() and not _pid_alive(int(parts[1])):
-            path = os.path.join(folder, entry)
-            shutil.rmtree(path, ignore_errors=True) if os.path.isdir(path) else os.unlink(path)
-    parent = os.path.dirname(folder)
-    for entry in os.listdir(parent):
-        path = os.path.join(parent, entry)
-        if entry.startswith(".vfcert-set-") and os.path.isdir(path) and time.time() - os.path.getmtime(path) > 600:
-            shutil.rmtree(path, ignore_errors=True)
+        path = os.path.join(folder, entry)
+        if _STAGED.match(entry) and os.path.isfile(path) and not os.path.islink(path) \
+                and now - os.path.getmtime(path) > _STALE_SECONDS:
+            try:
+                os.unlink(path)
+            except OSError:
+                pass
 
 
-def write_set(folder, writers, drop=()):
+def write_set(folder, writers, drop=(), owned=None):
     """Write a set of files into ``folder``, the user's own files in it untouched.
 
     The folder is created when missing (its mode follows the umask) and never replaced,
     so a symlink to a folder, or a mount point, is written through.  Each file of the
     set is written to a hidden temporary file in the folder (``.vfcert-PID-...``) and the
     set is renamed into place only once every file is complete: a kill while writing
-    leaves the old set.  What a killed run left is removed at the next run.
+    leaves the old set.  What a killed run left (its staged files, named with its random
+    token) is removed at a later run; nothing else in the folder or beside it is touched.
 
     Parameters
     ----------
@@ -244,6 +238,9 @@ def write_set(folder, writers, drop=()):
     drop : sequence of str
         Names of the set that are removed when not rewritten (a stale member of an older
         set would make the new one inconsistent).
+    owned : callable | None
+        ``owned(name, path) -> bool``: is the file there one this tool wrote? Only those are
+        dropped (a user's own file of the same name stays). None: every one.
 
     Returns
     -------
@@ -263,7 +260,7 @@ def write_set(folder, writers, drop=()):
         _clean_litter(folder)
         umask = os.umask(0)
         os.umask(umask)
-        tag = f".vfcert-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        tag = f".vfcert-staged-{uuid.uuid4().hex}"  # this run's own token: only its files are ever removed
         for name, write in writers.items():
             staged[name] = os.path.join(folder, f"{tag}-{name}.tmp")
             write(staged[name])
@@ -273,7 +270,7 @@ def write_set(folder, writers, drop=()):
             del staged[name]
         for name in drop:
             path = os.path.join(folder, name)
-            if name not in writers and os.path.isfile(path):
+            if name not in writers and os.path.isfile(path) and (owned is None or owned(name, path)):
                 os.unlink(path)
     except OSError as exc:
         raise _named(exc, folder) from None
