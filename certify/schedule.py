@@ -32,7 +32,7 @@ import os
 
 import numpy as np
 
-from vfcert.dataset import WORK, Dataset, fill
+from vfcert.dataset import ROW_VERIFIERS, WORK, Dataset, fill
 from vfcert.execute import shared_cluster
 from vfcert.errors import GainFileError, InvalidInputError, NotCertifiableError, SolverError, VfcertError
 from .design_theorem2 import solve_theorem2
@@ -454,3 +454,15 @@ def gains_at(p_d, folder) -> ScheduledGains:
         The schedule dataset.
     """
     return Schedule(folder).gains_at(p_d)
+
+
+def verify_schedule_rows(rows, spec, index, where):
+    """A schedule's leaves, re-verified: they tile the region, and every certified leaf over its box."""
+    if "box" in spec and "target_gamma" in spec:  # the schedule itself (its levels under _work/ are not leaves)
+        verify_tiling(sorted(rows, key=lambda r: r["row"]), spec["box"], where)
+        for r in rows:
+            if r.get("certified"):
+                verify_leaf(r, spec, f"{where} row {r.get('row')}")
+
+
+ROW_VERIFIERS["schedule"] = verify_schedule_rows

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from vfcert.dataset import fill
+from vfcert.dataset import ROW_VERIFIERS, fill
 from vfcert.errors import GainFileError, InvalidInputError, VfcertError
 from vfcert.validate import as_pose_position
 from .certificate import certify_gains
@@ -90,3 +90,17 @@ def row_certificate(row, where, tight=True):
         raise GainFileError(f"{where}: stored gamma_theorem2 = {row['gamma_theorem2']!r} disagrees with the "
                             f"recomputed {cert.gamma_theorem2!r}")
     return cert
+
+
+def verify_sweep_rows(rows, spec, index, where):
+    """A sweep chunk's rows, re-verified: each at its grid point, each certified row's gamma from its gains."""
+    for r in rows:
+        i = r.get("row")
+        want = grid_point(spec, i) if isinstance(i, int) else None
+        if want is None or not np.allclose([r.get("x"), r.get("y"), r.get("z")], want, rtol=0, atol=1e-12):
+            raise GainFileError(f"{where} row {i}: not the spec's grid point {want}")
+        if r.get("status") == "certified":
+            row_certificate(r, f"{where} row {i}", tight=False)
+
+
+ROW_VERIFIERS["sweep"] = verify_sweep_rows

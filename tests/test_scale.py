@@ -204,7 +204,7 @@ def _flip(path):
     lambda m: m["chunks"].__setitem__("40", dict(m["chunks"]["0"])),        # a key out of range
     lambda m: m.__setitem__("chunks", []),
     lambda m: m["chunks"]["0"].__setitem__("rows", "many"),
-    lambda m: m.__setitem__("n_chunks", 99),
+    # (an edited n_items or n_chunks is repaired from the spec instead: tests/test_dataset_repair.py)
     lambda m: m.pop("spec"),
     lambda m: m["chunks"]["0"].__setitem__("file", "../../etc/passwd"),
 ])

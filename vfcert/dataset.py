@@ -32,7 +32,7 @@ from vfcert.errors import InvalidInputError, MissingDependencyError
 from vfcert.io import atomic_write, read_bounded, strict_json_loads, validate_schema
 
 __all__ = ["SCHEMA", "MANIFEST", "WORK", "Dataset", "DatasetLockedError", "spec_hash", "values_hash", "fill",
-           "read_dataset"]
+           "read_dataset", "ROW_VERIFIERS"]
 
 SCHEMA = "vfcert.dataset/2"
 MANIFEST = "_manifest.json"
@@ -69,6 +69,12 @@ def _file_sha256(path):
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
+
+
+ROW_VERIFIERS: dict = {}
+"""kind -> ``verify(rows, spec, index, where)``: re-verifies a chunk's rows from their own numbers (a sweep row's
+gains, a schedule leaf's box) and raises a VfcertError naming the first that fails. The layers above register
+theirs (``certify`` for sweeps and schedules); a kind without one is checked for its structure only."""
 
 
 def _pyarrow():
@@ -168,7 +174,18 @@ class Dataset:
         path = os.path.join(self.folder, rec["file"])
         if not os.path.isfile(path) or _file_sha256(path) != rec["sha256"]:
             raise InvalidInputError(f"{path}: missing or corrupted (checksum); re-run the command to redo it")
-        return pq.read_table(path).to_pylist()
+        rows = pq.read_table(path).to_pylist()
+        start = index * self.manifest["chunk_size"]
+        if [r.get("row") for r in rows] != list(range(start, start + self._expected_rows(self.manifest, index))):
+            raise InvalidInputError(f"{path}: holds the rows of another chunk (the manifest was edited); re-run the "
+                                    "command to repair it")
+        return rows
+
+    def verify_rows(self, index, rows):
+        """Re-verify one chunk's rows with its kind's verifier (:data:`ROW_VERIFIERS`); raises naming the row."""
+        fn = ROW_VERIFIERS.get(self.manifest["kind"])
+        if fn is not None:
+            fn(rows, self.manifest["spec"], index, f"{self.folder} chunk {index}")
 
     def row(self, i):
         """Row ``i`` (0-based, in the order of the spec's enumeration)."""
@@ -237,6 +254,7 @@ class Dataset:
                         e.startswith("chunk-") for e in entries):
                     raise InvalidInputError(f"{ds.folder} is not empty and not a vfcert dataset; "
                                             "give a new or empty folder")
+                _repair_counts(ds._manifest_path, spec, n_items, chunk_size)
                 old = cls.open(ds.folder)
                 m = old.manifest
                 if m["kind"] != kind or m["spec"] != spec or m["chunk_size"] != chunk_size:
@@ -331,12 +349,31 @@ class Dataset:
         return adopted
 
     def _drop_corrupted(self):
-        """Forget chunks whose file is gone or fails its checksum: they are done again."""
+        """Forget chunks whose file is gone, fails its checksum, holds other rows than its index's, or whose rows do
+        not re-verify (a forged chunk with its hashes recomputed): they are done again, and the run says so."""
+        import logging
+        from vfcert.errors import VfcertError
         bad = []
         for key, rec in self.manifest["chunks"].items():
             path = os.path.join(self.folder, rec["file"])
+            why = None
             if not os.path.isfile(path) or _file_sha256(path) != rec["sha256"]:
+                why = "missing or corrupted"
+            else:
+                digest, why = self._check_chunk(int(key), path)
+                if why is None and digest != rec.get("values_sha256"):
+                    why = "its values are not those the manifest recorded"
+                if why is None:
+                    import pyarrow.parquet as pq
+                    try:
+                        self.verify_rows(int(key), pq.read_table(path).to_pylist())
+                    except VfcertError as exc:
+                        why = f"a row does not re-verify ({' '.join(str(exc).split())[:160]})"
+            if why is not None:
                 bad.append(key)
+                if os.path.isfile(path) and why != "missing or corrupted":
+                    os.replace(path, os.path.join(self.folder, f".rejected-{rec['file']}"))
+                logging.getLogger("vfcert").warning("%s: chunk %s %s; it is done again", self.folder, key, why)
         for key in bad:
             del self.manifest["chunks"][key]
         return bad
@@ -408,6 +445,32 @@ def _as_matrix(v):
     return v
 
 
+def _repair_counts(manifest_path, spec, n_items, chunk_size):
+    """Counts come from the spec, never from the manifest: an edited n_items or n_chunks is rewritten (and said)."""
+    import logging
+    try:
+        m = strict_json_loads(read_bounded(manifest_path, "dataset manifest"))
+    except (OSError, ValueError, RecursionError, InvalidInputError):
+        return  # open() says what is wrong with it
+    if not isinstance(m, dict) or m.get("spec") != spec or spec_hash(spec) != m.get("spec_hash") \
+            or m.get("chunk_size") != chunk_size:
+        return  # another spec: refused by the caller
+    n_chunks = -(-n_items // chunk_size)
+    if m.get("n_items") == n_items and m.get("n_chunks") == n_chunks:
+        return
+    logging.getLogger("vfcert").warning("%s: n_items/n_chunks were %s/%s, the spec gives %d/%d (edited): repaired",
+                                        manifest_path, m.get("n_items"), m.get("n_chunks"), n_items, n_chunks)
+    m["n_items"], m["n_chunks"] = int(n_items), int(n_chunks)
+    chunks = m.get("chunks") if isinstance(m.get("chunks"), dict) else {}
+    def fits(k, v):  # a record the spec-derived counts agree with; others are checked again as orphans
+        if not (str(k).isdigit() and int(k) < n_chunks and isinstance(v, dict)):
+            return False
+        start = int(k) * chunk_size
+        return v.get("rows") == max(0, min(n_items, start + chunk_size) - start) and v.get("file") == _chunk_name(int(k))
+    m["chunks"] = {k: v for k, v in chunks.items() if fits(k, v)}
+    atomic_write(manifest_path, json.dumps(m, sort_keys=True) + "\n")
+
+
 def read_dataset(folder):
     """A sweep, schedule or Monte-Carlo dataset as a pandas DataFrame, its matrices as (6, 6) float arrays.
 
@@ -428,7 +491,12 @@ def read_dataset(folder):
         import pandas as pd
     except ImportError:
         raise MissingDependencyError("pandas", "read_dataset (datasets as DataFrames)", extra="pandas") from None
-    rows = list(Dataset.open(folder).all_rows())
+    ds = Dataset.open(folder)
+    rows = []
+    for index in sorted(ds.done_chunks()):
+        chunk = ds.rows_in(index)
+        ds.verify_rows(index, chunk)  # nothing forged is read: each row re-verified from its own numbers
+        rows += chunk
     df = pd.DataFrame(rows)
     for col in df.columns:
         if len(df) and isinstance(df[col].iloc[0], (list, tuple)):
