@@ -39,9 +39,9 @@ def _scheduler(tmp_path):
     pytest.fail("the scheduler did not come up")
 
 
-def _worker(address, tmp_path):
+def _worker(address, tmp_path, *extra):
     return subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
-                             "--no-dashboard"], stdout=open(tmp_path / "w.log", "w"), stderr=subprocess.STDOUT)
+                             "--no-dashboard", *extra], stdout=open(tmp_path / "w.log", "w"), stderr=subprocess.STDOUT)
 
 
 def _sweep(out, *extra):
@@ -121,3 +121,64 @@ def test_ctrl_c_of_simulate_and_report_is_one_line(tmp_path, command):
     assert proc.returncode == 130, err
     assert len(lines) == 1 and lines[0].startswith(f"vfcert {command[0]}: interrupted"), err
     assert not (tmp_path / "r").exists() or not any(n.startswith(".vfcert") for n in os.listdir(tmp_path))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("stop", ["worker", "scheduler"])
+def test_a_stopped_worker_or_scheduler_ends_within_the_timeout(tmp_path, stop):
+    # SIGSTOP: the process is there, its socket open, and it never answers again
+    sched, address = _scheduler(tmp_path)
+    worker = _worker(address, tmp_path, "--no-nanny")  # the worker itself is the process stopped
+    try:
+        run = subprocess.Popen(_sweep(tmp_path / "d", "--scheduler", address, "--cluster-timeout", "8"),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.time() + 60
+        while time.time() < deadline and not (tmp_path / "d" / "chunk-000001.parquet").exists():
+            time.sleep(0.2)
+        (worker if stop == "worker" else sched).send_signal(signal.SIGSTOP)
+        t0 = time.time()
+        out, err = run.communicate(timeout=120)
+        assert time.time() - t0 < 8 + 20, err  # the timeout, plus the checks' own time
+        lines = err.strip().splitlines()
+        assert run.returncode == 3 and len(lines) == 1, err
+        assert ("heartbeat" in lines[0] or "no workers" in lines[0]) if stop == "worker" else \
+            "scheduler does not answer" in lines[0], err
+    finally:
+        for p in (sched, worker):
+            p.send_signal(signal.SIGCONT)
+            p.kill()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("peer", ["silent", "http"])
+def test_a_scheduler_address_that_is_not_dask_is_one_line(tmp_path, peer):
+    import threading
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(4)
+    port = srv.getsockname()[1]
+    conns = []
+
+    def serve():  # accept and say nothing, or answer like a web server
+        srv.settimeout(60)
+        try:
+            while True:
+                c, _ = srv.accept()
+                conns.append(c)
+                if peer == "http":
+                    c.recv(4096)
+                    c.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 11\r\n\r\nbad request" * 50)
+        except OSError:
+            pass
+    threading.Thread(target=serve, daemon=True).start()
+    try:
+        t0 = time.time()
+        proc = subprocess.run(_sweep(tmp_path / "d", "--scheduler", f"tcp://127.0.0.1:{port}", "--cluster-timeout",
+                                     "5"), capture_output=True, text=True, timeout=120)
+        assert time.time() - t0 < 5 + 20
+        lines = proc.stderr.strip().splitlines()
+        assert proc.returncode in (2, 3) and len(lines) == 1 and "internal error" not in lines[0], proc.stderr
+    finally:
+        srv.close()
+        for c in conns:
+            c.close()

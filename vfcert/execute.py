@@ -90,11 +90,14 @@ def _client(workers, scheduler, progress, timeout):
     debug = _debugging()
     _quiet_dask(debug)
     if scheduler is not None:
-        try:
-            client = Client(scheduler, timeout=timeout)
+        try:  # a listener that never answers, or a peer that is not Dask (a web server), ends here in one line
+            client = _within(timeout + 5.0, Client, scheduler, timeout=timeout)
         except (OSError, TimeoutError) as exc:
             raise InvalidInputError(f"--scheduler {scheduler}: no Dask scheduler answered within "
                                     f"{timeout:g} s ({type(exc).__name__})") from None
+        except Exception as exc:  # e.g. MemoryError from reading an HTTP reply as Dask frames
+            raise InvalidInputError(f"--scheduler {scheduler}: not a Dask scheduler (it answered, but not in Dask's "
+                                    f"protocol: {type(exc).__name__})") from None
         n = max(1, len(client.scheduler_info()["workers"]))
         return client, None, n, f"scheduler {scheduler}"
     import signal
@@ -213,9 +216,49 @@ def run_chunks(task, chunks, on_result, on_error, workers=None, scheduler=None, 
                             time.perf_counter() - t0, n, where)
 
 
+def _within(seconds, fn, *args, **kwargs):
+    """``fn(*args)`` in a helper thread, given at most ``seconds``: its value, or TimeoutError (a stopped peer
+    never answers, and a call into it would hang this process past any timeout)."""
+    import threading
+    box = {}
+
+    def target():
+        try:
+            box["value"] = fn(*args, **kwargs)
+        except BaseException as exc:  # noqa: BLE001 (handed to the caller)
+            box["error"] = exc
+    t = threading.Thread(target=target, daemon=True, name="vfcert-watchdog")
+    t.start()
+    t.join(seconds)
+    if t.is_alive():
+        raise TimeoutError(f"no answer within {seconds:g} s")
+    if "error" in box:
+        raise box["error"]
+    return box.get("value")
+
+
+def _cluster_health(client, timeout):
+    """What is wrong with the cluster, in words, or None: the scheduler's answer and the workers' heartbeats."""
+    try:
+        info = _within(min(10.0, timeout), client.scheduler_info)
+    except TimeoutError:
+        return "the Dask scheduler does not answer (stopped?)"
+    except Exception:  # a scheduler going away fails in many ways
+        return "the Dask scheduler does not answer"
+    workers = (info or {}).get("workers") or {}
+    if not workers:
+        return "the Dask cluster has no workers"
+    now = time.time()
+    stale = [a for a, w in workers.items() if isinstance(w, dict) and isinstance(w.get("last_seen"), (int, float))
+             and now - w["last_seen"] > timeout]
+    if stale:
+        return f"worker {stale[0]} has sent no heartbeat for more than {timeout:g} s (stopped?)"
+    return None
+
+
 def _workers_alive(client):
     try:
-        return len(client.scheduler_info()["workers"])
+        return len(_within(10.0, client.scheduler_info)["workers"])
     except Exception:  # a scheduler going away fails in many ways; the status says which
         return None
 
@@ -252,7 +295,9 @@ def _on_dask(task, chunks, finished, workers, scheduler, progress, retries, time
                 submit(chunk)
         for _ in range(2 * n):
             submit_next()
-        trouble_since = None
+        trouble_since, problem = None, None
+        last_done = time.monotonic()
+        next_check = 0.0
         while inflight:
             if interrupted:
                 raise KeyboardInterrupt
@@ -280,13 +325,17 @@ def _on_dask(task, chunks, finished, workers, scheduler, progress, retries, time
                     finished(chunk, error=f"{type(exc).__name__}: {exc}")
                 else:
                     finished(chunk, out)
+                last_done = time.monotonic()
                 future.release()
                 submit_next()
-            problem = None
             if not running:
                 problem = "the Dask scheduler does not answer"
-            elif _workers_alive(client) == 0:
-                problem = "the Dask cluster has no workers"
+            elif time.monotonic() >= next_check:  # the watchdog: the scheduler's answer and the heartbeats
+                next_check = time.monotonic() + max(_POLL, 1.0)
+                problem = _cluster_health(client, timeout)
+                if problem is not None and problem.startswith("worker ") and time.monotonic() - last_done < timeout:
+                    problem = None  # a silent worker matters once nothing has finished for the timeout either
+            # else: between two checks the last verdict stands
             if problem is None:
                 trouble_since = None
             elif trouble_since is None:
