@@ -116,7 +116,7 @@ def cmd_montecarlo(args):
                            delay=args.delay, jitter=args.jitter, noise_px=args.noise,
                            init_position=args.init_position, init_rotation=args.init_rotation,
                            init_camera=args.init_camera, focal_error=args.focal_error,
-                           layout_error=args.layout_error, twist_max=args.twist_max)
+                           layout_error=args.layout_error, twist_max=args.twist_max, max_memory=args.max_memory)
     if args.frame_rate is None and (args.delay or args.jitter is not None or args.noise):
         raise InvalidInputError("--delay, --jitter and --noise go with --frame-rate F")
     ds, summary = run_montecarlo(args.out, spec, args.chunk_size, args.workers, args.scheduler,
@@ -131,7 +131,9 @@ def cmd_montecarlo(args):
         rows.append(("WARNING", f"incomplete: {ds.n_rows} of {ds.manifest['n_items']} runs"))
     emit(json_safe({**result, "complete": ds.complete}), args.json, rows)
     if result["runs"] and result["stopped"]["count"] == result["runs"]:
-        sys.stderr.write(f"vfcert: every run stopped ({result['stopped']['reasons']})\n")
+        first = next((r.get("status") for r in ds.all_rows() if r.get("status") != "ok"), "")
+        sys.stderr.write(f"vfcert montecarlo: every run stopped ({result['stopped']['reasons']}); the first: "
+                         f"{' '.join(str(first).split())[:300]}\n")
         return 3
     return incomplete_exit(ds, "montecarlo")
 
@@ -206,6 +208,8 @@ def add_subcommands(sub):
     p.add_argument("--focal-error", type=finite, metavar="REL", help="largest relative error of the observer's focal length (default 0.02)")
     p.add_argument("--layout-error", type=finite, metavar="M", help="sigma of the observer's feature layout error [m] (default 0.002)")
     p.add_argument("--twist-max", type=finite, metavar="V", help="largest target twist [m/s, rad/s] (default 0.1)")
+    p.add_argument("--max-memory", type=positive, metavar="GB",
+                   help="refuse runs estimated to need more memory than GB (default 8)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_montecarlo)

@@ -33,12 +33,16 @@ DEFAULTS = {"duration": 4.0, "frame_rate": None, "delay": 0, "jitter": None, "no
             "layout_error": 0.002, "twist_max": 0.1, "step": 4e-3}
 
 
+# options a spec holds only when given (so the specs, and the datasets, of studies without them stay as they were)
+OPTIONAL = ("max_memory",)
+
+
 def montecarlo_spec(content, runs, seed=0, **options):
     """The spec of a Monte-Carlo study of one gain-set file's content."""
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise InvalidInputError(f"--runs must be a whole number >= 1, got {runs!r}")
     spec = {**DEFAULTS, **{k: v for k, v in options.items() if v is not None}}
-    unknown = sorted(set(spec) - set(DEFAULTS))
+    unknown = sorted(set(spec) - set(DEFAULTS) - set(OPTIONAL))
     if unknown:
         raise InvalidInputError(f"unknown Monte-Carlo option(s) {', '.join(unknown)}")
     for key in ("init_position", "init_rotation", "init_camera", "focal_error", "layout_error", "twist_max",
@@ -91,7 +95,8 @@ def run_inputs(spec, i):
     cfg = LoopConfig(features=features, model_features=model, model_focal_length=lam_model,
                      step=spec["step"], frame_rate=spec["frame_rate"], delay=spec["delay"] if spec["frame_rate"] else 0,
                      jitter=jitter if spec["frame_rate"] else None,
-                     noise_px=spec["noise_px"] if spec["frame_rate"] else 0.0, seed=int(rng.integers(2 ** 31)))
+                     noise_px=spec["noise_px"] if spec["frame_rate"] else 0.0, seed=int(rng.integers(2 ** 31)),
+                     max_memory=spec.get("max_memory", 8.0))
     return p_d, sc, cfg, init, twist
 
 
@@ -156,7 +161,7 @@ def montecarlo_chunk(chunk):
         try:
             rows.append(_run(spec, i, cert))
         except VfcertError as exc:  # recorded with its run index (the inputs follow from it); the rest goes on
-            rows.append({"run": i, "status": f"error: {' '.join(str(exc).split())}", "stop_reason": "error"})
+            rows.append({"row": i, "run": i, "status": f"error: {' '.join(str(exc).split())}", "stop_reason": "error"})
     return rows
 
 

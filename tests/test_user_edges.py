@@ -205,3 +205,12 @@ def test_a_conflict_between_limits_names_them(capsys):
                  "--frame-rate", "30", "--delay", "1", "--certificate", "tight"]) == 2
     err = capsys.readouterr().err
     assert "kc_min = 50" in err and "rate_max = 24" in err and "positive definite" not in err
+
+
+def test_a_montecarlo_whose_every_run_failed_exits_3_naming_an_option_it_has(tmp_path, capsys):
+    pytest.importorskip("pyarrow")
+    g = vfcert.GainSet.from_certificate(vfcert.certify_gains(24, 2.4, [0, 0, 1])).save(tmp_path / "g.json")
+    assert main(["montecarlo", "--gains", str(g), "--runs", "2", "--out", str(tmp_path / "mc"), "--workers", "1",
+                 "--max-memory", "0.0001", "--quiet"]) == 3
+    err = capsys.readouterr().err
+    assert "every run stopped" in err and "--max-memory" in err and err.count("\n") == 1
