@@ -79,7 +79,49 @@ def lifted_system(K_mat, frame_rate, delay=0, degree=LIFT_DEGREE):
     return frame_map(K_mat, frame_rate, delay), J @ Bend, Cd, Dd
 
 
+def _gain_precise(system, theta, dps=40):
+    """``sigma_max(G(e^{j theta}))`` of the float matrices in ``dps`` digits (mpmath): rounding no longer matters."""
+    import mpmath as mp
+    Ad, Bd, Cd, Dd = system
+    with mp.workdps(dps):
+        z = mp.expj(mp.mpf(float(theta)))
+        n, m = Ad.shape[0], Bd.shape[1]
+        M = mp.matrix(n, n)
+        for i in range(n):
+            for j in range(n):
+                M[i, j] = (z if i == j else 0) - mp.mpf(float(Ad[i, j]))
+        G = mp.matrix(Cd.tolist()) * (mp.inverse(M) * mp.matrix(Bd.tolist())) + mp.matrix(Dd.tolist())
+        top = max(mp.eighe(G.transpose_conj() * G, eigvals_only=True))
+        value = mp.sqrt(max(top, 0)) * (1 - mp.mpf(10) ** (4 - dps))
+        f = float(value)
+        return float(np.nextafter(f, 0.0)) if f > value else f  # the float at or below it
+
+
+_KAPPA_PRECISE = 1e8  # above it the float allowance would pass ~1e-6 relative: evaluate in 40 digits instead
+
+
 def _gain(system, theta):
+    """``sigma_max(G(e^{j theta}))``, a value the true one is never below (an attained lower end).
+
+    The resolvent ``(zI - Ad)^-1`` in floats is off by up to ``N eps kappa(zI - Ad)`` relative; near
+    F_min a mode nears the unit circle and kappa grows without bound (a 40-digit evaluation was
+    1.8e-8 to 1.6e-7 relative below the float one there). Up to ``kappa = 1e8`` the float value less
+    ten times that allowance is returned (at most about 1e-6 relative lost); beyond, the 40-digit
+    value (mpmath), rounded down to a float.
+    """
+    Ad, Bd, Cd, Dd = system
+    M = np.exp(1j * theta) * np.eye(Ad.shape[0]) - Ad
+    sv = np.linalg.svd(M, compute_uv=False)
+    kappa = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
+    if not kappa <= _KAPPA_PRECISE:
+        return _gain_precise(system, theta)
+    G = Cd @ np.linalg.solve(M, Bd) + Dd
+    sigma = float(np.linalg.svd(G, compute_uv=False)[0])
+    return sigma * (1.0 - 10.0 * Ad.shape[0] * np.finfo(float).eps * (kappa + 1.0))
+
+
+def _gain_float(system, theta):
+    """The float value, for the search only (where to look); never reported."""
     Ad, Bd, Cd, Dd = system
     G = Cd @ np.linalg.solve(np.exp(1j * theta) * np.eye(Ad.shape[0]) - Ad, Bd) + Dd
     return float(np.linalg.svd(G, compute_uv=False)[0])
@@ -94,7 +136,7 @@ def _modal(system):
     Ad, Bd, Cd, Dd = system
     lam, V = np.linalg.eig(Ad)
     if not np.linalg.cond(V) < 1e6:
-        return lambda theta: _gain(system, theta)
+        return lambda theta: _gain_float(system, theta)
     CV, VB = Cd @ V, np.linalg.solve(V, Bd)
 
     def gain(theta):

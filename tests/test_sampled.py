@@ -323,3 +323,31 @@ def test_a_reader_that_goes_away_ends_quietly(monkeypatch, capsys):
     monkeypatch.setattr("sys.stdout", Closed())
     assert main(["gamma", "--pd", "0", "0", "1", "--kc", "24", "--ke", "2.4", "--json"]) == 141
     assert capsys.readouterr().err == ""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kc,ke,rel", [(24, 2.4, 1.5e-7), (72, 24, 1e-9)])
+def test_the_attained_lower_end_is_never_above_a_40_digit_evaluation(kc, ke, rel):
+    # near F_min the float resolvent is ill conditioned; the stored lower end must still be attained
+    import mpmath as mp
+    from vfcert.certify.hybrid import min_frame_rate as fmin
+    from vfcert.certify.sampled_lifting import lifted_peak, lifted_system
+    Km = K(kc * np.eye(6), ke * np.eye(6), np.array([0, 0, 1.0]))
+    F = fmin(Km, 0) * (1 + rel)
+    peak = lifted_peak(Km, F, 0)
+    Ad, Bd, Cd, Dd = lifted_system(Km, F, 0)
+    with mp.workdps(40):  # column by column, LU each time: another path than the one vfcert takes
+        n = Ad.shape[0]
+        M = mp.matrix(n, n)
+        z = mp.expj(mp.mpf(peak.theta))
+        for i in range(n):
+            for j in range(n):
+                M[i, j] = (z if i == j else 0) - mp.mpf(float(Ad[i, j]))
+        X = mp.matrix(n, Bd.shape[1])
+        for k in range(Bd.shape[1]):
+            col = mp.lu_solve(M, mp.matrix([float(v) for v in Bd[:, k]]))
+            for i in range(n):
+                X[i, k] = col[i]
+        G = mp.matrix(Cd.tolist()) * X + mp.matrix(Dd.tolist())
+        exact = mp.sqrt(max(mp.eighe(G.transpose_conj() * G, eigvals_only=True)))
+        assert mp.mpf(peak.gamma) <= exact and (exact - peak.gamma) / exact < 1e-6
