@@ -104,11 +104,13 @@ class Study:
         ----------
         path : str or path-like
         """
+        from vfcert.io import check_set
         try:
             with open(path, encoding="utf-8") as fh:
                 d = json.load(fh)
         except (OSError, ValueError, RecursionError) as exc:
             raise InvalidInputError(f"cannot load results {path}: {exc}") from None
+        check_set(path)  # results.json of a report folder: the set's own, not a half-written set's
         return cls.from_dict(d, str(path))
 
     def __repr__(self):

@@ -226,7 +226,7 @@ def test_report_folder_is_replaced_as_one_set(built, tmp_path):
     assert main(["report", "--load", str(out / "results.json"), "--out", str(folder), "--format", "html",
                  "--quiet"]) == 0
     names = sorted(p.name for p in folder.iterdir())
-    assert names == ["notes.txt", "report.html", "results.json"]
+    assert names == [".vfcert-set.json", "notes.txt", "report.html", "results.json"]
     assert (folder / "notes.txt").read_text() == "mine"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".vfcert-")]
     # the user's own report.pdf (not vfcert's) stays on an html-only run
@@ -283,9 +283,43 @@ def test_the_report_folder_belongs_to_the_user(tmp_path):
     (tmp_path / ".vfcert-set-myproject" / "data.txt").write_text("mine")
     os.utime(tmp_path / ".vfcert-set-myproject", (0, 0))
     vio.write_set(str(link), {"report.html": lambda p: open(p, "w").write("again")})
-    assert sorted(p.name for p in target.iterdir()) == [".vfcert-99999-notes.txt", "mine.txt", "report.html",
-                                                        "results.json"]
+    assert sorted(p.name for p in target.iterdir()) == [".vfcert-99999-notes.txt", ".vfcert-set.json", "mine.txt",
+                                                        "report.html", "results.json"]
     assert (tmp_path / ".vfcert-set-myproject" / "data.txt").read_text() == "mine"
+
+
+def test_a_kill_between_the_renames_is_seen_and_repaired(built, tmp_path, monkeypatch):
+    # results.json renamed in, then the process dies before report.html and the index: never taken for a set
+    import vfcert.io as vio
+    from vfcert.cli import main
+    study, out, _, _ = built
+    folder = tmp_path / "rep"
+    assert main(["report", "--load", str(out / "results.json"), "--out", str(folder), "--format", "html",
+                 "--quiet"]) == 0
+    old_html = (folder / "report.html").read_bytes()
+    other = json.loads((out / "results.json").read_text())
+    other["rows"][0]["name"] = "another study's gain set"
+    (out / "edited.json").write_text(json.dumps(other))
+    real = os.replace
+    calls = []
+
+    def dies_after_one(a, b):
+        real(a, b)
+        if not str(b).endswith(".tmp"):  # a rename of the set into place (staging writes .tmp files)
+            calls.append(b)
+            if len(calls) == 1:
+                raise KeyboardInterrupt  # a kill between two renames
+    monkeypatch.setattr(vio.os, "replace", dies_after_one)
+    with pytest.raises(KeyboardInterrupt):
+        vio.write_set(str(folder), {"results.json": Study.load(out / "edited.json").save,
+                                    "report.html": lambda p: render_html(Study.load(out / "edited.json"), p)})
+    monkeypatch.setattr(vio.os, "replace", real)
+    assert (folder / "report.html").read_bytes() == old_html  # the old file is still there...
+    with pytest.raises(vio.InvalidInputError, match="not the file of the set"):
+        Study.load(folder / "results.json")  # ...and the new results.json is not taken for the folder's set
+    assert main(["report", "--load", str(out / "results.json"), "--out", str(folder), "--format", "html",
+                 "--quiet"]) == 0  # the next run writes the whole set again
+    Study.load(folder / "results.json")
 
 
 def test_sigterm_cleans_up_like_ctrl_c(built, tmp_path):

@@ -6,13 +6,14 @@ one, never half of one.  JSON is strict (``allow_nan=False``): a non-finite
 number is written as ``null`` by the caller, with a reason beside it.
 """
 
+import json
 import os
 import re
 import tempfile
 
 from vfcert.errors import InvalidInputError
 
-__all__ = ["atomic_write", "write_set", "package_versions", "check_extension", "schema",
+__all__ = ["atomic_write", "write_set", "check_set", "SET_INDEX", "package_versions", "check_extension", "schema",
            "validate_schema", "read_bounded", "strict_json_loads", "json_safe", "MAX_FILE_BYTES"]
 
 MAX_FILE_BYTES = 64 * 2 ** 20
@@ -220,6 +221,42 @@ def _clean_litter(folder):
                 pass
 
 
+SET_INDEX = ".vfcert-set.json"
+"""The index of the set a folder holds: each file's SHA-256, written last (see :func:`check_set`)."""
+
+
+def _file_digest(path):
+    import hashlib
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def check_set(path):
+    """Refuse a file of a written set that its folder's index does not name (a run killed between its renames).
+
+    Parameters
+    ----------
+    path : str or path-like
+        A file of a set written by :func:`write_set` (no index beside it: nothing to check).
+    """
+    folder, name = os.path.split(os.path.abspath(os.fspath(path)))
+    index_path = os.path.join(folder, SET_INDEX)
+    if not os.path.isfile(index_path):
+        return
+    try:
+        with open(index_path, encoding="utf-8") as fh:
+            index = json.load(fh)
+        want = index["files"].get(name)
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        raise InvalidInputError(f"{index_path}: unreadable set index; run the command that wrote the folder again")
+    if want is not None and _file_digest(path) != want:
+        raise InvalidInputError(f"{path}: not the file of the set its folder holds (a run was stopped between "
+                                "writing its files): run it again to write the whole set")
+
+
 def write_set(folder, writers, drop=(), owned=None):
     """Write a set of files into ``folder``, the user's own files in it untouched.
 
@@ -265,7 +302,15 @@ def write_set(folder, writers, drop=(), owned=None):
             staged[name] = os.path.join(folder, f"{tag}-{name}.tmp")
             write(staged[name])
             os.chmod(staged[name], 0o666 & ~umask)
-        for name, tmp in list(staged.items()):  # the complete set lands, file after file
+        # the set's index, renamed in last: a kill between the renames leaves files the index does not name,
+        # which readers (check_set) and the next run see; the index itself is the old set's or the new one's
+        index = {"set": tag.split("-")[-1], "files": {name: _file_digest(tmp) for name, tmp in staged.items()}}
+        staged[SET_INDEX] = os.path.join(folder, f"{tag}-{SET_INDEX}.tmp")
+        with open(staged[SET_INDEX], "w", encoding="utf-8") as fh:
+            json.dump(index, fh, sort_keys=True)
+            fh.write("\n")
+        os.chmod(staged[SET_INDEX], 0o666 & ~umask)
+        for name, tmp in list(staged.items()):  # the complete set lands, file after file, the index last
             os.replace(tmp, os.path.join(folder, name))
             del staged[name]
         for name in drop:
