@@ -12,7 +12,7 @@ import os
 
 import pytest
 
-TOP = {"vfcert", "vfcert.cli", "vfcert.__main__", "vfcert.schedule"}
+TOP = {"vfcert", "vfcert.cli", "vfcert.__main__", "vfcert._entry", "vfcert.schedule"}
 LAYERS = ("vfcert", "vfcert.certify", "vfcert.sim", "vfcert.reports")
 
 

@@ -213,7 +213,7 @@ def test_built_wheel_installs_one_namespace(tmp_path):
                     assert f"{dst}/{rel}" in names, f"{dst}/{rel} is not in the wheel"
     assert "vfcert/py.typed" in names
     entry = [n for n in names if n.endswith("entry_points.txt")][0]
-    assert "vfcert = vfcert.cli:run" in zipfile.ZipFile(wheel).read(entry).decode()
+    assert "vfcert = vfcert._entry:run" in zipfile.ZipFile(wheel).read(entry).decode()
     internal_note = "DESIGN" + " §"  # the team's notes are never cited by what ships
     with zipfile.ZipFile(wheel) as z:
         for n in names:

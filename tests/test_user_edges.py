@@ -135,15 +135,16 @@ def test_a_run_split_in_two_continues_the_camera_pipeline(rate, delay, compiled)
     assert np.allclose(second.series["e_r"][-1], whole.series["e_r"][-1], atol=1e-9)
 
 
-def test_ctrl_c_while_the_command_line_imports_is_one_line():
+@pytest.mark.parametrize("after", [0.1, 0.3, 0.6])  # (the first ~20 ms are Python starting: its own)
+def test_ctrl_c_while_the_command_line_imports_is_one_line(after):
     import subprocess
     import sys
-    code = ("import signal, sys\n"
-            "def stop(*a):\n    raise KeyboardInterrupt\n"
+    code = ("import os, signal, sys\n"
+            "def stop(*a):\n    os.kill(os.getpid(), signal.SIGINT)  # a real Ctrl-C, wherever the import is\n"
             "signal.signal(signal.SIGALRM, stop)\n"
-            "signal.setitimer(signal.ITIMER_REAL, 0.05)  # while main() imports the subcommands (about 1 s)\n"
+            f"signal.setitimer(signal.ITIMER_REAL, {after})  # while main() imports the subcommands (about 1 s)\n"
             "sys.argv = ['vfcert', 'gamma', '--pd', '0', '0', '1', '--kc', '24', '--ke', '2.4']\n"
-            "from vfcert.cli import run\nrun()\n")
+            "from vfcert._entry import run\nrun()\n")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 130 and proc.stderr.strip() == "vfcert: interrupted; nothing was written", proc.stderr
 

@@ -1,5 +1,5 @@
 """``python -m vfcert``: the same command line as ``vfcert``."""
 
-from vfcert.cli import run
+from vfcert._entry import run
 
 run()

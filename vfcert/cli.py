@@ -87,12 +87,30 @@ def _install_log_handler(debug, quiet=False):
 
 def main(argv=None):
     """Run the command line; returns the exit code."""
+    import signal
+    interrupted = []
+
+    def on_interrupt(signum, frame):  # noted: a Ctrl-C inside numpy's C import surfaces as its ImportError
+        interrupted.append(signum)
+        raise KeyboardInterrupt
+    try:
+        previous = signal.signal(signal.SIGINT, on_interrupt)
+    except ValueError:  # not the main thread: no handler, the plain KeyboardInterrupt still counts
+        previous = None
     try:  # building the parser imports every subcommand's modules: seconds in which Ctrl-C may come
         parser = build_parser()
         args = parser.parse_args(argv)
     except KeyboardInterrupt:
         sys.stderr.write("vfcert: interrupted; nothing was written\n")
         return 130
+    except Exception:
+        if interrupted:
+            sys.stderr.write("vfcert: interrupted; nothing was written\n")
+            return 130
+        raise
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
     if args.command is None:  # bare `vfcert`: what it can do, and a user error's exit code
         parser.print_help(sys.stderr)
         return 2
