@@ -83,6 +83,7 @@ def test_pixel_noise_rms_matches_a_long_noisy_run():
         pixel_noise_rms(24 * np.eye(6), 2.4 * np.eye(6), PD, 0.5, 60.0, 1)  # below F_min(1) = 65.3 Hz
 
 
+@pytest.mark.slow
 def test_tolerance_box_worst_final_error_is_gain_independent():
     a = calibration_analysis(72 * np.eye(6), 24 * np.eye(6), PD, 0.02, 0.002, frame_rate=300, delay=1, starts=0)
     # the worst final error covers the focal error alone
@@ -94,6 +95,7 @@ def test_tolerance_box_worst_final_error_is_gain_independent():
     assert a.verdict == "unstable"
 
 
+@pytest.mark.slow
 def test_calibration_command(tmp_path, capsys):
     assert main(["calibration", "--kc", "24", "--ke", "2.4", "--samples", "0", "--frame-rate", "100", "--delay", "1",
                  "--noise", "0.5", "--focal-error", "0.02", "--focal-tolerance", "0.0002", "--layout-tolerance", "2e-5",

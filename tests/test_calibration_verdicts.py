@@ -134,7 +134,8 @@ def test_the_witness_file_reproduces_from_the_command_line(tmp_path, capsys):
     assert again["nominal"]["max_real_eigenvalue"] == pytest.approx(out["witness"]["max_real_eigenvalue"], rel=1e-9)
 
 
-@pytest.mark.parametrize("name", [pytest.param("24/2.4"), pytest.param("72/24", marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["24/2.4", "72/24"])
 def test_the_proven_box_is_proven_again_and_survives_a_search(name):
     Kc, Ke = PAPER[name]
     a = calibration_analysis(Kc, Ke, PD, 0.02, 0.002, starts=0)
