@@ -13,7 +13,8 @@ import pyarrow.parquet as pq  # noqa: E402
 
 import vfcert  # noqa: E402
 from vfcert.certify.sweep_dataset import run_sweep, sweep_spec  # noqa: E402
-from vfcert.dataset import MANIFEST, values_hash, _file_sha256  # noqa: E402
+from vfcert.dataset import MANIFEST, values_hash  # noqa: E402
+from vfcert.io import file_sha256  # noqa: E402
 from vfcert.cli import main  # noqa: E402
 
 SPEC = sweep_spec((-0.2, 0.2, 3), (0.0, 0.0, 1), (0.8, 1.2, 3), "scalar", vfcert.Limits(kc_max=24, ke_max=2.4))
@@ -44,7 +45,7 @@ def _rewrite_chunk(folder, index, edit):
     meta = {k.decode(): v.decode() for k, v in table.schema.metadata.items()}
     meta["vfcert.values_sha256"] = digest
     pq.write_table(new.replace_schema_metadata(meta), path)
-    rec["sha256"], rec["values_sha256"] = _file_sha256(str(path)), digest
+    rec["sha256"], rec["values_sha256"] = file_sha256(str(path)), digest
     _save_manifest(folder, m)
 
 
@@ -95,3 +96,21 @@ def test_counts_come_from_the_spec_not_the_manifest(tmp_path):
     _save_manifest(folder, m)
     ds = _sweep(folder)  # resumes, repaired, instead of failing every time
     assert ds.complete and ds.n_rows == 9 and _manifest(folder)["n_items"] == 9
+
+
+def test_a_forged_orphan_chunk_is_not_adopted(tmp_path):
+    # a chunk file the manifest does not list yet (a kill before its write) is adopted only if its rows re-verify
+    folder = tmp_path / "grid"
+    _sweep(folder)
+
+    def double(rows):
+        for r in rows:
+            r["K_e"] = (2 * np.array(r["K_e"])).tolist()
+        return rows
+    _rewrite_chunk(folder, 2, double)
+    m = _manifest(folder)
+    del m["chunks"]["2"]
+    _save_manifest(folder, m)
+    _sweep(folder)
+    assert (folder / ".rejected-chunk-000002.parquet").exists()
+    assert np.allclose(vfcert.read_dataset(folder)["K_e"][8], 2.4 * np.eye(6))

@@ -28,8 +28,8 @@ import os
 
 import numpy as np
 
-from vfcert.errors import InvalidInputError, MissingDependencyError
-from vfcert.io import atomic_write, read_bounded, strict_json_loads, validate_schema
+from vfcert.errors import InvalidInputError, MissingDependencyError, VfcertError
+from vfcert.io import atomic_write, file_sha256, read_bounded, strict_json_loads, validate_schema
 
 __all__ = ["SCHEMA", "MANIFEST", "WORK", "Dataset", "DatasetLockedError", "spec_hash", "values_hash", "fill",
            "read_dataset", "ROW_VERIFIERS"]
@@ -61,14 +61,6 @@ def values_hash(rows):
     text = json.dumps([{k: clean(v) for k, v in r.items()} for r in rows], sort_keys=True,
                       separators=(",", ":"), allow_nan=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()
-
-
-def _file_sha256(path):
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 ROW_VERIFIERS: dict = {}
@@ -172,7 +164,7 @@ class Dataset:
         if rec is None:
             raise InvalidInputError(f"{self.folder}: chunk {index} is not done (re-run the command to finish it)")
         path = os.path.join(self.folder, rec["file"])
-        if not os.path.isfile(path) or _file_sha256(path) != rec["sha256"]:
+        if not os.path.isfile(path) or file_sha256(path) != rec["sha256"]:
             raise InvalidInputError(f"{path}: missing or corrupted (checksum); re-run the command to redo it")
         rows = pq.read_table(path).to_pylist()
         start = index * self.manifest["chunk_size"]
@@ -301,7 +293,7 @@ class Dataset:
             self._save_manifest()
 
     def _check_chunk(self, index, path):
-        """The values' hash when the file is chunk ``index`` of this spec, else the reason it is not."""
+        """The values' hash when the file is chunk ``index`` of this spec and its rows re-verify, else the reason."""
         import pyarrow.parquet as pq
         try:
             pf = pq.ParquetFile(path)
@@ -321,6 +313,10 @@ class Dataset:
         digest = values_hash(rows)
         if meta.get("vfcert.values_sha256") != digest:
             return None, "its values do not match their hash"
+        try:  # kept or adopted only when its rows re-verify (a forged chunk with its hashes recomputed is not)
+            self.verify_rows(index, rows)
+        except VfcertError as exc:
+            return None, f"a row does not re-verify ({' '.join(str(exc).split())[:160]})"
         return digest, None
 
     def _adopt_orphans(self):
@@ -344,7 +340,7 @@ class Dataset:
                 logging.getLogger("vfcert").warning("%s: not adopted (%s); the chunk is done again", path, why)
                 continue
             self.manifest["chunks"][str(index)] = {"file": name, "rows": self._expected_rows(self.manifest, index),
-                                                   "sha256": _file_sha256(path), "values_sha256": digest}
+                                                   "sha256": file_sha256(path), "values_sha256": digest}
             adopted += 1
         return adopted
 
@@ -352,23 +348,16 @@ class Dataset:
         """Forget chunks whose file is gone, fails its checksum, holds other rows than its index's, or whose rows do
         not re-verify (a forged chunk with its hashes recomputed): they are done again, and the run says so."""
         import logging
-        from vfcert.errors import VfcertError
         bad = []
         for key, rec in self.manifest["chunks"].items():
             path = os.path.join(self.folder, rec["file"])
             why = None
-            if not os.path.isfile(path) or _file_sha256(path) != rec["sha256"]:
+            if not os.path.isfile(path) or file_sha256(path) != rec["sha256"]:
                 why = "missing or corrupted"
             else:
                 digest, why = self._check_chunk(int(key), path)
                 if why is None and digest != rec.get("values_sha256"):
                     why = "its values are not those the manifest recorded"
-                if why is None:
-                    import pyarrow.parquet as pq
-                    try:
-                        self.verify_rows(int(key), pq.read_table(path).to_pylist())
-                    except VfcertError as exc:
-                        why = f"a row does not re-verify ({' '.join(str(exc).split())[:160]})"
             if why is not None:
                 bad.append(key)
                 if os.path.isfile(path) and why != "missing or corrupted":
@@ -394,7 +383,7 @@ class Dataset:
                                                "vfcert.chunk": str(index), "vfcert.values_sha256": digest})
         pq.write_table(table, tmp)
         os.replace(tmp, path)
-        self.manifest["chunks"][str(index)] = {"file": name, "rows": len(rows), "sha256": _file_sha256(path),
+        self.manifest["chunks"][str(index)] = {"file": name, "rows": len(rows), "sha256": file_sha256(path),
                                                "values_sha256": digest}
         self.manifest["errors"].pop(str(index), None)
         self._save_manifest(force=False)
