@@ -139,6 +139,11 @@ def read_bare_gains(path: str | os.PathLike) -> BareGains:
     data = read_bounded(path, "gain file", error=GainFileError)
     if is_vfcert_gain_set(data, ext):
         raise GainFileError(f"{path}: a vfcert gain set, not a bare file: it is read and re-verified as such")
+    return _parse(data, path, ext)
+
+
+def _parse(data: bytes, path: str, ext: str) -> BareGains:
+    """K_c, K_e and p_d from the bytes of a bare file (no vfcert certificate in it)."""
     if ext == ".npz":
         import zipfile
         try:
@@ -203,5 +208,5 @@ def gains_from_file(path: str | os.PathLike):
     if is_vfcert_gain_set(data, ext):
         content, cert = load_gainset(path)
         return cert.K_c, cert.K_e, cert.p_d, cert.R_d, cert, content
-    bare = read_bare_gains(path)
+    bare = _parse(data, path, ext)  # the bytes already read and found bare
     return bare.K_c, bare.K_e, bare.p_d, np.eye(3), None, None

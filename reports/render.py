@@ -105,16 +105,7 @@ def _summary_page(ctx):
     longest = [max(max(len(x) for x in str(v).split("\n")) for v in [h] + [r[j] for r in cells])
                for j, h in enumerate(headers)]
     widths = [w / sum(longest) for w in longest]
-    tab = ax.table(cellText=cells, colLabels=headers, colWidths=widths, loc="upper center",
-                   cellLoc="right")
-    tab.auto_set_font_size(False)
-    tab.set_fontsize(8)
-    tab.scale(1, 3.2)
-    for (r, c), cell in tab.get_celld().items():
-        if r == 0:
-            cell.set_facecolor("#f2f4f7")
-        if c == 0:
-            cell.get_text().set_horizontalalignment("left")
+    _table(ax, cells, headers, 8, 3.2, widths=widths)
     fig.text(0.03, 0.08, "\n".join(textwrap.wrap(
         "γ Theorem 2: smallest γ with P(γ) ⪰ 0 (48). γ tight: weighted storage certificate (vfcert "
         "documentation, Theory). γ linear: H∞ norm of the linearised loop (a floor). Empirical gain: "
@@ -125,6 +116,20 @@ def _summary_page(ctx):
     return fig
 
 
+def _table(ax, cells, headers, font_size, row_scale, widths=None, align="right"):
+    """A table of the PDF pages: shaded header, the first column left-aligned."""
+    tab = ax.table(cellText=cells, colLabels=headers, colWidths=widths, loc="upper center", cellLoc=align)
+    tab.auto_set_font_size(False)
+    tab.set_fontsize(font_size)
+    tab.scale(1, row_scale)
+    for (r, c), cell in tab.get_celld().items():
+        if r == 0:
+            cell.set_facecolor("#f2f4f7")
+        if c == 0:
+            cell.get_text().set_horizontalalignment("left")
+    return tab
+
+
 def _calibration_page(ctx):
     """The calibration table on its own page, with what it means."""
     from matplotlib.figure import Figure
@@ -133,16 +138,7 @@ def _calibration_page(ctx):
     headers, rows = ctx["calibration"]
     ax = fig.add_axes([0.02, 0.45, 0.96, 0.45])
     ax.axis("off")
-    tab = ax.table(cellText=[[textwrap.fill(c, 28) for c in r] for r in rows],
-                   colLabels=[_wrap_header(h, 22) for h in headers], loc="upper center", cellLoc="right")
-    tab.auto_set_font_size(False)
-    tab.set_fontsize(8)
-    tab.scale(1, 2.6)
-    for (r, c), cell in tab.get_celld().items():
-        if r == 0:
-            cell.set_facecolor("#f2f4f7")
-        if c == 0:
-            cell.get_text().set_horizontalalignment("left")
+    _table(ax, [[textwrap.fill(c, 28) for c in r] for r in rows], [_wrap_header(h, 22) for h in headers], 8, 2.6)
     fig.text(0.03, 0.08, "\n".join(textwrap.wrap(ctx["calibration_note"], 190)), fontsize=8, va="bottom")
     return fig
 
@@ -155,14 +151,8 @@ def _montecarlo_page(ctx):
     fig.text(0.03, 0.95, headers[0], fontsize=13, weight="bold")
     ax = fig.add_axes([0.02, 0.3, 0.96, 0.6])
     ax.axis("off")
-    tab = ax.table(cellText=[[textwrap.fill(r[0], 40), textwrap.fill(r[1], 110)] for r in rows],
-                   colLabels=["quantity", "value"], loc="upper center", cellLoc="left", colWidths=[0.3, 0.7])
-    tab.auto_set_font_size(False)
-    tab.set_fontsize(8.5)
-    tab.scale(1, 2.2)
-    for (r, c), cell in tab.get_celld().items():
-        if r == 0:
-            cell.set_facecolor("#f2f4f7")
+    _table(ax, [[textwrap.fill(r[0], 40), textwrap.fill(r[1], 110)] for r in rows], ["quantity", "value"], 8.5, 2.2,
+           widths=[0.3, 0.7], align="left")
     return fig
 
 

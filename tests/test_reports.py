@@ -180,16 +180,6 @@ def test_report_errors(tmp_path, capsys):
     assert main(["report", "--format", "docx", "--out", str(tmp_path / "o")]) == 2
 
 
-def _chromium():
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        path = shutil.which(name)
-        if path:
-            return path
-    if os.environ.get("CI"):
-        pytest.fail("Chromium is required in CI (.ci/run installs Debian's chromium)")
-    pytest.skip("no Chromium on this machine")
-
-
 def test_the_report_fits_a_1280_px_page(built, tmp_path):
     from conftest import browser_probe
     got = browser_probe(built[2], tmp_path, 1280)
@@ -199,7 +189,8 @@ def test_the_report_fits_a_1280_px_page(built, tmp_path):
 @pytest.mark.parametrize("width,height", [(1280, 2400), (390, 2400)])  # desktop and phone
 def test_html_in_headless_chromium(built, tmp_path, width, height):
     import matplotlib.image as mpimg
-    browser = _chromium()
+    from conftest import chromium
+    browser = chromium()
     shot = tmp_path / "shot.png"
     proc = subprocess.run(
         [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",

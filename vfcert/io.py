@@ -13,7 +13,7 @@ import tempfile
 
 from vfcert.errors import InvalidInputError
 
-__all__ = ["atomic_write", "write_set", "check_set", "SET_INDEX", "package_versions", "check_extension", "schema",
+__all__ = ["atomic_write", "write_set", "check_set", "file_sha256", "SET_INDEX", "package_versions", "check_extension", "schema",
            "validate_schema", "read_bounded", "strict_json_loads", "json_safe", "MAX_FILE_BYTES"]
 
 MAX_FILE_BYTES = 64 * 2 ** 20
@@ -225,7 +225,8 @@ SET_INDEX = ".vfcert-set.json"
 """The index of the set a folder holds: each file's SHA-256, written last (see :func:`check_set`)."""
 
 
-def _file_digest(path):
+def file_sha256(path):
+    """SHA-256 of a file's bytes, read in blocks (report sets and dataset chunks alike)."""
     import hashlib
     h = hashlib.sha256()
     with open(path, "rb") as fh:
@@ -252,7 +253,7 @@ def check_set(path):
         want = index["files"].get(name)
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         raise InvalidInputError(f"{index_path}: unreadable set index; run the command that wrote the folder again")
-    if want is not None and _file_digest(path) != want:
+    if want is not None and file_sha256(path) != want:
         raise InvalidInputError(f"{path}: not the file of the set its folder holds (a run was stopped between "
                                 "writing its files): run it again to write the whole set")
 
@@ -304,7 +305,7 @@ def write_set(folder, writers, drop=(), owned=None):
             os.chmod(staged[name], 0o666 & ~umask)
         # the set's index, renamed in last: a kill between the renames leaves files the index does not name,
         # which readers (check_set) and the next run see; the index itself is the old set's or the new one's
-        index = {"set": tag.split("-")[-1], "files": {name: _file_digest(tmp) for name, tmp in staged.items()}}
+        index = {"set": tag.split("-")[-1], "files": {name: file_sha256(tmp) for name, tmp in staged.items()}}
         staged[SET_INDEX] = os.path.join(folder, f"{tag}-{SET_INDEX}.tmp")
         with open(staged[SET_INDEX], "w", encoding="utf-8") as fh:
             json.dump(index, fh, sort_keys=True)
