@@ -6,28 +6,27 @@ The box: the observer's focal length is ``(1 + eps)`` times the camera's with
 the box (no sampling):
 
 1. **The equilibrium exists and is near the reference.** The rest pose solves
-   ``F(y) = J_m^+ (f(y) - f_m) = 0`` (``y = (dp, b)``, ``R = R_d exp(b)``). With
-   ``T(y) = y - F(y)`` (``dF/dy = I`` at the nominal point) a ball of radius r is mapped
-   into itself by a contraction when ``|F(0)| + kappa(r) r <= r`` with
-   ``kappa(r) >= sup |I - dF/dy|`` over the ball: then exactly one equilibrium lies
-   within r of the reference (Banach).
-2. **The Jacobian moves little.** ``A = G L`` (:func:`vfcert.sim.calibration.closed_loop_jacobian`);
-   at an equilibrium where ``J_m^T r = 0`` (``r = f - f_m``) the controller's derivative is
-   ``L = L_0 + [0; K_e [(J_m^T J_m)^-1 H(r), J_m^+ (J_t - J_m)]]``, with
-   ``H(r) xi = sum_i (dJ_m,i[xi])^T r_i``; ``|G - G_0| <= r``. Every term is bounded
-   from per-feature bounds of the pinhole projection over balls (depth, image
-   position, first and second derivatives, all in closed form), so
-   ``|A - A_0| <= beta`` over the box.
-3. **A_0 tolerates beta.** ``A_0`` is the exact-calibration Jacobian in closed form. The
-   bounded-real lemma, with P from its Riccati equation and the LMI checked by
-   eigenvalues, certifies ``|(sI - A_0)^-1| < gamma`` on the stability boundary
-   (continuous time) and, with a camera, the same for the frame map with the
-   perturbation entering where the jump writes ``A e``; small gain then proves every
-   ``A_0 + Delta`` with ``|Delta| < 1/gamma`` stable. The proof holds when
-   ``beta < 1/gamma``.
+   ``F(y) = J_m^+ (f(y) - f_m) = 0`` (``y = (dp, b)``, ``R = R_d exp(b)``). Measured in
+   the image metric ``|y|_W = |J_0 y|``, ``T(y) = y - F(y)`` maps a ball of radius r into
+   itself by a contraction when ``|W F(0)| + kappa(r) r <= r``: then exactly one
+   equilibrium lies in it (Banach).
+2. **The Jacobian moves in three known ways.** ``A = G L``
+   (:func:`vfcert.sim.calibration.closed_loop_jacobian`). u_c does not see the image and
+   G's u_e columns are constant, so ``A - A_0 = sum_k E_k Delta_k F_k`` exactly
+   (:func:`_blocks`): the estimate's columns (``(J_m^T J_m)^-1 H(r)`` with
+   ``H(r) xi = (dJ_m[xi])^T r``), the true pose's columns (``J_m^+ (J_t - J_m)``) and the
+   rows of G that hold the true pose. Each ``|Delta_k|`` is bounded by its exact first
+   order at exact calibration (complex-step derivatives of the image Jacobian) plus
+   closed-form bounds of the remainders from per-feature bounds of the pinhole projection
+   over balls (:func:`perturbation_bound`).
+3. **Small gain.** ``A_0`` is the exact-calibration Jacobian in closed form. With
+   ``E = [beta_k E_k]`` and ``F = [F_k]``, the bounded-real lemma at gain 1, with P from its
+   Riccati equation and the LMI checked by eigenvalues, proves ``|F (sI - A_0)^-1 E| < 1``
+   and so the stability of every perturbation within the bounds; with a camera the same
+   for the frame map, the perturbation entering where the jump writes ``A e``.
 
 Floating-point rounding is covered by relative allowances (1e-9 on the bounds, an
-absolute ``1e-12 |A_0|`` on the Jacobian); every bound is a closed form, so no solver
+absolute ``1e-12 |A_0|`` charged to a block for the closed-form Jacobian); every bound is a closed form, so no solver
 status is involved.
 
 References
