@@ -13,12 +13,12 @@ the box (no sampling):
 2. **The Jacobian moves in three known ways.** ``A = G L``
    (:func:`vfcert.sim.calibration.closed_loop_jacobian`). u_c does not see the image and
    G's u_e columns are constant, so ``A - A_0 = sum_k E_k Delta_k F_k`` exactly
-   (:func:`_blocks`): the estimate's columns (``(J_m^T J_m)^-1 H(r)`` with
+   (``_blocks``): the estimate's columns (``(J_m^T J_m)^-1 H(r)`` with
    ``H(r) xi = (dJ_m[xi])^T r``), the true pose's columns (``J_m^+ (J_t - J_m)``) and the
    rows of G that hold the true pose. Each ``|Delta_k|`` is bounded by its exact first
    order at exact calibration (complex-step derivatives of the image Jacobian) plus
    closed-form bounds of the remainders from per-feature bounds of the pinhole projection
-   over balls (:func:`perturbation_bound`).
+   over balls (:func:`vfcert.sim.calibration_proof.perturbation_bound`).
 3. **Small gain.** ``A_0`` is the exact-calibration Jacobian in closed form. With
    ``E = [beta_k E_k]`` and ``F = [F_k]``, the bounded-real lemma at gain 1, with P from its
    Riccati equation and the LMI checked by eigenvalues, proves ``|F (sI - A_0)^-1 E| < 1``
