@@ -10,6 +10,7 @@ from vfcert.errors import InvalidInputError, VfcertError
 from vfcert.validate import as_gain, as_pose_position
 from .api import simulate
 from .calibration_cli import add_subcommands as add_calibration, read_layout_error
+from .roa_cli import add_subcommands as add_roa
 from .loop import LoopConfig
 from vfcert.io import json_safe
 from .camera import grid_features
@@ -139,7 +140,7 @@ def cmd_montecarlo(args):
 
 
 def add_subcommands(sub):
-    """Register ``simulate``, ``montecarlo`` and ``calibration``."""
+    """Register ``simulate``, ``montecarlo``, ``calibration`` and ``roa``."""
     help_ = "simulate the nonlinear loop with the real camera and check (52) along the run"
     p = sub.add_parser("simulate", help=help_, description=help_ + ".",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -214,3 +215,4 @@ def add_subcommands(sub):
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_montecarlo)
     add_calibration(sub)
+    add_roa(sub)
