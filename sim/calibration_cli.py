@@ -32,9 +32,9 @@ def _gains(args):
             as_pose_position(args.pd if args.pd else [0.0, 0.0, 1.0], "--pd"), np.eye(3))
 
 
-def read_layout_error(path):
-    """A layout-error CSV: one row dx,dy,dz [m] per feature point of the 3x3 grid (``#`` lines are comments)."""
-    n = grid_features().shape[0]
+def read_layout_error(path, n=None):
+    """A layout-error CSV: one row dx,dy,dz [m] per feature point (n, default the 3x3 grid's 9; ``#`` lines are comments)."""
+    n = grid_features().shape[0] if n is None else int(n)
     text = read_bounded(path, "layout error file").decode("utf-8", errors="replace")
     rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].lstrip().startswith("#")]
     try:
@@ -43,7 +43,7 @@ def read_layout_error(path):
         raise InvalidInputError(f"{path}: every row must be three numbers dx,dy,dz [m]") from None
     if arr.shape != (n, 3) or not np.all(np.isfinite(arr)):
         raise InvalidInputError(f"{path}: expected {n} rows of three finite numbers dx,dy,dz [m] (one per feature "
-                                f"point of the 3x3 grid), got shape {arr.shape}")
+                                f"point{' of the 3x3 grid' if n == 9 else ''}), got shape {arr.shape}")
     return arr
 
 

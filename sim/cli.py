@@ -10,7 +10,7 @@ from vfcert.errors import InvalidInputError, VfcertError
 from vfcert.validate import as_gain, as_pose_position
 from .api import simulate
 from .calibration_cli import add_subcommands as add_calibration, read_layout_error
-from .roa_cli import add_subcommands as add_roa
+from .roa_cli import add_subcommands as add_roa, read_features
 from .loop import LoopConfig
 from vfcert.io import json_safe
 from .camera import grid_features
@@ -70,14 +70,14 @@ def cmd_simulate(args):
     if args.focal_error is not None and not -0.5 < args.focal_error < 0.5:
         raise InvalidInputError("--focal-error is a relative error of the observer's focal length, between -0.5 and 0.5 "
                                 "(0.02 is 2 %)")
-    features = grid_features()
-    model = None if args.layout_error is None else features + read_layout_error(args.layout_error)
+    features = read_features(args.features) if args.features else grid_features()
+    model = None if args.layout_error is None else features + read_layout_error(args.layout_error, features.shape[0])
     cfg = LoopConfig(step=args.step, frame_rate=args.frame_rate, delay=args.delay or 0, jitter=args.jitter,
                      seed=args.seed, max_steps=args.max_steps, max_memory=args.max_memory,
                      noise_px=args.noise or 0.0,
                      focal_length=args.focal_length,
                      model_focal_length=None if args.focal_error is None else args.focal_length * (1 + args.focal_error),
-                     model_features=model,
+                     model_features=model, features=features,
                      image_size=tuple(args.image_size) if args.image_size else None)
     r = simulate(Kc, Ke, p_d, sc, cfg, progress=not args.quiet)
     out = {**r.summary, "status": r.status, "scenario": sc.name}
@@ -166,6 +166,8 @@ def add_subcommands(sub):
     p.add_argument("--layout-error", metavar="CSV",
                    help="the observer's feature layout minus the real one: 9 rows dx,dy,dz [m] (as vfcert calibration "
                         "--out writes a witness)")
+    p.add_argument("--features", metavar="CSV", help="the target's points: rows x,y,z [m] in its frame (default the 3x3 "
+                                                     "grid of pitch 0.1 m)")
     p.add_argument("--duration", type=positive, metavar="S", help="simulated time [s] (default 8)")
     p.add_argument("--eps", type=positive, default=0.02, metavar="EPS",
                    help="worst-case twist size [m/s, rad/s] (default 0.02)")

@@ -86,10 +86,11 @@ class RegionOfAttraction:
     p_d : list
         Reference position [m].
     camera : dict
-        ``focal_length`` [px], ``image_size`` [px] or None, ``min_depth`` [m], ``n_features``.
+        ``focal_length`` [px], ``image_size`` [px] or None, ``min_depth`` [m], ``n_features``, ``features``.
     rho_star : float
-        The largest sector bound ``|n| <= rho |e_e|`` under which V decreases (with its multiplier
-        ``rho_star_tau``).
+        The largest sector bound ``|n| <= rho |e_e|`` under which V decreases.
+    rho_star_tau : float or None
+        Its S-procedure multiplier (the eigenvalues are checked at it).
     rho_finite_gain : float
         The largest rho with a finite local L2 gain.
     level_proven : float
@@ -97,25 +98,52 @@ class RegionOfAttraction:
     binding : str
         What stops the proven level from growing: ``"n"``, ``"image"``, ``"depth"`` or ``"rank"``.
     proof : dict
-        The bound of ``|n|/|e_e|`` at the proven level and its constants, the verified multiplier,
-        the visibility level.
-    level_sampled, binding_sampled : float, str
-        The same with sampled suprema (not proven); ``sampled`` has the sample count and seed.
+        The bound of ``|n|/|e_e|`` at the proven level and its constants, the multiplier and the
+        least eigenvalue of the decay condition at that bound, the visibility level, and the
+        sampled supremum at the same level with the point where it was found.
+    level_sampled : float
+        The level with sampled suprema in place of the proofs (not proven).
+    binding_sampled : str
+        What stops the sampled level.
+    sampled : dict
+        ``samples`` a level and ``seed``.
     radius_translation_mm, radius_rotation_deg : float
-        The largest pure translation and rotation error inside the proven level.
+        The largest pure translation and rotation error of one pose inside the proven level.
+    radius_translation_mm_sampled, radius_rotation_deg_sampled : float
+        The same for the sampled level.
     local_gamma : float or None
         The local L2 gain at the proven level; None with ``local_gamma_reason``.
+    local_gamma_tau : float or None
+        Its multiplier.
+    local_gamma_reason : str or None
+        Why no local gain is finite at the proven level.
     local_gamma_level : float or None
-        The level the local gain and the disturbance energy are for (the proven level, or the
-        largest below it with a finite gain).
+        The level ``local_gamma_at_level`` and the disturbance energy are for: the proven level,
+        or the largest level of the curve below it with a finite gain.
+    local_gamma_at_level : float or None
+        The local gain there.
     local_gamma_curve : list of dict
         ``{"level": c, "gamma": gamma or None}`` up to the proven level.
     disturbance_energy : float or None
         ``int |w|^2`` that keeps a run from ``V(0) = 0`` inside ``S_c`` at ``local_gamma_level``.
     gamma_theorem2 : float or None
-        Theorem 2's gamma of the same gains, the gain without n.
+        Theorem 2's gamma of the same gains: the gain without n.
     paper_scenario_V0 : float
-        V at the start of the paper's scenario; ``paper_scenario_inside`` compares it to the proven level.
+        V at the start of the paper's scenario.
+    paper_scenario_inside : bool
+        Whether that start lies inside the proven level.
+    reason : str or None
+        Why no region is certified.
+    init : dict or None
+        A given initial error, its V and whether it lies inside.
+    frame : dict or None
+        The camera's one-frame condition (linearised, not a proof).
+    focal : dict or None
+        The practical-stability estimate under a focal error (not a proof).
+    simulation : dict or None
+        Runs from the boundary (:func:`vfcert.sim.roa_check.simulate_boundary`).
+    kind : str
+        ``"vfcert-roa"``, the file's kind.
     """
 
     K_c: list
@@ -157,13 +185,23 @@ class RegionOfAttraction:
         return json_safe(asdict(self))
 
     def save(self, path: str | os.PathLike) -> str:
-        """Write the result as JSON (atomically); :meth:`load` reads it back."""
+        """Write the result as JSON (atomically); :meth:`load` reads it back.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+        """
         atomic_write(path, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
         return str(path)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "RegionOfAttraction":
-        """Read a result written by :meth:`save`."""
+        """Read a result written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+        """
         from vfcert.io import read_bounded
         try:
             d = json.loads(read_bounded(path, "region-of-attraction file"))

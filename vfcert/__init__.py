@@ -59,6 +59,8 @@ _LAZY = {
     "worst_case": "vfcert.sim.scenarios",
     "load_trajectory_csv": "vfcert.sim.scenarios",
     "calibration_analysis": "vfcert.sim.calibration_box",
+    "region_of_attraction": "vfcert.sim.roa",
+    "RegionOfAttraction": "vfcert.sim.roa",
     "biased_equilibrium": "vfcert.sim.calibration",
     "read_dataset": "vfcert.dataset",
     "Study": "vfcert.reports.study",
@@ -81,6 +83,7 @@ if TYPE_CHECKING:  # what the lazy names are, for type checkers and IDEs (kept e
     from vfcert.sim.scenarios import SCENARIOS, make_scenario, PaperScenario, ConstantTwistScenario, SinusoidScenario, StaticScenario, worst_case, load_trajectory_csv
     from vfcert.sim.calibration import biased_equilibrium
     from vfcert.sim.calibration_box import calibration_analysis
+    from vfcert.sim.roa import RegionOfAttraction, region_of_attraction
     from vfcert.dataset import read_dataset
     from vfcert.reports.study import Study, run_study
     from vfcert.reports.render import render_html, render_pdf
