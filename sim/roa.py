@@ -222,26 +222,30 @@ class RegionOfAttraction:
             rows.append(("proven level", f"no region certified: {self.reason}"))
         else:
             b = self.proof
-            rows += [("proven level c (V <= c)", f"{self.level_proven:.4g}: {self.radius_translation_mm:.3g} mm of "
-                      f"translation or {self.radius_rotation_deg:.3g} deg of rotation; binds: {self.binding}"),
-                     ("  proven |n|/|e_e| <= ", f"{b['n_bound']['ratio']:.4g} on it (norm bound; |J0^+| "
-                      f"{b['n_bound']['pinv_norm']:.3g}, J keeps rank: |E| <= {b['n_bound']['e_bound']:.3g})"),
-                     ("  visibility and depth level (proven)", f"{b['visibility_level']:.4g} ({b['visibility_binding']})")]
+            rows += [("proven level c (V <= c)", f"{self.level_proven:.4g}: {self.radius_translation_mm:.3g} mm or "
+                      f"{self.radius_rotation_deg:.3g} deg; binds: {self.binding}"),
+                     ("  |n|/|e_e| on it", f"proven <= {b['n_bound']['ratio']:.4g}, sampled "
+                      f"{b.get('sampled_ratio_at_level', float('nan')):.3g}"),
+                     ("  J keeps its rank", f"|J0^+ (J - J0)| <= {b['n_bound']['e_bound']:.3g} < 1 (|J0^+| "
+                      f"{b['n_bound']['pinv_norm']:.3g})"),
+                     ("  features in view, deep enough", f"up to level {b['visibility_level']:.4g} (proven; binds: "
+                      f"{b['visibility_binding']})")]
         rows.append(("sampled level (sampled, not proven)",
                      f"{self.level_sampled:.4g}: {self.radius_translation_mm_sampled:.3g} mm or "
-                     f"{self.radius_rotation_deg_sampled:.3g} deg; binds: {self.binding_sampled} "
-                     f"({self.sampled['samples']} samples a level, seed {self.sampled['seed']})"))
+                     f"{self.radius_rotation_deg_sampled:.3g} deg; binds: {self.binding_sampled}"))
+        rows.append(("  samples", f"{self.sampled['samples']} a level, seed {self.sampled['seed']}"))
         t2 = "none" if self.gamma_theorem2 is None else f"{self.gamma_theorem2:.4g}"
+        rows.append(("Theorem 2's gamma (the loop without n)", t2))
         if self.local_gamma is not None:
-            rows.append(("local gamma of the real loop", f"{self.local_gamma:.4g} on the proven level "
-                         f"(Theorem 2, without n: {t2})"))
+            rows.append(("local gamma of the real loop", f"{self.local_gamma:.4g} on the proven level"))
         else:
-            rows.append(("local gamma of the real loop", f"none: {self.local_gamma_reason}"
-                         + (f"; {self.local_gamma_at_level:.4g} at level {self.local_gamma_level:.3g}"
-                            if self.local_gamma_at_level is not None else "") + f" (Theorem 2, without n: {t2})"))
+            rows.append(("local gamma of the real loop", f"none on the proven level: {self.local_gamma_reason}"))
+            if self.local_gamma_at_level is not None:
+                rows.append(("  at a lower level", f"{self.local_gamma_at_level:.4g} at c = {self.local_gamma_level:.4g} "
+                             "(the largest level of the curve with a finite gain)"))
         if self.disturbance_energy is not None:
-            rows.append(("disturbance energy that keeps V <= c from V(0) = 0",
-                         f"int |w|^2 <= {self.disturbance_energy:.4g} (level {self.local_gamma_level:.3g})"))
+            rows.append(("disturbance energy from rest", f"int |w|^2 <= {self.disturbance_energy:.4g} keeps V <= "
+                         f"{self.local_gamma_level:.3g}"))
         rows.append(("paper scenario's start", f"V(0) = {self.paper_scenario_V0:.4g}: "
                      + ("inside" if self.paper_scenario_inside else "outside") + " the proven level"))
         if self.init:
@@ -323,6 +327,14 @@ def _proven_level(rho_ok, c_vis, p_d, R_d, po, derivs):
 def _sampled_visible(c, p_d, R_d, po, lam, image_size, z_min, samples, seed):
     rng = np.random.default_rng(seed + 1)
     p_ec, w_ec, p_ee, w_ee = sample_level_set(c, samples, rng)
+    # plus the pure translations along each face of the image pyramid and the optical axis:
+    # p_ec = p_ee = sqrt(c) n on V = c, which move every point by 2 sqrt(c) n (the near-worst case)
+    t_x, t_y = (image_size[0] / (2 * lam), image_size[1] / (2 * lam)) if image_size else (1.0, 1.0)
+    normals = np.array([[1, 0, -t_x], [-1, 0, -t_x], [0, 1, -t_y], [0, -1, -t_y], [0, 0, -1.0]])
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    zero = np.zeros_like(normals)
+    p_ec, p_ee = np.vstack([p_ec, math.sqrt(c) * normals]), np.vstack([p_ee, math.sqrt(c) * normals])
+    w_ec, w_ee = np.vstack([w_ec, zero]), np.vstack([w_ee, zero])
     Rb = exp(w_ec) @ R_d
     pb = p_d + p_ec
     worst = None
@@ -453,8 +465,7 @@ def region_of_attraction(K_c, K_e, p_d=(0.0, 0.0, 1.0), R_d=None, focal_length=8
             lvl, g_lvl = c_proven, g_loc
         else:
             why = ("K - I/2 is not positive definite: no level has a finite local gain" if rho_fg <= 0 else
-                   f"the proven bound of |n|/|e_e| on the proven level, {bnd.ratio:.4g}, is not below "
-                   f"{rho_fg:.4g}, the largest with a finite local gain")
+                   f"its bound of |n|/|e_e|, {bnd.ratio:.4g}, is not below {rho_fg:.4g}")
             finite = [p for p in curve if p["gamma"] is not None]
             if finite:  # the largest level of the curve with a finite gain
                 lvl, g_lvl = finite[-1]["level"], finite[-1]["gamma"]
@@ -474,12 +485,11 @@ def region_of_attraction(K_c, K_e, p_d=(0.0, 0.0, 1.0), R_d=None, focal_length=8
         F = as_positive(frame_rate, "frame rate [Hz]")
         if delay:
             frame = {"frame_rate": F, "delay": int(delay), "rho_star_frame": None,
-                     "text": "not offered with latency (the one-frame condition holds the input for one frame only)"}
+                     "text": "not offered with a latency (the condition holds the input for one frame)"}
         else:
             rh = rho_max_frame(K_mat, En, F)
             frame = {"frame_rate": F, "delay": 0, "rho_star_frame": rh,
-                     "text": f"{rh:.4g} (linearised in the frame's kinematics, not a proof: the within-frame "
-                             "remainder is not bounded; never a certificate)"}
+                     "text": f"{rh:.4g} (linearised in the frame's kinematics: not a proof)"}
     focal = _focal_radius(focal_error, K_mat, En, p_d, R_d, po, lam) if focal_error is not None else None
     rt, rr = level_radii(c_proven)
     rts, rrs = level_radii(c_samp)
@@ -510,6 +520,6 @@ def _focal_radius(focal_error, K_mat, En, p_d, R_d, po, lam):
     lmin = float(np.linalg.eigvalsh(K_mat)[0])
     radius = float(np.linalg.norm(En, 2)) * a / lmin if lmin > 0 else math.inf
     return {"focal_error": eps, "bias": a, "radius": radius,
-            "text": f"|n| at the reference {a:.3g}; the error settles within |e| <~ {radius:.3g} "
-                    "(first order in the focal error and in e, practical stability only: an estimate, not a proof)"}
+            "text": f"bias |n0| = {a:.3g} at the reference; |e| settles within about {radius:.3g} "
+                    "(a first-order estimate of practical stability: not a proof)"}
 
