@@ -285,6 +285,23 @@ def fig_schedule(study):
     return fig
 
 
+def fig_real_loop(study):
+    """A slice of each gain set's proven and sampled region of attraction, with runs of the real loop."""
+    from vfcert.sim.roa import RegionOfAttraction
+    rows = [r for r in study.rows if (r.get("real_loop") or {}).get("kind") == "vfcert-roa"]
+    if not rows:
+        return None
+    from matplotlib.figure import Figure
+    n = len(rows)
+    cols = min(n, 2)
+    fig = Figure(figsize=(10, 3.6 * ((n + 1) // 2)), layout="constrained")
+    for i, r in enumerate(rows):
+        ax = fig.add_subplot((n + 1) // 2, cols, i + 1)
+        RegionOfAttraction(**r["real_loop"]).plot(ax)
+        ax.set_title(r["name"], fontsize="medium")
+    return fig
+
+
 FIGURES = [
     ("relative-errors", "Fig. 5/6 reproduced: p_er and e_R(R_er), paper gain sets", fig_relative_errors),
     ("error-norm", "Fig. 7 reproduced: ‖e‖ over 0–8 s", fig_error_norm),
@@ -296,6 +313,9 @@ FIGURES = [
     ("image-plane", "Image-plane trajectories of the feature points", fig_image_plane),
     ("measurement", "Measured against true estimation error", fig_measurement),
     ("frame-rate", "The camera: γ of the linearised sampled loop against the frame rate", fig_frame_rate),
+    ("real-loop", "The real loop: a slice of the proven and the sampled level of Theorem 2's storage (estimate's "
+     "x translation against its rotation about y), with runs of the real loop from each; the proven level is the small "
+     "solid curve at the centre", fig_real_loop),
     ("montecarlo", "Monte-Carlo robustness of a gain set (vfcert montecarlo)", fig_montecarlo),
     ("schedule", "A certified gain schedule (vfcert schedule): Theorem 2's γ of each leaf", fig_schedule),
 ]

@@ -6,7 +6,7 @@ import numpy as np
 
 from vfcert.certify.kinds import KINDS
 
-__all__ = ["montecarlo_table", "calibration_table", "calibration_note", "fmt", "summary_table", "summary_headers", "verdict", "verdict_lines", "camera_verdict_text", "continuous_kinds"]
+__all__ = ["montecarlo_table", "calibration_table", "calibration_note", "real_loop_table", "real_loop_note", "fmt", "summary_table", "summary_headers", "verdict", "verdict_lines", "camera_verdict_text", "continuous_kinds"]
 
 
 def continuous_kinds():
@@ -86,7 +86,22 @@ def verdict_lines(row):
                                       "not_found": "no instability found (not proven)"}[cal["verdict"]]
                       + (f"; proven stable within ±{fmt(100 * pb['focal'], 3)} %, ±{fmt(1e3 * pb['layout'], 3)} mm"
                          if pb["focal"] or pb["layout"] else "")))
+    rl = row.get("real_loop")
+    if rl and "level_proven" in rl:
+        lines.append(("region of attraction", _real_loop_line(rl)))
     return lines
+
+
+def _real_loop_line(rl):
+    if rl.get("reason"):
+        return f"none certified ({rl['reason']})"
+    g = (f"local γ {fmt(rl['local_gamma'], 3)}" if rl["local_gamma"] is not None else
+         f"no finite local γ on it ({fmt(rl['local_gamma_at_level'], 3)} at V ≤ {fmt(rl['local_gamma_level'], 3)})"
+         if rl["local_gamma_at_level"] is not None else "no finite local γ")
+    return (f"proven V ≤ {fmt(rl['level_proven'], 3)} ({fmt(rl['radius_translation_mm'], 3)} mm or "
+            f"{fmt(rl['radius_rotation_deg'], 3)}°, binds: {rl['binding']}), {g}; sampled V ≤ "
+            f"{fmt(rl['level_sampled'], 3)} (not proven); the paper scenario starts "
+            + ("inside" if rl["paper_scenario_inside"] else "outside"))
 
 
 def verdict(row):
@@ -194,3 +209,52 @@ def montecarlo_table(study):
     if mc.get("complete") is False:
         rows.insert(0, ["WARNING", f"incomplete: {mc['summary']['runs']} of {mc.get('runs_planned')} runs"])
     return [f"Monte-Carlo study {mc['name']}", "value"], rows
+
+
+def real_loop_table(study):
+    """Headers and rows of the real loop's table (vfcert roa per gain set), for every renderer."""
+    headers = ["gain set", "proven level V ≤ c", "binds", "|n|/|e_e| proven / sampled", "sampled level (not proven)",
+               "local γ (Theorem 2 without n)", "∫|w|² from rest", "paper start inside", "runs from the boundary"]
+    out = []
+    for r in study.rows:
+        rl = r.get("real_loop")
+        if not rl or "level_proven" not in rl:
+            out.append([r["name"]] + ["n/a"] * 7 + [(rl or {}).get("reason", "n/a")])
+            continue
+        pr = rl["proof"]
+        g = (fmt(rl["local_gamma"], 3) if rl["local_gamma"] is not None else
+             f"none on it; {fmt(rl['local_gamma_at_level'], 3)} at c = {fmt(rl['local_gamma_level'], 3)}"
+             if rl["local_gamma_at_level"] is not None else "none")
+        sim = rl.get("simulation") or {}
+        runs = (f"{sim['converged']} of {sim['runs']} converged, max V {fmt(sim['max_V'], 3)}; still converged at "
+                + ", ".join(f"{fmt(f, 3)}×" for f in sim.get("factors", [])) + " the distance"
+                if sim.get("runs") else "not run")
+        out.append([r["name"],
+                    f"{fmt(rl['level_proven'], 3)}: {fmt(rl['radius_translation_mm'], 3)} mm or "
+                    f"{fmt(rl['radius_rotation_deg'], 3)}°" if not rl.get("reason") else f"none ({rl['reason']})",
+                    rl["binding"],
+                    f"{fmt(pr['n_bound']['ratio'], 3)} / {fmt(pr.get('sampled_ratio_at_level'), 3)} (ρ* {fmt(rl['rho_star'], 4)})",
+                    f"{fmt(rl['level_sampled'], 3)}: {fmt(rl['radius_translation_mm_sampled'], 3)} mm or "
+                    f"{fmt(rl['radius_rotation_deg_sampled'], 3)}° ({rl['binding_sampled']})",
+                    f"{g} ({fmt(rl['gamma_theorem2'], 3)})", fmt(rl["disturbance_energy"], 3),
+                    "yes" if rl["paper_scenario_inside"] else f"no (V(0) = {fmt(rl['paper_scenario_V0'], 3)})", runs])
+    return headers, out
+
+
+def real_loop_note(study):
+    """What the real loop's table is, in one paragraph."""
+    rl = next((r["real_loop"] for r in study.rows if (r.get("real_loop") or {}).get("camera")), None)
+    if rl is None:
+        return ""
+    cam = rl["camera"]
+    size = "an unbounded image" if not cam["image_size"] else f"a {fmt(cam['image_size'][0])}×{fmt(cam['image_size'][1])} px image"
+    return ("The real loop: every γ above is the gain of the loop without the error n of the image's linearisation. "
+            "With exact calibration n is part of the state, and Theorem 2's γ holds of the real loop only inside a "
+            "certified level set {V ≤ c} of its storage, and only where the local γ is finite. Proven level: on it "
+            "|n| ≤ ρ|e_e| is proven with a ρ that makes V decrease (S-procedure, checked by eigenvalues), every true "
+            f"and estimated feature stays in {size} at {fmt(cam['focal_length'])} px and deeper than "
+            f"{fmt(cam['min_depth'])} m, and J keeps its rank; every run that starts there converges. The bound of "
+            "|n|/|e_e| is a norm bound, far above the sampled supremum at the same level, which is why the proven "
+            "level is small. Sampled level: the same conditions checked on samples, an upper estimate, not proven. "
+            "Runs from the boundary: the real loop from points of the proven level's boundary, and how far out along "
+            "a direction it still converged.")

@@ -12,8 +12,8 @@ import numpy as np
 
 from vfcert.io import atomic_write
 from .figures import all_figures
-from .fmt import (SUMMARY_GROUPS, calibration_note, calibration_table, fmt, montecarlo_table, summary_table, verdict,
-                  verdict_lines)
+from .fmt import (SUMMARY_GROUPS, calibration_note, calibration_table, fmt, montecarlo_table, real_loop_note,
+                  real_loop_table, summary_table, verdict, verdict_lines)
 
 if TYPE_CHECKING:
     from .study import Study
@@ -53,7 +53,8 @@ def _context(study, figures):
         "camera": _camera_text(study.params.get("camera")),
         "headers": headers, "rows": rows, "summary_parts": _split(headers, rows),
         "verdict_blocks": [(r["name"], verdict_lines(r)) for r in study.rows], "calibration": calibration_table(study),
-        "calibration_note": calibration_note(study), "montecarlo": montecarlo_table(study), "verdicts": [(r["name"], verdict(r)) for r in study.rows],
+        "calibration_note": calibration_note(study), "real_loop": real_loop_table(study),
+        "real_loop_note": real_loop_note(study), "montecarlo": montecarlo_table(study), "verdicts": [(r["name"], verdict(r)) for r in study.rows],
         "gainsets": [(r["name"], r["origin"],
                       ", ".join(fmt(v) for v in np.diag(r["certificate"]["K_c"])),
                       ", ".join(fmt(v) for v in np.diag(r["certificate"]["K_e"]))) for r in study.rows],
@@ -130,16 +131,16 @@ def _table(ax, cells, headers, font_size, row_scale, widths=None, align="right")
     return tab
 
 
-def _calibration_page(ctx):
-    """The calibration table on its own page, with what it means."""
+def _calibration_page(ctx, key="calibration", title="Calibration errors"):
+    """A table on its own page (the calibration errors, the real loop), with what it means."""
     from matplotlib.figure import Figure
     fig = Figure(figsize=(11.69, 8.27))
-    fig.text(0.03, 0.95, "Calibration errors", fontsize=13, weight="bold")
-    headers, rows = ctx["calibration"]
+    fig.text(0.03, 0.95, title, fontsize=13, weight="bold")
+    headers, rows = ctx[key]
     ax = fig.add_axes([0.02, 0.45, 0.96, 0.45])
     ax.axis("off")
     _table(ax, [[textwrap.fill(c, 28) for c in r] for r in rows], [_wrap_header(h, 22) for h in headers], 8, 2.6)
-    fig.text(0.03, 0.08, "\n".join(textwrap.wrap(ctx["calibration_note"], 190)), fontsize=8, va="bottom")
+    fig.text(0.03, 0.08, "\n".join(textwrap.wrap(ctx[f"{key}_note"], 190)), fontsize=8, va="bottom")
     return fig
 
 
@@ -195,6 +196,8 @@ def render_pdf(study: Study, path: str | os.PathLike) -> str | os.PathLike:
         pdf.savefig(_verdict_page(ctx))
         if ctx["calibration"][1]:
             pdf.savefig(_calibration_page(ctx))
+        if ctx["real_loop"][1]:
+            pdf.savefig(_calibration_page(ctx, "real_loop", "The real loop: region of attraction and local gain"))
         if ctx["montecarlo"][1]:
             pdf.savefig(_montecarlo_page(ctx))
         # A4 landscape pages; the figures are drawn at that size with larger text
@@ -221,6 +224,8 @@ def render_terminal(study):
     headers, rows = summary_table(study)
     cal_headers, cal_rows = calibration_table(study)
     text = format_table(rows, headers) + "\n\n" + format_table(cal_rows, cal_headers)
+    rl_headers, rl_rows = real_loop_table(study)
+    text += "\n\n" + format_table(rl_rows, rl_headers)
     mc_headers, mc_rows = montecarlo_table(study)
     if mc_rows:
         text += "\n\n" + format_table(mc_rows, mc_headers)

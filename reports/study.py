@@ -149,6 +149,21 @@ def _region_record(cert):
         return {"region": {"box": box}, "gamma_theorem2_region": None, "reason": str(exc)}
 
 
+def _real_loop_record(cert):
+    """vfcert roa for the gain set on the default camera (640 x 480 px, 800 px), with a few runs from its boundary."""
+    from vfcert.errors import VfcertError
+    from vfcert.sim.roa import region_of_attraction
+    from vfcert.sim.roa_check import simulate_boundary
+    import dataclasses
+    try:
+        res = region_of_attraction(cert.K_c, cert.K_e, cert.p_d, R_d=cert.R_d, samples=1500)
+        if res.level_proven > 0:
+            res = dataclasses.replace(res, simulation=simulate_boundary(res, N=4, directions=1, slice_points=6))
+        return res.to_dict()
+    except VfcertError as exc:
+        return {"reason": str(exc)}
+
+
 def _row(name, cert, origin, paper_run, worst_run, eps, camera_record, camera):
     kinds = storage_kinds(cert)
     l2 = {k: check_l2(paper_run, cert, k).to_dict() for k in kinds}
@@ -168,6 +183,7 @@ def _row(name, cert, origin, paper_run, worst_run, eps, camera_record, camera):
         "name": name, "origin": origin, "certificate": cert.to_dict(),
         "noise": _noise_record(cert), "region": _region_record(cert),
         "calibration": _calibration_record(cert, camera),
+        "real_loop": _real_loop_record(cert),
         "paper": {"summary": paper_run.summary, "status": paper_run.status, "l2": l2},
         "worst": {"summary": worst_run.summary, "status": worst_run.status, "l2": lw, "eps": eps,
                   "ratio_final": float(ratio[-1])},
@@ -208,7 +224,7 @@ def run_study(gain_files: Sequence[str] = (), p_d: ArrayLike = (0.0, 0.0, 1.0), 
     """
     config = config or LoopConfig(step=4e-3)
     p_d = np.asarray(p_d, dtype=float)  # type: ignore[assignment]  # ArrayLike in, an array from here
-    steps = ["certify", "design", "paper scenario", "worst case", "camera", "sweep", "calibration, region, frontier"]
+    steps = ["certify", "design", "paper scenario", "worst case", "camera", "sweep", "calibration, region, frontier, real loop"]
 
     def say(i):
         if progress:

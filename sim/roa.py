@@ -34,10 +34,11 @@ from typing import Any
 
 import numpy as np
 
+from vfcert.certify.checks import classify_invariance
 from vfcert.certify.closed_forms import gamma_theorem2
 from vfcert.certify.model import E0, K
 from vfcert.certify.noise import E_n
-from vfcert.errors import InvalidInputError
+from vfcert.errors import InvalidInputError, NotCertifiableError
 from vfcert.io import atomic_write, json_safe
 from vfcert.lie import exp, log
 from vfcert.validate import as_gain, as_pose_position, as_positive
@@ -417,6 +418,10 @@ def region_of_attraction(K_c, K_e, p_d=(0.0, 0.0, 1.0), R_d=None, focal_length=8
     po = _check_features(features)
     if not (isinstance(samples, (int, np.integer)) and 100 <= samples <= 10 ** 7):
         raise InvalidInputError(f"samples must be a whole number from 100 to 1e7, got {samples!r}")
+    if classify_invariance(Ke)[0] != "exact":
+        raise NotCertifiableError("the region of attraction is certified for K_e = diag(K_ep, k I3) only (the "
+                                  "conditions are exact for every rotation estimate); this K_e has an anisotropic "
+                                  "rotation block")
     K_mat, En = K(Kc, Ke, p_d, R_d), E_n(Ke)
     rho_star, tau_star = rho_max(K_mat, En)
     rho_fg, _ = rho_max(K_mat - 0.5 * np.eye(12), En)

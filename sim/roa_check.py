@@ -94,7 +94,7 @@ def _runs(result, lengths, duration, step):
     return out
 
 
-def simulate_boundary(result, N=16, seed=0, directions=4, duration=None, step=2e-3):
+def simulate_boundary(result, N=16, seed=0, directions=4, duration=None, step=2e-3, slice_points=8):
     """Run the real loop from the proven level's boundary, and outwards along a few directions.
 
     Parameters
@@ -111,6 +111,8 @@ def simulate_boundary(result, N=16, seed=0, directions=4, duration=None, step=2e
         Seconds a run (default ``10 / lambda_min`` of the closed loop's K, from 8 to 60 s).
     step : float
         Integration step [s].
+    slice_points : int
+        Runs from each of the two levels in the figure's plane.
 
     Returns
     -------
@@ -151,8 +153,8 @@ def simulate_boundary(result, N=16, seed=0, directions=4, duration=None, step=2e
     for name, level in (("proven", c), ("sampled", result.level_sampled)):
         if not 0 < level < 1:
             continue
-        phi = np.linspace(0, 2 * np.pi, 8, endpoint=False)
-        xs = np.zeros((8, 12))
+        phi = np.linspace(0, 2 * np.pi, slice_points, endpoint=False)
+        xs = np.zeros((slice_points, 12))
         xs[:, 6], xs[:, 10] = np.cos(phi), np.sin(phi)  # p_ee x and the estimate's rotation about y
         runs = _runs(result, xs * math.sqrt(2 * level), duration, step)
         slices[name] = {"level": level, "converged": [bool(r[0]) for r in runs],

@@ -55,6 +55,16 @@ def plot_region(result: Any, ax: Any = None) -> Any:
         for k, tr in enumerate(sim.get(name, {}).get("trajectories", [])):
             ok = sim[name]["converged"][k]
             ax.plot(tr["p_ee_x_mm"], tr["theta_y_deg"], lw=0.7, color=color if ok else "tab:red", alpha=0.8)
+    c, cs = result.level_proven, result.level_sampled
+    if 0 < c < 0.05 * cs < 1:  # the proven level is too small to see at the sampled one's scale: a zoom
+        ins = ax.inset_axes([0.67, 0.05, 0.3, 0.3])
+        x, y = level_curve(c)
+        ins.plot(x, y, "-", color="tab:blue", lw=1.2)
+        for k, tr in enumerate(sim.get("proven", {}).get("trajectories", [])):
+            ins.plot(tr["p_ee_x_mm"], tr["theta_y_deg"], lw=0.6,
+                     color="tab:blue" if sim["proven"]["converged"][k] else "tab:red")
+        ins.set_title("proven level, zoomed", fontsize="x-small")
+        ins.tick_params(labelsize="x-small")
     ax.plot([0], [0], "k+")
     ax.set_xlabel("estimate's x translation error [mm]")
     ax.set_ylabel("estimate's rotation error about y [deg]")

@@ -16,7 +16,7 @@ from vfcert.reports.render import render_html, render_pdf
 from vfcert.reports.study import Study, run_study
 from conftest import PAPER_PD
 
-N_FIGURES = 10
+N_FIGURES = 11
 
 
 @pytest.fixture(scope="module")
@@ -36,6 +36,11 @@ def test_numbers_come_from_the_library(built):
         assert row["certificate"]["gamma_linear"] == c.gamma_linear
         assert row["paper"]["l2"]["theorem2"]["holds"]
         assert row["worst"]["ratio_final"] <= c.gamma_tight
+    from vfcert.sim.roa import region_of_attraction
+    rl = study.rows[0]["real_loop"]
+    assert rl["level_proven"] == region_of_attraction(24, 2.4, samples=1500).level_proven
+    assert rl["simulation"]["converged"] == rl["simulation"]["runs"] == 4
+    assert rl["simulation"]["max_V"] <= rl["level_proven"] * (1 + 1e-6)
     headers, rows = summary_table(study)
     assert rows[0][1] == fmt(certify_gains(24 * np.eye(6), 2.4 * np.eye(6), PAPER_PD).gamma_theorem2)
 
@@ -56,7 +61,7 @@ def test_pdf_pages_and_text(built):
     from pypdf import PdfReader
     study, out, _, pdf_path = built
     reader = PdfReader(pdf_path)
-    assert len(reader.pages) == 3 + N_FIGURES + 1  # summary, verdicts, calibration, figures, provenance
+    assert len(reader.pages) == 4 + N_FIGURES + 1  # summary, verdicts, calibration, real loop, figures, provenance
     text = reader.pages[0].extract_text()
     for row in summary_table(study)[1]:
         for cell in row[1:6]:
@@ -81,6 +86,7 @@ def test_calibration_table_comes_from_the_analysis(built):
     assert 'id="calibration-table"' in html and all(f"<td>{escape(c)}</td>" in html for c in rows[-1])
     from pypdf import PdfReader
     assert "Calibration errors" in PdfReader(pdf_path).pages[2].extract_text()
+    assert "The real loop" in PdfReader(pdf_path).pages[3].extract_text()
 
 
 def test_a_schedule_adds_its_figure(built, tmp_path):
