@@ -266,6 +266,14 @@ def cmd_check(args):
         out["region"] = r
         rows += [("region", ", ".join(f"{k} {v}" for k, v in r.items() if k in ("box", "vertices"))),
                  ("gamma_theorem2 over the region", f"{r['gamma_theorem2']:.10g}: re-verified at every vertex")]
+    if content.get("real_loop"):
+        rl = content["real_loop"]
+        out["real_loop"] = rl
+        size = rl["camera"]["image_size"]
+        rows += [("region of attraction", f"V <= {rl['level']:.6g} (binds: {rl['binding']}), |n|/|e_e| <= "
+                  f"{rl['rho']:.6g} <= rho* {rl['rho_star']:.6g}: re-verified for the "
+                  + (f"{size[0]:g}x{size[1]:g} px" if size else "unbounded") + f" image at "
+                  f"{rl['camera']['focal_length']:g} px")]
     emit(out, args.json, rows)
     return 0
 

@@ -125,13 +125,15 @@ def structure_of(K_c, K_e, tol=1e-12):
     return "block" if blockdiag(K_c) else "full"
 
 
-def gainset_content(certificate, structure=None, limits=None, solver=None, design=None, camera=None, region=None):
+def gainset_content(certificate, structure=None, limits=None, solver=None, design=None, camera=None, region=None,
+                    real_loop=None):
     """The JSON content of a gain-set file (with its hash) for a verified certificate.
 
     ``bounds`` records which certificate kinds the file holds, each with its gamma,
     margin, status and data (:meth:`vfcert.certify.kinds.Bound.to_dict`).  ``region``, a
     :class:`vfcert.certify.region.RegionCertificate`, adds the region the gains are certified
-    over (``{"box": [...]}`` or ``{"vertices": [...]}``) with Theorem 2's γ over it.
+    over (``{"box": [...]}`` or ``{"vertices": [...]}``) with Theorem 2's γ over it. ``real_loop``,
+    a record of :func:`vfcert.certify.roa_proof.roa_record`, adds the proven region of attraction.
     """
     c = certificate
     if camera is None and c.camera is not None:
@@ -149,6 +151,7 @@ def gainset_content(certificate, structure=None, limits=None, solver=None, desig
         "camera": camera,
         "solver": solver,
         **({"region": _region_record(region)} if region is not None else {}),
+        **({"real_loop": real_loop} if real_loop is not None else {}),
         "versions": package_versions(),
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
@@ -305,6 +308,9 @@ def _verify(content, path):
     if isinstance(design, dict) and design.get("noise") is not None:
         from .noise import verify_noise_record
         verify_noise_record(design["noise"], ctx.K_c, ctx.K_e, ctx.p_d, f"{path}: field 'design.noise'")
+    if content.get("real_loop") is not None:
+        from .roa_proof import verify_roa_record
+        verify_roa_record(content["real_loop"], ctx.K_c, ctx.K_e, ctx.p_d, ctx.R_d, f"{path}: field 'real_loop'")
     return cert, region
 
 
@@ -453,6 +459,9 @@ class GainSet:
         The versions of vfcert and its numerical libraries that wrote the file.
     region : RegionCertificate | None
         Theorem 2's certificate over a region, re-verified at every vertex.
+    real_loop : dict | None
+        The proven region of attraction of the real loop (:func:`vfcert.certify.roa_proof.roa_record`),
+        re-derived from the gains on load.
     """
 
     certificate: Certificate
@@ -464,6 +473,7 @@ class GainSet:
     created: str | None = None
     versions: dict = field(default_factory=dict)
     region: Any = None
+    real_loop: dict | None = None
 
     @classmethod
     def from_certificate(cls, certificate: Certificate) -> GainSet:
@@ -508,7 +518,7 @@ class GainSet:
     def content(self) -> dict[str, Any]:
         """The file's JSON content, with its SHA-256."""
         return gainset_content(self.certificate, self.structure, self.limits, self.solver, self.design,
-                               self.camera, self.region)
+                               self.camera, self.region, self.real_loop)
 
     def to_dict(self) -> dict[str, Any]:
         return self.content()
@@ -530,7 +540,7 @@ class GainSet:
                    limits=Limits.from_dict(content["limits"]) if content.get("limits") else None,
                    solver=content.get("solver"), design=content.get("design"),
                    camera=content.get("camera"), created=content.get("created"), versions=content.get("versions") or {},
-                   region=region)
+                   region=region, real_loop=content.get("real_loop"))
 
     def save(self, path: str | os.PathLike) -> str:
         """Write the gain set atomically; the format follows the extension.

@@ -4,11 +4,11 @@ Theorem 2's gamma is the L2 gain of the loop *without* the error n of the linear
 Of the real loop (exact calibration, no noise) it says nothing by itself. This module
 certifies a level set ``S_c = {V <= c}`` of Theorem 2's storage (42) on which
 
-- ``|n| <= rho |e_e|`` holds with a proven rho (:func:`vfcert.sim.roa_bounds.n_ratio_bound`),
+- ``|n| <= rho |e_e|`` holds with a proven rho (:func:`vfcert.certify.roa_proof.n_ratio_bound`),
 - every true and estimated feature point is in front of the camera, deeper than ``z_min`` and
   inside the image, and J keeps full rank (closed forms over balls),
 
-and ``rho`` passes the decay condition (:func:`vfcert.sim.roa_lmi.rho_max`): then V decreases
+and ``rho`` passes the decay condition (:func:`vfcert.certify.roa_lmi.rho_max`): then V decreases
 along every solution in S_c, S_c is invariant and every solution that starts in it converges
 to the reference. On the same set the local-gain condition gives
 ``int |e|^2 <= gamma^2 int |w|^2 + 2 V(0)`` for as long as the state stays in S_c, which it
@@ -38,14 +38,14 @@ from vfcert.certify.checks import classify_invariance
 from vfcert.certify.closed_forms import gamma_theorem2
 from vfcert.certify.model import E0, K
 from vfcert.certify.noise import E_n
-from vfcert.errors import InvalidInputError, NotCertifiableError
+from vfcert.errors import InvalidInputError, NotCertifiableError, VfcertError
 from vfcert.io import atomic_write, json_safe
 from vfcert.lie import exp, log
 from vfcert.validate import as_gain, as_pose_position, as_positive
 from .camera import grid_features
-from .roa_bounds import (n_ratio_bound, sample_level_set, sampled_n_ratio, storage, visibility_level,
-                         _jacobian_derivatives)
-from .roa_lmi import decay_matrix, local_gamma, rho_max, rho_max_frame
+from vfcert.certify.roa_proof import _jacobian_derivatives, n_ratio_bound, visibility_level
+from .roa_bounds import sample_level_set, sampled_n_ratio, storage
+from vfcert.certify.roa_lmi import decay_matrix, local_gamma, rho_max, rho_max_frame
 
 __all__ = ["RegionOfAttraction", "region_of_attraction", "paper_start_error", "DEFAULT_IMAGE_SIZE",
            "DEFAULT_MIN_DEPTH", "level_radii"]
@@ -475,11 +475,12 @@ def region_of_attraction(K_c, K_e, p_d=(0.0, 0.0, 1.0), R_d=None, focal_length=8
             if finite:  # the largest level of the curve with a finite gain
                 lvl, g_lvl = finite[-1]["level"], finite[-1]["gamma"]
     energy = 2 * lvl / g_lvl ** 2 if lvl and g_lvl else None
+    g2: float | None = None
     try:
-        g2 = gamma_theorem2(Kc, Ke, p_d, R_d)
-        g2 = g2 if math.isfinite(g2) else None
-    except Exception:  # noqa: BLE001 - Theorem 2 need not hold for these gains
-        g2 = None
+        t2 = gamma_theorem2(Kc, Ke, p_d, R_d)
+        g2 = t2 if math.isfinite(t2) else None
+    except VfcertError:  # Theorem 2 need not hold for these gains
+        pass
     V0_paper = _error_storage(paper_start_error(p_d, R_d))
     init_rec = None
     if init is not None:

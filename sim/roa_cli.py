@@ -8,7 +8,7 @@ import json
 import numpy as np
 
 from vfcert.cliutil import add_camera_options, emit, finite, positive
-from vfcert.errors import InvalidInputError
+from vfcert.errors import InvalidInputError, VfcertError
 from vfcert.io import json_safe, read_bounded, strict_json_loads
 from .calibration_cli import _gains
 from .roa import DEFAULT_IMAGE_SIZE, DEFAULT_MIN_DEPTH, RegionOfAttraction, region_of_attraction
@@ -52,10 +52,29 @@ def read_init(path):
     return tuple(out)
 
 
+def _write_gains(args, res):
+    """The gain set with its region-of-attraction record, in the format of the extension."""
+    from vfcert.certify.gainfile import GainSet, check_gainset_path
+    from vfcert.certify.roa_proof import roa_record
+    check_gainset_path(args.write_gains)
+    if not res.level_proven > 0:
+        raise InvalidInputError(f"no region certified ({res.reason}): nothing to write to {args.write_gains}")
+    if args.gains:
+        try:
+            gs = GainSet.load(args.gains)
+        except VfcertError:
+            raise InvalidInputError(f"--write-gains needs --gains to be a vfcert gain set (a bare file holds no "
+                                    f"certificate: make one with vfcert certify {args.gains} --out g.json)") from None
+    else:
+        from vfcert.certify.certificate import certify_gains
+        gs = GainSet.from_certificate(certify_gains(np.asarray(res.K_c), np.asarray(res.K_e), np.asarray(res.p_d)))
+    dataclasses.replace(gs, real_loop=roa_record(res)).save(args.write_gains)
+
+
 def cmd_roa(args):
     if args.load:
-        if args.gains or args.kc or args.ke or args.simulate:
-            raise InvalidInputError("--load prints a saved result: give no gains and no --simulate with it")
+        if args.gains or args.kc or args.ke or args.simulate or args.write_gains:
+            raise InvalidInputError("--load prints a saved result: give no gains, --simulate or --write-gains with it")
         res = RegionOfAttraction.load(args.load)
     else:
         K_c, K_e, p_d, R_d = _gains(args)
@@ -76,6 +95,8 @@ def cmd_roa(args):
         if args.simulate:
             from .roa_check import simulate_boundary
             res = dataclasses.replace(res, simulation=simulate_boundary(res, args.simulate, args.seed))
+    if args.write_gains:
+        _write_gains(args, res)
     if args.out:
         res.save(args.out)
     if args.plot:
@@ -134,6 +155,9 @@ def add_subcommands(sub):
                    help="also print the practical-stability estimate under this relative focal error (not a proof)")
     add_camera_options(p, "camera (the one-frame condition: linearised, not a proof)")
     p.add_argument("--out", metavar="FILE", help="save the result as JSON (--load re-renders it)")
+    p.add_argument("--write-gains", metavar="FILE",
+                   help="write the gain set with its region-of-attraction record (.json, .yaml, .csv, .npz, .mat); "
+                        "vfcert check re-derives the record from the gains")
     p.add_argument("--load", metavar="FILE", help="print a saved result instead of computing one")
     p.add_argument("--plot", metavar="PNG", help="draw the slice of the levels with the runs of --simulate")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")

@@ -19,9 +19,9 @@ from vfcert.certify.noise import E_n
 from vfcert.lie import exp, hat
 from vfcert.sim.camera import grid_features, image_jacobian
 from vfcert.sim.roa import level_radii, paper_start_error, region_of_attraction
-from vfcert.sim.roa_bounds import (linearisation_error, n_ratio_bound, sample_level_set, sampled_n_ratio, storage,
-                                   visibility_level)
-from vfcert.sim.roa_lmi import decay_matrix, local_gain_matrix, local_gamma, rho_max
+from vfcert.certify.roa_proof import n_ratio_bound, visibility_level
+from vfcert.sim.roa_bounds import linearisation_error, sample_level_set, sampled_n_ratio, storage
+from vfcert.certify.roa_lmi import decay_matrix, local_gain_matrix, local_gamma, rho_max
 
 PD = np.array([0.0, 0.0, 1.0])
 PO = grid_features()
@@ -259,3 +259,60 @@ def test_cli_roa_json_and_reload(tmp_path):
     assert json.loads(again.stdout) == d
     table = _cli("roa", "--load", str(tmp_path / "r.json"))
     assert "sampled, not proven" in table.stdout and "proven level c" in table.stdout
+
+
+@pytest.fixture(scope="module")
+def roa_gain_file(tmp_path_factory):
+    out = tmp_path_factory.mktemp("roa") / "g.json"
+    r = _cli("roa", "--kc", "24", "--ke", "2.4", "--samples", "300", "--write-gains", str(out))
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+@pytest.mark.parametrize("ext", ["json", "yaml", "csv", "npz", "mat"])
+def test_a_gain_file_carries_the_record_in_every_format(roa_gain_file, tmp_path, ext):
+    from vfcert.certify.gainfile import GainSet
+    gs = GainSet.load(roa_gain_file)
+    assert gs.real_loop["level"] > 0
+    path = gs.save(tmp_path / f"g.{ext}")
+    r = _cli("check", path)
+    assert r.returncode == 0 and "region of attraction" in r.stdout and "re-verified" in r.stdout, r.stderr
+    assert GainSet.load(path).real_loop == gs.real_loop
+
+
+def _forge(content, edit):
+    import copy
+    from vfcert.certify.gainfile import canonical_sha256
+    c = copy.deepcopy(content)
+    edit(c["real_loop"])
+    c["sha256"] = canonical_sha256(c)
+    return c
+
+
+FORGERIES = {
+    "level doubled": lambda r: r.update(level=2 * r["level"]),
+    "level halved (not the proven one)": lambda r: r.update(level=r["level"] / 2),
+    "rho below the bound": lambda r: r.update(rho=0.5 * r["rho"]),
+    "rho* raised": lambda r: r.update(rho_star=1.5 * r["rho_star"]),
+    "tau that fails": lambda r: r.update(tau=1e-6),
+    "larger image": lambda r: r["camera"].update(image_size=[1280, 960]),
+    "other features": lambda r: r["camera"]["features"][0].__setitem__(0, -0.2),
+    "status": lambda r: r.update(status="proven for every camera"),
+    "binding": lambda r: r.update(binding="image"),
+    "extra key": lambda r: r.update(note="trust me"),
+    "n_bound edited": lambda r: r["n_bound"].update(pinv_norm=1.0),
+    "a string": lambda r: r.update(level="0.1"),
+}
+
+
+@pytest.mark.parametrize("name", list(FORGERIES))
+def test_a_forged_record_is_refused(roa_gain_file, tmp_path, name):
+    from vfcert.errors import GainFileError
+    from vfcert.certify.gainfile import GainSet
+    content = json.loads(roa_gain_file.read_text())
+    forged = _forge(content, FORGERIES[name])
+    with pytest.raises(GainFileError):
+        GainSet.from_dict(forged, "forged")
+    (tmp_path / "f.json").write_text(json.dumps(forged))
+    r = _cli("check", str(tmp_path / "f.json"))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, (name, r.stderr)
