@@ -105,6 +105,32 @@ def test_ctrl_c_of_a_two_worker_sweep_is_one_line(tmp_path):
     assert len(lines) == 1 and "interrupted" in lines[0] and "resume" in lines[0], err
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("delay", [0.8, 1.6, 2.4, 3.2])
+def test_ctrl_c_while_the_local_cluster_starts_is_honoured(tmp_path, delay):
+    # the local cluster takes seconds to start; Ctrl-C at any moment of it ends the run in one line, exit 130,
+    # and leaves no process of the group behind (workers, fork server, resource tracker)
+    proc = subprocess.Popen(_sweep(tmp_path / "d", "--workers", "2"), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    time.sleep(delay)
+    os.killpg(proc.pid, signal.SIGINT)
+    t0 = time.time()
+    out, err = proc.communicate(timeout=60)
+    assert time.time() - t0 < 10
+    lines = [line for line in err.strip().splitlines() if line and "dashboard" not in line]
+    assert proc.returncode == 130, err
+    assert len(lines) == 1 and "interrupted" in lines[0], err
+    deadline = time.time() + 5
+    while time.time() < deadline:
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.2)
+    else:
+        pytest.fail("processes of the run's group are still alive 5 s after it ended")
+
+
 @pytest.mark.parametrize("command", [
     ["simulate", "--kc", "24", "--ke", "2.4", "--duration", "4000", "--quiet"],
     ["report", "--out", "REPORT", "--quiet"],

@@ -1,6 +1,18 @@
 """The console entry point, kept free of imports: a Ctrl-C while the command line loads is one line too."""
 
 
+def _in_a_spawned_child():
+    """True while a multiprocessing child (a local Dask nanny or worker) re-imports the ``vfcert`` script."""
+    import sys
+    mp = sys.modules.get("multiprocessing.process")
+    return bool(mp is not None and getattr(mp.current_process(), "_inheriting", False))
+
+
+if _in_a_spawned_child():  # Ctrl-C goes to the whole process group; the parent stops the cluster
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def run():
     """``vfcert``: import the command line (numpy, the solvers: seconds on a cold start), then run it."""
     import sys

@@ -82,6 +82,67 @@ def _debugging():
     return logging.getLogger("vfcert").isEnabledFor(logging.DEBUG)
 
 
+def _processes_ignoring_interrupts(preload):
+    """Start multiprocessing's resource tracker and fork server with SIGINT ignored, for the workers.
+
+    A terminal's Ctrl-C reaches every process of its group. The workers are forked from the fork
+    server, which imports ``preload`` (it ignores SIGINT) before it serves: they ignore Ctrl-C
+    from their first instruction, with no start-up window, while this process keeps its handler.
+    SIG_IGN is inherited through the servers' exec; here it lasts one fork and exec each.
+    """
+    import signal
+    import sys
+    from multiprocessing import forkserver, resource_tracker
+    from distributed import utils as dask_utils
+    dask_utils.get_mp_context()  # Dask's own fork-server preload, then ours instead (no numpy in the server)
+    forkserver.set_forkserver_preload(list(preload))
+    # the tracker's "leaked semaphore" notes after an interrupted start are about workers this process stopped
+    quiet = "ignore::UserWarning:multiprocessing.resource_tracker"
+    sys.warnoptions.append(quiet)  # passed to the servers' command lines (-W)
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        resource_tracker.ensure_running()
+        forkserver.ensure_running()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        sys.warnoptions.remove(quiet)
+
+
+def _clusters():
+    try:
+        from distributed.deploy.spec import SpecCluster
+        return set(SpecCluster._instances)
+    except Exception:  # noqa: BLE001 - Dask internals moved
+        return set()
+
+
+def _stop_children(before=frozenset()):
+    """Terminate the processes an interrupted cluster start left behind, and keep Dask's exit hook off it.
+
+    The half-started cluster cannot close itself (its workers are still starting, and Dask's
+    close asserts on that at interpreter exit): its worker processes are terminated here.
+    """
+    import logging
+    import multiprocessing
+    # the start's own tasks fail as their processes go ("Task exception was never retrieved" at exit)
+    for name in ("asyncio", "distributed", "tornado"):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+    for c in _clusters() - set(before):  # the cluster this start made, not a notebook's others
+        c.shutdown_on_close = False
+        try:  # its event loop starts no more processes
+            c._loop_runner.stop(timeout=2)
+        except Exception:  # noqa: BLE001 - Dask internals moved: the processes are still stopped below
+            pass
+    for _ in range(2):  # twice: a process whose start was under way in the first pass
+        children = multiprocessing.active_children()
+        for p in children:
+            p.terminate()
+        for p in children:
+            p.join(2.0)
+            if p.is_alive():
+                p.kill()
+
+
 def _client(workers, scheduler, progress, timeout):
     try:
         from dask.distributed import Client, LocalCluster
@@ -100,16 +161,36 @@ def _client(workers, scheduler, progress, timeout):
                                     f"protocol: {type(exc).__name__})") from None
         n = max(1, len(client.scheduler_info()["workers"]))
         return client, None, n, f"scheduler {scheduler}"
-    import signal
+    import dask
     # the workers ignore Ctrl-C (a terminal sends it to the whole process group): this process
-    # stops them, and their tracebacks stay out of the terminal
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # stops them, and their tracebacks stay out of the terminal. This process keeps its own
+    # handler, so a Ctrl-C while the cluster starts is honoured (the started processes are stopped)
+    preload = ["vfcert._worker_signals"]
+    before = _clusters()
+    import signal
+    noted = []  # a Ctrl-C that Dask's own callbacks swallow is still noted, and acted on after
+
+    def note(signum, frame):
+        noted.append(signum)
+        raise KeyboardInterrupt
+    previous = signal.signal(signal.SIGINT, note)
     try:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=30 if debug else 50)
+        with dask.config.set({"distributed.worker.preload": preload,
+                              "distributed.worker.multiprocessing-method": "forkserver"}):
+            _processes_ignoring_interrupts(preload)
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", silence_logs=30 if debug else 50)
+        if noted:
+            raise KeyboardInterrupt
+        client = Client(cluster)
+        if noted:
+            client.close(timeout=5)
+            raise KeyboardInterrupt
+    except KeyboardInterrupt:
+        _stop_children(before)
+        raise
     finally:
         signal.signal(signal.SIGINT, previous)
-    client = Client(cluster)
     if progress:
         from vfcert.progress import log
         log.info("local Dask cluster of %d workers; dashboard %s", workers, client.dashboard_link)
@@ -343,6 +424,8 @@ def _on_dask(task, chunks, finished, workers, scheduler, progress, retries, time
             elif time.monotonic() - trouble_since >= timeout:
                 raise ClusterStopped(f"{problem} (waited {timeout:g} s, --cluster-timeout); the finished "
                                      "chunks are kept: run the same command again to resume")
+        if interrupted:  # the last chunk finished after the Ctrl-C: it is kept, and the stop is honoured
+            raise KeyboardInterrupt
     finally:
         signal.signal(signal.SIGINT, previous)
         try:
