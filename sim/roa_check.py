@@ -70,7 +70,7 @@ def initial_state(errors, p_d, R_d):
     return {"R_wc": R_wc, "p_wc": p_wc, "R_bar": R_bar, "p_bar": p_bar}
 
 
-def _runs(result, lengths, duration, step):
+def _runs(result, lengths, duration, step, progress=False):
     """Simulate each row of lengths: (converged, max V, V non-increasing, V0) per row."""
     Kc, Ke = np.asarray(result.K_c), np.asarray(result.K_e)
     p_d = np.asarray(result.p_d, float)
@@ -84,7 +84,7 @@ def _runs(result, lengths, duration, step):
         init = initial_state(_lengths_to_errors(x), p_d, R_d)
         n = x.shape[0]
         runs = simulate_batch(np.broadcast_to(Kc, (n, 6, 6)), np.broadcast_to(Ke, (n, 6, 6)), p_d,
-                              StaticScenario(duration=duration), cfg, R_d, init)
+                              StaticScenario(duration=duration), cfg, R_d, init, progress=progress)
         for r in runs:
             V = r.series["storage"].sum(1)
             V0 = float(V[0])
@@ -94,7 +94,8 @@ def _runs(result, lengths, duration, step):
     return out
 
 
-def simulate_boundary(result, N=16, seed=0, directions=4, duration=None, step=2e-3, slice_points=8):
+def simulate_boundary(result, N=16, seed=0, directions=4, duration=None, step=2e-3, slice_points=8,
+                      progress=False):
     """Run the real loop from the proven level's boundary, and outwards along a few directions.
 
     Parameters
@@ -113,6 +114,8 @@ def simulate_boundary(result, N=16, seed=0, directions=4, duration=None, step=2e
         Integration step [s].
     slice_points : int
         Runs from each of the two levels in the figure's plane.
+    progress : bool
+        A progress bar per batch of runs.
 
     Returns
     -------
@@ -132,11 +135,11 @@ def simulate_boundary(result, N=16, seed=0, directions=4, duration=None, step=2e
         duration = float(np.clip(10.0 / max(lmin, 1e-9), 8.0, 60.0))
     worst = result.proof.get("worst_point")
     x = boundary_errors(c, N, seed, worst)
-    base = _runs(result, x, duration, step)
+    base = _runs(result, x, duration, step, progress)
     k = min(directions, N)
     scales = [s for s in SCALES[1:] if s * math.sqrt(2 * c) < math.sqrt(2) * 0.99]
     outward = np.concatenate([x[:k] * s for s in scales]) if scales and k else np.zeros((0, 12))
-    far = _runs(result, outward, duration, step) if len(outward) else []
+    far = _runs(result, outward, duration, step, progress) if len(outward) else []
     factors, bounded = [], []
     for d in range(k):
         f, fail = 1.0 if base[d][0] else 0.0, not base[d][0]
@@ -156,7 +159,7 @@ def simulate_boundary(result, N=16, seed=0, directions=4, duration=None, step=2e
         phi = np.linspace(0, 2 * np.pi, slice_points, endpoint=False)
         xs = np.zeros((slice_points, 12))
         xs[:, 6], xs[:, 10] = np.cos(phi), np.sin(phi)  # p_ee x and the estimate's rotation about y
-        runs = _runs(result, xs * math.sqrt(2 * level), duration, step)
+        runs = _runs(result, xs * math.sqrt(2 * level), duration, step, progress)
         slices[name] = {"level": level, "converged": [bool(r[0]) for r in runs],
                         "trajectories": [{"p_ee_x_mm": (1000 * r[4].series["e_e"][::10, 0]).tolist(),
                                           "theta_y_deg": np.degrees(np.arcsin(np.clip(

@@ -94,7 +94,11 @@ def cmd_roa(args):
                                    args.focal_error)
         if args.simulate:
             from .roa_check import simulate_boundary
-            res = dataclasses.replace(res, simulation=simulate_boundary(res, args.simulate, args.seed))
+            if not args.quiet:
+                from vfcert.progress import log
+                log.info("running the real loop from the proven level's boundary and outwards...")
+            res = dataclasses.replace(res, simulation=simulate_boundary(res, args.simulate, args.seed,
+                                                                         progress=not args.quiet))
     if args.write_gains:
         _write_gains(args, res)
     if args.out:
@@ -160,5 +164,6 @@ def add_subcommands(sub):
                         "vfcert check re-derives the record from the gains")
     p.add_argument("--load", metavar="FILE", help="print a saved result instead of computing one")
     p.add_argument("--plot", metavar="PNG", help="draw the slice of the levels with the runs of --simulate")
+    p.add_argument("--quiet", action="store_true", help="no progress")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=cmd_roa)
