@@ -17,6 +17,13 @@ Python API) inside a scratch folder, and is judged by the project's policy:
   within 10 s (``hangs``);
 * within 1e-9 to 1e-3 of F_min the sampled bracket is ordered, its ends proven where given
   and the command exits 0 (``bracket_errors``);
+* container tricks (a forged member beside the genuine one, an archive prepended or junk around
+  it, a comment, a reshaped matrix) and oversized files (an archive that expands to 1 GiB, a 5 MB
+  YAML, 10**400 in a field, JSON nested 10^5 deep) are refused, each within 2 s
+  (``slow_refusals``);
+* ``roa``: random gains, poses and cameras; a printed region is re-checked (the proven bound at
+  its level below rho*, the decay condition's eigenvalues at its multiplier), and a gain file's
+  region-of-attraction record edited in any field is refused;
 * out of process (``process_failures``): Ctrl-C of a running command is one line and exit
   130, two sweeps started into one folder leave at most one success and a consistent folder,
   and a scheduler without workers ends a sweep in one line with exit 3.
@@ -41,7 +48,8 @@ import numpy as np
 
 FAILURES = ("tracebacks", "wrong_exit_codes", "multi_line_errors", "stray_warnings", "invalid_json",
             "unverified_certificates", "files_left_behind", "foreign_exceptions", "forged_accepted", "hangs",
-            "bracket_errors", "process_failures")
+            "bracket_errors", "process_failures", "slow_refusals")
+REFUSAL_SECONDS = 2.0  # a forged or oversized file is refused within this (the issue's target)
 
 
 def _number(rng, kind=None):
@@ -360,11 +368,156 @@ def case_schedule(rng, ctx):
     return argv + _camera(rng, p=0.3) + (["--json"] if rng.random() < 0.5 else []), out
 
 
+def _zip_rewrite(data, edit):
+    import zipfile
+    src = zipfile.ZipFile(io.BytesIO(data))
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
+        edit(src, dst)
+    return out.getvalue()
+
+
+def case_container(rng, ctx):
+    """Archive tricks on a genuine .npz or .mat (the issue's catalogue): refused, each within 2 s."""
+    ext = rng.choice([".npz", ".mat"])
+    with open(ctx["formats"][ext], "rb") as fh:
+        data = fh.read()
+    trick = rng.choice(["beside", "prepend", "junk_before", "junk_after", "comment", "reshape"]
+                       if ext == ".npz" else ["junk_after", "reshape", "truncate"])
+    if trick == "beside":  # K_c.npy beside the genuine K_c: numpy reads one, unzip the other
+        forged = io.BytesIO()
+        np.save(forged, 500 * np.eye(6))
+
+        def edit(src, dst):
+            for i in src.infolist():
+                dst.writestr(i, src.read(i.filename))
+            dst.writestr("K_c.npy", forged.getvalue())
+        data = _zip_rewrite(data, edit)
+    elif trick == "prepend":
+        data = data + data
+    elif trick == "junk_before":
+        data = bytes(rng.integers(0, 256, 64).astype(np.uint8)) + data
+    elif trick == "junk_after":
+        data = data + bytes(rng.integers(0, 256, 64).astype(np.uint8))
+    elif trick == "comment":
+        def edit(src, dst):
+            dst.comment = b"forged"
+            for i in src.infolist():
+                dst.writestr(i, src.read(i.filename))
+        data = _zip_rewrite(data, edit)
+    elif trick == "truncate":
+        data = data[: len(data) // 2]
+    elif ext == ".npz":
+        z = np.load(io.BytesIO(data), allow_pickle=False)
+        arrays = {k: z[k] for k in z.files}
+        arrays["K_c"] = arrays["K_c"].reshape(rng.choice(["36", "4x9"]) == "36" and (36,) or (4, 9))
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        data = buf.getvalue()
+    else:
+        from scipy.io import loadmat, savemat
+        m = {k: v for k, v in loadmat(io.BytesIO(data)).items() if not k.startswith("__")}
+        m["K_c"] = m["K_c"].reshape(36, 1)
+        buf = io.BytesIO()
+        savemat(buf, m)
+        data = buf.getvalue()
+    name = "t" + str(rng.integers(1e9)) + ext
+    with open(name, "wb") as fh:
+        fh.write(data)
+    return ["check", name], None, {"forged": True, "fast": True}
+
+
+def case_oversized(rng, ctx):
+    """Files that are small but expand, or large, deep or with huge integers: refused within 2 s."""
+    kind = rng.choice(["npz_bomb", "yaml_5mb", "huge_int", "deep_json", "long_json"])
+    ext = {"npz_bomb": ".npz", "yaml_5mb": ".yaml"}.get(kind, ".json")
+    name = "o" + str(rng.integers(1e9)) + ext
+    if kind == "npz_bomb":  # a member of zeros: 1 GiB uncompressed, about 1 MB on disk (made once)
+        shutil.copyfile(ctx["npz_bomb"], name)
+    elif kind == "yaml_5mb":
+        with open(ctx["formats"][".yaml"], "rb") as fh:
+            head = fh.read()
+        with open(name, "wb") as fh:
+            fh.write(head + b"#" + b"x" * (5 * 2 ** 20) + b"\n")
+    elif kind == "huge_int":
+        c = json.loads(json.dumps(ctx["content"]))
+        where = rng.choice(["limits", "K_c", "camera"])
+        if where == "K_c":
+            c["K_c"][0][0] = 10 ** 400
+        elif where == "limits":
+            c["limits"] = dict(c.get("limits") or {}, kc_max=10 ** 400)
+        else:
+            c["camera"] = {"frame_rate": 10 ** 400, "delay": 0, "jitter": None}
+        with open(name, "w") as fh:
+            fh.write(json.dumps(c))
+    elif kind == "deep_json":
+        with open(name, "w") as fh:
+            fh.write('{"design": ' + "[" * 100000 + "]" * 100000 + "}")
+    else:
+        c = json.loads(json.dumps(ctx["content"]))
+        c["design"] = {"levels": list(range(10 ** 6))}
+        with open(name, "w") as fh:
+            fh.write(json.dumps(c))
+    return ["check", name], None, {"refuse": True, "fast": True}
+
+
+def case_roa(rng, ctx):
+    """vfcert roa with random gains, poses and cameras (small samples); a printed region is re-checked."""
+    argv = ["roa", "--kc", _gain(rng), "--ke", str(float(10 ** rng.uniform(-0.5, 1.5))), "--samples",
+            str(int(rng.integers(100, 400))) if rng.random() < 0.9 else _number(rng)]
+    if rng.random() < 0.5:
+        argv += ["--pd", *_pose(rng)]
+    if rng.random() < 0.4:
+        argv += ["--image-size", _number(rng, "positive") if rng.random() < 0.2 else str(int(rng.integers(100, 3000))),
+                 str(int(rng.integers(100, 3000)))]
+    for opt in ("--focal-length", "--min-depth"):
+        if rng.random() < 0.3:
+            argv += [opt, _number(rng, "positive") if rng.random() < 0.5 else _number(rng)]
+    return argv + (["--json"] if rng.random() < 0.8 else []), None
+
+
+def case_roa_record(rng, ctx):
+    """A gain file's region-of-attraction record with one field edited (hash recomputed): refused."""
+    from vfcert.certify.gainfile import canonical_sha256
+    c = json.loads(json.dumps(ctx["roa_content"]))
+    rec = c["real_loop"]
+    field = rng.choice(["level", "rho", "rho_star", "tau", "visibility_level", "binding", "status", "extra",
+                        "image_size", "features", "n_bound", "focal_length", "min_depth"])
+    if field in ("level", "rho", "rho_star", "visibility_level"):
+        rec[field] = rec[field] * float(rng.choice([0.5, 0.999, 1.001, 2.0]))
+    elif field == "tau":
+        rec["tau"] = float(rng.choice([1e-9, 1e9, -1.0]))
+    elif field == "binding":
+        rec["binding"] = rng.choice(["image", "depth", "rank", "none"])
+    elif field == "status":
+        rec["status"] = "proven for every camera"
+    elif field == "extra":
+        rec["note"] = 1
+    elif field == "image_size":
+        rec["camera"]["image_size"] = [float(rng.integers(100, 3000)), float(rng.integers(100, 3000))]
+    elif field == "features":
+        rec["camera"]["features"][int(rng.integers(9))][int(rng.integers(3))] += float(rng.choice([-0.01, 0.01]))
+    elif field == "n_bound":
+        k = rng.choice(sorted(rec["n_bound"]))
+        rec["n_bound"][k] = rec["n_bound"][k] * 1.01
+    elif field == "min_depth":  # deep enough that depth binds (a shallower limit is still proven: not a forgery)
+        rec["camera"]["min_depth"] = rec["camera"]["min_depth"] * float(rng.choice([9.0, 9.5]))
+    else:
+        rec["camera"][field] = rec["camera"][field] * float(rng.choice([0.9, 1.1]))
+    c["sha256"] = canonical_sha256(c)
+    name = "r" + str(rng.integers(1e9)) + ".json"
+    with open(name, "w") as fh:
+        fh.write(json.dumps(c))
+    return ["check", name], None, {"forged": True}
+
+
 CASES = {"gamma": (case_gamma, 0.28), "design": (case_design, 0.14), "check": (case_check, 0.18),
          "simulate": (case_simulate, 0.11), "sweep": (case_sweep, 0.07), "report": (case_report, 0.01),
          "misc": (case_misc, 0.02), "api": (None, 0.10), "formats": (case_formats, 0.05),
          "special": (case_special, 0.02), "near_fmin": (case_near_fmin, 0.015), "process": (None, 0.003),
-         "calibration": (case_calibration, 0.02), "schedule": (case_schedule, 0.01)}
+         "calibration": (case_calibration, 0.02), "schedule": (case_schedule, 0.01),
+         "container": (case_container, 0.02), "oversized": (case_oversized, 0.01), "roa": (case_roa, 0.01),
+         "roa_record": (case_roa_record, 0.01)}
 
 
 def run_process(rng, work):
@@ -433,11 +586,31 @@ def _strict_json(text):
     return json.loads(text, parse_constant=bad)
 
 
+def _verify_region(obj):
+    """A printed region of attraction, re-checked: its proven bound at its level, rho*, the decay condition."""
+    from vfcert.certify.model import K
+    from vfcert.certify.noise import E_n
+    from vfcert.certify.roa_lmi import decay_matrix
+    from vfcert.certify.roa_proof import n_ratio_bound, visibility_level
+    Kc, Ke, pd = np.array(obj["K_c"]), np.array(obj["K_e"]), np.array(obj["p_d"])
+    cam = obj["camera"]
+    po = np.array(cam["features"])
+    b = n_ratio_bound(obj["level_proven"], pd, np.eye(3), po)
+    c_vis, _ = visibility_level(pd, np.eye(3), po, cam["min_depth"], cam["focal_length"],
+                                tuple(cam["image_size"]) if cam["image_size"] else None)
+    tau = obj["proof"]["tau"]
+    return (b.ratio <= obj["rho_star"] * (1 + 1e-12) and b.e_bound < 1 and obj["level_proven"] <= c_vis
+            and np.linalg.eigvalsh(decay_matrix(K(Kc, Ke, pd), E_n(Ke), b.ratio, tau))[0] > 0)
+
+
 def _verify_output(obj):
     """Independent eigenvalue checks of a certificate printed as JSON; True when it holds."""
     from vfcert.certify.checks import classify_invariance
     from vfcert.certify.kinds.tight import tight_lmi
     from vfcert.certify.model import K, P
+    if isinstance(obj, dict) and obj.get("kind") == "vfcert-roa" and obj.get("level_proven"):
+        if not _verify_region(obj):
+            return False
     if not isinstance(obj, dict) or "K_c" not in obj or obj.get("gamma_theorem2") is None:
         return True
     Kc, Ke, pd = np.array(obj["K_c"]), np.array(obj["K_e"]), np.array(obj["p_d"])
@@ -473,6 +646,7 @@ def run_cli(argv, out_file, expect=None):
         hung = False
         previous = signal.signal(signal.SIGALRM, _alarm)
         signal.alarm(60 if expect.get("bracket") else 10 if expect.get("refuse") else 600)
+        t_main = time.perf_counter()
         try:
             rc = main(argv)
         except SystemExit as exc:
@@ -486,7 +660,8 @@ def run_cli(argv, out_file, expect=None):
             signal.alarm(0)
             signal.signal(signal.SIGALRM, previous)
     found = {k: 0 for k in FAILURES}
-    if hung:
+    if expect.get("fast") and not hung and time.perf_counter() - t_main > REFUSAL_SECONDS:
+        found["slow_refusals"] += 1
         found["hangs"] += 1
         return found, "hung", None
     if expect.get("forged") and rc == 0:
@@ -586,7 +761,26 @@ def _setup(ctx_dir):
         atomic_write(study_path, json.dumps(study.to_dict()))
     with open(study_path) as fh:
         study = json.load(fh)
-    return {"gainfiles": files, "content": content, "study": study, "formats": formats}
+    bomb = os.path.join(ctx_dir, "bomb.npz")
+    if not os.path.exists(bomb):
+        import zipfile
+        with zipfile.ZipFile(bomb + ".tmp", "w", zipfile.ZIP_DEFLATED) as z:
+            with z.open("K_c.npy", "w", force_zip64=True) as fh:
+                fh.write(b"\x93NUMPY\x01\x00v\x00{'descr': '<f8', 'fortran_order': False, 'shape': (134217728,), }"
+                         .ljust(128 - 1) + b"\n")
+                block = bytes(2 ** 24)
+                for _ in range(64):
+                    fh.write(block)
+        os.replace(bomb + ".tmp", bomb)
+    from vfcert.certify.roa_proof import roa_record
+    from vfcert.sim.roa import region_of_attraction
+    import dataclasses
+    gs = vfcert.GainSet.load(files[1])
+    c = gs.certificate
+    roa = region_of_attraction(c.K_c, c.K_e, c.p_d, samples=300)
+    roa_content = dataclasses.replace(gs, real_loop=roa_record(roa)).content()
+    return {"gainfiles": files, "content": content, "study": study, "formats": formats, "roa_content": roa_content,
+            "npz_bomb": bomb}
 
 
 def fuzz(cases, seed, quiet=False, cache=None, only=None):

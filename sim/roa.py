@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from vfcert.certify.checks import classify_invariance
-from vfcert.certify.closed_forms import gamma_theorem2
+from vfcert.certify.certificate import certify_gains
 from vfcert.certify.model import E0, K
 from vfcert.certify.noise import E_n
 from vfcert.errors import InvalidInputError, NotCertifiableError, VfcertError
@@ -476,9 +476,8 @@ def region_of_attraction(K_c, K_e, p_d=(0.0, 0.0, 1.0), R_d=None, focal_length=8
                 lvl, g_lvl = finite[-1]["level"], finite[-1]["gamma"]
     energy = 2 * lvl / g_lvl ** 2 if lvl and g_lvl else None
     g2: float | None = None
-    try:
-        t2 = gamma_theorem2(Kc, Ke, p_d, R_d)
-        g2 = t2 if math.isfinite(t2) else None
+    try:  # the certificate's value: rounded up until its LMI's eigenvalues pass at it
+        g2 = certify_gains(Kc, Ke, p_d, R_d, tight=False).gamma_theorem2
     except VfcertError:  # Theorem 2 need not hold for these gains
         pass
     V0_paper = _error_storage(paper_start_error(p_d, R_d))
