@@ -142,6 +142,8 @@ def biased_equilibrium(p_d: ArrayLike, R_d: ArrayLike | None = None, features: A
             break
         Jt = image_jacobian(p[None], R[None], po, lam)[0]
         step = np.linalg.solve(Jm_pinv @ Jt, -F)
+        if not (np.all(np.isfinite(step)) and np.linalg.norm(step) < 10.0):
+            break  # Newton diverges: no equilibrium near p_d (a step of 10 m or rad is no correction)
         p, R = p + step[:3], R @ exp(step[3:])
         if not np.all(np.isfinite(p)) or p[2] <= 0:
             break

@@ -44,8 +44,8 @@ def _last(a, shape, name):
 
 def _coeffs(theta):
     """``sin t / t``, ``(1 - cos t)/t^2``, ``(t - sin t)/t^3``, series below SMALL_ANGLE."""
-    t2 = theta * theta
     small = theta < SMALL_ANGLE
+    t2 = np.where(small, theta, 0.0) ** 2  # the series only where it is used: no overflow for huge angles
     ts = np.where(small, 1.0, theta)
     a = np.where(small, 1 - t2 / 6 + t2 * t2 / 120, np.sin(ts) / ts)
     b = np.where(small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - np.cos(ts)) / ts ** 2)
