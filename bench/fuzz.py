@@ -24,9 +24,11 @@ Python API) inside a scratch folder, and is judged by the project's policy:
 * ``roa``: random gains, poses and cameras; a printed region is re-checked (the proven bound at
   its level below rho*, the decay condition's eigenvalues at its multiplier), and a gain file's
   region-of-attraction record edited in any field is refused;
-* out of process (``process_failures``): Ctrl-C of a running command is one line and exit
-  130, two sweeps started into one folder leave at most one success and a consistent folder,
-  and a scheduler without workers ends a sweep in one line with exit 3.
+* out of process (``process_failures``): Ctrl-C of a running command, and of a sweep while its
+  local Dask cluster starts, is one line and exit 130 with no process of its group left; a report
+  killed while it re-renders over an earlier one leaves one whole set (old or new, never mixed);
+  two sweeps started into one folder leave at most one success and a consistent folder, and a
+  scheduler without workers ends a sweep in one line with exit 3.
 
 Prints the counts per category and overall, and exits 1 when any count of a
 failure is not zero.
@@ -520,6 +522,9 @@ CASES = {"gamma": (case_gamma, 0.28), "design": (case_design, 0.14), "check": (c
          "roa_record": (case_roa_record, 0.01)}
 
 
+ctx_study_holder = {}  # the fuzz run's study (for the report-kill case), set by fuzz()
+
+
 def run_process(rng, work):
     """One out-of-process case: Ctrl-C, two writers into one folder, or a cluster without workers."""
     import signal
@@ -528,7 +533,7 @@ def run_process(rng, work):
     vf = [sys.executable, "-m", "vfcert"]
     sweep = ["sweep", "--x", "-0.3", "0.3", "6", "--z", "0.6", "1.5", "6", "--ke-max", "2.4", "--quiet",
              "--chunk-size", "4", "--workers", "1"]
-    which = rng.choice(["sigint", "concurrent", "no-workers"])
+    which = rng.choice(["sigint", "concurrent", "no-workers", "sigint-cluster-start", "report-kill"])
     detail = which
     try:
         if which == "sigint":
@@ -543,6 +548,49 @@ def run_process(rng, work):
             lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith("preparing")]
             ok = (p.returncode == 130 and len(lines) == 1) or (p.returncode == 0 and not lines)
             detail = f"sigint {cmd}: exit {p.returncode}, {err[-300:]}"
+        elif which == "sigint-cluster-start":  # Ctrl-C while the local Dask cluster starts (or just after)
+            p = subprocess.Popen(vf + sweep[:-2] + ["--kc-max", "24", "--out", f"k{rng.integers(1e9)}/", "--workers",
+                                                    "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                 text=True, start_new_session=True, cwd=work)
+            time.sleep(float(rng.uniform(0.3, 4.0)))
+            os.killpg(p.pid, signal.SIGINT)
+            t_int = time.time()
+            _, err = p.communicate(timeout=60)
+            lines = [ln for ln in err.splitlines() if ln.strip() and "dashboard" not in ln
+                     and not ln.startswith(("preparing", "1 chunks", "9 chunks"))]
+            alive = True
+            for _ in range(25):
+                try:
+                    os.killpg(p.pid, 0)
+                except ProcessLookupError:
+                    alive = False
+                    break
+                time.sleep(0.2)
+            ok = (p.returncode in (0, 130) and len(lines) <= 1 and not alive and time.time() - t_int < 15)
+            detail = f"sigint at cluster start: exit {p.returncode}, group alive {alive}, {err[-300:]}"
+        elif which == "report-kill":  # SIGKILL while a report re-renders over an existing one: old or new set
+            from vfcert.io import SET_INDEX, check_set
+            out = os.path.join(work, f"rep{rng.integers(1e9)}")
+            study = os.path.join(work, "study-for-kill.json")
+            if not os.path.exists(study):
+                with open(study, "w") as fh:
+                    json.dump(ctx_study_holder["study"], fh)
+            base = vf + ["report", "--load", study, "--out", out, "--quiet"]
+            first = subprocess.run(base, capture_output=True, text=True, timeout=300)
+            p = subprocess.Popen(base, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            time.sleep(float(rng.uniform(0.0, 12.0)))
+            p.kill()
+            p.wait()
+            names = set(os.listdir(out))
+            mixed = False
+            for n in names - {SET_INDEX}:
+                try:
+                    check_set(os.path.join(out, n))
+                except Exception:  # noqa: BLE001 - a file the index does not name: a mixed set
+                    mixed = True
+            litter = [n for n in names if n.startswith(".vfcert") and n != SET_INDEX]
+            ok = first.returncode == 0 and not mixed and {"results.json", "report.html", "report.pdf"} <= names
+            detail = f"report kill: first exit {first.returncode}, mixed {mixed}, litter {litter}, files {sorted(names)}"
         elif which == "concurrent":
             out = f"c{rng.integers(1e9)}/"
             ps = [subprocess.Popen(vf + sweep + ["--kc-max", kc, "--out", out], stdout=subprocess.PIPE,
@@ -787,6 +835,7 @@ def fuzz(cases, seed, quiet=False, cache=None, only=None):
     rng = np.random.default_rng(seed)
     cache = cache or tempfile.mkdtemp(prefix="vfcert-fuzz-cache-")
     ctx = _setup(cache)
+    ctx_study_holder["study"] = ctx["study"]
     work = tempfile.mkdtemp(prefix="vfcert-fuzz-")
     names = list(CASES) if only is None else [only]
     probs = np.array([CASES[n][1] for n in names])
