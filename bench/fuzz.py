@@ -21,6 +21,8 @@ Python API) inside a scratch folder, and is judged by the project's policy:
   it, a comment, a reshaped matrix) and oversized files (an archive that expands to 1 GiB, a 5 MB
   YAML, 10**400 in a field, JSON nested 10^5 deep) are refused, each within 2 s
   (``slow_refusals``);
+* a finished sweep with swapped chunks, a forged chunk (gains x2) or a halved ``n_items``, every
+  hash recomputed: the same command repairs it to the genuine rows or refuses (``forged_accepted``);
 * ``roa``: random gains, poses and cameras; a printed region is re-checked (the proven bound at
   its level below rho*, the decay condition's eigenvalues at its multiplier), and a gain file's
   region-of-attraction record edited in any field is refused;
@@ -513,13 +515,58 @@ def case_roa_record(rng, ctx):
     return ["check", name], None, {"forged": True}
 
 
+def case_dataset_edit(rng, ctx):
+    """A finished sweep whose manifest or chunk was edited, every hash recomputed: the same command repairs or refuses."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    from vfcert.dataset import MANIFEST, values_hash
+    from vfcert.io import file_sha256
+    from vfcert.cli import main
+    out = "d" + str(rng.integers(1e9))
+    argv = ["sweep", "--x", "-0.2", "0.2", "3", "--z", "0.8", "1.2", "3", "--kc-max", "24", "--ke-max", "2.4",
+            "--chunk-size", "3", "--workers", "1", "--quiet", "--out", out]
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        main(argv)
+    mpath = os.path.join(out, MANIFEST)
+    with open(mpath) as fh:
+        m = json.load(fh)
+    genuine = {k: v["values_sha256"] for k, v in m["chunks"].items()}
+    edit = rng.choice(["swap", "forge", "n_items"])
+    if edit == "swap":
+        a, b = m["chunks"]["0"], m["chunks"]["1"]
+        pa_, pb_ = os.path.join(out, a["file"]), os.path.join(out, b["file"])
+        os.replace(pa_, pa_ + ".t")
+        os.replace(pb_, pa_)
+        os.replace(pa_ + ".t", pb_)
+        for key in ("sha256", "values_sha256"):
+            a[key], b[key] = b[key], a[key]
+    elif edit == "forge":
+        rec = m["chunks"][str(int(rng.integers(3)))]
+        path = os.path.join(out, rec["file"])
+        table = pq.read_table(path)
+        rows = table.to_pylist()
+        for r in rows:
+            r["K_c"] = (2 * np.array(r["K_c"])).tolist()  # gains x2, gamma kept
+        new = pa.Table.from_pylist(rows)
+        digest = values_hash(new.to_pylist())
+        meta = {k.decode(): v.decode() for k, v in table.schema.metadata.items()}
+        meta["vfcert.values_sha256"] = digest
+        pq.write_table(new.replace_schema_metadata(meta), path)
+        rec["sha256"], rec["values_sha256"] = file_sha256(path), digest
+    else:
+        m["n_items"] = max(1, int(m.get("n_items", 9)) // 2)
+    with open(mpath, "w") as fh:
+        fh.write(json.dumps(m, sort_keys=True) + "\n")
+    return argv, None, {"dataset": (out, genuine)}
+
+
 CASES = {"gamma": (case_gamma, 0.28), "design": (case_design, 0.14), "check": (case_check, 0.18),
          "simulate": (case_simulate, 0.11), "sweep": (case_sweep, 0.07), "report": (case_report, 0.01),
          "misc": (case_misc, 0.02), "api": (None, 0.10), "formats": (case_formats, 0.05),
          "special": (case_special, 0.02), "near_fmin": (case_near_fmin, 0.015), "process": (None, 0.003),
          "calibration": (case_calibration, 0.02), "schedule": (case_schedule, 0.01),
          "container": (case_container, 0.02), "oversized": (case_oversized, 0.01), "roa": (case_roa, 0.01),
-         "roa_record": (case_roa_record, 0.01)}
+         "roa_record": (case_roa_record, 0.01), "dataset_edit": (case_dataset_edit, 0.01)}
 
 
 ctx_study_holder = {}  # the fuzz run's study (for the report-kill case), set by fuzz()
@@ -714,6 +761,19 @@ def run_cli(argv, out_file, expect=None):
         return found, "hung", None
     if expect.get("forged") and rc == 0:
         found["forged_accepted"] += 1
+    if expect.get("dataset") and rc == 0:  # kept only if every chunk holds its genuine rows again
+        from vfcert.dataset import MANIFEST
+        folder, genuine = expect["dataset"]
+        with open(os.path.join(folder, MANIFEST)) as fh:
+            now = {k: v["values_sha256"] for k, v in json.load(fh)["chunks"].items()}
+        try:
+            import vfcert
+            vfcert.read_dataset(folder)
+            readable = True
+        except Exception:  # noqa: BLE001 - a reader refusing what the resume kept
+            readable = False
+        if now != genuine or not readable:
+            found["forged_accepted"] += 1
     if expect.get("refuse") and rc != 2:
         found["wrong_exit_codes"] += 1
     if expect.get("bracket"):
