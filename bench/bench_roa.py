@@ -20,7 +20,8 @@ import numpy as np
 from timing import best_time  # bench/: the script's own folder is on the path
 from vfcert.sim.camera import grid_features
 from vfcert.sim.roa import region_of_attraction
-from vfcert.sim.roa_bounds import n_ratio_bound, sampled_n_ratio
+from vfcert.certify.roa_proof import n_ratio_bound
+from vfcert.sim.roa_bounds import sampled_n_ratio
 
 
 def main():

@@ -588,7 +588,8 @@ def run_process(rng, work):
             argv = (["simulate", "--kc", "24", "--ke", "2.4", "--duration", "3000", "--quiet"] if cmd == "simulate"
                     else sweep + ["--kc-max", "24", "--out", f"p{rng.integers(1e9)}/", "--x", "-0.3", "0.3", "60"])
             p = subprocess.Popen(vf + argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                 start_new_session=True, cwd=work)
+                                 start_new_session=True, cwd=work,
+                                 preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
             time.sleep(float(rng.uniform(1.5, 4.0)))
             os.killpg(p.pid, signal.SIGINT)
             _, err = p.communicate(timeout=60)
@@ -598,7 +599,8 @@ def run_process(rng, work):
         elif which == "sigint-cluster-start":  # Ctrl-C while the local Dask cluster starts (or just after)
             p = subprocess.Popen(vf + sweep[:-2] + ["--kc-max", "24", "--out", f"k{rng.integers(1e9)}/", "--workers",
                                                     "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                 text=True, start_new_session=True, cwd=work)
+                                 text=True, start_new_session=True, cwd=work,
+                                 preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
             time.sleep(float(rng.uniform(0.3, 4.0)))
             os.killpg(p.pid, signal.SIGINT)
             t_int = time.time()

@@ -47,22 +47,11 @@ def _lmin(M):
     return float(np.linalg.eigvalsh(sym(M))[0])
 
 
-def _golden(f, lo, hi, iters=60):
-    """Maximise a unimodal f on [lo, hi] (log tau)."""
-    g = (math.sqrt(5) - 1) / 2
-    a, b = lo, hi
-    c, d = b - g * (b - a), a + g * (b - a)
-    fc, fd = f(c), f(d)
-    for _ in range(iters):
-        if fc >= fd:
-            b, d, fd = d, c, fc
-            c = b - g * (b - a)
-            fc = f(c)
-        else:
-            a, c, fc = c, d, fd
-            d = a + g * (b - a)
-            fd = f(d)
-    return (c, fc) if fc >= fd else (d, fd)
+def _golden(f, lo, hi):
+    """Maximise a unimodal f on [lo, hi] (log tau): scipy's bounded Brent search."""
+    from scipy.optimize import minimize_scalar
+    res = minimize_scalar(lambda x: -f(x), bounds=(lo, hi), method="bounded", options={"xatol": 1e-9})
+    return float(res.x), float(-res.fun)
 
 
 def decay_matrix(K_mat, E_n, rho, tau, n_block=None):

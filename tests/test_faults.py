@@ -18,6 +18,11 @@ pytest.importorskip("distributed")
 pytest.importorskip("pyarrow")
 
 
+
+def _sigint_default():
+    """In the child: Ctrl-C's default action, even when the test runs where SIGINT is ignored (a background job)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
 def _free_port():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -94,7 +99,8 @@ def test_a_scheduler_without_workers_ends_in_one_line(tmp_path):
 @pytest.mark.slow
 def test_ctrl_c_of_a_two_worker_sweep_is_one_line(tmp_path):
     proc = subprocess.Popen(_sweep(tmp_path / "d", "--workers", "2"), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=_sigint_default)
     deadline = time.time() + 90
     while time.time() < deadline and not (tmp_path / "d" / "chunk-000000.parquet").exists():
         time.sleep(0.2)
@@ -111,7 +117,8 @@ def test_ctrl_c_while_the_local_cluster_starts_is_honoured(tmp_path, delay):
     # the local cluster takes seconds to start; Ctrl-C at any moment of it ends the run in one line, exit 130,
     # and leaves no process of the group behind (workers, fork server, resource tracker)
     proc = subprocess.Popen(_sweep(tmp_path / "d", "--workers", "2"), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=_sigint_default)
     time.sleep(delay)
     os.killpg(proc.pid, signal.SIGINT)
     t0 = time.time()
@@ -139,7 +146,8 @@ def test_ctrl_c_while_the_local_cluster_starts_is_honoured(tmp_path, delay):
 def test_ctrl_c_of_simulate_and_report_is_one_line(tmp_path, command):
     command = [str(tmp_path / "r") if c == "REPORT" else c for c in command]
     proc = subprocess.Popen([sys.executable, "-m", "vfcert", *command], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=_sigint_default)
     time.sleep(6)
     os.killpg(proc.pid, signal.SIGINT)
     out, err = proc.communicate(timeout=60)
