@@ -135,7 +135,7 @@ def test_a_run_split_in_two_continues_the_camera_pipeline(rate, delay, compiled)
     assert np.allclose(second.series["e_r"][-1], whole.series["e_r"][-1], atol=1e-9)
 
 
-@pytest.mark.parametrize("after", [0.1, 0.3, 0.6])  # (the first ~20 ms are Python starting: its own)
+@pytest.mark.parametrize("after", [0.1, 0.2, 0.35])  # (the first ~20 ms are Python starting: its own)
 def test_ctrl_c_while_the_command_line_imports_is_one_line(after):
     import subprocess
     import sys
@@ -146,7 +146,10 @@ def test_ctrl_c_while_the_command_line_imports_is_one_line(after):
             "sys.argv = ['vfcert', 'gamma', '--pd', '0', '0', '1', '--kc', '24', '--ke', '2.4']\n"
             "from vfcert._entry import run\nrun()\n")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 130 and proc.stderr.strip() == "vfcert: interrupted; nothing was written", proc.stderr
+    # while it imports: "vfcert: ..."; on a fast machine the imports may be over, and the command says it
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr.strip() in ("vfcert: interrupted; nothing was written",
+                                   "vfcert gamma: interrupted; nothing was written"), proc.stderr
 
 
 def test_negative_numbers_in_exponent_form_parse(capsys):
