@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["feature_radii", "visibility_level", "NBound", "n_ratio_bound", "roa_record", "verify_roa_record",
+           "binding_above", "point_jacobian", "skew",
            "RECORD_KEYS", "RECORD_STATUS"]
 
 _ALLOW = 1e-9  # relative allowance for floating-point rounding in the computed norms
@@ -99,36 +100,34 @@ def _point_bounds(q0, r):
     return z_lo, np.sqrt(1 + m ** 2)
 
 
+def skew(a):
+    """``hat(a)``, complex-safe (for complex-step derivatives; :func:`vfcert.lie.hat` is real)."""
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def point_jacobian(c, R, q, lam=1.0):
+    """``J_i = lam g(c) [I, -R hat(q)]`` (31) for one feature at camera-frame point c, complex-safe."""
+    x, y, z = c
+    g = np.array([[1 / z, 0 * z, -x / z ** 2], [0 * z, 1 / z, -y / z ** 2]])
+    return lam * g @ np.hstack([np.eye(3), -R @ skew(q)])
+
+
+def _jacobian(pb, Rb, po):
+    """The image Jacobian (30) at the pose ``(pb, Rb)``, in units of the focal length, complex-safe."""
+    return np.vstack([point_jacobian(pb + Rb @ q, Rb, q) for q in po])
+
+
 def _jacobian_derivatives(p_d, R_d, features):
     """``J_0 = J(p_d, R_d)`` and its six directional derivatives along ``(p_ec, w_ec)`` (complex step)."""
-    J0 = _jacobian_complex(p_d.astype(complex), R_d.astype(complex), features).real
+    J0 = _jacobian(p_d, R_d, features)
     h = 1e-30
     out = []
     for k in range(6):
         d = np.zeros(6, complex)
         d[k] = 1j * h
-        pb = p_d + d[:3]
-        Rb = _exp_complex(d[3:]) @ R_d
-        out.append(_jacobian_complex(pb, Rb, features).imag / h)
+        Rb = (np.eye(3) + skew(d[3:])) @ R_d  # exp(w) to first order: the same first derivative
+        out.append(_jacobian(p_d + d[:3], Rb, features).imag / h)
     return J0, out
-
-
-def _exp_complex(w):
-    """Rodrigues to first order in the (imaginary, tiny) step: exact for complex-step derivatives."""
-    W = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]], dtype=complex)
-    return np.eye(3, dtype=complex) + W + 0.5 * W @ W
-
-
-def _jacobian_complex(pb, Rb, po):
-    pc = pb[None, :] + po @ Rb.T
-    x, y, z = pc[:, 0], pc[:, 1], pc[:, 2]
-    rows = []
-    for i in range(po.shape[0]):
-        D = np.array([[1 / z[i], 0, -x[i] / z[i] ** 2], [0, 1 / z[i], -y[i] / z[i] ** 2]])
-        P = np.array([[0, -po[i, 2], po[i, 1]], [po[i, 2], 0, -po[i, 0]], [-po[i, 1], po[i, 0], 0]])
-        G = np.hstack([np.eye(3), -Rb @ P])
-        rows.append(D @ G)
-    return np.vstack(rows)
 
 
 @dataclass(frozen=True)
@@ -217,6 +216,16 @@ def n_ratio_bound(c, p_d, R_d, features, _derivs=None):
     per = (mu_est / z_est) * (po_n / 2 + g ** 2 / z_true)
     residual = s * math.sqrt(float(np.sum(per ** 2))) / math.sqrt(1 - s * s / 4) * (1 + _ALLOW)
     return NBound(c, pinv_sup * residual * (1 + _ALLOW), pinv_norm, e_bound, residual)
+
+
+def binding_above(level, c_vis, rho_star, p_d, R_d, features, _derivs=None):
+    """What fails 1 % above a level below the visibility level: ``"rank"``, ``"depth"`` or ``"n"``.
+
+    None when nothing fails there: the level is not the largest the bound proves.
+    """
+    above = n_ratio_bound(min(level * 1.01, c_vis), p_d, R_d, features, _derivs)
+    return ("rank" if not above.e_bound < 1 else "depth" if not math.isfinite(above.ratio)
+            else "n" if above.ratio > rho_star else None)
 
 
 RECORD_KEYS = ("camera", "level", "rho", "rho_star", "tau", "binding", "n_bound", "visibility_level", "status")
@@ -310,7 +319,7 @@ def verify_roa_record(record, K_c, K_e, p_d, R_d, where):
     rho_star, _ = rho_max(K_mat, En)
     if not _same(_number(record["rho_star"], f"{where}: rho_star"), rho_star):
         raise GainFileError(f"{where}: rho_star {record['rho_star']!r} is not that of the gains ({rho_star:.10g})")
-    c_vis, _ = visibility_level(p_d, R_d, po, z_min, lam, size)
+    c_vis, c_vis_binding = visibility_level(p_d, R_d, po, z_min, lam, size)
     if not _same(_number(record["visibility_level"], f"{where}: visibility_level"), c_vis):
         raise GainFileError(f"{where}: visibility_level {record['visibility_level']!r} is not that of the camera "
                             f"({c_vis:.10g})")
@@ -330,13 +339,10 @@ def verify_roa_record(record, K_c, K_e, p_d, R_d, where):
     tau = _number(record["tau"], f"{where}: tau")
     if not np.linalg.eigvalsh(decay_matrix(K_mat, En, rho, tau))[0] > 0:
         raise GainFileError(f"{where}: the decay condition fails its eigenvalue check at rho {rho!r}, tau {tau!r}")
-    c_vis_binding = visibility_level(p_d, R_d, po, z_min, lam, size)[1]
     if _same(level, c_vis):
         binding = c_vis_binding
     else:  # the level is the proven one: 1 % above it the bound no longer holds
-        above = n_ratio_bound(min(level * 1.01, c_vis), p_d, R_d, po)
-        binding = ("rank" if not above.e_bound < 1 else "depth" if not math.isfinite(above.ratio)
-                   else "n" if above.ratio > rho_star else None)
+        binding = binding_above(level, c_vis, rho_star, p_d, R_d, po)
         if binding is None:
             raise GainFileError(f"{where}: level {level!r} is not the proven level of these gains and this camera "
                                 "(the bound still holds 1 % above it); re-create the record with vfcert roa")

@@ -8,7 +8,7 @@ import numpy as np
 
 from vfcert.certify.certificate import certify_gains
 from vfcert.certify.noise import noise_gains
-from vfcert.cliutil import add_camera_options, emit, finite, parse_gain_spec, positive
+from vfcert.cliutil import add_camera_options, add_gain_options, emit, finite, parse_gain_spec, positive
 from vfcert.errors import InvalidInputError, VfcertError
 from vfcert.io import atomic_write, json_safe, read_bounded
 from vfcert.validate import as_gain, as_pose_position
@@ -109,10 +109,7 @@ def add_subcommands(sub):
                               "the final pose error does not depend on the gains; the stability does. The verdict is "
                               "one of: NOT stable (a witness, reproducible), stable (proven), or no instability found "
                               "by search (not proven).")
-    p.add_argument("--gains", metavar="FILE", help="gain-set file (instead of --kc/--ke)")
-    p.add_argument("--kc", metavar="SPEC", help="K_c: one number (k I6), six diagonal entries or 36 (row-major) [1/s]")
-    p.add_argument("--ke", metavar="SPEC", help="K_e: one number (k I6), six diagonal entries or 36 (row-major) [1/s]")
-    p.add_argument("--pd", nargs=3, type=finite, metavar=("X", "Y", "Z"), help="reference position p_d [m] (default 0 0 1)")
+    add_gain_options(p)
     p.add_argument("--focal-tolerance", type=finite, default=DEFAULT_FOCAL_TOLERANCE, metavar="EPS",
                    help=f"largest relative error of the observer's focal length (default {DEFAULT_FOCAL_TOLERANCE:g})")
     p.add_argument("--layout-tolerance", type=finite, default=DEFAULT_LAYOUT_TOLERANCE, metavar="M",

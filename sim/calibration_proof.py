@@ -43,6 +43,7 @@ from scipy.linalg import solve_continuous_are, solve_discrete_are
 
 from vfcert.certify.hybrid import hybrid_matrices
 from vfcert.certify.model import B
+from vfcert.certify.roa_proof import point_jacobian as _point_jacobian, skew as _hat
 from .camera import image_jacobian
 
 __all__ = ["nominal_jacobian", "perturbation_bound", "prove_box"]
@@ -91,10 +92,6 @@ def nominal_jacobian(K_c, K_e, p_d, R_d):
     return G0 @ L0, G0, L0
 
 
-def _hat(a):
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-
-
 def _hinf_estimate(M, E, F, discrete):
     """``max |F (sI - M)^-1 E|`` on a frequency grid: a guide for the ladder, never the certificate."""
     N = M.shape[0]
@@ -141,14 +138,6 @@ def _brl_check(M, E, F, discrete, g=1.0):
     if not out["verified"]:
         out["reason"] = "the bounded-real LMI does not check out by eigenvalues"
     return out
-
-
-def _point_jacobian(c, R, q, lam):
-    """``J_i = lam g(c) [I, -R hat(q)]`` (31) for one feature, complex-safe (for complex-step derivatives)."""
-    x, y, z = c
-    g = np.array([[1 / z, 0 * z, -x / z ** 2], [0 * z, 1 / z, -y / z ** 2]])
-    hq = np.array([[0 * q[0], -q[2], q[1]], [q[2], 0 * q[0], -q[0]], [-q[1], q[0], 0 * q[0]]])
-    return lam * g @ np.hstack([np.eye(3), -R @ hq])
 
 
 _CS = 1e-30  # complex step: the derivative to rounding, no truncation error worth the name

@@ -3,7 +3,7 @@
 import argparse
 
 from vfcert.certify.certificate import certify_gains
-from vfcert.cliutil import add_camera_options, add_workers_options, emit, finite, incomplete_exit, parse_gain_spec, positive
+from vfcert.cliutil import add_camera_options, add_gain_options, add_workers_options, emit, finite, incomplete_exit, parse_gain_spec, positive
 from vfcert.certify.gainfile import load_gainset
 from vfcert.certify.model import K
 from vfcert.errors import InvalidInputError, VfcertError
@@ -147,11 +147,7 @@ def add_subcommands(sub):
                        epilog="examples:\n  vfcert simulate --kc 24 --ke 2.4\n"
                               "  vfcert simulate --gains gains.json --frame-rate 60 --json\n"
                               "exit code 3: the run stopped (the reason is in the output)")
-    p.add_argument("--gains", metavar="FILE", help="gain-set file (instead of --kc/--ke)")
-    p.add_argument("--kc", metavar="SPEC", help="K_c: one number (k I6), six diagonal entries or 36 (row-major) [1/s]")
-    p.add_argument("--ke", metavar="SPEC", help="K_e: one number (k I6), six diagonal entries or 36 (row-major) [1/s]")
-    p.add_argument("--pd", nargs=3, type=finite, metavar=("X", "Y", "Z"),
-                   help="reference position p_d [m] (default 0 0 1)")
+    add_gain_options(p)
     p.add_argument("--scenario", choices=tuple(SCENARIOS), default="paper",
                    help="target motion: " + "; ".join(f"{k}: {v[1]}" for k, v in SCENARIOS.items())
                         + " (default paper)")

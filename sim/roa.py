@@ -42,8 +42,9 @@ from vfcert.errors import InvalidInputError, NotCertifiableError, VfcertError
 from vfcert.io import atomic_write, json_safe
 from vfcert.lie import exp, log
 from vfcert.validate import as_gain, as_pose_position, as_positive
-from .camera import grid_features
-from vfcert.certify.roa_proof import _jacobian_derivatives, n_ratio_bound, visibility_level
+from .camera import feature_points_camera, grid_features, project
+from .loop import _outside_image
+from vfcert.certify.roa_proof import _jacobian_derivatives, binding_above, n_ratio_bound, visibility_level
 from .roa_bounds import sample_level_set, sampled_n_ratio, storage
 from vfcert.certify.roa_lmi import decay_matrix, local_gamma, rho_max, rho_max_frame
 
@@ -340,11 +341,10 @@ def _sampled_visible(c, p_d, R_d, po, lam, image_size, z_min, samples, seed):
     pb = p_d + p_ec
     worst = None
     for p, R in ((pb, Rb), (pb + p_ee, Rb @ exp(w_ee))):
-        q = p[:, None, :] + np.einsum("nij,kj->nki", R, po)
+        q = feature_points_camera(p, R, po)
         if np.any(q[..., 2] < z_min):
             return False, "depth"
-        if image_size is not None and (np.any(np.abs(lam * q[..., 0] / q[..., 2]) > image_size[0] / 2)
-                                       or np.any(np.abs(lam * q[..., 1] / q[..., 2]) > image_size[1] / 2)):
+        if np.any(_outside_image(project(q, lam), image_size)):
             worst = "image"
     return worst is None, worst
 
@@ -357,7 +357,7 @@ def _sampled_level(rho_ok, p_d, R_d, po, lam, image_size, z_min, samples, seed):
         r, _ = sampled_n_ratio(c, p_d, R_d, po, samples, seed)
         return r <= rho_ok, "n"
     lo, hi, why = math.log(1e-8), math.log(0.999), "n"
-    good, w = ok(0.999)
+    good, _ = ok(0.999)
     if good:
         return 0.999, "none below 1"
     for _ in range(24):
@@ -441,8 +441,7 @@ def region_of_attraction(K_c, K_e, p_d=(0.0, 0.0, 1.0), R_d=None, focal_length=8
             c_proven, binding = c_vis, vis_binding
         else:
             c_proven = c_n
-            above = n_ratio_bound(min(c_n * 1.01, c_vis), p_d, R_d, po, derivs)
-            binding = "rank" if not above.e_bound < 1 else "depth" if not math.isfinite(above.ratio) else "n"
+            binding = binding_above(c_n, c_vis, rho_star, p_d, R_d, po, derivs) or "n"
         if c_proven <= 0:
             reason = "the proven bound of |n|/|e_e| exceeds rho* at every level"
     proof = {"n_bound": bnd.to_dict(), "visibility_level": c_vis, "visibility_binding": vis_binding,

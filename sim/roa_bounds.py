@@ -19,7 +19,8 @@ import numpy as np
 from vfcert.lie import e_R, exp, phi
 from .camera import feature_points_camera, measured_estimation_error, project
 
-__all__ = ["linearisation_error", "sampled_n_ratio", "sample_level_set", "storage"]
+__all__ = ["linearisation_error", "sampled_n_ratio", "sample_level_set", "storage", "lengths_to_errors",
+           "errors_to_lengths"]
 
 
 def storage(p_ec, R_ec, p_ee, R_ee):
@@ -56,17 +57,32 @@ def linearisation_error(p_ec, w_ec, p_ee, w_ee, p_d, R_d, features, lam=800.0):
     return e_tilde - e_e, e_e
 
 
+def lengths_to_errors(x):
+    """Rows of the 12 lengths ``(p_ec, u_ec a_ec, p_ee, u_ee a_ee)`` -> ``(p_ec, w_ec, p_ee, w_ee)``.
+
+    ``u = 2 sin(theta/2)`` is ``|R - I|``; the rotation vectors are ``theta a``.
+    """
+    def rot(v):
+        u = np.linalg.norm(v, axis=1)
+        th = 2 * np.arcsin(np.minimum(u / 2, 1.0))
+        return v / np.maximum(u, 1e-300)[:, None] * th[:, None]
+    return x[:, 0:3], rot(x[:, 3:6]), x[:, 6:9], rot(x[:, 9:12])
+
+
+def errors_to_lengths(p_ec, w_ec, p_ee, w_ee):
+    """One error ``(p_ec, w_ec, p_ee, w_ee)`` -> its 12 lengths (the inverse of :func:`lengths_to_errors`)."""
+    def u(w):
+        th = np.linalg.norm(w)
+        return w / th * 2 * math.sin(th / 2) if th > 0 else np.zeros(3)
+    return np.concatenate([p_ec, u(w_ec), p_ee, u(w_ee)])
+
+
 def sample_level_set(c, N, rng):
     """N points of ``S_c`` (uniform in the ball of the four lengths, random axes), as ``(p_ec, w_ec, p_ee, w_ee)``."""
     x = rng.normal(size=(N, 12))
     x /= np.linalg.norm(x, axis=1)[:, None]
     x *= rng.uniform(0, 1, size=(N, 1)) ** (1 / 12) * math.sqrt(2 * c)
-
-    def rot(v):  # |v| is u = 2 sin(theta/2)
-        u = np.linalg.norm(v, axis=1)
-        th = 2 * np.arcsin(np.minimum(u / 2, 1.0))
-        return v / np.maximum(u, 1e-300)[:, None] * th[:, None]
-    return x[:, 0:3], rot(x[:, 3:6]), x[:, 6:9], rot(x[:, 9:12])
+    return lengths_to_errors(x)
 
 
 def sampled_n_ratio(c, p_d, R_d, features, samples=4000, seed=0, refine=8):

@@ -22,6 +22,7 @@ import numpy as np
 from vfcert.lie import exp
 from .api import simulate_batch
 from .loop import LoopConfig
+from .roa_bounds import errors_to_lengths, lengths_to_errors
 from .scenarios import StaticScenario
 
 __all__ = ["boundary_errors", "initial_state", "simulate_boundary", "SCALES"]
@@ -31,28 +32,12 @@ SCALES = tuple(1.5 ** k for k in range(18))
 _CHUNK = 16
 
 
-def _lengths_to_errors(x):
-    """Rows of the 12 lengths ``(p_ec, u_ec a_ec, p_ee, u_ee a_ee)`` -> ``(p_ec, w_ec, p_ee, w_ee)``."""
-    def rot(v):
-        u = np.linalg.norm(v, axis=1)
-        th = 2 * np.arcsin(np.minimum(u / 2, 1.0))
-        return v / np.maximum(u, 1e-300)[:, None] * th[:, None]
-    return x[:, 0:3], rot(x[:, 3:6]), x[:, 6:9], rot(x[:, 9:12])
-
-
-def _errors_to_lengths(p_ec, w_ec, p_ee, w_ee):
-    def u(w):
-        th = np.linalg.norm(w)
-        return w / th * 2 * math.sin(th / 2) if th > 0 else np.zeros(3)
-    return np.concatenate([p_ec, u(w_ec), p_ee, u(w_ee)])
-
-
 def boundary_errors(c, N, seed=0, worst=None):
     """N errors on the boundary ``V = c``: the worst point (scaled onto it) first, then seeded random directions."""
     rng = np.random.default_rng(seed)
     x = rng.normal(size=(N, 12))
     if worst is not None and N:
-        x[0] = _errors_to_lengths(*(np.asarray(w, float) for w in worst))
+        x[0] = errors_to_lengths(*(np.asarray(w, float) for w in worst))
     x /= np.linalg.norm(x, axis=1)[:, None]
     return x * math.sqrt(2 * c)
 
@@ -81,7 +66,7 @@ def _runs(result, lengths, duration, step, progress=False):
     out = []
     for a in range(0, len(lengths), _CHUNK):
         x = lengths[a:a + _CHUNK]
-        init = initial_state(_lengths_to_errors(x), p_d, R_d)
+        init = initial_state(lengths_to_errors(x), p_d, R_d)
         n = x.shape[0]
         runs = simulate_batch(np.broadcast_to(Kc, (n, 6, 6)), np.broadcast_to(Ke, (n, 6, 6)), p_d,
                               StaticScenario(duration=duration), cfg, R_d, init, progress=progress)

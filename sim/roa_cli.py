@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 
-from vfcert.cliutil import add_camera_options, emit, finite, positive
+from vfcert.cliutil import add_camera_options, add_gain_options, emit, finite, positive
 from vfcert.errors import InvalidInputError, VfcertError
 from vfcert.io import json_safe, read_bounded, strict_json_loads
 from .calibration_cli import _gains
@@ -135,10 +135,7 @@ def add_subcommands(sub):
                               "--json\n"
                               "Theorem 2's gamma is the gain without n; of the real loop it holds only inside a "
                               "certified level, and only where the local gamma is finite.")
-    p.add_argument("--gains", metavar="FILE", help="gain-set file (instead of --kc/--ke)")
-    p.add_argument("--kc", metavar="SPEC", help="K_c: one number (k I6), six diagonal entries or 36 (row-major) [1/s]")
-    p.add_argument("--ke", metavar="SPEC", help="K_e: one number (k I6), six diagonal entries or 36 (row-major) [1/s]")
-    p.add_argument("--pd", nargs=3, type=finite, metavar=("X", "Y", "Z"), help="reference position p_d [m] (default 0 0 1)")
+    add_gain_options(p)
     p.add_argument("--image-size", nargs=2, type=positive, metavar=("W", "H"),
                    help=f"the image [px], centred on the principal point (default {DEFAULT_IMAGE_SIZE[0]:g} "
                         f"{DEFAULT_IMAGE_SIZE[1]:g})")

@@ -14,7 +14,7 @@ import numpy as np
 from vfcert.errors import EXIT_STOPPED, InvalidInputError
 
 __all__ = ["finite", "positive", "whole_frames", "parse_gain_spec", "format_table", "emit",
-           "add_camera_options", "add_workers_options", "incomplete_exit", "CLUSTER_TIMEOUT"]
+           "add_gain_options", "add_camera_options", "add_workers_options", "incomplete_exit", "CLUSTER_TIMEOUT"]
 
 CLUSTER_TIMEOUT = 30.0
 """Default seconds without a scheduler or without workers before a run gives up (exit 3)."""
@@ -84,6 +84,15 @@ def emit(obj, as_json, table_rows):
         print(json.dumps(obj, indent=2, sort_keys=True, allow_nan=False))
     else:
         print(format_table(table_rows))
+
+
+def add_gain_options(p):
+    """``--gains FILE`` or ``--kc/--ke SPEC``, and ``--pd``: the gain set of ``simulate``, ``calibration`` and ``roa``."""
+    p.add_argument("--gains", metavar="FILE", help="gain-set file (instead of --kc/--ke)")
+    p.add_argument("--kc", metavar="SPEC", help="K_c: one number (k I6), six diagonal entries or 36 (row-major) [1/s]")
+    p.add_argument("--ke", metavar="SPEC", help="K_e: one number (k I6), six diagonal entries or 36 (row-major) [1/s]")
+    p.add_argument("--pd", nargs=3, type=finite, metavar=("X", "Y", "Z"),
+                   help="reference position p_d [m] (default 0 0 1)")
 
 
 def add_camera_options(p, title="camera (the sampled loop a real camera runs)"):
