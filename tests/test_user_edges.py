@@ -152,6 +152,41 @@ def test_ctrl_c_while_the_command_line_imports_is_one_line(after):
                                    "vfcert gamma: interrupted; nothing was written"), proc.stderr
 
 
+def test_a_ctrl_c_that_unwinds_through_exec_still_exits_130(tmp_path):
+    # a KeyboardInterrupt that passes through exec() (every import does) sets CPython's "unhandled
+    # Ctrl-C" flag; caught or not, `python -m vfcert` then ended itself by SIGINT (status -2, not 130)
+    import subprocess
+    import sys
+    (tmp_path / "cut_off_cli.py").write_text(
+        "import sys\nfrom vfcert import cli\n"
+        "cli.build_parser = lambda: exec('raise KeyboardInterrupt')  # as if Ctrl-C came inside an import\n"
+        "sys.argv = ['vfcert', 'gamma']\ncli.run()\n")
+    proc = subprocess.run([sys.executable, "-m", "cut_off_cli"], capture_output=True, text=True, timeout=120,
+                          cwd=tmp_path)
+    assert proc.returncode == 130, (proc.returncode, proc.stderr)
+    assert proc.stderr.strip() == "vfcert: interrupted; nothing was written"
+
+
+def test_a_ctrl_c_swallowed_by_an_optional_import_is_still_honoured(monkeypatch, capsys):
+    # numpy turns a Ctrl-C inside its C import into an ImportError, which an optional import's
+    # `except ImportError` may swallow: the command ran on as if nothing happened (exit 0)
+    import signal
+    from vfcert import cli
+    real = cli.build_parser
+
+    def swallowing():
+        try:
+            signal.raise_signal(signal.SIGINT)  # main()'s handler raises KeyboardInterrupt here
+        except KeyboardInterrupt:
+            pass
+        return real()
+    monkeypatch.setattr(cli, "build_parser", swallowing)
+    assert main(["gamma", "--pd", "0", "0", "1", "--kc", "24", "--ke", "2.4"]) == 130
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.strip() == "vfcert: interrupted; nothing was written"
+
+
 def test_negative_numbers_in_exponent_form_parse(capsys):
     assert main(["gamma", "--region", "-1e-3", "0.5", "-0.5", "0.5", "0.5", "2", "--kc", "24", "--ke", "2.4",
                  "--json"]) == 0

@@ -20,5 +20,7 @@ def run():
         from vfcert.cli import run as _run
     except KeyboardInterrupt:
         sys.stderr.write("vfcert: interrupted; nothing was written\n")
-        raise SystemExit(130) from None
+        sys.stderr.flush()
+        import os
+        os._exit(130)  # not SystemExit: an import unwound by Ctrl-C may leave CPython to exit by SIGINT
     _run()

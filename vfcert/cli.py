@@ -100,6 +100,8 @@ def main(argv=None):
     try:  # building the parser imports every subcommand's modules: seconds in which Ctrl-C may come
         parser = build_parser()
         args = parser.parse_args(argv)
+        if interrupted:  # swallowed on the way: an optional import's `except ImportError` took it
+            raise KeyboardInterrupt
     except KeyboardInterrupt:
         sys.stderr.write("vfcert: interrupted; nothing was written\n")
         return 130
@@ -180,7 +182,26 @@ def run():
     import signal
     code = main()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if code == 130:
+        exit_interrupted()
     sys.exit(code)
+
+
+def exit_interrupted():
+    """Leave with exit code 130 after a Ctrl-C that was handled.
+
+    A Ctrl-C that unwinds through an import can leave CPython's "unhandled KeyboardInterrupt" flag
+    set although the command caught it; the interpreter would then end itself by SIGINT at exit
+    (status -2) instead of returning 130. So: run the exit hooks, flush, and leave with the code.
+    """
+    import atexit
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a reader that went away, a closed stream: the code still counts
+            pass
+    os._exit(130)
 
 
 if __name__ == "__main__":

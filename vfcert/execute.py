@@ -88,7 +88,9 @@ def _processes_ignoring_interrupts(preload):
     A terminal's Ctrl-C reaches every process of its group. The workers are forked from the fork
     server, which imports ``preload`` (it ignores SIGINT) before it serves: they ignore Ctrl-C
     from their first instruction, with no start-up window, while this process keeps its handler.
-    SIG_IGN is inherited through the servers' exec; here it lasts one fork and exec each.
+    SIGINT is blocked here while the servers are forked: the mask is inherited through their
+    exec (they never see Ctrl-C), and a Ctrl-C in that window waits for this process's handler
+    instead of being lost, as it was under SIG_IGN.
     """
     import signal
     import sys
@@ -99,13 +101,13 @@ def _processes_ignoring_interrupts(preload):
     # the tracker's "leaked semaphore" notes after an interrupted start are about workers this process stopped
     quiet = "ignore::UserWarning:multiprocessing.resource_tracker"
     sys.warnoptions.append(quiet)  # passed to the servers' command lines (-W)
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         resource_tracker.ensure_running()
         forkserver.ensure_running()
     finally:
-        signal.signal(signal.SIGINT, previous)
         sys.warnoptions.remove(quiet)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # a Ctrl-C that came meanwhile is raised here
 
 
 def _clusters():
