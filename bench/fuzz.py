@@ -20,7 +20,8 @@ Python API) inside a scratch folder, and is judged by the project's policy:
 * container tricks (a forged member beside the genuine one, an archive prepended or junk around
   it, a comment, a reshaped matrix) and oversized files (an archive that expands to 1 GiB, a 5 MB
   YAML, 10**400 in a field, JSON nested 10^5 deep) are refused, each within 2 s
-  (``slow_refusals``);
+  (``slow_refusals``) and with at most 200 MB of resident memory above what the process held
+  before it (``heavy_refusals``; the peak is Linux's VmHWM, reset before each such case);
 * a finished sweep with swapped chunks, a forged chunk (gains x2) or a halved ``n_items``, every
   hash recomputed: the same command repairs it to the genuine rows or refuses (``forged_accepted``);
 * ``roa``: random gains, poses and cameras; a printed region is re-checked (the proven bound at
@@ -29,8 +30,10 @@ Python API) inside a scratch folder, and is judged by the project's policy:
 * out of process (``process_failures``): Ctrl-C of a running command, and of a sweep while its
   local Dask cluster starts, is one line and exit 130 with no process of its group left; a report
   killed while it re-renders over an earlier one leaves one whole set (old or new, never mixed);
-  two sweeps started into one folder leave at most one success and a consistent folder, and a
-  scheduler without workers ends a sweep in one line with exit 3.
+  two sweeps started into one folder leave at most one success and a consistent folder, a
+  scheduler without workers ends a sweep in one line with exit 3, and so does a worker or a
+  scheduler SIGSTOPped mid-sweep, within ``--cluster-timeout`` plus 10 s; a listener that accepts
+  and never answers, or answers like a web server, is one line with exit 2 or 3 in that time.
 
 Prints the counts per category and overall, and exits 1 when any count of a
 failure is not zero.
@@ -52,8 +55,10 @@ import numpy as np
 
 FAILURES = ("tracebacks", "wrong_exit_codes", "multi_line_errors", "stray_warnings", "invalid_json",
             "unverified_certificates", "files_left_behind", "foreign_exceptions", "forged_accepted", "hangs",
-            "bracket_errors", "process_failures", "slow_refusals")
+            "bracket_errors", "process_failures", "slow_refusals", "heavy_refusals")
 REFUSAL_SECONDS = 2.0  # a forged or oversized file is refused within this (the issue's target)
+REFUSAL_MB = 200.0  # ... and with at most this much more resident memory than before it
+CLUSTER_GRACE = 10.0  # a stopped peer ends a run within --cluster-timeout plus this
 
 
 def _number(rng, kind=None):
@@ -580,10 +585,13 @@ def run_process(rng, work):
     vf = [sys.executable, "-m", "vfcert"]
     sweep = ["sweep", "--x", "-0.3", "0.3", "6", "--z", "0.6", "1.5", "6", "--ke-max", "2.4", "--quiet",
              "--chunk-size", "4", "--workers", "1"]
-    which = rng.choice(["sigint", "concurrent", "no-workers", "sigint-cluster-start", "report-kill"])
+    which = rng.choice(["sigint", "concurrent", "no-workers", "sigint-cluster-start", "report-kill",
+                        "stopped-peer", "foreign-peer"])
     detail = which
     try:
-        if which == "sigint":
+        if which in ("stopped-peer", "foreign-peer"):
+            ok, detail = _cluster_fault(rng, work, vf, sweep, which)
+        elif which == "sigint":
             cmd = rng.choice(["simulate", "sweep"])
             argv = (["simulate", "--kc", "24", "--ke", "2.4", "--duration", "3000", "--quiet"] if cmd == "simulate"
                     else sweep + ["--kc-max", "24", "--out", f"p{rng.integers(1e9)}/", "--x", "-0.3", "0.3", "60"])
@@ -677,6 +685,99 @@ def run_process(rng, work):
     return found, detail, 0
 
 
+def _free_port():
+    import socket
+    with socket.socket() as s_:
+        s_.bind(("127.0.0.1", 0))
+        return s_.getsockname()[1]
+
+
+def _cluster_fault(rng, work, vf, sweep, which):
+    """A worker or scheduler SIGSTOPped mid-sweep, or a peer that is not Dask: one line, in time."""
+    import signal
+    import socket
+    import subprocess
+    import threading
+    timeout = float(rng.uniform(3.0, 8.0))
+    out = os.path.join(work, f"f{rng.integers(1e9)}")
+    run_argv = vf + sweep[:-2] + ["--kc-max", "24", "--out", out, "--x", "-0.3", "0.3", "40",
+                                  "--cluster-timeout", f"{timeout:.1f}"]
+    procs, conns = [], []
+    try:
+        if which == "foreign-peer":
+            srv = socket.socket()
+            srv.bind(("127.0.0.1", 0))
+            srv.listen(4)
+            http = bool(rng.random() < 0.5)
+
+            def serve():  # accept and say nothing, or answer like a web server
+                srv.settimeout(60)
+                try:
+                    while True:
+                        c, _ = srv.accept()
+                        conns.append(c)
+                        if http:
+                            c.recv(4096)
+                            c.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 11\r\n\r\nbad request" * 50)
+                except OSError:
+                    pass
+            threading.Thread(target=serve, daemon=True).start()
+            conns.append(srv)
+            t0 = time.time()
+            p = subprocess.run(run_argv + ["--scheduler", f"tcp://127.0.0.1:{srv.getsockname()[1]}"],
+                               capture_output=True, text=True, timeout=timeout + 60, cwd=work)
+            took = time.time() - t0
+            lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+            ok = (p.returncode in (2, 3) and len(lines) == 1 and "internal error" not in lines[0]
+                  and took < timeout + CLUSTER_GRACE)
+            return ok, f"{'http' if http else 'silent'} peer: exit {p.returncode} after {took:.1f} s, {p.stderr[-300:]}"
+        port = _free_port()
+        procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host",
+                                       "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        deadline = time.time() + 30
+        while time.time() < deadline:
+            with socket.socket() as s_:
+                if s_.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.2)
+        procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", f"tcp://127.0.0.1:{port}",
+                                       "--nthreads", "1", "--no-dashboard", "--no-nanny"],
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        p = subprocess.Popen(run_argv + ["--scheduler", f"tcp://127.0.0.1:{port}"], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, cwd=work)
+        deadline = time.time() + 60  # mid-sweep: after its first chunk, or a moment later
+        while time.time() < deadline and p.poll() is None and not os.path.exists(os.path.join(out, "chunk-000001.parquet")):
+            time.sleep(0.1)
+        started = os.path.exists(os.path.join(out, "chunk-000001.parquet"))
+        time.sleep(float(rng.uniform(0.0, 1.0)))
+        stopped = "worker" if rng.random() < 0.5 else "scheduler"
+        procs[1 if stopped == "worker" else 0].send_signal(signal.SIGSTOP)
+        t0 = time.time()
+        try:
+            _, err = p.communicate(timeout=timeout + 60)
+        except subprocess.TimeoutExpired:
+            if os.environ.get("VFCERT_FUZZ_PYSPY"):
+                os.system(f"py-spy dump --pid {p.pid} >&2")
+            p.kill()
+            _, err = p.communicate()
+            return False, (f"stopped {stopped} ({'after' if started else 'before'} the first chunk): still running "
+                           f"{timeout + 60:.0f} s after, {err[-300:]}")
+        took = time.time() - t0
+        lines = [ln for ln in err.splitlines() if ln.strip()]
+        # the sweep may finish in the moment before the stop: exit 0 and silent is right then
+        ok = ((p.returncode == 3 and len(lines) == 1 and took < timeout + CLUSTER_GRACE)
+              or (p.returncode == 0 and not lines))
+        return ok, f"stopped {stopped}: exit {p.returncode} after {took:.1f} s (timeout {timeout:.1f}), {err[-300:]}"
+    finally:
+        for q in procs:
+            q.send_signal(signal.SIGCONT)
+            q.kill()
+            q.wait()
+        for c in conns:
+            c.close()
+
+
 def _strict_json(text):
     def bad(constant):
         raise ValueError(f"non-standard JSON constant {constant}")
@@ -721,6 +822,33 @@ def _verify_output(obj):
     return lin is None or all(lin <= g * (1 + 1e-9) for g in (obj["gamma_theorem2"], obj.get("gamma_tight") or math.inf))
 
 
+PEAK_REFUSAL_MB = [0.0]  # the largest memory a refusal added in this run, for the summary
+
+
+def _memory_kb(field):
+    """A field of /proc/self/status in kB (``VmRSS``, ``VmHWM``); 0 where there is none (not Linux)."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith(field + ":"):
+                    return float(line.split()[1])
+    except OSError:
+        pass
+    return 0.0
+
+
+def _reset_peak_memory():
+    """Reset the process's peak resident memory (Linux: clear_refs 5) and return the resident memory now, kB."""
+    import gc
+    gc.collect()
+    try:
+        with open("/proc/self/clear_refs", "w") as fh:
+            fh.write("5")
+    except OSError:
+        pass
+    return _memory_kb("VmRSS")
+
+
 class _Hang(BaseException):
     pass
 
@@ -743,6 +871,7 @@ def run_cli(argv, out_file, expect=None):
         hung = False
         previous = signal.signal(signal.SIGALRM, _alarm)
         signal.alarm(60 if expect.get("bracket") else 10 if expect.get("refuse") else 600)
+        rss_before = _reset_peak_memory() if expect.get("fast") else None
         t_main = time.perf_counter()
         try:
             rc = main(argv)
@@ -757,6 +886,11 @@ def run_cli(argv, out_file, expect=None):
             signal.alarm(0)
             signal.signal(signal.SIGALRM, previous)
     found = {k: 0 for k in FAILURES}
+    if rss_before is not None:
+        extra_mb = (_memory_kb("VmHWM") - rss_before) / 1024
+        PEAK_REFUSAL_MB[0] = max(PEAK_REFUSAL_MB[0], extra_mb)
+        if extra_mb > REFUSAL_MB:
+            found["heavy_refusals"] += 1
     if expect.get("fast") and not hung and time.perf_counter() - t_main > REFUSAL_SECONDS:
         found["slow_refusals"] += 1
         found["hangs"] += 1
@@ -957,6 +1091,7 @@ def main(argv=None):
         print(f"  {kind:9s} {d['cases']:6d} cases in {d['seconds']:6.1f} s; exit codes {codes}")
     for k in FAILURES:
         print(f"  {k:24s} {totals[k]}")
+    print(f"  largest memory a refusal added: {PEAK_REFUSAL_MB[0]:.0f} MB (limit {REFUSAL_MB:.0f} MB)")
     for kind, argv, found, detail in examples:
         print(f"EXAMPLE {kind} {found}: {' '.join(map(str, argv))}\n    {detail.strip()[-300:]}")
     return 1 if any(totals.values()) else 0

@@ -172,7 +172,7 @@ def test_a_stopped_worker_or_scheduler_ends_within_the_timeout(tmp_path, stop):
         (worker if stop == "worker" else sched).send_signal(signal.SIGSTOP)
         t0 = time.time()
         out, err = run.communicate(timeout=120)
-        assert time.time() - t0 < 8 + 20, err  # the timeout, plus the checks' own time
+        assert time.time() - t0 < 8 + 10, err  # the timeout, plus 10 s (it stops the timeout after the trouble began)
         lines = err.strip().splitlines()
         assert run.returncode == 3 and len(lines) == 1, err
         assert ("heartbeat" in lines[0] or "no workers" in lines[0]) if stop == "worker" else \
@@ -181,6 +181,55 @@ def test_a_stopped_worker_or_scheduler_ends_within_the_timeout(tmp_path, stop):
         for p in (sched, worker):
             p.send_signal(signal.SIGCONT)
             p.kill()
+
+
+def test_a_finished_chunk_whose_result_never_arrives_ends_within_the_timeout(monkeypatch):
+    # a chunk's result lives on its worker: fetching it from a stopped worker waited for ever
+    import threading
+    import dask.distributed
+    from vfcert import execute
+    never = threading.Event()
+
+    class Future:
+        status = "finished"
+
+        def done(self):
+            return True
+
+        def result(self):
+            never.wait()
+
+        def release(self):
+            pass
+
+    class Client:
+        status = "running"
+
+        def submit(self, *args, **kwargs):
+            return Future()
+
+        def scheduler_info(self):
+            return {"workers": {"tcp://w": {"last_seen": time.time()}}}
+
+        def close(self, timeout=None):
+            pass
+    monkeypatch.setattr(execute, "_client", lambda *a: (Client(), None, 1, "scheduler x"))
+    monkeypatch.setattr(dask.distributed, "wait", lambda fs, timeout=None, return_when=None: (set(fs), set()))
+
+
+    def hung(signum, frame):  # the bug: a failure after 20 s, not a suite that never ends
+        raise AssertionError("still waiting for the result 20 s later")
+    previous = signal.signal(signal.SIGALRM, hung)
+    signal.alarm(20)
+    t0 = time.time()
+    try:
+        with pytest.raises(execute.ClusterStopped, match="result did not arrive within 1.5 s"):
+            execute._on_dask(None, [0], lambda *a, **k: None, None, "x", False, 0, 1.5)
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+        never.set()
+    assert time.time() - t0 < 1.5 + 2
 
 
 @pytest.mark.slow

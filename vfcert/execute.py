@@ -153,11 +153,14 @@ def _client(workers, scheduler, progress, timeout):
     debug = _debugging()
     _quiet_dask(debug)
     if scheduler is not None:
+        asked = time.monotonic()
         try:  # a listener that never answers, or a peer that is not Dask (a web server), ends here in one line
-            client = _within(timeout + 5.0, Client, scheduler, timeout=timeout)
+            # (Dask's own timeout does not cover a peer that accepts and then says nothing: 1 s more, then ours)
+            client = _within(timeout + 1.0, Client, scheduler, timeout=timeout)
         except (OSError, TimeoutError) as exc:
             raise InvalidInputError(f"--scheduler {scheduler}: no Dask scheduler answered within "
-                                    f"{timeout:g} s ({type(exc).__name__})") from None
+                                    f"{time.monotonic() - asked:.3g} s (--cluster-timeout {timeout:g}; "
+                                    f"{type(exc).__name__})") from None
         except Exception as exc:  # e.g. MemoryError from reading an HTTP reply as Dask frames
             raise InvalidInputError(f"--scheduler {scheduler}: not a Dask scheduler (it answered, but not in Dask's "
                                     f"protocol: {type(exc).__name__})") from None
@@ -321,22 +324,29 @@ def _within(seconds, fn, *args, **kwargs):
 
 
 def _cluster_health(client, timeout):
-    """What is wrong with the cluster, in words, or None: the scheduler's answer and the workers' heartbeats."""
+    """What is wrong with the cluster, in words, and since when (``time.monotonic()``); ``(None, None)`` if nothing.
+
+    The start is what the problem is known to be as old as: the moment the unanswered question
+    was asked, or the stale worker's last heartbeat, so the run stops ``timeout`` after the
+    trouble began, not after it was first seen.
+    """
+    asked = time.monotonic()
     try:
         info = _within(min(10.0, timeout), client.scheduler_info)
     except TimeoutError:
-        return "the Dask scheduler does not answer (stopped?)"
+        return "the Dask scheduler does not answer (stopped?)", asked
     except Exception:  # a scheduler going away fails in many ways
-        return "the Dask scheduler does not answer"
+        return "the Dask scheduler does not answer", asked
     workers = (info or {}).get("workers") or {}
     if not workers:
-        return "the Dask cluster has no workers"
+        return "the Dask cluster has no workers", asked
     now = time.time()
-    stale = [a for a, w in workers.items() if isinstance(w, dict) and isinstance(w.get("last_seen"), (int, float))
-             and now - w["last_seen"] > timeout]
+    stale = sorted((w["last_seen"], a) for a, w in workers.items() if isinstance(w, dict)
+                   and isinstance(w.get("last_seen"), (int, float)) and now - w["last_seen"] > timeout)
     if stale:
-        return f"worker {stale[0]} has sent no heartbeat for more than {timeout:g} s (stopped?)"
-    return None
+        return (f"worker {stale[0][1]} has sent no heartbeat for more than {timeout:g} s (stopped?)",
+                time.monotonic() - (now - stale[0][0]))
+    return None, None
 
 
 def _workers_alive(client):
@@ -378,7 +388,7 @@ def _on_dask(task, chunks, finished, workers, scheduler, progress, retries, time
                 submit(chunk)
         for _ in range(2 * n):
             submit_next()
-        trouble_since, problem = None, None
+        trouble_since, problem, since = None, None, None
         last_done = time.monotonic()
         next_check = 0.0
         while inflight:
@@ -402,8 +412,12 @@ def _on_dask(task, chunks, finished, workers, scheduler, progress, retries, time
                             finished(chunk, error="lost twice with the scheduler")
                     continue  # the scheduler is gone: wait for it, up to the timeout
                 chunk, _ = inflight.pop(future)
-                try:
-                    out = future.result()
+                try:  # the result lives on its worker: a stopped one would keep this call waiting for ever
+                    out = _within(timeout, future.result)
+                except TimeoutError:
+                    raise ClusterStopped(f"a finished chunk's result did not arrive within {timeout:g} s (a worker "
+                                         "or the scheduler stopped?) (--cluster-timeout); the finished chunks are "
+                                         "kept: run the same command again to resume") from None
                 except Exception as exc:  # a task's error, or a worker lost beyond its retries
                     finished(chunk, error=f"{type(exc).__name__}: {exc}")
                 else:
@@ -412,18 +426,21 @@ def _on_dask(task, chunks, finished, workers, scheduler, progress, retries, time
                 future.release()
                 submit_next()
             if not running:
-                problem = "the Dask scheduler does not answer"
+                problem, since = "the Dask scheduler does not answer", time.monotonic()
             elif time.monotonic() >= next_check:  # the watchdog: the scheduler's answer and the heartbeats
                 next_check = time.monotonic() + max(_POLL, 1.0)
-                problem = _cluster_health(client, timeout)
-                if problem is not None and problem.startswith("worker ") and time.monotonic() - last_done < timeout:
-                    problem = None  # a silent worker matters once nothing has finished for the timeout either
+                problem, since = _cluster_health(client, timeout)
+                if problem is not None and problem.startswith("worker "):
+                    if time.monotonic() - last_done < timeout:
+                        problem = None  # a silent worker matters once nothing has finished for the timeout either
+                    else:
+                        since = max(since, last_done)
             # else: between two checks the last verdict stands
             if problem is None:
                 trouble_since = None
             elif trouble_since is None:
-                trouble_since = time.monotonic()
-            elif time.monotonic() - trouble_since >= timeout:
+                trouble_since = since
+            if trouble_since is not None and time.monotonic() - trouble_since >= timeout:
                 raise ClusterStopped(f"{problem} (waited {timeout:g} s, --cluster-timeout); the finished "
                                      "chunks are kept: run the same command again to resume")
         if interrupted:  # the last chunk finished after the Ctrl-C: it is kept, and the stop is honoured
