@@ -4,14 +4,14 @@ A printed gamma is the decimal (10 significant digits, rounded up) at which the
 kind's matrix inequality passes its eigenvalue check; ``round_up_verified`` finds it.
 """
 
-from decimal import ROUND_CEILING, Decimal
+from decimal import ROUND_CEILING, ROUND_FLOOR, Decimal
 import math
 
 import numpy as np
 
 from vfcert.errors import NotCertifiableError, SolverError
 
-__all__ = ["sym", "lambda_min", "ceil_significant", "round_up_verified", "classify_invariance",
+__all__ = ["sym", "lambda_min", "ceil_significant", "floor_significant", "round_up_verified", "classify_invariance",
            "INVARIANCE_TOL"]
 
 INVARIANCE_TOL = 1e-9
@@ -34,6 +34,15 @@ def ceil_significant(x, digits=10):
     q = Decimal(10) ** (math.floor(math.log10(x)) - digits + 1)
     # float() of a decimal >= x is >= x, since x is itself a float
     return float((Decimal(x) / q).to_integral_value(ROUND_CEILING) * q)
+
+
+def floor_significant(x, digits=3):
+    """Round ``x > 0`` down to ``digits`` significant digits (a proven extent, printed, stays proven)."""
+    if not math.isfinite(x) or x <= 0:
+        return x
+    q = Decimal(10) ** (math.floor(math.log10(x)) - digits + 1)
+    # float() of a decimal <= x is <= x, since x is itself a float
+    return float((Decimal(x) / q).to_integral_value(ROUND_FLOOR) * q)
 
 
 def round_up_verified(gamma, lmi_at):

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 
+from vfcert.certify.checks import floor_significant
 from vfcert.certify.kinds import KINDS
 
 __all__ = ["montecarlo_table", "calibration_table", "calibration_note", "real_loop_table", "real_loop_note", "fmt", "summary_table", "summary_headers", "verdict", "verdict_lines", "camera_verdict_text", "continuous_kinds"]
@@ -29,6 +30,13 @@ def fmt(x, digits=4):
     if isinstance(x, (int, float)):
         return f"{x:.{digits}g}"
     return str(x)
+
+
+def fmt_down(x, digits=3):
+    """A proven extent (a box that is proven stable) printed without rounding it up: rounded down."""
+    if not isinstance(x, (int, float)) or isinstance(x, bool) or not math.isfinite(x) or x <= 0:
+        return fmt(x, digits)
+    return f"{floor_significant(float(x), digits):.{digits}g}"
 
 
 def _held(l2):
@@ -84,7 +92,7 @@ def verdict_lines(row):
         lines.append(("calibration", {"unstable": "NOT stable over the box (a witness)",
                                       "proven_stable": "stable over the box (proven)",
                                       "not_found": "no instability found (not proven)"}[cal["verdict"]]
-                      + (f"; proven stable within ±{fmt(100 * pb['focal'], 3)} %, ±{fmt(1e3 * pb['layout'], 3)} mm"
+                      + (f"; proven stable within ±{fmt_down(100 * pb['focal'])} %, ±{fmt_down(1e3 * pb['layout'])} mm"
                          if pb["focal"] or pb["layout"] else "")))
     rl = row.get("real_loop")
     if rl and "level_proven" in rl:
@@ -175,7 +183,7 @@ def calibration_table(study):
                     _calibration_evidence(c),
                     f"{fmt(c['worst']['translation_error_mm'], 4)} mm, {fmt(c['worst']['rotation_error_deg'], 4)} deg",
                     "none" if pb["focal"] == 0 and pb["layout"] == 0 else
-                    f"±{fmt(100 * pb['focal'], 3)} %, ±{fmt(1e3 * pb['layout'], 3)} mm",
+                    f"±{fmt_down(100 * pb['focal'])} %, ±{fmt_down(1e3 * pb['layout'])} mm",
                     "none found" if su is None else "×0: unstable at exact calibration" if su == 0 else
                     f"×{fmt(su, 3)} (±{fmt(100 * su * c['focal_tolerance'], 3)} %, "
                     f"±{fmt(1e3 * su * c['layout_tolerance_m'], 3)} mm)"])

@@ -28,6 +28,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
+from vfcert.certify.checks import floor_significant
 from vfcert.certify.hybrid import delay_constant
 from vfcert.errors import InvalidInputError
 from .calibration import DEFAULT_FOCAL_TOLERANCE, DEFAULT_LAYOUT_TOLERANCE, biased_equilibrium, closed_loop_jacobian
@@ -43,12 +44,16 @@ VERDICTS = {"unstable": "NOT stable over the box (witness below)",
             "not_found": "no instability found by search (not proven)"}
 
 
+_ROUNDED_TRIES = 5  # rounded-down boxes tried before the unrounded proven one is printed
+
+
 def _round_down(x, digits=3):
-    """x rounded down to ``digits`` significant digits (a proven box stays proven when printed)."""
-    if x <= 0:
-        return 0.0
-    e = math.floor(math.log10(x)) - digits + 1
-    return math.floor(x / 10 ** e) / 10 ** e
+    """x rounded down to ``digits`` significant digits (a proven box stays proven when printed).
+
+    (It used to divide where it should multiply: 0.0171 became 1.7e6, and the box was then found
+    by shrinking 1 % at a time from there.)
+    """
+    return 0.0 if not x > 0 else floor_significant(x, digits)
 
 
 def _witness(rec, focal_error, layout_error, box_focal, box_layout, camera):
@@ -174,10 +179,11 @@ class CalibrationAnalysis:
                  ("smallest unstable scale", "none found" if self.scale_unstable is None else
                   f"x{self.scale_unstable:.3g}: ±{100 * self.scale_unstable * self.focal_tolerance:.3g} %, "
                   f"±{1e3 * self.scale_unstable * self.layout_tolerance:.3g} mm (a witness there)"),
-                 ("largest proven scale", f"x{self.scale_proven:.3g}"),
+                 ("largest proven scale", f"x{_round_down(self.scale_proven):.3g}"),
                  ("calibration needed", "none proven stable (unstable at exact calibration)"
                   if self.proven_box["focal"] == 0 and self.proven_box["layout"] == 0 and self.scale_proven == 0 else
-                  f"±{100 * self.proven_box['focal']:.3g} % focal and ±{1e3 * self.proven_box['layout']:.3g} mm "
+                  f"±{_round_down(100 * self.proven_box['focal']):.3g} % focal and "
+                  f"±{_round_down(1e3 * self.proven_box['layout']):.3g} mm "
                   "layout: proven stable")]
         if self.noise is not None:
             n = self.noise
@@ -350,8 +356,16 @@ def calibration_analysis(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, focal_t
                                             "layout_error": (D * ray_point[1:]).reshape(po.shape).tolist()}
     proven_box = {"focal": _round_down(scale_proven * E), "layout": _round_down(scale_proven * D)}
     if proven_box["focal"] > 0 or proven_box["layout"] > 0:
-        while not prove_box(K_c, K_e, p_d, R_d, po, proven_box["focal"], proven_box["layout"], fr, d)["proven"]:
-            proven_box = {k: _round_down(0.99 * v) for k, v in proven_box.items()}  # rounding down is monotone
+        # the printed box is rounded down, and is proven itself; the proof need not be monotone in the box,
+        # so a few smaller rounded boxes are tried, then the very box the scale was proven at (not rounded).
+        # (This loop used to shrink by 1 % until a box was proven: with a box the proof never closes on
+        # again, it ran on for ever.)
+        for _ in range(_ROUNDED_TRIES):
+            if prove_box(K_c, K_e, p_d, R_d, po, proven_box["focal"], proven_box["layout"], fr, d)["proven"]:
+                break
+            proven_box = {k: _round_down(0.99 * v) for k, v in proven_box.items()}
+        else:
+            proven_box = {"focal": float(scale_proven * E), "layout": float(scale_proven * D)}
     worst = {"translation_error_mm": max((r["translation_error_mm"] for r in found), default=0.0),
              "rotation_error_deg": max((r["rotation_error_deg"] for r in found), default=0.0),
              "max_real_eigenvalue": max((r["max_real_eigenvalue"] for r in found), default=-math.inf),

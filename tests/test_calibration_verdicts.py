@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from vfcert.cli import main
 from vfcert.errors import InvalidInputError
@@ -156,6 +157,34 @@ def test_the_proven_box_is_proven_again_and_survives_a_search(name):
     assert np.abs(w["layout_error"]).max() <= 0.002 * a.scale_unstable * (1 + 1e-12)
 
 
+def test_a_proof_that_never_closes_on_a_rounded_box_still_ends_with_a_proven_box(monkeypatch):
+    # the proof need not be monotone in the box: where no rounded-down box is proven, the printed
+    # box is the one the scale was proven at (the loop that shrank by 1 % ran on for ever, fuzz seed 7)
+    import signal
+    from vfcert.sim import calibration_box
+    real = calibration_box.prove_box
+
+    def not_on_round_boxes(K_c, K_e, p_d, R_d, po, focal, layout, *rest):
+        t = focal / 0.02 * 2 ** 20  # the scale search tries dyadic scales; rounded-down boxes are not
+        if abs(t - round(t)) > 1e-6 * max(1.0, t):
+            return {"proven": False, "reason": "a rounded box (this test's non-monotone proof)"}
+        return real(K_c, K_e, p_d, R_d, po, focal, layout, *rest)
+    monkeypatch.setattr(calibration_box, "prove_box", not_on_round_boxes)
+
+    def hung(signum, frame):
+        raise AssertionError("the proven box is still being looked for 120 s later")
+    previous = signal.signal(signal.SIGALRM, hung)
+    signal.alarm(120)
+    try:
+        a = calibration_analysis(24 * I6, 2.4 * I6, PD, 0.02, 0.002, starts=0)
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+    box = a.proven_box
+    assert a.scale_proven > 0 and box == {"focal": a.scale_proven * 0.02, "layout": a.scale_proven * 0.002}
+    assert real(24 * I6, 2.4 * I6, PD, I3, PO, box["focal"], box["layout"])["proven"]
+
+
 @pytest.mark.slow
 def test_a_box_neither_witnessed_nor_proven_says_so():
     # between the proven scale and the witnessed one a short search finds nothing: no claim either way
@@ -195,3 +224,14 @@ def test_growth_rate_is_the_eigenvalue_or_the_frame_rate_times_log_rho():
 def test_bad_input(kwargs, msg):
     with pytest.raises(InvalidInputError, match=msg):
         calibration_analysis(24 * I6, 2.4 * I6, PD, **kwargs)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(min_value=1e-300, max_value=1e300, allow_nan=False, allow_infinity=False), st.integers(1, 6))
+def test_a_proven_extent_is_printed_rounded_down_to_its_digits(x, digits):
+    # 0.0171 was printed (and re-proven from) as 1.7e6: the rounding divided where it should multiply
+    from vfcert.certify.checks import ceil_significant, floor_significant
+    lo, hi = floor_significant(x, digits), ceil_significant(x, digits)
+    assert lo <= x <= hi
+    assert x - lo <= 10 ** (math.floor(math.log10(x)) - digits + 1) * (1 + 1e-9)
+    assert len(f"{lo:.{digits + 3}e}".split("e")[0].rstrip("0").replace(".", "").lstrip("0")) <= digits + 1
