@@ -658,18 +658,10 @@ def run_process(rng, work):
             ok = sorted(codes) == [0, 2] and ds.complete
             detail = f"concurrent: exits {codes}"
         else:
-            import socket
-            with socket.socket() as s_:
-                s_.bind(("127.0.0.1", 0))
-                port = s_.getsockname()[1]
-            sched = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
-                                      "--port", str(port), "--no-dashboard"], stdout=subprocess.DEVNULL,
-                                     stderr=subprocess.DEVNULL)
+            sched, address = _start_scheduler()
             try:
-                time.sleep(2.5)
                 p = subprocess.run(vf + sweep[:-2] + ["--kc-max", "24", "--out", f"n{rng.integers(1e9)}/",
-                                                      "--scheduler", f"tcp://127.0.0.1:{port}",
-                                                      "--cluster-timeout", "2"],
+                                                      "--scheduler", address, "--cluster-timeout", "2"],
                                    capture_output=True, text=True, timeout=60, cwd=work)
             finally:
                 sched.kill()
@@ -685,11 +677,23 @@ def run_process(rng, work):
     return found, detail, 0
 
 
-def _free_port():
+def _start_scheduler():
+    """A ``dask scheduler`` on a free local port, once it listens: ``(process, address)``."""
     import socket
+    import subprocess
     with socket.socket() as s_:
         s_.bind(("127.0.0.1", 0))
-        return s_.getsockname()[1]
+        port = s_.getsockname()[1]
+    proc = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+                             "--port", str(port), "--no-dashboard"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.time() + 30
+    while time.time() < deadline:
+        with socket.socket() as s_:
+            if s_.connect_ex(("127.0.0.1", port)) == 0:
+                break
+        time.sleep(0.2)
+    return proc, f"tcp://127.0.0.1:{port}"
 
 
 def _cluster_fault(rng, work, vf, sweep, which):
@@ -731,25 +735,18 @@ def _cluster_fault(rng, work, vf, sweep, which):
             ok = (p.returncode in (2, 3) and len(lines) == 1 and "internal error" not in lines[0]
                   and took < timeout + CLUSTER_GRACE)
             return ok, f"{'http' if http else 'silent'} peer: exit {p.returncode} after {took:.1f} s, {p.stderr[-300:]}"
-        port = _free_port()
-        procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host",
-                                       "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        deadline = time.time() + 30
-        while time.time() < deadline:
-            with socket.socket() as s_:
-                if s_.connect_ex(("127.0.0.1", port)) == 0:
-                    break
-            time.sleep(0.2)
-        procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", f"tcp://127.0.0.1:{port}",
+        sched, address = _start_scheduler()
+        procs.append(sched)
+        procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address,
                                        "--nthreads", "1", "--no-dashboard", "--no-nanny"],
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        p = subprocess.Popen(run_argv + ["--scheduler", f"tcp://127.0.0.1:{port}"], stdout=subprocess.PIPE,
+        p = subprocess.Popen(run_argv + ["--scheduler", address], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True, cwd=work)
+        first_chunk = os.path.join(out, "chunk-000001.parquet")
         deadline = time.time() + 60  # mid-sweep: after its first chunk, or a moment later
-        while time.time() < deadline and p.poll() is None and not os.path.exists(os.path.join(out, "chunk-000001.parquet")):
+        while time.time() < deadline and p.poll() is None and not os.path.exists(first_chunk):
             time.sleep(0.1)
-        started = os.path.exists(os.path.join(out, "chunk-000001.parquet"))
+        started = os.path.exists(first_chunk)
         time.sleep(float(rng.uniform(0.0, 1.0)))
         stopped = "worker" if rng.random() < 0.5 else "scheduler"
         procs[1 if stopped == "worker" else 0].send_signal(signal.SIGSTOP)
@@ -757,8 +754,6 @@ def _cluster_fault(rng, work, vf, sweep, which):
         try:
             _, err = p.communicate(timeout=timeout + 60)
         except subprocess.TimeoutExpired:
-            if os.environ.get("VFCERT_FUZZ_PYSPY"):
-                os.system(f"py-spy dump --pid {p.pid} >&2")
             p.kill()
             _, err = p.communicate()
             return False, (f"stopped {stopped} ({'after' if started else 'before'} the first chunk): still running "
