@@ -175,16 +175,19 @@ def test_a_stopped_worker_or_scheduler_ends_within_the_timeout(tmp_path, stop):
         assert time.time() - t0 < 8 + 10, err  # the timeout, plus 10 s (it stops the timeout after the trouble began)
         lines = err.strip().splitlines()
         assert run.returncode == 3 and len(lines) == 1, err
-        assert ("heartbeat" in lines[0] or "no workers" in lines[0]) if stop == "worker" else \
-            "scheduler does not answer" in lines[0], err
+        # the message names the peer that stopped, whichever path (watchdog or a result fetch) saw it first
+        assert ("heartbeat" in lines[0] or "no workers" in lines[0] or "worker holding it" in lines[0]) \
+            if stop == "worker" else "scheduler does not answer" in lines[0], err
     finally:
         for p in (sched, worker):
             p.send_signal(signal.SIGCONT)
             p.kill()
 
 
-def test_a_finished_chunk_whose_result_never_arrives_ends_within_the_timeout(monkeypatch):
-    # a chunk's result lives on its worker: fetching it from a stopped worker waited for ever
+@pytest.mark.parametrize("stopped", ["worker", "scheduler"])
+def test_a_finished_chunk_whose_result_never_arrives_ends_within_the_timeout(monkeypatch, stopped):
+    # a chunk's result lives on its worker: fetching it from a stopped worker waited for ever;
+    # the message names the peer that stopped (CI once saw a stopped scheduler blamed on nobody)
     import threading
     import dask.distributed
     from vfcert import execute
@@ -209,6 +212,8 @@ def test_a_finished_chunk_whose_result_never_arrives_ends_within_the_timeout(mon
             return Future()
 
         def scheduler_info(self):
+            if stopped == "scheduler":
+                never.wait()
             return {"workers": {"tcp://w": {"last_seen": time.time()}}}
 
         def close(self, timeout=None):
@@ -223,13 +228,15 @@ def test_a_finished_chunk_whose_result_never_arrives_ends_within_the_timeout(mon
     signal.alarm(20)
     t0 = time.time()
     try:
-        with pytest.raises(execute.ClusterStopped, match="result did not arrive within 1.5 s"):
+        with pytest.raises(execute.ClusterStopped, match="result did not arrive within 1.5 s") as stop:
             execute._on_dask(None, [0], lambda *a, **k: None, None, "x", False, 0, 1.5)
     finally:
         signal.alarm(0)
         signal.signal(signal.SIGALRM, previous)
         never.set()
-    assert time.time() - t0 < 1.5 + 2
+    assert time.time() - t0 < 1.5 + 2 + (2 if stopped == "scheduler" else 0)  # + the 2 s question to the scheduler
+    assert str(stop.value).startswith("the Dask scheduler does not answer" if stopped == "scheduler"
+                                      else "a worker holding it does not answer"), stop.value
 
 
 @pytest.mark.slow

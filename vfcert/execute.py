@@ -323,16 +323,17 @@ def _within(seconds, fn, *args, **kwargs):
     return box.get("value")
 
 
-def _cluster_health(client, timeout):
+def _cluster_health(client, timeout, ask_within=None):
     """What is wrong with the cluster, in words, and since when (``time.monotonic()``); ``(None, None)`` if nothing.
 
     The start is what the problem is known to be as old as: the moment the unanswered question
     was asked, or the stale worker's last heartbeat, so the run stops ``timeout`` after the
-    trouble began, not after it was first seen.
+    trouble began, not after it was first seen. ``ask_within`` bounds the wait for the
+    scheduler's answer (default: ``timeout``, at most 10 s).
     """
     asked = time.monotonic()
     try:
-        info = _within(min(10.0, timeout), client.scheduler_info)
+        info = _within(min(10.0, timeout) if ask_within is None else ask_within, client.scheduler_info)
     except TimeoutError:
         return "the Dask scheduler does not answer (stopped?)", asked
     except Exception:  # a scheduler going away fails in many ways
@@ -347,6 +348,13 @@ def _cluster_health(client, timeout):
         return (f"worker {stale[0][1]} has sent no heartbeat for more than {timeout:g} s (stopped?)",
                 time.monotonic() - (now - stale[0][0]))
     return None, None
+
+
+def _who_stopped(client, timeout):
+    """Which peer a result that never came is stuck on, in words: the scheduler if it does not answer
+    within 2 s (a live one answers in milliseconds), else the worker with stale heartbeats."""
+    problem, _ = _cluster_health(client, timeout, ask_within=2.0)
+    return problem or "a worker holding it does not answer (stopped?)"
 
 
 def _workers_alive(client):
@@ -415,9 +423,9 @@ def _on_dask(task, chunks, finished, workers, scheduler, progress, retries, time
                 try:  # the result lives on its worker: a stopped one would keep this call waiting for ever
                     out = _within(timeout, future.result)
                 except TimeoutError:
-                    raise ClusterStopped(f"a finished chunk's result did not arrive within {timeout:g} s (a worker "
-                                         "or the scheduler stopped?) (--cluster-timeout); the finished chunks are "
-                                         "kept: run the same command again to resume") from None
+                    raise ClusterStopped(f"{_who_stopped(client, timeout)}: a finished chunk's result did not arrive "
+                                         f"within {timeout:g} s (--cluster-timeout); the finished chunks are kept: "
+                                         "run the same command again to resume") from None
                 except Exception as exc:  # a task's error, or a worker lost beyond its retries
                     finished(chunk, error=f"{type(exc).__name__}: {exc}")
                 else:
