@@ -62,6 +62,23 @@ def test_n_is_the_exact_closed_form_of_the_linearisation_error():
     assert n1 / n2 == pytest.approx(4, rel=0.02)
 
 
+def test_n_is_the_path_integral_of_the_jacobian_change():
+    # n = int_0^1 (J^+(g_bar) J(gamma(t)) - I) dt xi + (xi - e_e) along gamma(t) = (p_bar + t p_ee, R_bar exp(t w_ee)),
+    # xi = (p_ee, w_ee): the route a structured bound of n would take (docs/theory.rst, The real loop)
+    rng = np.random.default_rng(5)
+    t, wt = np.polynomial.legendre.leggauss(40)
+    t, wt = (t + 1) / 2, wt / 2
+    for _ in range(10):
+        p_ec, w_ec, p_ee, w_ee = (rng.normal(size=3) * 0.05 for _ in range(4))
+        n, e_e = linearisation_error(p_ec[None], w_ec[None], p_ee[None], w_ee[None], PD, np.eye(3), PO)
+        pb, Rb = PD + p_ec, exp(w_ec)
+        Jp = np.linalg.pinv(image_jacobian(pb[None], Rb[None], PO, 1.0)[0])
+        path = image_jacobian(pb + t[:, None] * p_ee, Rb @ exp(t[:, None] * w_ee), PO, 1.0)
+        M = np.tensordot(wt, Jp @ path, 1) - np.eye(6)
+        xi = np.concatenate([p_ee, w_ee])
+        assert np.allclose(n[0], M @ xi + (xi - e_e[0]), rtol=0, atol=1e-12)
+
+
 def _rho_by_dense_grid(Km, En, rho_hi=2.0):
     """Independent: bisection on rho, each rho tried on a dense tau grid of the Schur complement form."""
     Pi = np.diag([0] * 6 + [1] * 6)
