@@ -32,7 +32,7 @@ Python API) inside a scratch folder, and is judged by the project's policy:
   killed while it re-renders over an earlier one leaves one whole set (old or new, never mixed);
   two sweeps started into one folder leave at most one success and a consistent folder, a
   scheduler without workers ends a sweep in one line with exit 3, and so does a worker or a
-  scheduler SIGSTOPped mid-sweep, within ``--cluster-timeout`` plus 10 s; a listener that accepts
+  scheduler SIGSTOPped mid-sweep (the line names which), within ``--cluster-timeout`` plus 10 s; a listener that accepts
   and never answers, or answers like a web server, is one line with exit 2 or 3 in that time.
 
 Prints the counts per category and overall, and exits 1 when any count of a
@@ -45,6 +45,7 @@ import io
 import json
 import math
 import os
+import re
 import shutil
 import sys
 import tempfile
@@ -656,7 +657,7 @@ def run_process(rng, work):
             from vfcert.dataset import Dataset
             ds = Dataset.open(os.path.join(work, out))
             ok = sorted(codes) == [0, 2] and ds.complete
-            detail = f"concurrent: exits {codes}"
+            detail = f"concurrent: exits {' and '.join(map(str, sorted(codes)))}"
         else:
             sched, address = _start_scheduler()
             try:
@@ -674,7 +675,7 @@ def run_process(rng, work):
         return found, detail, None
     if not ok:
         found["process_failures"] += 1
-    return found, detail, 0
+    return found, detail, re.split(r",| after", detail, maxsplit=1)[0]  # the outcome, tallied in the summary
 
 
 def _start_scheduler():
@@ -760,8 +761,11 @@ def _cluster_fault(rng, work, vf, sweep, which):
                            f"{timeout + 60:.0f} s after, {err[-300:]}")
         took = time.time() - t0
         lines = [ln for ln in err.splitlines() if ln.strip()]
-        # the sweep may finish in the moment before the stop: exit 0 and silent is right then
-        ok = ((p.returncode == 3 and len(lines) == 1 and took < timeout + CLUSTER_GRACE)
+        # the sweep may finish in the moment before the stop: exit 0 and silent is right then;
+        # otherwise the one line names the peer that stopped
+        named = bool(lines) and ("scheduler does not answer" in lines[0] if stopped == "scheduler"
+                                 else "worker" in lines[0] and "scheduler does not answer" not in lines[0])
+        ok = ((p.returncode == 3 and len(lines) == 1 and named and took < timeout + CLUSTER_GRACE)
               or (p.returncode == 0 and not lines))
         return ok, f"stopped {stopped}: exit {p.returncode} after {took:.1f} s (timeout {timeout:.1f}), {err[-300:]}"
     finally:
@@ -1083,6 +1087,10 @@ def main(argv=None):
     print(f"fuzz: {args.cases} cases, seed {args.seed}, {seconds:.0f} s")
     for kind, d in per_kind.items():
         codes = ", ".join(f"{k}: {v}" for k, v in sorted(d["exit"].items(), key=lambda kv: str(kv[0])))
+        if kind == "process":  # which faults were drawn, and how each ended
+            codes = "; ".join(f"{k} ({v}x)" for k, v in sorted(d["exit"].items(), key=lambda kv: str(kv[0])))
+            print(f"  {kind:9s} {d['cases']:6d} cases in {d['seconds']:6.1f} s; outcomes {codes}")
+            continue
         print(f"  {kind:9s} {d['cases']:6d} cases in {d['seconds']:6.1f} s; exit codes {codes}")
     for k in FAILURES:
         print(f"  {k:24s} {totals[k]}")
