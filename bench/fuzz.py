@@ -32,8 +32,9 @@ Python API) inside a scratch folder, and is judged by the project's policy:
   killed while it re-renders over an earlier one leaves one whole set (old or new, never mixed);
   two sweeps started into one folder leave at most one success and a consistent folder, a
   scheduler without workers ends a sweep in one line with exit 3, and so does a worker or a
-  scheduler SIGSTOPped mid-sweep (the line names which), within ``--cluster-timeout`` plus 10 s; a listener that accepts
-  and never answers, or answers like a web server, is one line with exit 2 or 3 in that time.
+  scheduler SIGSTOPped mid-sweep (the line names which), within ``--cluster-timeout`` plus
+  10 s; a listener that accepts and never answers, or answers like a web server, is one line
+  with exit 2 or 3 in that time.
 
 Prints the counts per category and overall, and exits 1 when any count of a
 failure is not zero.

@@ -221,7 +221,6 @@ def test_a_finished_chunk_whose_result_never_arrives_ends_within_the_timeout(mon
     monkeypatch.setattr(execute, "_client", lambda *a: (Client(), None, 1, "scheduler x"))
     monkeypatch.setattr(dask.distributed, "wait", lambda fs, timeout=None, return_when=None: (set(fs), set()))
 
-
     def hung(signum, frame):  # the bug: a failure after 20 s, not a suite that never ends
         raise AssertionError("still waiting for the result 20 s later")
     previous = signal.signal(signal.SIGALRM, hung)
