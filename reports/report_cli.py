@@ -6,7 +6,7 @@ import os
 from vfcert.certify.sampled import Camera
 from vfcert.cliutil import finite, positive, whole_frames
 from vfcert.errors import InvalidInputError, VfcertError
-from vfcert.io import write_set
+from vfcert.io import check_set_folder, write_set
 from .render import render_html, render_pdf, render_terminal
 from .study import Study, run_study
 
@@ -68,6 +68,7 @@ def cmd_report(args):
     bad = [f for f in formats if f not in ("html", "pdf")]
     if bad or not formats:
         raise InvalidInputError(f"--format takes html, pdf or both, got {args.format!r}")
+    check_set_folder(args.out)  # a folder it cannot write is refused now, not after the study's minute
     if args.load:
         study = Study.load(args.load)
     else:

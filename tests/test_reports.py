@@ -177,6 +177,22 @@ def test_an_output_that_is_a_file_is_blamed_not_the_input(built, tmp_path, capsy
     assert "it is a file, not a folder" in err and "results.json" not in err
 
 
+def test_an_output_it_cannot_write_is_refused_before_the_study_runs(tmp_path, capsys, monkeypatch):
+    from vfcert.cli import main
+    import vfcert.reports.report_cli as report_cli
+
+    def no_study(*args, **kwargs):
+        raise AssertionError("the study ran before the output folder was checked")
+    monkeypatch.setattr(report_cli, "run_study", no_study)
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    for out, says in ((tmp_path / "missing" / "r", "does not exist"), (afile, "it is a file, not a folder")):
+        assert main(["report", "--out", str(out), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert says in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "missing").exists() and afile.read_text() == "x"
+
+
 def test_report_errors(tmp_path, capsys):
     from vfcert.cli import main
     bad = tmp_path / "r.json"

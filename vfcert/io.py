@@ -13,7 +13,7 @@ import tempfile
 
 from vfcert.errors import InvalidInputError
 
-__all__ = ["atomic_write", "write_set", "check_set", "file_sha256", "SET_INDEX", "package_versions", "check_extension", "schema",
+__all__ = ["atomic_write", "write_set", "check_set_folder", "check_set", "file_sha256", "SET_INDEX", "package_versions", "check_extension", "schema",
            "validate_schema", "read_bounded", "strict_json_loads", "json_safe", "MAX_FILE_BYTES"]
 
 MAX_FILE_BYTES = 64 * 2 ** 20
@@ -258,6 +258,36 @@ def check_set(path):
                                 "writing its files): run it again to write the whole set")
 
 
+def check_set_folder(folder):
+    """Refuse, before any work, a folder that :func:`write_set` could not write into.
+
+    Parameters
+    ----------
+    folder : str
+
+    Returns
+    -------
+    str
+        The folder's absolute path.
+
+    Raises
+    ------
+    InvalidInputError
+        ``folder`` is a file, its parent folder does not exist, or the folder (or, when it is
+        still to be made, its parent) is not writable.
+    """
+    folder = os.path.abspath(os.fspath(folder))
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        raise InvalidInputError(f"cannot write the report into {folder}: it is a file, not a folder")
+    parent = os.path.dirname(folder)
+    if not os.path.isdir(parent):
+        raise InvalidInputError(f"cannot write {folder}: folder {parent} does not exist")
+    where = folder if os.path.isdir(folder) else parent
+    if not os.access(where, os.W_OK | os.X_OK):
+        raise InvalidInputError(f"cannot write {folder}: folder {where} is not writable (choose another --out)")
+    return folder
+
+
 def write_set(folder, writers, drop=(), owned=None):
     """Write a set of files into ``folder``, the user's own files in it untouched.
 
@@ -286,12 +316,7 @@ def write_set(folder, writers, drop=(), owned=None):
         The names written, inside ``folder``.
     """
     import uuid
-    folder = os.path.abspath(os.fspath(folder))
-    if os.path.exists(folder) and not os.path.isdir(folder):
-        raise InvalidInputError(f"cannot write the report into {folder}: it is a file, not a folder")
-    parent = os.path.dirname(folder)
-    if not os.path.isdir(parent):
-        raise InvalidInputError(f"cannot write {folder}: folder {parent} does not exist")
+    folder = check_set_folder(folder)
     staged = {}
     try:
         os.makedirs(folder, exist_ok=True)
