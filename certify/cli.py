@@ -226,12 +226,12 @@ def _dataset_row(args):
     """``(dataset, row, certificate, region, camera record)`` of a sweep or schedule row, re-verified."""
     from vfcert.dataset import Dataset
     from .sweep_dataset import row_certificate
-    if args.row is None:
-        raise InvalidInputError(f"{args.file} is a dataset folder: give --row I")
-    ds = Dataset.open(args.file)
+    ds = Dataset.open(args.file)  # a folder that is no dataset is said to be none
     kind = ds.manifest.get("kind")
     if kind not in ("sweep", "schedule"):
         raise InvalidInputError(f"{args.file} is a {kind} dataset; its rows are not gain sets")
+    if args.row is None:
+        raise InvalidInputError(f"{args.file} is a {kind} dataset folder: give --row I")
     row = ds.row(args.row)
     where = f"{args.file} row {args.row}"
     if kind == "sweep":
@@ -322,6 +322,8 @@ def cmd_sweep(args):
         return _sweep_dataset(args)
     if args.workers is not None or args.scheduler is not None:
         raise InvalidInputError("--workers and --scheduler write a dataset folder: give --out DIR/, not a CSV")
+    from vfcert.io import check_output_file
+    check_output_file(args.out)  # refused now, not after the sweep
     max_points = MAX_POINTS if args.max_points is None else args.max_points
     check_grid_size(int(min(args.x[2], 1e18)) * int(min(args.y[2], 1e18)) * int(min(args.z[2], 1e18))
                     if all(a[2] >= 1 for a in (args.x, args.y, args.z)) else 0, max_points)

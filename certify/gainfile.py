@@ -33,7 +33,7 @@ import numpy as np
 
 from vfcert.errors import (GainFileError, InvalidInputError, MissingDependencyError,
                            NotCertifiableError, VfcertError)
-from vfcert.io import atomic_write, check_extension, package_versions, read_bounded, validate_schema
+from vfcert.io import atomic_write, check_extension, check_output_file, package_versions, read_bounded, validate_schema
 from .certificate import Certificate
 from .gainformats import EXTENSIONS, GAIN_FORMATS
 from .model import K
@@ -161,7 +161,9 @@ def gainset_content(certificate, structure=None, limits=None, solver=None, desig
 
 def check_gainset_path(path):
     """Refuse an output path vfcert cannot write, before any solve."""
-    return check_extension(path, EXTENSIONS, "gain-set file")
+    ext = check_extension(path, EXTENSIONS, "gain-set file")
+    check_output_file(path)
+    return ext
 
 
 def save_gainset(path: str | os.PathLike, gainset: Any) -> str:

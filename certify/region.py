@@ -120,8 +120,9 @@ def polytope_region(vertices) -> Region:
 def load_region(path) -> Region:
     """A polytope from a JSON file ``{"vertices": [[x, y, z], ...]}``."""
     from vfcert.io import read_bounded, strict_json_loads
+    data = read_bounded(path, "region file")  # its own one-line refusal, not wrapped
     try:
-        obj = strict_json_loads(read_bounded(path, "region file"))
+        obj = strict_json_loads(data)
     except ValueError as exc:
         raise InvalidInputError(f"{path}: not a region file ({exc})") from None
     if not isinstance(obj, dict) or set(obj) != {"vertices"}:

@@ -104,11 +104,11 @@ class Study:
         ----------
         path : str or path-like
         """
-        from vfcert.io import check_set
+        from vfcert.io import check_set, read_bounded, strict_json_loads
+        data = read_bounded(path, "results file")  # a FIFO or a device is refused, not waited on
         try:
-            with open(path, encoding="utf-8") as fh:
-                d = json.load(fh)
-        except (OSError, ValueError, RecursionError) as exc:
+            d = strict_json_loads(data)
+        except (ValueError, RecursionError) as exc:
             raise InvalidInputError(f"cannot load results {path}: {exc}") from None
         check_set(path)  # results.json of a report folder: the set's own, not a half-written set's
         return cls.from_dict(d, str(path))

@@ -10,7 +10,7 @@ from vfcert.certify.certificate import certify_gains
 from vfcert.certify.noise import noise_gains
 from vfcert.cliutil import add_camera_options, add_gain_options, emit, finite, parse_gain_spec, positive
 from vfcert.errors import InvalidInputError, VfcertError
-from vfcert.io import atomic_write, json_safe, read_bounded
+from vfcert.io import atomic_write, check_output_file, json_safe, read_bounded
 from vfcert.validate import as_gain, as_pose_position
 from .calibration import DEFAULT_FOCAL_TOLERANCE, DEFAULT_LAYOUT_TOLERANCE
 from .calibration_box import calibration_analysis
@@ -69,6 +69,8 @@ def cmd_calibration(args):
     layout = read_layout_error(args.layout_error) if args.layout_error else None
     if args.out is not None and not str(args.out).strip():
         raise InvalidInputError("--out needs a file name for the witness's layout error (CSV)")
+    if args.out is not None:
+        check_output_file(args.out)  # refused now, not after the search and the proof
     res = calibration_analysis(K_c, K_e, p_d, args.focal_tolerance, args.layout_tolerance, args.frame_rate,
                                args.delay or 0, starts=args.starts, seed=args.seed, R_d=R_d,
                                focal_error=args.focal_error, layout_error=layout, noise_px=args.noise,

@@ -1,6 +1,7 @@
 """The ``simulate`` subcommand (thin over :mod:`vfcert.sim.api`)."""
 
 import argparse
+import os
 
 from vfcert.certify.certificate import certify_gains
 from vfcert.cliutil import add_camera_options, add_gain_options, add_workers_options, emit, finite, incomplete_exit, parse_gain_spec, positive
@@ -27,6 +28,8 @@ def _cmd_simulate_schedule(args):
                                 "give neither --gains, --kc/--ke, --pd nor --trajectory")
     if not args.waypoint:
         raise InvalidInputError("--schedule needs at least one --waypoint X Y Z (a reference position a segment)")
+    if args.out:  # it would be silently ignored: a schedule's segments are printed, not saved as one run
+        raise InvalidInputError("--out saves a single run; a --schedule run is printed (--json gives it for machines)")
     cfg = LoopConfig(step=args.step, frame_rate=args.frame_rate, delay=args.delay or 0, seed=args.seed,
                      max_steps=args.max_steps, max_memory=args.max_memory, noise_px=args.noise or 0.0,
                      focal_length=args.focal_length)
@@ -41,9 +44,21 @@ def _cmd_simulate_schedule(args):
     return 0 if all(s["status"] == "ok" for s in res.segments) and len(res.segments) == len(args.waypoint) else 3
 
 
+def _run_paths(out):
+    """The two files ``--out`` names (``FILE.npz`` and ``FILE.json``), checked before the run."""
+    from vfcert.io import check_output_file
+    if os.path.isdir(out):  # FILE.npz beside the folder is never what was meant
+        raise InvalidInputError(f"cannot write the run to {out}: it is a folder; give a file name (FILE.npz)")
+    base = out[:-4] if out.endswith(".npz") else out
+    for path in (base + ".npz", base + ".json"):
+        check_output_file(path)
+
+
 def cmd_simulate(args):
     if args.schedule:
         return _cmd_simulate_schedule(args)
+    if args.out:
+        _run_paths(args.out)  # a path it cannot write is refused now, not after the run
     if args.gains:
         if args.kc or args.ke:
             raise InvalidInputError("give either --gains FILE or --kc/--ke, not both")
@@ -108,7 +123,6 @@ def cmd_simulate(args):
 
 def cmd_montecarlo(args):
     import json
-    import os
     import sys
     from vfcert.io import atomic_write
     from .montecarlo import montecarlo_rows, montecarlo_spec, run_montecarlo, summarise_montecarlo

@@ -205,8 +205,9 @@ class RegionOfAttraction:
         path : str or os.PathLike
         """
         from vfcert.io import read_bounded
+        data = read_bounded(path, "region-of-attraction file")  # its own one-line refusal, not wrapped
         try:
-            d = json.loads(read_bounded(path, "region-of-attraction file"))
+            d = json.loads(data)
         except ValueError as exc:
             raise InvalidInputError(f"{path}: not a region-of-attraction JSON file ({exc})") from None
         if not isinstance(d, dict) or d.get("kind") != "vfcert-roa":

@@ -34,8 +34,9 @@ def read_features(path):
 
 def read_init(path):
     """An initial error as JSON: ``p_ec, w_ec, p_ee, w_ee`` (three numbers each, [m] and rotation vectors [rad]; missing ones are 0)."""
+    data = read_bounded(path, "initial-error file", limit=2 ** 20)  # its own one-line refusal, not wrapped
     try:
-        d = strict_json_loads(read_bounded(path, "initial-error file", limit=2 ** 20))
+        d = strict_json_loads(data)
     except ValueError as exc:
         raise InvalidInputError(f"{path}: not JSON ({exc})") from None
     keys = ("p_ec", "w_ec", "p_ee", "w_ee")
@@ -72,11 +73,18 @@ def _write_gains(args, res):
 
 
 def cmd_roa(args):
+    from vfcert.io import check_output_file
+    for path in (args.out, args.plot):  # refused now, not after the proof and the runs
+        if path:
+            check_output_file(path)
     if args.load:
         if args.gains or args.kc or args.ke or args.simulate or args.write_gains:
             raise InvalidInputError("--load prints a saved result: give no gains, --simulate or --write-gains with it")
         res = RegionOfAttraction.load(args.load)
     else:
+        if args.write_gains:
+            from vfcert.certify.gainfile import check_gainset_path
+            check_gainset_path(args.write_gains)
         K_c, K_e, p_d, R_d = _gains(args)
         if args.delay and args.frame_rate is None:
             raise InvalidInputError("--delay needs --frame-rate")

@@ -296,11 +296,13 @@ def load_trajectory_csv(path: str | os.PathLike) -> TrajectoryScenario:
     -------
     TrajectoryScenario
     """
+    from vfcert.io import read_bounded
+    data = read_bounded(path, "trajectory file")  # a FIFO or a device is refused, not waited on
     try:
-        with open(path, newline="") as fh:
-            rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
-    except OSError as exc:
-        raise InvalidInputError(f"cannot read trajectory {path}: {exc.strerror}") from None
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise InvalidInputError(f"trajectory {path}: not a text (UTF-8) CSV file") from None
+    rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].lstrip().startswith("#")]
     if rows and not _is_number(rows[0][0]):
         rows = rows[1:]
     if len(rows) < 2:

@@ -253,3 +253,77 @@ def test_a_montecarlo_whose_every_run_failed_exits_3_naming_an_option_it_has(tmp
                  "--max-memory", "0.0001", "--quiet"]) == 3
     err = capsys.readouterr().err
     assert "every run stopped" in err and "--max-memory" in err and err.count("\n") == 1
+
+
+_BEFORE_THE_WORK = {  # command -> (module, the function that does its expensive work)
+    "simulate": ("vfcert.sim.cli", "simulate"),
+    "calibration": ("vfcert.sim.calibration_cli", "calibration_analysis"),
+    "roa": ("vfcert.sim.roa_cli", "region_of_attraction"),
+    "design": ("vfcert.certify.cli", "design"),
+    "sweep": ("vfcert.certify.cli", "sweep"),
+}
+
+
+@pytest.mark.parametrize("argv", [
+    ["simulate", "--kc", "24", "--ke", "2.4", "--out", "{missing}/run"],
+    ["simulate", "--kc", "24", "--ke", "2.4", "--out", "{afile}/run"],
+    ["simulate", "--kc", "24", "--ke", "2.4", "--out", "{folder}"],
+    ["calibration", "--kc", "24", "--ke", "2.4", "--focal-error", "0.01", "--out", "{missing}/w.csv"],
+    ["roa", "--kc", "24", "--ke", "2.4", "--out", "{missing}/r.json"],
+    ["roa", "--kc", "24", "--ke", "2.4", "--plot", "{afile}/r.png"],
+    ["roa", "--kc", "24", "--ke", "2.4", "--write-gains", "{missing}/g.json"],
+    ["design", "--kc-max", "100", "--ke-max", "100", "--out", "{missing}/g.json"],
+    ["sweep", "--kc-max", "10", "--ke-max", "10", "--out", "{folder}"],
+], ids=lambda a: f"{a[0]}-{a[-2]}-{a[-1].split('}')[0][1:]}")
+def test_an_output_it_cannot_write_is_refused_before_the_work(argv, tmp_path, capsys, monkeypatch):
+    import importlib
+    module, name = _BEFORE_THE_WORK[argv[0]]
+
+    def work(*args, **kwargs):
+        raise AssertionError(f"{name} ran before the output path was checked")
+    monkeypatch.setattr(importlib.import_module(module), name, work)
+    (tmp_path / "afile").write_text("x")
+    (tmp_path / "folder.csv").mkdir()
+    paths = {"missing": str(tmp_path / "missing"), "afile": str(tmp_path / "afile"),
+             "folder": str(tmp_path / ("folder.csv" if argv[0] == "sweep" else ""))}
+    argv = [a.format(**paths) for a in argv] + (["--quiet"] if argv[0] in ("simulate", "sweep") else [])
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("vfcert: error: cannot write"), err
+    assert any(s in err for s in ("does not exist", "is a file, not a folder", "is a folder")), err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "folder.csv"]  # nothing written beside
+
+
+@pytest.mark.parametrize("argv", [
+    ["simulate", "--kc", "24", "--ke", "2.4", "--trajectory", "{fifo}"],
+    ["report", "--load", "{fifo}", "--out", "{out}"],
+    ["roa", "--kc", "24", "--ke", "2.4", "--init", "{fifo}"],
+    ["roa", "--load", "{fifo}"],
+    ["roa", "--kc", "24", "--ke", "2.4", "--features", "{fifo}"],
+    ["design", "--kc-max", "10", "--ke-max", "10", "--region-file", "{fifo}"],
+], ids=lambda a: f"{a[0]}-{a[-1] if a[0] != 'report' else '--load'}")
+def test_every_input_file_that_is_a_pipe_is_refused_not_waited_on(argv, tmp_path, capsys):
+    import os
+    import threading
+    fifo = tmp_path / "input.csv"
+    os.mkfifo(fifo)
+    argv = [a.format(fifo=fifo, out=tmp_path / "out") for a in argv]
+    done = []
+    thread = threading.Thread(target=lambda: done.append(main(argv)), daemon=True)
+    thread.start()
+    thread.join(30)
+    if thread.is_alive():  # unblock the reader so that the test process can end
+        with open(fifo, "w"):
+            pass
+        pytest.fail(f"{argv[0]} waited on a named pipe")
+    assert done == [2]
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "not a regular file (a device, pipe or socket)" in err, err
+    assert "(" + str(fifo) not in err  # said once, not wrapped in another file's message
+
+
+def test_check_of_a_folder_that_is_no_dataset_says_so(tmp_path, capsys):
+    for extra in ([], ["--row", "1"]):
+        assert main(["check", str(tmp_path), *extra]) == 2
+        err = capsys.readouterr().err
+        assert "is not a vfcert dataset (no _manifest.json)" in err and "--row" not in err, err

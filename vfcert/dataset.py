@@ -123,8 +123,9 @@ class Dataset:
                 raise InvalidInputError(f"{ds.folder}: written by an older vfcert (schema vfcert.dataset/1); "
                                         "run the study again into a new folder")
             raise InvalidInputError(f"{ds.folder} is not a vfcert dataset (no {MANIFEST})")
+        data = read_bounded(ds._manifest_path, "dataset manifest")  # its own one-line refusal, not wrapped
         try:
-            m = strict_json_loads(read_bounded(ds._manifest_path, "dataset manifest"))
+            m = strict_json_loads(data)
         except (ValueError, RecursionError) as exc:
             raise InvalidInputError(f"{ds._manifest_path}: unreadable manifest ({exc})") from None
         validate_schema(m, "dataset", ds._manifest_path)

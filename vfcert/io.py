@@ -13,7 +13,7 @@ import tempfile
 
 from vfcert.errors import InvalidInputError
 
-__all__ = ["atomic_write", "write_set", "check_set_folder", "check_set", "file_sha256", "SET_INDEX", "package_versions", "check_extension", "schema",
+__all__ = ["atomic_write", "write_set", "check_set_folder", "check_output_file", "check_set", "file_sha256", "SET_INDEX", "package_versions", "check_extension", "schema",
            "validate_schema", "read_bounded", "strict_json_loads", "json_safe", "MAX_FILE_BYTES"]
 
 MAX_FILE_BYTES = 64 * 2 ** 20
@@ -27,6 +27,37 @@ def _named(exc, path):
     return out
 
 
+def check_output_file(path):
+    """Refuse, before any work, a file that :func:`atomic_write` could not write.
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    str
+        ``path`` as a string.
+
+    Raises
+    ------
+    InvalidInputError
+        Its folder does not exist or is a file, ``path`` is a folder, or the folder is not
+        writable.
+    """
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        if os.path.exists(folder):
+            raise InvalidInputError(f"cannot write {path}: {folder} is a file, not a folder")
+        raise InvalidInputError(f"cannot write {path}: folder {folder} does not exist")
+    if os.path.isdir(path):
+        raise InvalidInputError(f"cannot write {path}: it is a folder; give a file name")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise InvalidInputError(f"cannot write {path}: folder {folder} is not writable")
+    return path
+
+
 def atomic_write(path, data, mode="w"):
     """Write ``data`` to ``path`` through a temporary file in the same folder, then rename.
 
@@ -38,12 +69,8 @@ def atomic_write(path, data, mode="w"):
         When the folder is not writable; the message names ``path``, never the
         temporary file.
     """
-    path = os.fspath(path)
+    path = check_output_file(path)
     folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise InvalidInputError(f"cannot write {path}: folder {folder} does not exist")
-    if os.path.isdir(path):
-        raise InvalidInputError(f"cannot write {path}: it is a folder; give a file name")
     try:
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=".vfcert-", suffix=".tmp")
     except OSError as exc:
@@ -82,6 +109,11 @@ def json_safe(obj):
     return obj
 
 
+def _a(what):
+    """``what`` with its indefinite article."""
+    return ("an " if what[:1].lower() in "aeiou" else "a ") + what
+
+
 def read_bounded(path, what, limit=MAX_FILE_BYTES, error=InvalidInputError):
     """The bytes of a regular file of at most ``limit`` bytes; anything else is refused unread.
 
@@ -101,15 +133,15 @@ def read_bounded(path, what, limit=MAX_FILE_BYTES, error=InvalidInputError):
     except FileNotFoundError:
         raise error(f"{path}: no such file") from None
     except IsADirectoryError:
-        raise error(f"{path}: is a folder, not a {what}") from None
+        raise error(f"{path}: is a folder, not {_a(what)}") from None
     except OSError as exc:
         raise error(f"{path}: cannot read it ({exc.strerror or exc})") from None
     try:
         st = os.fstat(fd)
         if stat.S_ISDIR(st.st_mode):
-            raise error(f"{path}: is a folder, not a {what}")
+            raise error(f"{path}: is a folder, not {_a(what)}")
         if not stat.S_ISREG(st.st_mode):
-            raise error(f"{path}: not a regular file (a device, pipe or socket); a {what} is a file")
+            raise error(f"{path}: not a regular file (a device, pipe or socket); {_a(what)} is a file")
         if st.st_size > limit:
             raise error(f"{path}: {st.st_size} bytes, larger than any {what} vfcert writes "
                         f"(at most {limit} bytes read)")
