@@ -91,6 +91,27 @@ def test_bad_dataset_inputs_are_refused(tmp_path):
     with pytest.raises(InvalidInputError, match="no Dask scheduler answered"):
         run_sweep(str(tmp_path / "f"), SPEC, chunk_size=5, scheduler="tcp://127.0.0.1:9", progress=False,
                   cluster_timeout=2)
+    assert not (tmp_path / "f").exists()  # the folder it made for a run that never started is gone
+    assert not (tmp_path / "e").exists()
+
+
+@pytest.mark.parametrize("address", ["garbage", "", "http://host:80", "tcp://127.0.0.1:99999", "tcp://host"])
+def test_a_scheduler_that_is_no_address_is_refused_before_anything_is_made(address, tmp_path):
+    from vfcert.certify.schedule import run_schedule, schedule_spec
+    with pytest.raises(InvalidInputError, match="is not a scheduler address: give tcp://HOST:PORT"):
+        run_sweep(str(tmp_path / "s"), SPEC, chunk_size=5, scheduler=address, progress=False)
+    spec = schedule_spec([-0.1, 0.1, -0.1, 0.1, 0.9, 1.1], 1.0, limits=vfcert.Limits(kc_max=100, ke_max=100))
+    with pytest.raises(InvalidInputError, match="is not a scheduler address"):
+        run_schedule(str(tmp_path / "sc"), spec, scheduler=address, progress=False)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_schedule_whose_scheduler_never_answers_leaves_no_folder(tmp_path):
+    from vfcert.certify.schedule import run_schedule, schedule_spec
+    spec = schedule_spec([-0.1, 0.1, -0.1, 0.1, 0.9, 1.1], 1.0, limits=vfcert.Limits(kc_max=100, ke_max=100))
+    with pytest.raises(InvalidInputError, match="no Dask scheduler answered"):
+        run_schedule(str(tmp_path / "sc"), spec, scheduler="tcp://127.0.0.1:9", progress=False, cluster_timeout=2)
+    assert list(tmp_path.iterdir()) == []
 
 
 def _free_port():

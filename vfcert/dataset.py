@@ -402,10 +402,12 @@ def fill(folder, kind, spec, n_items, chunk_size, task, workers=None, scheduler=
     of :mod:`vfcert.execute`'s kind) returns its rows.  Returns ``(dataset, summary)``;
     ``dataset.complete`` says whether every chunk is done.
     """
-    from vfcert.execute import run_chunks
+    from vfcert.execute import _check, run_chunks
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
         raise InvalidInputError(f"--chunk-size must be a whole number >= 1, got {chunk_size!r}")
+    _check(workers, scheduler)  # --workers and --scheduler refused before the folder is made
     n_chunks = -(-n_items // chunk_size)
+    made = not os.path.isdir(folder)
     ds = Dataset.create_or_resume(folder, kind, spec, chunk_size, n_items)
     done = ds.done_chunks()
 
@@ -419,9 +421,26 @@ def fill(folder, kind, spec, n_items, chunk_size, task, workers=None, scheduler=
                              lambda c, msg: ds.record_error(c["index"], msg), workers=workers,
                              scheduler=scheduler, progress=progress, skipped=len(done), desc=kind,
                              total=n_chunks - len(done), timeout=cluster_timeout)
+    except InvalidInputError:  # refused before any chunk ran (no scheduler answered): a folder it made goes
+        ds.close()
+        if made and not ds.manifest["chunks"] and not ds.manifest["errors"]:
+            _remove_unused(ds.folder)
+        raise
     finally:
         ds.close()
     return ds, summary
+
+
+def _remove_unused(folder):
+    """Remove a dataset folder this run made and wrote nothing into but its manifest and lock."""
+    try:
+        for name in (MANIFEST, _LOCK):
+            path = os.path.join(folder, name)
+            if os.path.isfile(path):
+                os.remove(path)
+        os.rmdir(folder)  # only when nothing else is in it
+    except OSError:
+        pass
 
 
 def _as_matrix(v):

@@ -16,6 +16,7 @@ worker that died) and then recorded by the caller's ``on_error``; the run goes o
 import contextlib
 from dataclasses import dataclass
 import os
+import re
 import time
 
 from vfcert.errors import InvalidInputError, MissingDependencyError, StoppedError, VfcertError
@@ -61,9 +62,22 @@ def _check(workers, scheduler):
         raise InvalidInputError("give --workers N (a local cluster) or --scheduler ADDRESS, not both")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise InvalidInputError(f"--workers must be a whole number >= 1, got {workers!r}")
+    if scheduler is not None:
+        _check_address(scheduler)
     if workers is None and scheduler is None:
         return os.cpu_count() or 1
     return workers
+
+
+_ADDRESS = re.compile(r"(?:(tcp|tls|ws|wss|ucx)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):([0-9]{1,5})")
+
+
+def _check_address(scheduler):
+    """Refuse a --scheduler that is no address (before anything is created or connected to)."""
+    m = _ADDRESS.fullmatch(scheduler.strip()) if isinstance(scheduler, str) else None
+    if m is None or not 1 <= int(m.group(3)) <= 65535:
+        raise InvalidInputError(f"--scheduler {scheduler!r} is not a scheduler address: give tcp://HOST:PORT "
+                                "(or tls://HOST:PORT), as the scheduler prints it, with a port of 1 to 65535")
 
 
 def _quiet_dask(debug):
