@@ -13,7 +13,8 @@ Python API) inside a scratch folder, and is judged by the project's policy:
 * no temporary file is left behind, and a failed command writes no output file;
 * the API raises only vfcert's errors (``VfcertError``) on bad input;
 * a gain file in any format whose carried values were edited is refused (``forged_accepted``);
-  special files (a FIFO, a link to /dev/zero, a folder, a 65 MiB sparse file) are refused
+  special files (a FIFO, a link to /dev/zero, a folder, a 65 MiB sparse file), behind any option that
+  reads a file, are refused
   within 10 s (``hangs``);
 * within 1e-9 to 1e-3 of F_min the sampled bracket is ordered, its ends proven where given
   and the command exits 0 (``bracket_errors``);
@@ -323,9 +324,21 @@ def case_formats(rng, ctx):
     return ["check", name], None, {"forged": True}
 
 
+_READERS = [  # every option that reads a file: (argv before the name, argv after it, the name's ending)
+    (["check"], [], None), (["certify"], ["--out", "out.json"], None), (["simulate", "--gains"], ["--quiet"], None),
+    (["simulate", "--kc", "24", "--ke", "2.4", "--trajectory"], ["--quiet"], ".csv"),
+    (["simulate", "--kc", "24", "--ke", "2.4", "--layout-error"], ["--quiet"], ".csv"),
+    (["report", "--load"], ["--out", "rep"], ".json"), (["roa", "--load"], [], ".json"),
+    (["roa", "--kc", "24", "--ke", "2.4", "--init"], [], ".json"),
+    (["roa", "--kc", "24", "--ke", "2.4", "--features"], [], ".csv"),
+    (["design", "--kc-max", "10", "--ke-max", "10", "--region-file"], [], ".json"),
+]
+
+
 def case_special(rng, ctx):
-    """Special files behind a gain file's name: refused at once, never read without bound."""
-    name = "x" + str(rng.integers(1e9)) + rng.choice([".json", ".yaml", ".npz", ".mat", ".csv"])
+    """Special files behind the name any reading option is given: refused at once, never read without bound."""
+    before, after, ending = _READERS[int(rng.integers(len(_READERS)))]
+    name = "x" + str(rng.integers(1e9)) + (ending or rng.choice([".json", ".yaml", ".npz", ".mat", ".csv"]))
     kind = rng.choice(["fifo", "zero", "folder", "sparse", "loop"])
     if kind == "fifo":
         os.mkfifo(name)
@@ -338,7 +351,7 @@ def case_special(rng, ctx):
             fh.truncate(65 * 2 ** 20)
     else:
         os.symlink(name, name)
-    return ["check", name], None, {"refuse": True}
+    return [*before, name, *after], None, {"refuse": True}
 
 
 def case_near_fmin(rng, ctx):
