@@ -49,8 +49,8 @@ def _run_paths(out):
     from vfcert.io import check_output_file
     if os.path.isdir(out):  # FILE.npz beside the folder is never what was meant
         raise InvalidInputError(f"cannot write the run to {out}: it is a folder; give a file name (FILE.npz)")
-    base = out[:-4] if out.endswith(".npz") else out
-    for path in (base + ".npz", base + ".json"):
+    from .result import SimResult
+    for path in SimResult.paths(out):
         check_output_file(path)
 
 

@@ -178,8 +178,9 @@ class SimResult:
                        for k, v in {"status": self.status, **self.summary}.items())
         return f"<table><caption>simulation run</caption>{rows}</table>"
 
-    def save(self, path: str | os.PathLike) -> str:
-        """``path.npz`` (series) and ``path.json`` (summary, status, parameters), atomically.
+    @staticmethod
+    def paths(path: str | os.PathLike) -> tuple[str, str]:
+        """The two files :meth:`save` writes for ``path``: ``(FILE.npz, FILE.json)``.
 
         Parameters
         ----------
@@ -188,13 +189,24 @@ class SimResult:
         """
         path = os.fspath(path)
         base = path[:-4] if path.endswith(".npz") else path
+        return base + ".npz", base + ".json"
+
+    def save(self, path: str | os.PathLike) -> str:
+        """``path.npz`` (series) and ``path.json`` (summary, status, parameters), atomically.
+
+        Parameters
+        ----------
+        path : str or path-like
+            With or without the ``.npz`` extension.
+        """
+        npz_path, json_path = self.paths(path)
         meta = json_safe({"summary": self.summary, "status": self.status, "params": self.params})
         buf = io.BytesIO()
         np.savez_compressed(buf, t=self.t, meta=np.array(json.dumps(meta, allow_nan=False)),
                             **{f"series_{k}": v for k, v in self.series.items()})
-        atomic_write(base + ".npz", buf.getvalue(), mode="wb")
-        atomic_write(base + ".json", json.dumps(meta, indent=2, allow_nan=False) + "\n")
-        return base + ".npz"
+        atomic_write(npz_path, buf.getvalue(), mode="wb")
+        atomic_write(json_path, json.dumps(meta, indent=2, allow_nan=False) + "\n")
+        return npz_path
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> SimResult:

@@ -55,9 +55,8 @@ def read_init(path):
 
 def _write_gains(args, res):
     """The gain set with its region-of-attraction record, in the format of the extension."""
-    from vfcert.certify.gainfile import GainSet, check_gainset_path
+    from vfcert.certify.gainfile import GainSet
     from vfcert.certify.roa_proof import roa_record
-    check_gainset_path(args.write_gains)
     if not res.level_proven > 0:
         raise InvalidInputError(f"no region certified ({res.reason}): nothing to write to {args.write_gains}")
     if args.gains:

@@ -47,15 +47,25 @@ def check_output_file(path):
     """
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
+    _existing_folder(path, folder)
+    if os.path.isdir(path):
+        raise InvalidInputError(f"cannot write {path}: it is a folder; give a file name")
+    _writable(path, folder)
+    return path
+
+
+def _existing_folder(path, folder):
+    """Refuse writing ``path`` into ``folder`` when that is missing or a file."""
     if not os.path.isdir(folder):
         if os.path.exists(folder):
             raise InvalidInputError(f"cannot write {path}: {folder} is a file, not a folder")
         raise InvalidInputError(f"cannot write {path}: folder {folder} does not exist")
-    if os.path.isdir(path):
-        raise InvalidInputError(f"cannot write {path}: it is a folder; give a file name")
+
+
+def _writable(path, folder, hint=""):
+    """Refuse writing ``path`` into ``folder`` when this process may not create files there."""
     if not os.access(folder, os.W_OK | os.X_OK):
-        raise InvalidInputError(f"cannot write {path}: folder {folder} is not writable")
-    return path
+        raise InvalidInputError(f"cannot write {path}: folder {folder} is not writable{hint}")
 
 
 def atomic_write(path, data, mode="w"):
@@ -312,11 +322,8 @@ def check_set_folder(folder):
     if os.path.exists(folder) and not os.path.isdir(folder):
         raise InvalidInputError(f"cannot write the report into {folder}: it is a file, not a folder")
     parent = os.path.dirname(folder)
-    if not os.path.isdir(parent):
-        raise InvalidInputError(f"cannot write {folder}: folder {parent} does not exist")
-    where = folder if os.path.isdir(folder) else parent
-    if not os.access(where, os.W_OK | os.X_OK):
-        raise InvalidInputError(f"cannot write {folder}: folder {where} is not writable (choose another --out)")
+    _existing_folder(folder, parent)
+    _writable(folder, folder if os.path.isdir(folder) else parent, " (choose another --out)")
     return folder
 
 
