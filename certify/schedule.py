@@ -226,21 +226,6 @@ def run_schedule(folder, spec, chunk_size=2, workers=None, scheduler=None, progr
                                     "same arguments to resume")
         if ds.complete:
             return ds, _summary(ds, None)
-    made = not os.path.isdir(folder)
-    try:
-        return _levels(folder, spec, chunk_size, workers, scheduler, progress, cluster_timeout)
-    except InvalidInputError:  # refused before a level ran (no scheduler answered): the empty folders it made go
-        if made:
-            for path in (os.path.join(folder, WORK), folder):
-                try:
-                    os.rmdir(path)  # only an empty one
-                except OSError:
-                    pass
-        raise
-
-
-def _levels(folder, spec, chunk_size, workers, scheduler, progress, cluster_timeout):
-    """The octree, level by level, then the schedule's dataset (:func:`run_schedule`)."""
     boxes, leaves, level, designed = [spec["box"]], [], 0, 0
     warm = functools.partial(_warm, spec)
     with shared_cluster(workers, scheduler, progress, cluster_timeout, warm) as (w, address):  # one cluster, every level

@@ -407,7 +407,7 @@ def fill(folder, kind, spec, n_items, chunk_size, task, workers=None, scheduler=
         raise InvalidInputError(f"--chunk-size must be a whole number >= 1, got {chunk_size!r}")
     _check(workers, scheduler)  # --workers and --scheduler refused before the folder is made
     n_chunks = -(-n_items // chunk_size)
-    made = not os.path.isdir(folder)
+    made = _outermost_missing(folder)  # what this call makes (a schedule's level also makes its _work and its folder)
     ds = Dataset.create_or_resume(folder, kind, spec, chunk_size, n_items)
     done = ds.done_chunks()
 
@@ -421,24 +421,38 @@ def fill(folder, kind, spec, n_items, chunk_size, task, workers=None, scheduler=
                              lambda c, msg: ds.record_error(c["index"], msg), workers=workers,
                              scheduler=scheduler, progress=progress, skipped=len(done), desc=kind,
                              total=n_chunks - len(done), timeout=cluster_timeout)
-    except InvalidInputError:  # refused before any chunk ran (no scheduler answered): a folder it made goes
+    except InvalidInputError:  # refused before any chunk ran (no scheduler answered): the folders it made go
         ds.close()
-        if made and not ds.manifest["chunks"] and not ds.manifest["errors"]:
-            _remove_unused(ds.folder)
+        if made is not None and not ds.manifest["chunks"] and not ds.manifest["errors"]:
+            _remove_unused(ds.folder, made)
         raise
     finally:
         ds.close()
     return ds, summary
 
 
-def _remove_unused(folder):
-    """Remove a dataset folder this run made and wrote nothing into but its manifest and lock."""
+def _outermost_missing(folder):
+    """The outermost of ``folder`` and its parents that does not exist yet (None when ``folder`` exists)."""
+    folder, missing = os.path.abspath(folder), None
+    while not os.path.exists(folder):
+        missing, folder = folder, os.path.dirname(folder)
+    return missing
+
+
+def _remove_unused(folder, made):
+    """Remove a dataset folder this run wrote nothing into but its manifest and lock, and its parents
+    up to ``made`` (the outermost one it made), each only when nothing else is in it."""
+    folder, made = os.path.abspath(folder), os.path.abspath(made)
     try:
         for name in (MANIFEST, _LOCK):
             path = os.path.join(folder, name)
             if os.path.isfile(path):
                 os.remove(path)
-        os.rmdir(folder)  # only when nothing else is in it
+        while True:
+            os.rmdir(folder)
+            if folder == made:
+                break
+            folder = os.path.dirname(folder)
     except OSError:
         pass
 
