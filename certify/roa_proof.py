@@ -34,6 +34,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .roa_rank import third_order_rest
+from .roa_structured import _least, reference_forms, structured_ratio
+
 __all__ = ["feature_radii", "visibility_level", "NBound", "n_ratio_bound", "roa_record", "verify_roa_record",
            "binding_above", "point_jacobian", "skew",
            "RECORD_KEYS", "RECORD_STATUS"]
@@ -118,7 +121,8 @@ def _jacobian(pb, Rb, po):
 
 
 def _jacobian_derivatives(p_d, R_d, features):
-    """``J_0 = J(p_d, R_d)`` and its six directional derivatives along ``(p_ec, w_ec)`` (complex step)."""
+    """``J_0 = J(p_d, R_d)``, its six directional derivatives along ``(p_ec, w_ec)`` (complex step)
+    and the structured bound's reference forms (:func:`vfcert.certify.roa_structured.reference_forms`)."""
     J0 = _jacobian(p_d, R_d, features)
     h = 1e-30
     out = []
@@ -127,7 +131,7 @@ def _jacobian_derivatives(p_d, R_d, features):
         d[k] = 1j * h
         Rb = (np.eye(3) + skew(d[3:])) @ R_d  # exp(w) to first order: the same first derivative
         out.append(_jacobian(p_d + d[:3], Rb, features).imag / h)
-    return J0, out
+    return J0, out, reference_forms(J0, out, p_d, R_d, features)
 
 
 @dataclass(frozen=True)
@@ -146,6 +150,12 @@ class NBound:
         The bound of ``|J_0^+ (J(g_bar) - J_0)|`` (J keeps its rank when it is < 1).
     residual : float
         The bound of ``|r| / |e_e|`` (the image residual of the linearisation).
+    norm_ratio : float
+        The norm bound ``|J^+| |r| / |e_e|``.
+    structured_ratio : float
+        The structured bound (:mod:`vfcert.certify.roa_structured`); ``ratio`` is the smaller.
+    quadratic : float
+        The bound of ``sup |J_0^+ D_0 q^0(x)| / |x|^2``, the structured bound's leading constant.
     """
 
     level: float
@@ -153,14 +163,18 @@ class NBound:
     pinv_norm: float
     e_bound: float
     residual: float
+    norm_ratio: float = math.inf
+    structured_ratio: float = math.inf
+    quadratic: float = math.inf
 
     def to_dict(self) -> dict:
         return {"level": self.level, "ratio": self.ratio, "pinv_norm": self.pinv_norm,
-                "e_bound": self.e_bound, "residual": self.residual}
+                "e_bound": self.e_bound, "residual": self.residual, "norm_ratio": self.norm_ratio,
+                "structured_ratio": self.structured_ratio, "quadratic": self.quadratic}
 
 
 def n_ratio_bound(c, p_d, R_d, features, _derivs=None):
-    """A proven upper bound of ``|n| / |e_e|`` over ``S_c`` (module docstring).
+    """A proven upper bound of ``|n| / |e_e|`` over ``S_c``: the smaller of the norm and structured bounds.
 
     Parameters
     ----------
@@ -179,13 +193,18 @@ def n_ratio_bound(c, p_d, R_d, features, _derivs=None):
     ----------
     .. [1] The paper, eqs. (30)-(32); docs/theory.rst *The real loop*.
     """
+    return _n_ratio_parts(c, p_d, R_d, features, _derivs)[0]
+
+
+def _n_ratio_parts(c, p_d, R_d, features, _derivs=None):
+    """:func:`n_ratio_bound` and the structured bound's two terms and constants (a dict; empty when inf)."""
     p_d, R_d, po = np.asarray(p_d, float), np.asarray(R_d, float), np.asarray(features, float)
-    J0, dJ = _derivs or _jacobian_derivatives(p_d, R_d, po)
+    J0, dJ, forms = _derivs or _jacobian_derivatives(p_d, R_d, po)
     J0p = np.linalg.pinv(J0)
     pinv_norm = float(np.linalg.norm(J0p, 2)) * (1 + _ALLOW)
     s = math.sqrt(2.0 * c)
     if not s < math.sqrt(2.0):
-        return NBound(c, math.inf, pinv_norm, math.inf, math.inf)
+        return NBound(c, math.inf, pinv_norm, math.inf, math.inf), {}
     theta_max = 2 * math.asin(s / 2)  # u = 2 sin(theta/2) <= s
     kappa = theta_max / s  # |w| <= kappa u
     po_n = np.sqrt(np.sum(np.square(po), 1))
@@ -195,7 +214,7 @@ def n_ratio_bound(c, p_d, R_d, features, _derivs=None):
     z_est, mu_est = _point_bounds(q0, r_est)
     z_true, _ = _point_bounds(q0, r_true)
     if not (np.all(z_est > 0) and np.all(z_true > 0)):
-        return NBound(c, math.inf, pinv_norm, math.inf, math.inf)
+        return NBound(c, math.inf, pinv_norm, math.inf, math.inf), {}
     # |E|: exact first order, |sum_k d_k J0+ dJ_k| <= |d| sqrt(|sum_k A_k^T A_k|), plus the remainder
     A = [J0p @ d for d in dJ]
     first = s * kappa * math.sqrt(float(np.linalg.eigvalsh(sum(a.T @ a for a in A))[-1])) * (1 + _ALLOW)
@@ -206,16 +225,27 @@ def n_ratio_bound(c, p_d, R_d, features, _derivs=None):
     D2 = 6 * mu_est * v1 ** 2 / z_est ** 3 + 2 * mu_est * v2 / z_est ** 2
     D1 = 2 * mu_est * v1 / z_est ** 2
     B = D2 * g + 2 * D1 * dw * po_n + (mu_est / z_est) * dw ** 2 * po_n
-    second = pinv_norm * math.sqrt(float(np.sum((0.5 * B) ** 2)))
-    e_bound = (first + second) * (1 + _ALLOW)
+    jac_remainder = math.sqrt(float(np.sum((0.5 * B) ** 2)))  # |J - J0 - first order|
+    second = pinv_norm * jac_remainder
+    # or the exact second order (a lift) and a third-order rest: only the rest meets |J0^+|
+    rest = math.sqrt(float(np.sum(third_order_rest(s, kappa, po, z_est, mu_est) ** 2)))
+    e_alts = [(first / s, second / s ** 2 * (1 + _ALLOW)),
+              (first / s, forms.second_order * kappa ** 2, pinv_norm * rest / s ** 3 * (1 + _ALLOW))]
+    f_alts = [(kappa * forms.perp_first_order, jac_remainder / s ** 2 * (1 + _ALLOW)),
+              (kappa * forms.perp_first_order, forms.second_order_perp * kappa ** 2, rest / s ** 3)]
+    e_bound = float(_least(e_alts, s)) * (1 + _ALLOW)
     if not e_bound < 1:
-        return NBound(c, math.inf, pinv_norm, e_bound, math.inf)
+        return NBound(c, math.inf, pinv_norm, e_bound, math.inf), {}
     pinv_sup = pinv_norm / (1 - e_bound)
     # |v_i| <= rho_e^2 (|p_oi|/2 + (1 + |p_oi|^2)/z_i) with rho_e^2 = |p_ee|^2 + u_ee^2 <= 2c,
     # |e_e| >= sqrt(1 - u^2/4) rho_e (sin theta = u sqrt(1 - u^2/4)), |D_i| <= mu_i / z_bar_i
     per = (mu_est / z_est) * (po_n / 2 + g ** 2 / z_true)
     residual = s * math.sqrt(float(np.sum(per ** 2))) / math.sqrt(1 - s * s / 4) * (1 + _ALLOW)
-    return NBound(c, pinv_sup * residual * (1 + _ALLOW), pinv_norm, e_bound, residual)
+    norm = pinv_sup * residual * (1 + _ALLOW)
+    # the structured bound: |E| and |F| as polynomials in s_eta (each remainder scales with its order)
+    structured, parts = structured_ratio(s, forms, pinv_norm, e_alts, f_alts, po, q0[:, 2],
+                                         (z_est, mu_est, z_true))
+    return NBound(c, min(norm, structured), pinv_norm, e_bound, residual, norm, structured, forms.quadratic), parts
 
 
 def binding_above(level, c_vis, rho_star, p_d, R_d, features, _derivs=None):

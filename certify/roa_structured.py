@@ -1,0 +1,294 @@
+"""A proven bound of the linearisation error that sees the structure of the image residual.
+
+The norm bound of :mod:`vfcert.certify.roa_proof` multiplies ``|J^+|`` (40.8 for the paper's grid at
+1 m: the tilt of a planar target is poorly observed) by a bound of the whole residual ``|r|``.
+But the residual of the linearisation is nearly orthogonal to the poorly observed direction:
+the quadratic form ``x -> J_0^+ D_0 q^0(x)`` of the reference has a sup of 1.1 on the unit
+sphere where the norm bound says 130. This module proves it and keeps the structure up to
+third order:
+
+- **the pseudoinverse, split exactly** (``P_0 = J_0 J_0^+``, ``E = J_0^+ J - I``,
+  ``F = (I - P_0) J``)::
+
+      n = J^+ r = t_1 + t_2,   t_1 = (I + E)^{-1} J_0^+ r,
+      t_2 = (J^T J)^{-1} F^T ((I - P_0) r - F t_1),
+
+  so ``|t_1| <= |J_0^+ r| / (1 - |E|)`` and ``|t_2| <= |J_0^+|^2 |F| (|(I - P_0) r| + |F| |t_1|) / (1 - |E|)^2``;
+  only the out-of-range part of r meets ``|J_0^+|^2``, and only through ``|F|``, which is first
+  order in the estimate;
+- **the residual, to second order exactly**: ``r = D v`` (:mod:`~vfcert.certify.roa_proof`), and
+  with ``x = (p_ee, u a)`` (``u = |R_ee - I|``), ``sym R_ee - I = -(u^2 I - (ua)(ua)^T) / 2`` and
+  ``R_ee - I = cos(theta/2) hat(ua) + hat(ua)^2 / 2`` exactly, so ``v = q^0(x) + (v - q^0)`` with
+  ``q^0`` a quadratic form in x (at the reference) and ``|v - q^0|`` third order, bounded in
+  closed form per feature (the estimate's offset from the reference, and the cubic remainder);
+- **the quadratic forms' sups**: ``|M q^0(x)| <= sqrt(lambda_max(G)) |x|^2`` with
+  ``G_kl = <T_k, T_l>`` the Gram matrix of the symmetric matrices ``T_k = sum_j M_kj S_j``
+  (``S_j`` the polarised components of ``q^0``), for ``M = J_0^+ D_0`` and ``(I - P_0) D_0``.
+
+Every constant is a closed form over the balls that hold the feature points on ``S_c``; the
+sups over the split between the estimate error ``s_eta = |(p_ec, u_ec)|`` and ``|x|`` use
+``s_eta^2 + |x|^2 <= 2c``.
+
+References
+----------
+.. [1] The paper, eqs. (30)-(32), (42); docs/theory.rst *The real loop*.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .roa_cubic import cubic_constants, cubic_lifts
+from .roa_rank import second_order_lifts
+
+__all__ = ["ReferenceForms", "reference_forms", "quadratic_residual", "structured_ratio"]
+
+_ALLOW = 1e-9  # relative allowance for floating-point rounding in the computed norms
+_M3 = 2 / (3 * math.sqrt(3))  # sup of a^2 b (and a b^2) on a^2 + b^2 = 1
+_M31 = 3 * math.sqrt(3) / 16  # sup of a^3 b on a^2 + b^2 = 1
+
+
+def _projection_rows(q):
+    """The blocks ``Dpi(q_i) = [I, -m_i] / z_i`` (focal units), shape (2n, 3n); complex-safe."""
+    n = len(q)
+    D = np.zeros((2 * n, 3 * n), dtype=np.result_type(q, float))
+    for i, (x, y, z) in enumerate(q):
+        D[2 * i:2 * i + 2, 3 * i:3 * i + 3] = [[1 / z, 0, -x / z ** 2], [0, 1 / z, -y / z ** 2]]
+    return D
+
+
+def quadratic_residual(x, R, features, depths):
+    """``q(x)``: the second-order part of ``v`` at an estimate of rotation R, stacked per feature, shape (3n,).
+
+    ``q_i = -R (|w|^2 I - w w^T) p_oi / 2 - d_zi d_i / z_i`` with ``d_i = p + R (w x p_oi)``,
+    ``x = (p, w)`` and ``z_i`` the estimated point's depth: exactly quadratic in x. At the
+    reference (``R = R_d``, depths ``z0``) it is ``q^0``. Complex-safe in R and the depths.
+    """
+    p, w = np.asarray(x[:3], float), np.asarray(x[3:], float)
+    d = p + np.cross(w, features) @ R.T
+    sym = -0.5 * ((w @ w) * features - np.outer(features @ w, w)) @ R.T
+    return (sym - d[:, 2:3] * d / depths[:, None]).ravel()
+
+
+def _polarised(R, features, depths):
+    """The symmetric matrices ``S_j`` with ``q_j(x) = x^T S_j x``, shape (3n, 6, 6)."""
+    eye = np.eye(6)
+    S = np.empty((3 * len(features), 6, 6), dtype=np.result_type(R, depths))
+    for a in range(6):
+        for b in range(a, 6):
+            S[:, a, b] = S[:, b, a] = (quadratic_residual(eye[a] + eye[b], R, features, depths)
+                                       - quadratic_residual(eye[a] - eye[b], R, features, depths)) / 4
+    return S
+
+
+def _gram_lift(W):
+    """``sqrt(lambda_max(W W^T))``: ``|W y| <= _gram_lift(W) |y|``, rounded up."""
+    return math.sqrt(max(float(np.linalg.eigvalsh(W @ W.T)[-1]), 0.0)) * (1 + _ALLOW)
+
+
+def _variation_lifts(Ms, p_d, R_d, features):
+    """Bounds of ``sup |d/d eta [M D(g_bar) q(g_bar; x)]| / (|eta| |x|^2)`` at the reference, per M.
+
+    The derivative along each of the six directions of ``eta = (p_ec, w_ec)`` is a complex step
+    of ``D(g_bar) S(g_bar)``; the trilinear form ``(eta, x, x) -> sum_k eta_k M dDS_k[x, x]`` is
+    bounded by the Gram lift of its coefficient matrix (rows: M's outputs; columns: (k, a, b)).
+    """
+    h = 1e-30
+    dDS = []
+    for k in range(6):
+        d = np.zeros(6, complex)
+        d[k] = 1j * h
+        w = d[3:]
+        Rb = (np.eye(3) + np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])) @ R_d
+        qb = p_d + d[:3] + features @ Rb.T
+        dDS.append(np.einsum("ij,jab->iab", _projection_rows(qb), _polarised(Rb, features, qb[:, 2])).imag / h)
+    dDS = np.array(dDS)  # (6, 2n, 6, 6)
+    return [_gram_lift(np.einsum("mi,kiab->mkab", M, dDS).reshape(len(M), -1)) for M in Ms]
+
+
+def variation_rest(kappa, features, z_est, mu_est):
+    """Per feature, a bound of half the second derivative of ``D_i q_i`` along the estimate's path, per ``s_eta^2 |x|^2``.
+
+    Along ``t -> (p_d + t p_ec, exp(t hat w_ec) R_d)`` (``|p_ec| <= s_eta``, ``|w_ec| <= kappa s_eta``):
+    ``(D q)'' = D''q + 2D'q' + Dq''`` with the pinhole's bounds over the ball and ``q``'s from
+    ``|R_bar^(j)| <= |w|^j``, ``|d| <= sqrt(1 + |p_o|^2) |x|``, ``|d^(j)| <= |w|^j |p_o| |x|``.
+    """
+    from .roa_rank import _pinhole_norms
+    po_n = np.sqrt(np.sum(np.square(features), 1))
+    g = np.sqrt(1 + po_n ** 2)
+    v1, v2 = 1 + kappa * po_n, kappa ** 2 * po_n  # |q_bar'|, |q_bar''| per s_eta, s_eta^2
+    K0, K1, K2, _ = _pinhole_norms(z_est, mu_est)
+    A = 0.5 * po_n * np.array([1, kappa, kappa ** 2])[:, None]  # -R_bar (u^2 I - w w^T) p_o / 2 and its derivatives
+    P2 = [g ** 2, 2 * g * kappa * po_n, 2 * kappa ** 2 * po_n ** 2 + 2 * g * kappa ** 2 * po_n]  # d_z d
+    f = [1 / z_est, v1 / z_est ** 2, 2 * v1 ** 2 / z_est ** 3 + v2 / z_est ** 2]  # 1 / z_bar
+    q = [A[0] + P2[0] * f[0], A[1] + P2[1] * f[0] + P2[0] * f[1],
+         A[2] + P2[2] * f[0] + 2 * P2[1] * f[1] + P2[0] * f[2]]
+    D = [K0, K1 * v1, K2 * v1 ** 2 + K1 * v2]
+    return 0.5 * (D[2] * q[0] + 2 * D[1] * q[1] + D[0] * q[2]) * (1 + _ALLOW)
+
+
+def _lift_bound(M, S):
+    """``sup_{|x| = 1} |M q^0(x)|`` from above: the square root of the Gram matrix's largest eigenvalue."""
+    return _gram_lift(np.einsum("kj,jab->kab", M, S).reshape(len(M), -1))
+
+
+def _least(alternatives, x):
+    """The least of the polynomials ``sum_j c_j x^(j+1)`` given by their coefficients, at x (an array)."""
+    return np.min([sum(c * x ** (j + 1) for j, c in enumerate(coeffs)) for coeffs in alternatives], axis=0)
+
+
+@dataclass(frozen=True)
+class ReferenceForms:
+    """What the structured bound needs of the reference pose; it does not depend on the level.
+
+    Attributes
+    ----------
+    quadratic : float
+        Bound of ``sup |J_0^+ D_0 q^0(x)| / |x|^2``.
+    quadratic_perp : float
+        Bound of ``sup |(I - P_0) D_0 q^0(x)| / |x|^2``.
+    pinv_projection_norm : float
+        ``|J_0^+ D_0|``.
+    perp_projection_norm : float
+        ``|(I - P_0) D_0|``.
+    perp_first_order : float
+        ``sqrt(lambda_max(sum_k (P_perp dJ_k)^T (P_perp dJ_k)))``: the first-order coefficient of ``|F|``.
+    second_order, second_order_perp : float
+        Bounds of ``sup_{|eta| = 1} |J_0^+ J''[eta, eta]| / 2`` and of the same off ``J_0``'s range
+        (:func:`vfcert.certify.roa_rank.second_order_lifts`): the second-order coefficients of ``|E|`` and ``|F|``.
+    variation, variation_perp : float
+        Bounds of ``sup |d/d eta [M D q](x)| / (|eta| |x|^2)`` for ``M = J_0^+`` and ``I - P_0``: how the
+        quadratic residual seen through M changes with the estimate, to first order.
+    cubic, cubic_perp : float
+        Bounds of ``sup |M D_0 c^0(x)| / |x|^3`` for ``M = J_0^+`` and ``I - P_0``
+        (:func:`vfcert.certify.roa_cubic.cubic_lifts`).
+    """
+
+    quadratic: float
+    quadratic_perp: float
+    pinv_projection_norm: float
+    perp_projection_norm: float
+    perp_first_order: float
+    second_order: float
+    second_order_perp: float
+    variation: float = math.inf
+    variation_perp: float = math.inf
+    cubic: float = math.inf
+    cubic_perp: float = math.inf
+
+
+def reference_forms(J0, dJ, p_d, R_d, features):
+    """The level-independent constants of the structured bound (:class:`ReferenceForms`).
+
+    Parameters
+    ----------
+    J0 : ndarray, shape (2n, 6)
+        The image Jacobian at the reference, focal units.
+    dJ : list of ndarray, shape (2n, 6)
+        Its directional derivatives along ``(p_ec, w_ec)``.
+    p_d : ndarray, shape (3,)
+    R_d : ndarray, shape (3, 3)
+    features : ndarray, shape (n, 3)
+    """
+    q0 = p_d + features @ R_d.T
+    J0p = np.linalg.pinv(J0)
+    perp = np.eye(len(J0)) - J0 @ J0p
+    D0 = _projection_rows(q0)
+    S = _polarised(R_d, features, q0[:, 2])
+    M, Mp = J0p @ D0, perp @ D0
+    A = [perp @ d for d in dJ]
+    up = 1 + _ALLOW
+    e2, f2 = second_order_lifts(J0, p_d, R_d, features)
+    var, var_p = _variation_lifts((J0p, perp), p_d, R_d, features)
+    cub, cub_p = cubic_lifts((J0p, perp), D0, R_d, features, q0[:, 2])
+    return ReferenceForms(quadratic=_lift_bound(M, S), quadratic_perp=_lift_bound(Mp, S),
+                          pinv_projection_norm=float(np.linalg.norm(M, 2)) * up,
+                          perp_projection_norm=float(np.linalg.norm(Mp, 2)) * up,
+                          perp_first_order=math.sqrt(float(np.linalg.eigvalsh(sum(a.T @ a for a in A))[-1])) * up,
+                          second_order=e2, second_order_perp=f2, variation=var, variation_perp=var_p,
+                          cubic=cub, cubic_perp=cub_p)
+
+
+def structured_ratio(s, forms, pinv_norm, e_coeffs, jac_coeffs, features, z0, balls, intervals=256):
+    """The structured bound of ``sup |n| / |e_e|`` on ``S_c``, ``s = sqrt(2c)`` (module docstring).
+
+    The bound at a split ``(s_eta, s_x)`` of the level increases in both; its sup over the quarter
+    circle ``s_eta^2 + s_x^2 = s^2`` is bounded on each of ``intervals`` arcs by its value at the
+    arc's largest ``s_eta`` and largest ``s_x``.
+
+    Parameters
+    ----------
+    s : float
+        ``sqrt(2c)``.
+    forms : ReferenceForms
+    pinv_norm : float
+        ``|J_0^+|``.
+    e_coeffs : list of tuples of float
+        Alternative bounds ``|E| = |J_0^+ (J - J_0)| <= sum_j e_j s_eta^(j+1)`` on the level (the least
+        is used; < 1 at ``s_eta = s``).
+    jac_coeffs : list of tuples of float
+        The same for ``|F| = |(I - P_0)(J - J_0)|``.
+    features : ndarray, shape (n, 3)
+    z0 : ndarray, shape (n,)
+        Depths of the feature points at the reference.
+    balls : tuple of ndarray, shape (n,)
+        ``(z_est, mu_est, z_true)``: the least depth and the largest ``sqrt(1 + |m|^2)`` of the
+        estimated points, and the least depth of the true points, over their balls on the level.
+    intervals : int
+        Arcs of the quarter circle.
+
+    Returns
+    -------
+    ratio : float
+    parts : dict
+        ``t1`` and ``t2`` (the two terms' bounds of ``|n| / |e_e|`` on the arc where their sum
+        is largest) and the constants behind them.
+    """
+    z_est, mu_est, z_true = balls
+    po_n = np.sqrt(np.sum(np.square(features), 1))
+    g = np.sqrt(1 + po_n ** 2)
+    lam, lam_p = forms.quadratic, forms.quadratic_perp
+    # per feature, with s_x = |x| and s_eta the estimate error:
+    v_size = po_n / 2 + g ** 2 / z_true                      # |v_i| <= s_x^2 v_size
+    d_lip = 2 * mu_est * g / z_est ** 2                       # |D_i - D0_i| <= s_eta d_lip
+    cubic = 2 * g * po_n * (0.5 + s / 4) / z_true + g ** 3 / (z_true * z_est)   # |v_i - q_i| <= s_x^3 cubic
+    offset = 0.5 * po_n + 2 * g * po_n / z_est + g ** 3 / (z_est * z0)         # |q_i - q0_i| <= s_eta s_x^2 offset
+    dv = math.sqrt(float(np.sum((d_lip * v_size) ** 2)))
+    off, cub = math.sqrt(float(np.sum(offset ** 2))), math.sqrt(float(np.sum(cubic ** 2)))
+    # |J0^+ r| <= s_x^2 (lam + a1 s_eta + a2 s_x), |P_perp r| <= s_x^2 (lam_p + b1 s_eta + b2 s_x)
+    a1 = pinv_norm * dv + forms.pinv_projection_norm * off
+    a2 = forms.pinv_projection_norm * cub
+    b1 = dv + forms.perp_projection_norm * off
+    b2 = forms.perp_projection_norm * cub
+    # or through the estimate's exact first-order change (a lift) and a second-order rest: r = D v,
+    # M D v = M D q(g_bar; x) + M D (v - q) with M D q expanded in the estimate about the reference
+    kappa = 2 * math.asin(s / 2) / s
+    rest = math.sqrt(float(np.sum(variation_rest(kappa, features, z_est, mu_est) ** 2)))
+    cub_d = math.sqrt(float(np.sum((mu_est / z_est * cubic) ** 2)))
+    # the arcs' corners: the largest s_eta and the largest s_x on each
+    th = np.linspace(0.0, math.pi / 2, intervals + 1)
+    se, sx = s * np.cos(th[:-1]), s * np.sin(th[1:])
+    one = 1 - _least(e_coeffs, se)
+    phi = _least(jac_coeffs, se)
+    # and M D (v - q) by norms, or as the exact cubic (a lift at the reference, its change with
+    # the estimate) and a fourth-order rest (roa_cubic)
+    c_var, c_rest = (math.sqrt(float(np.sum((v * w) ** 2)))
+                     for v, w in zip(cubic_constants(s, features, z0, z_est, mu_est, z_true), (1, mu_est / z_est)))
+    third = np.minimum(pinv_norm * cub_d, forms.cubic + pinv_norm * (c_var * se + c_rest * sx))
+    third_p = np.minimum(cub_d, forms.cubic_perp + c_var * se + c_rest * sx)
+    j0r = sx * np.minimum(lam + a1 * se + a2 * sx,  # |J0^+ r| / s_x
+                          lam + kappa * forms.variation * se + pinv_norm * rest * se ** 2 + third * sx)
+    pr = sx * np.minimum(lam_p + b1 * se + b2 * sx,  # |P_perp r| / s_x
+                         lam_p + kappa * forms.variation_perp * se + rest * se ** 2 + third_p * sx)
+    t1 = j0r / one
+    # |(J^T J)^-1 F^T| <= min(|F| / a, 1 / (2 sqrt(a))), a = (sigma_min(J0)(1 - |E|))^2 <= lambda_min(J^T J - F^T F)
+    t2 = np.minimum(pinv_norm ** 2 / one ** 2 * phi, pinv_norm / (2 * one)) * (pr + phi * t1)
+    k = np.sqrt(1 - sx * sx / 4)  # |e_e| >= k |x|
+    up = (1 + _ALLOW) ** 2
+    total = (t1 + t2) / k * up
+    j = int(np.argmax(total))
+    return float(total[j]), {"t1": float(t1[j] / k[j] * up), "t2": float(t2[j] / k[j] * up), "a1": a1, "a2": a2,
+                             "b1": b1, "b2": b2, "kappa": kappa, "rest": rest, "cubic": cub_d}
