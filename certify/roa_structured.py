@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .roa_cubic import cubic_constants, cubic_lifts
+from .roa_hessian import hessian_lifts, hessian_rest
 from .roa_rank import second_order_lifts
 
 __all__ = ["ReferenceForms", "reference_forms", "quadratic_residual", "structured_ratio"]
@@ -165,6 +166,12 @@ class ReferenceForms:
     cubic, cubic_perp : float
         Bounds of ``sup |M D_0 c^0(x)| / |x|^3`` for ``M = J_0^+`` and ``I - P_0``
         (:func:`vfcert.certify.roa_cubic.cubic_lifts`).
+    sym_first_order : float
+        ``sqrt(lambda_max(sum_k S_k^T S_k))``, ``S_k = A_k + A_k^T``, ``A_k = J_0^+ dJ_k``: with it
+        ``sigma_min(I + E_1)^2 >= 1 + lambda_min(E_1 + E_1^T) >= 1 - sym_first_order |eta|``.
+    hessian, hessian_perp : float
+        Bounds of ``sup |M (D q)''[eta, eta; x, x]| / 2`` for ``M = J_0^+`` and ``I - P_0``
+        (:func:`vfcert.certify.roa_hessian.hessian_lifts`): the second-order change with the estimate.
     """
 
     quadratic: float
@@ -178,6 +185,9 @@ class ReferenceForms:
     variation_perp: float = math.inf
     cubic: float = math.inf
     cubic_perp: float = math.inf
+    sym_first_order: float = math.inf
+    hessian: float = math.inf
+    hessian_perp: float = math.inf
 
 
 def reference_forms(J0, dJ, p_d, R_d, features):
@@ -200,16 +210,19 @@ def reference_forms(J0, dJ, p_d, R_d, features):
     S = _polarised(R_d, features, q0[:, 2])
     M, Mp = J0p @ D0, perp @ D0
     A = [perp @ d for d in dJ]
+    Sym = [J0p @ d + (J0p @ d).T for d in dJ]
     up = 1 + _ALLOW
     e2, f2 = second_order_lifts(J0, p_d, R_d, features)
     var, var_p = _variation_lifts((J0p, perp), p_d, R_d, features)
     cub, cub_p = cubic_lifts((J0p, perp), D0, R_d, features, q0[:, 2])
+    hess, hess_p = hessian_lifts((J0p, perp), p_d, R_d, features)
     return ReferenceForms(quadratic=_lift_bound(M, S), quadratic_perp=_lift_bound(Mp, S),
                           pinv_projection_norm=float(np.linalg.norm(M, 2)) * up,
                           perp_projection_norm=float(np.linalg.norm(Mp, 2)) * up,
                           perp_first_order=math.sqrt(float(np.linalg.eigvalsh(sum(a.T @ a for a in A))[-1])) * up,
                           second_order=e2, second_order_perp=f2, variation=var, variation_perp=var_p,
-                          cubic=cub, cubic_perp=cub_p)
+                          cubic=cub, cubic_perp=cub_p, hessian=hess, hessian_perp=hess_p,
+                          sym_first_order=math.sqrt(float(np.linalg.eigvalsh(sum(a.T @ a for a in Sym))[-1])) * up)
 
 
 def structured_ratio(s, forms, pinv_norm, e_coeffs, jac_coeffs, features, z0, balls, intervals=256):
@@ -271,7 +284,10 @@ def structured_ratio(s, forms, pinv_norm, e_coeffs, jac_coeffs, features, z0, ba
     # the arcs' corners: the largest s_eta and the largest s_x on each
     th = np.linspace(0.0, math.pi / 2, intervals + 1)
     se, sx = s * np.cos(th[:-1]), s * np.sin(th[1:])
-    one = 1 - _least(e_coeffs, se)
+    # sigma_min(I + E) from below: 1 - |E|, or the first order's symmetric part less the higher orders
+    eps = _least(e_coeffs, se)
+    higher = eps - e_coeffs[0][0] * se  # every alternative shares the exact first order
+    one = np.maximum(1 - eps, np.sqrt(np.maximum(1 - kappa * forms.sym_first_order * se, 0)) - higher)
     phi = _least(jac_coeffs, se)
     # and M D (v - q) by norms, or as the exact cubic (a lift at the reference, its change with
     # the estimate) and a fourth-order rest (roa_cubic)
@@ -279,16 +295,22 @@ def structured_ratio(s, forms, pinv_norm, e_coeffs, jac_coeffs, features, z0, ba
                      for v, w in zip(cubic_constants(s, features, z0, z_est, mu_est, z_true), (1, mu_est / z_est)))
     third = np.minimum(pinv_norm * cub_d, forms.cubic + pinv_norm * (c_var * se + c_rest * sx))
     third_p = np.minimum(cub_d, forms.cubic_perp + c_var * se + c_rest * sx)
+    # the second order in the estimate by norms, or exactly (a lift) with a third-order rest (roa_hessian)
+    rest3 = math.sqrt(float(np.sum(hessian_rest(kappa, features, z_est, mu_est) ** 2)))
+    second = np.minimum(pinv_norm * rest, kappa ** 2 * forms.hessian + pinv_norm * rest3 * se) * se ** 2
+    second_p = np.minimum(rest, kappa ** 2 * forms.hessian_perp + rest3 * se) * se ** 2
     j0r = sx * np.minimum(lam + a1 * se + a2 * sx,  # |J0^+ r| / s_x
-                          lam + kappa * forms.variation * se + pinv_norm * rest * se ** 2 + third * sx)
+                          lam + kappa * forms.variation * se + second + third * sx)
     pr = sx * np.minimum(lam_p + b1 * se + b2 * sx,  # |P_perp r| / s_x
-                         lam_p + kappa * forms.variation_perp * se + rest * se ** 2 + third_p * sx)
+                         lam_p + kappa * forms.variation_perp * se + second_p + third_p * sx)
     t1 = j0r / one
-    # |(J^T J)^-1 F^T| <= min(|F| / a, 1 / (2 sqrt(a))), a = (sigma_min(J0)(1 - |E|))^2 <= lambda_min(J^T J - F^T F)
-    t2 = np.minimum(pinv_norm ** 2 / one ** 2 * phi, pinv_norm / (2 * one)) * (pr + phi * t1)
+    # z = (A + F^T F)^-1 F^T y with A = J^T J - F^T F >= a = (sigma_min(J0) sigma_min(I + E))^2 gives
+    # a |z|^2 <= |F z| - |F z|^2, so |z| <= phi / (a + phi^2) when phi <= sqrt(a), else 1 / (2 sqrt(a))
+    root_a = one / pinv_norm
+    t2 = np.where(phi <= root_a, phi / (root_a ** 2 + phi ** 2), 1 / (2 * root_a)) * (pr + phi * t1)
     k = np.sqrt(1 - sx * sx / 4)  # |e_e| >= k |x|
     up = (1 + _ALLOW) ** 2
     total = (t1 + t2) / k * up
     j = int(np.argmax(total))
     return float(total[j]), {"t1": float(t1[j] / k[j] * up), "t2": float(t2[j] / k[j] * up), "a1": a1, "a2": a2,
-                             "b1": b1, "b2": b2, "kappa": kappa, "rest": rest, "cubic": cub_d}
+                             "b1": b1, "b2": b2, "kappa": kappa, "rest": rest, "cubic": cub_d, "rest3": rest3}

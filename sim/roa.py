@@ -227,7 +227,7 @@ class RegionOfAttraction:
             b = self.proof
             rows += [("proven level c (V <= c)", f"{self.level_proven:.4g}: {self.radius_translation_mm:.3g} mm or "
                       f"{self.radius_rotation_deg:.3g} deg; binds: {self.binding}"),
-                     ("  |n|/|e_e| on it", f"proven <= {b['n_bound']['ratio']:.4g}, sampled "
+                     ("  |n|/|e_e| on it", f"proven <= {b['n_bound']['ratio']:.4g}{_route(b['n_bound'])}, sampled "
                       f"{b.get('sampled_ratio_at_level', float('nan')):.3g}"),
                      ("  J keeps its rank", f"|J0^+ (J - J0)| <= {b['n_bound']['e_bound']:.3g} < 1 (|J0^+| "
                       f"{b['n_bound']['pinv_norm']:.3g})"),
@@ -279,6 +279,15 @@ class RegionOfAttraction:
         """
         from .roa_plot import plot_region
         return plot_region(self, ax)
+
+
+def _route(n_bound):
+    """Which proven bound of |n|/|e_e| gave the ratio, and what the other one says (a saved result may predate them)."""
+    norm, structured = n_bound.get("norm_ratio"), n_bound.get("structured_ratio")
+    if norm is None or structured is None:
+        return ""
+    return (f" (structured bound; the norm bound: {norm:.3g})" if structured <= norm
+            else f" (norm bound; the structured bound: {structured:.3g})")
 
 
 def _check_camera(focal_length, image_size, min_depth):

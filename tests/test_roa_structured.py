@@ -89,7 +89,7 @@ def test_the_lift_bounds_are_bounds_and_not_trivially_large():
     assert 10 * forms.quadratic < np.linalg.norm(J0p, 2) * np.linalg.norm(Q @ D0.T, axis=1).max()
 
 
-@pytest.mark.parametrize("c", [1e-5, 1e-4, 1.9e-3])
+@pytest.mark.parametrize("c", [1e-5, 1e-4, 2.4e-3])
 def test_the_two_intermediate_bounds_hold_at_random_points(c):
     # |J0^+ r| <= s_x^2 (Lambda + a1 s_eta + a2 s_x) and |(I - P0) r| <= s_x^2 (Lambda_perp + b1 s_eta + b2 s_x)
     b, parts = _n_ratio_parts(c, PD, np.eye(3), PO)
@@ -115,7 +115,7 @@ def test_the_two_intermediate_bounds_hold_at_random_points(c):
 
 
 def test_the_structured_bound_holds_against_a_climbing_search_and_beats_the_norm_bound():
-    for c in (1e-6, 1e-5, 1e-4, 1.86e-3):
+    for c in (1e-6, 1e-5, 1e-4, 2.4e-3):
         b = n_ratio_bound(c, PD, np.eye(3), PO)
         found, _ = sampled_n_ratio(c, PD, np.eye(3), PO, samples=3000, seed=4)
         assert 0 < found <= b.structured_ratio and b.ratio == min(b.norm_ratio, b.structured_ratio)
@@ -125,7 +125,7 @@ def test_the_structured_bound_holds_against_a_climbing_search_and_beats_the_norm
 
 @settings(max_examples=20, deadline=None)
 @given(x=st.floats(-0.15, 0.15), y=st.floats(-0.15, 0.15), z=st.floats(0.7, 1.5),
-       w=st.tuples(*[st.floats(-0.3, 0.3)] * 3), c=st.floats(1e-6, 2.5e-3), seed=st.integers(0, 10 ** 6))
+       w=st.tuples(*[st.floats(-0.3, 0.3)] * 3), c=st.floats(1e-6, 3e-3), seed=st.integers(0, 10 ** 6))
 def test_the_structured_bound_holds_at_random_poses(x, y, z, w, c, seed):
     p_d, R_d = np.array([x, y, z]), exp(np.array(w))
     b = n_ratio_bound(c, p_d, R_d, PO)
@@ -139,9 +139,9 @@ def test_the_structured_bound_holds_at_random_poses(x, y, z, w, c, seed):
 
 @pytest.mark.parametrize("kc,ke", [(24.0, 2.4), (72.0, 24.0)])
 def test_the_proven_level_of_the_paper_gains(kc, ke):
-    # 83x and 95x the norm bound's 2.2e-5 and 1.8e-5: 59-61 mm or 3.4-3.5 deg (about 5x below the sampled level)
+    # 108x and 123x the norm bound's 2.2e-5 and 1.8e-5: 67-70 mm or 3.8-4.0 deg (0.25-0.26 of the sampled level)
     r = region_of_attraction(kc, ke, samples=500)
-    assert 1.7e-3 < r.level_proven < 2e-3 and r.binding == "n"
+    assert 2.2e-3 < r.level_proven < 2.6e-3 and r.binding == "n"
     assert r.proof["n_bound"]["structured_ratio"] <= r.rho_star < r.proof["n_bound"]["norm_ratio"]
 
 
@@ -189,7 +189,7 @@ def test_the_third_order_rest_and_the_second_order_lifts_are_bounds(c):
     assert 0.01 < worst <= 1 and 0.2 < worst_lift <= 1
 
 
-@pytest.mark.parametrize("c", [1.9e-3, 3e-3])
+@pytest.mark.parametrize("c", [2.4e-3, 3e-3])
 def test_the_rank_bound_holds_at_the_new_levels(c):
     b = n_ratio_bound(c, PD, np.eye(3), PO)
     J0 = image_jacobian(PD[None], np.eye(3)[None], PO, 1.0)[0]
@@ -293,3 +293,34 @@ def test_the_cubic_lift_and_constants_are_bounds(c):
             max(np.linalg.norm(change[2 * i:2 * i + 2]) / (var[i] * se * sx ** 3) for i in range(len(PO))),
             max(np.linalg.norm(rest[3 * i:3 * i + 3]) / (quart[i] * sx ** 4) for i in range(len(PO)))])
     assert np.all(worst <= 1) and np.all(worst > 0.01)
+
+
+@pytest.mark.parametrize("c", [1e-4, 2.4e-3, 5e-3])
+def test_the_second_order_change_with_the_estimate_and_its_rest_are_bounds(c):
+    from vfcert.certify.roa_hessian import hessian_rest, path_second_derivative
+    from vfcert.certify.roa_proof import _point_bounds, feature_radii
+    J0, _, forms = _jacobian_derivatives(PD, np.eye(3), PO)
+    J0p = np.linalg.pinv(J0)
+    s = math.sqrt(2 * c)
+    kappa = 2 * math.asin(s / 2) / s
+    z_est, mu_est = _point_bounds(PD + PO, feature_radii(c, PO)[0])
+    rest = hessian_rest(kappa, PO, z_est, mu_est)
+    rng = np.random.default_rng(11)
+    worst = np.zeros(3)
+    for _ in range(150):
+        x = rng.normal(size=6)
+        x /= np.linalg.norm(x)
+        y = rng.normal(size=6)
+        y *= s / np.linalg.norm(y) * rng.uniform(0.3, 1)
+        p_ec, w_ec, _, _ = lengths_to_errors(np.concatenate([y, np.zeros(6)])[None])
+        eta = np.concatenate([p_ec[0], w_ec[0]])
+        se = _lengths((eta[:3], eta[3:]))
+        h = 1e-3 / np.linalg.norm(eta)  # a step of 1e-3 along eta
+        H = path_second_derivative(PD, np.eye(3), PO, eta, x[None])[0]
+        fd = (_Dq(h * eta, x) - 2 * _Dq(np.zeros(6), x) + _Dq(-h * eta, x)) / h ** 2
+        worst[0] = max(worst[0], np.linalg.norm(H - fd) / np.linalg.norm(H) * 1e3)  # finite differences agree
+        worst[1] = max(worst[1], np.linalg.norm(J0p @ H) / 2 / (eta @ eta) / forms.hessian)
+        d1 = (_Dq(h * eta, x) - _Dq(-h * eta, x)) / (2 * h)
+        R3 = _Dq(eta, x) - _Dq(np.zeros(6), x) - d1 - H / 2
+        worst[2] = max(worst[2], max(np.linalg.norm(R3[2 * i:2 * i + 2]) / (rest[i] * se ** 3) for i in range(len(PO))))
+    assert worst[0] < 1 and 0.2 < worst[1] <= 1 and 0.01 < worst[2] <= 1
