@@ -1,13 +1,15 @@
 """Benchmark: the real loop's region of attraction (vfcert roa), proven against sampled, in one run.
 
 Prints, measured in this run:
-* the proof of the bound of |n|/|e_e| on one level set (closed form) against one sampled
-  estimate of the same supremum (seeded samples and a local climb), at the proven level;
+* the proof of the bound of |n|/|e_e| on one level set (closed forms), from scratch (with the
+  reference pose's forms and lifts, computed once a pose) and per further level, against one
+  sampled estimate of the same supremum (seeded samples and a local climb), at the proven level;
 * the whole ``region_of_attraction`` of each paper gain set (target <= 60 s on one core);
 * the proven level against the sampled one, per paper gain set.
 
-The proof has no grid: every bound is a closed form over the whole level set, so there is no
-work to spread over workers, and "2 workers against 1" does not apply (printed as such).
+The proof has no grid: every bound is a closed form over the whole level set (and the lifts are
+eigenvalues of small Gram matrices), so there is no work to spread over workers, and "2 workers
+against 1" does not apply (printed as such).
 
 Run: ``python bench/bench_roa.py [--quick]`` (``--quick``: fewer samples and repeats).
 """
@@ -20,7 +22,7 @@ import numpy as np
 from timing import best_time  # bench/: the script's own folder is on the path
 from vfcert.sim.camera import grid_features
 from vfcert.sim.roa import region_of_attraction
-from vfcert.certify.roa_proof import n_ratio_bound
+from vfcert.certify.roa_proof import _jacobian_derivatives, n_ratio_bound
 from vfcert.sim.roa_bounds import sampled_n_ratio
 
 
@@ -36,15 +38,17 @@ def main():
         t_all = time.perf_counter() - t0
         c = r.level_proven
         t_proof = best_time(lambda: n_ratio_bound(c, pd, Rd, po), repeat)
+        ref = _jacobian_derivatives(pd, Rd, po)
+        t_level = best_time(lambda: n_ratio_bound(c, pd, Rd, po, ref), repeat)
         t_sample = best_time(lambda: sampled_n_ratio(c, pd, Rd, po, samples=samples), repeat)
         print(f"{kc:g}/{ke:g}: region_of_attraction {t_all:.2f} s (target <= 60 s); the proof at the proven level "
-              f"{1e3 * t_proof:.2f} ms, one sampled estimate ({samples} samples) {1e3 * t_sample:.1f} ms: "
-              f"the proof is {t_sample / t_proof:.0f}x faster")
+              f"{1e3 * t_proof:.1f} ms from scratch ({1e3 * t_level:.2f} ms a further level), one sampled estimate "
+              f"({samples} samples) {1e3 * t_sample:.1f} ms: {t_sample / t_proof:.2g}x and {t_sample / t_level:.0f}x")
         print(f"  proven level {c:.4g} ({r.radius_translation_mm:.3g} mm, {r.radius_rotation_deg:.3g} deg; binds "
               f"{r.binding}) against sampled {r.level_sampled:.4g} ({r.radius_translation_mm_sampled:.3g} mm, "
               f"{r.radius_rotation_deg_sampled:.3g} deg; binds {r.binding_sampled}): "
-              f"{r.level_sampled / c:.0f}x in level, {r.radius_translation_mm_sampled / r.radius_translation_mm:.1f}x "
-              f"in distance; |n|/|e_e| at the proven level: bound {r.proof['n_bound']['ratio']:.4g}, sampled "
+              f"{c / r.level_sampled:.2f} of it (target >= 0.4{'' if c >= 0.4 * r.level_sampled else ', NOT met'}), "
+              f"{r.radius_translation_mm_sampled / r.radius_translation_mm:.1f}x in distance; |n|/|e_e| at the proven level: bound {r.proof['n_bound']['ratio']:.4g}, sampled "
               f"{r.proof['sampled_ratio_at_level']:.3g} ({r.proof['n_bound']['ratio'] / r.proof['sampled_ratio_at_level']:.0f}x)")
     print("2 workers against 1: not applicable (the proof is a closed form over the level set, no grid to spread)")
 

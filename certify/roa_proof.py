@@ -18,9 +18,12 @@ so ``V = (|p_ec|^2 + u_ec^2 + |p_ee|^2 + u_ee^2) / 2``: the four lengths lie in 
   (the projection's exact difference quotient); so
   ``|n| / |e_e| <= |J^+| |r| / |e_e|``, each factor bounded in closed form.
 
-The bound on n is a norm bound: it does not see how the residual of the nine features avoids
-the poorly observed tilt of the target, so it is far above the sampled supremum
-(:func:`vfcert.sim.roa_bounds.sampled_n_ratio`), which is a lower bound of the true one, not a proof.
+That bound on n is a norm bound: it does not see how the residual of the features avoids the
+poorly observed tilt of the target, so it is far above the sampled supremum
+(:func:`vfcert.sim.roa_bounds.sampled_n_ratio`, a lower bound of the true one, not a proof).
+:func:`n_ratio_bound` returns the smaller of it and the structured bound of
+:mod:`vfcert.certify.roa_structured`, which follows the residual's direction (about 80 times
+smaller at small levels for the paper's grid).
 
 References
 ----------

@@ -4,8 +4,7 @@ The norm bound of :mod:`vfcert.certify.roa_proof` multiplies ``|J^+|`` (40.8 for
 1 m: the tilt of a planar target is poorly observed) by a bound of the whole residual ``|r|``.
 But the residual of the linearisation is nearly orthogonal to the poorly observed direction:
 the quadratic form ``x -> J_0^+ D_0 q^0(x)`` of the reference has a sup of 1.1 on the unit
-sphere where the norm bound says 130. This module proves it and keeps the structure up to
-third order:
+sphere where the norm bound pays 130. This module proves it and keeps the structure:
 
 - **the pseudoinverse, split exactly** (``P_0 = J_0 J_0^+``, ``E = J_0^+ J - I``,
   ``F = (I - P_0) J``)::
@@ -13,21 +12,29 @@ third order:
       n = J^+ r = t_1 + t_2,   t_1 = (I + E)^{-1} J_0^+ r,
       t_2 = (J^T J)^{-1} F^T ((I - P_0) r - F t_1),
 
-  so ``|t_1| <= |J_0^+ r| / (1 - |E|)`` and ``|t_2| <= |J_0^+|^2 |F| (|(I - P_0) r| + |F| |t_1|) / (1 - |E|)^2``;
-  only the out-of-range part of r meets ``|J_0^+|^2``, and only through ``|F|``, which is first
-  order in the estimate;
-- **the residual, to second order exactly**: ``r = D v`` (:mod:`~vfcert.certify.roa_proof`), and
-  with ``x = (p_ee, u a)`` (``u = |R_ee - I|``), ``sym R_ee - I = -(u^2 I - (ua)(ua)^T) / 2`` and
-  ``R_ee - I = cos(theta/2) hat(ua) + hat(ua)^2 / 2`` exactly, so ``v = q^0(x) + (v - q^0)`` with
-  ``q^0`` a quadratic form in x (at the reference) and ``|v - q^0|`` third order, bounded in
-  closed form per feature (the estimate's offset from the reference, and the cubic remainder);
-- **the quadratic forms' sups**: ``|M q^0(x)| <= sqrt(lambda_max(G)) |x|^2`` with
-  ``G_kl = <T_k, T_l>`` the Gram matrix of the symmetric matrices ``T_k = sum_j M_kj S_j``
-  (``S_j`` the polarised components of ``q^0``), for ``M = J_0^+ D_0`` and ``(I - P_0) D_0``.
+  so ``|t_1| <= |J_0^+ r| / sigma`` with ``sigma <= sigma_min(I + E)``, and, with
+  ``a = (sigma_min(J_0) sigma)^2 <= lambda_min(J^T J - F^T F)`` and ``|F| <= phi``,
+  ``|(J^T J)^{-1} F^T| <= phi / (a + phi^2)`` when ``phi <= sqrt(a)``, else ``1 / (2 sqrt(a))``:
+  only the out-of-range part of r meets ``|J_0^+|^2``, and only through F;
+- **the residual, to third order exactly**: ``r = D v`` (:mod:`~vfcert.certify.roa_proof`); with
+  ``x = (p_ee, u a)`` (``u = |R_ee - I|``), ``sym R_ee - I = -(u^2 I - (ua)(ua)^T) / 2`` and
+  ``R_ee - I = cos(theta/2) hat(ua) + hat(ua)^2 / 2`` exactly, so ``v = q(x) + c(x) + O(|x|^4)``
+  with q quadratic and c cubic (:mod:`~vfcert.certify.roa_cubic`);
+- **the estimate, to second order exactly**: ``M D q`` (``M = J_0^+`` or ``I - P_0``) at the
+  estimate is its value at the reference, plus its exact first-order change (a complex step),
+  plus its exact second-order change (:mod:`~vfcert.certify.roa_hessian`), plus a proven rest;
+- **the forms' sups**: each form (quadratic in x; linear or quadratic in the estimate and
+  quadratic in x; cubic in x) is bounded through M by the Gram lift ``sqrt(lambda_max(W W^T))``
+  of its coefficient matrix W (rows: M's outputs);
+- **E and F**: the exact first order (six directional derivatives), the exact second order of J
+  (a lift) and a proven third-order rest (:mod:`~vfcert.certify.roa_rank`); ``sigma_min(I + E)``
+  also from ``1 + lambda_min(E_1 + E_1^T)``, the first order's symmetric part.
 
-Every constant is a closed form over the balls that hold the feature points on ``S_c``; the
-sups over the split between the estimate error ``s_eta = |(p_ec, u_ec)|`` and ``|x|`` use
-``s_eta^2 + |x|^2 <= 2c``.
+Every rest is a closed form over the balls that hold the feature points on ``S_c``; each of the
+alternatives (the norm route and the structured one, per term) is a bound, and the least is used.
+The sup over the split between the estimate error ``s_eta = |(p_ec, u_ec)|`` and ``|x|``
+(``s_eta^2 + |x|^2 <= 2c``) is taken on arcs of the quarter circle, with the bound at each arc's
+largest ``s_eta`` and largest ``|x|`` (it increases in both).
 
 References
 ----------

@@ -262,7 +262,8 @@ def real_loop_note(study):
             "|n| ≤ ρ|e_e| is proven with a ρ that makes V decrease (S-procedure, checked by eigenvalues), every true "
             f"and estimated feature stays in {size} at {fmt(cam['focal_length'])} px and deeper than "
             f"{fmt(cam['min_depth'])} m, and J keeps its rank; every run that starts there converges. The bound of "
-            "|n|/|e_e| is a norm bound, far above the sampled supremum at the same level, which is why the proven "
-            "level is small. Sampled level: the same conditions checked on samples, an upper estimate, not proven. "
+            "|n|/|e_e| follows the residual's structure (an exact split of the pseudoinverse, the residual to third "
+            "order and the estimate to second, each rest in closed form); it is still several times the sampled "
+            "supremum at the same level, which is why the proven level is below the sampled one. Sampled level: the same conditions checked on samples, an upper estimate, not proven. "
             "Runs from the boundary: the real loop from points of the proven level's boundary, and how far out along "
             "a direction it still converged.")

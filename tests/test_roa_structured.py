@@ -38,6 +38,26 @@ def _lengths(v):
     return math.sqrt(p @ p + (2 * math.sin(np.linalg.norm(w) / 2)) ** 2)
 
 
+def _level(c):
+    """What the bounds on S_c are computed from: J0^+, the reference forms, s, kappa and the estimates' ball."""
+    from vfcert.certify.roa_proof import _point_bounds, feature_radii
+    J0, dJ, forms = _jacobian_derivatives(PD, np.eye(3), PO)
+    s = math.sqrt(2 * c)
+    z_est, mu_est = _point_bounds(PD + PO, feature_radii(c, PO)[0])
+    return np.linalg.pinv(J0), forms, s, 2 * math.asin(s / 2) / s, z_est, mu_est
+
+
+def _unit_and_estimate(rng, s, low=0.3):
+    """A random unit error x and a random estimate step eta = (p_ec, w_ec) of length in [low s, s], with its s_eta."""
+    x = rng.normal(size=6)
+    x /= np.linalg.norm(x)
+    y = rng.normal(size=6)
+    y *= s / np.linalg.norm(y) * rng.uniform(low, 1)
+    p_ec, w_ec, _, _ = lengths_to_errors(np.concatenate([y, np.zeros(6)])[None])
+    eta = np.concatenate([p_ec[0], w_ec[0]])
+    return x, eta, _lengths((eta[:3], eta[3:]))
+
+
 def test_the_quadratic_residual_is_the_second_order_part_of_r_and_its_polarisation_is_exact():
     rng = np.random.default_rng(0)
     q0 = PD + PO
@@ -166,21 +186,14 @@ def test_the_pinhole_and_jacobian_derivatives_match_finite_differences():
 
 @pytest.mark.parametrize("c", [1e-4, 6.3e-4, 2e-3])
 def test_the_third_order_rest_and_the_second_order_lifts_are_bounds(c):
-    from vfcert.certify.roa_proof import _point_bounds, feature_radii
     from vfcert.certify.roa_rank import second_derivative, third_order_rest
-    J0, dJ, forms = _jacobian_derivatives(PD, np.eye(3), PO)
-    J0p = np.linalg.pinv(J0)
-    s = math.sqrt(2 * c)
-    kappa = 2 * math.asin(s / 2) / s
-    z_est, mu_est = _point_bounds(PD + PO, feature_radii(c, PO)[0])
+    J0p, forms, s, kappa, z_est, mu_est = _level(c)
+    J0, dJ, _ = _jacobian_derivatives(PD, np.eye(3), PO)
     rest = third_order_rest(s, kappa, PO, z_est, mu_est)
     rng = np.random.default_rng(6)
     worst = worst_lift = 0.0
     for _ in range(300):
-        x = rng.normal(size=6)
-        x *= s / np.linalg.norm(x) * rng.uniform(0.5, 1) ** (1 / 6)
-        p_ec, w_ec, _, _ = lengths_to_errors(np.concatenate([x, np.zeros(6)])[None])
-        eta = np.concatenate([p_ec[0], w_ec[0]])
+        _, eta, _ = _unit_and_estimate(rng, s, low=0.5)
         J = image_jacobian((PD + eta[:3])[None], exp(eta[3:])[None], PO, 1.0)[0]
         H = second_derivative(PD, np.eye(3), PO, eta)
         R3 = J - J0 - np.tensordot(eta, np.array(dJ), 1) - H / 2
@@ -209,24 +222,13 @@ def _Dq(eta, x, p_d=PD, R_d=np.eye(3)):
 
 @pytest.mark.parametrize("c", [1e-4, 1.1e-3, 3e-3])
 def test_the_variation_lift_and_its_rest_are_bounds(c):
-    from vfcert.certify.roa_proof import _point_bounds, feature_radii
     from vfcert.certify.roa_structured import variation_rest
-    J0, _, forms = _jacobian_derivatives(PD, np.eye(3), PO)
-    J0p = np.linalg.pinv(J0)
-    s = math.sqrt(2 * c)
-    kappa = 2 * math.asin(s / 2) / s
-    z_est, mu_est = _point_bounds(PD + PO, feature_radii(c, PO)[0])
+    J0p, forms, s, kappa, z_est, mu_est = _level(c)
     rest = variation_rest(kappa, PO, z_est, mu_est)
     rng = np.random.default_rng(8)
     worst_lift = worst_rest = 0.0
     for _ in range(200):
-        x = rng.normal(size=6)
-        x /= np.linalg.norm(x)
-        y = rng.normal(size=6)
-        y *= s / np.linalg.norm(y) * rng.uniform(0.3, 1)
-        p_ec, w_ec, _, _ = lengths_to_errors(np.concatenate([y, np.zeros(6)])[None])
-        eta = np.concatenate([p_ec[0], w_ec[0]])
-        se = _lengths((eta[:3], eta[3:]))
+        x, eta, se = _unit_and_estimate(rng, s)
         h = 1e-5
         deriv = (_Dq(h * eta, x) - _Dq(-h * eta, x)) / (2 * h)
         worst_lift = max(worst_lift, np.linalg.norm(J0p @ deriv) / np.linalg.norm(eta) / forms.variation)
@@ -298,23 +300,12 @@ def test_the_cubic_lift_and_constants_are_bounds(c):
 @pytest.mark.parametrize("c", [1e-4, 2.4e-3, 5e-3])
 def test_the_second_order_change_with_the_estimate_and_its_rest_are_bounds(c):
     from vfcert.certify.roa_hessian import hessian_rest, path_second_derivative
-    from vfcert.certify.roa_proof import _point_bounds, feature_radii
-    J0, _, forms = _jacobian_derivatives(PD, np.eye(3), PO)
-    J0p = np.linalg.pinv(J0)
-    s = math.sqrt(2 * c)
-    kappa = 2 * math.asin(s / 2) / s
-    z_est, mu_est = _point_bounds(PD + PO, feature_radii(c, PO)[0])
+    J0p, forms, s, kappa, z_est, mu_est = _level(c)
     rest = hessian_rest(kappa, PO, z_est, mu_est)
     rng = np.random.default_rng(11)
     worst = np.zeros(3)
     for _ in range(150):
-        x = rng.normal(size=6)
-        x /= np.linalg.norm(x)
-        y = rng.normal(size=6)
-        y *= s / np.linalg.norm(y) * rng.uniform(0.3, 1)
-        p_ec, w_ec, _, _ = lengths_to_errors(np.concatenate([y, np.zeros(6)])[None])
-        eta = np.concatenate([p_ec[0], w_ec[0]])
-        se = _lengths((eta[:3], eta[3:]))
+        x, eta, se = _unit_and_estimate(rng, s)
         h = 1e-3 / np.linalg.norm(eta)  # a step of 1e-3 along eta
         H = path_second_derivative(PD, np.eye(3), PO, eta, x[None])[0]
         fd = (_Dq(h * eta, x) - 2 * _Dq(np.zeros(6), x) + _Dq(-h * eta, x)) / h ** 2
