@@ -2,7 +2,8 @@
 
 Prints, measured in this run:
 * the proof of the bound of |n|/|e_e| on one level set (closed forms), from scratch (with the
-  reference pose's forms and lifts, computed once a pose) and per further level, against one
+  reference pose's forms, lifts and SDP certificates, computed once a pose and cached) and per
+  further level, against one
   sampled estimate of the same supremum (seeded samples and a local climb), at the proven level;
 * the whole ``region_of_attraction`` of each paper gain set (target <= 60 s on one core);
 * the proven level against the sampled one, per paper gain set.
@@ -22,7 +23,7 @@ import numpy as np
 from timing import best_time  # bench/: the script's own folder is on the path
 from vfcert.sim.camera import grid_features
 from vfcert.sim.roa import region_of_attraction
-from vfcert.certify.roa_proof import _jacobian_derivatives, n_ratio_bound
+from vfcert.certify.roa_proof import _REFERENCE_CACHE, _jacobian_derivatives, n_ratio_bound
 from vfcert.sim.roa_bounds import sampled_n_ratio
 
 
@@ -37,7 +38,7 @@ def main():
         r = region_of_attraction(kc, ke, samples=samples)
         t_all = time.perf_counter() - t0
         c = r.level_proven
-        t_proof = best_time(lambda: n_ratio_bound(c, pd, Rd, po), repeat)
+        t_proof = best_time(lambda: (_REFERENCE_CACHE.clear(), n_ratio_bound(c, pd, Rd, po)), repeat)
         ref = _jacobian_derivatives(pd, Rd, po)
         t_level = best_time(lambda: n_ratio_bound(c, pd, Rd, po, ref), repeat)
         t_sample = best_time(lambda: sampled_n_ratio(c, pd, Rd, po, samples=samples), repeat)

@@ -24,7 +24,9 @@ import math
 
 import numpy as np
 
-__all__ = ["cubic_residual", "cubic_lifts", "cubic_constants"]
+from .roa_rank import _pinhole_norms, _projection_rows
+
+__all__ = ["cubic_residual", "cubic_lifts", "cubic_constants", "cubic_variation_lifts", "cubic_variation_rest"]
 
 _ALLOW = 1e-9  # relative allowance for floating-point rounding in the computed norms
 
@@ -38,25 +40,79 @@ def cubic_residual(x, R, features, depths):
     return (-(a[:, 2:3] * d1 + d1[:, 2:3] * a) / z + d1[:, 2:3] ** 2 * d1 / z ** 2).ravel()
 
 
-def cubic_lifts(Ms, D0, R_d, features, depths):
-    """Bounds of ``sup_{|x| = 1} |M D_0 c^0(x)|`` per M: the Gram lift of the polarised cubic form.
+def _polarised_cubic(R, features, depths):
+    """The symmetric coefficients ``T_abc = (1/48) sum_{signs} e1 e2 e3 c(e1 u_a + e2 u_b + e3 u_c)`` of c, (3n, 6, 6, 6).
 
-    The symmetric coefficients ``T_abc = (1/48) sum_{signs} e1 e2 e3 c(e1 u_a + e2 u_b + e3 u_c)``
-    (exact for a homogeneous cubic); ``|M D_0 c^0(x)| = |W (x ⊗ x ⊗ x)| <= sqrt(lambda_max(W W^T)) |x|^3``.
+    Exact for a homogeneous cubic; complex-safe in R and the depths.
     """
     eye = np.eye(6)
-    T = np.empty((3 * len(features), 6, 6, 6))
+    T = np.empty((3 * len(features), 6, 6, 6), dtype=np.result_type(R, depths))
     signs = list(itertools.product((1.0, -1.0), repeat=3))
     for a, b, c in itertools.combinations_with_replacement(range(6), 3):
-        v = sum(e1 * e2 * e3 * cubic_residual(e1 * eye[a] + e2 * eye[b] + e3 * eye[c], R_d, features, depths)
+        v = sum(e1 * e2 * e3 * cubic_residual(e1 * eye[a] + e2 * eye[b] + e3 * eye[c], R, features, depths)
                 for e1, e2, e3 in signs) / 48
         for i, j, k in set(itertools.permutations((a, b, c))):
             T[:, i, j, k] = v
-    out = []
-    for M in Ms:
-        W = np.einsum("mi,ij,jabc->mabc", M, D0, T).reshape(len(M), -1)
-        out.append(math.sqrt(max(float(np.linalg.eigvalsh(W @ W.T)[-1]), 0.0)) * (1 + _ALLOW))
-    return out
+    return T
+
+
+def _gram(W):
+    return math.sqrt(max(float(np.linalg.eigvalsh(W @ W.T)[-1]), 0.0)) * (1 + _ALLOW)
+
+
+def cubic_lifts(Ms, D0, R_d, features, depths):
+    """Bounds of ``sup_{|x| = 1} |M D_0 c^0(x)|`` per M: the Gram lift of the polarised cubic form.
+
+    ``|M D_0 c^0(x)| = |W (x ⊗ x ⊗ x)| <= sqrt(lambda_max(W W^T)) |x|^3``.
+    """
+    T = _polarised_cubic(R_d, features, depths)
+    return [_gram(np.einsum("mi,ij,jabc->mabc", M, D0, T).reshape(len(M), -1)) for M in Ms]
+
+
+def cubic_variation_lifts(Ms, p_d, R_d, features):
+    """Bounds of ``sup |d/d eta [M D(g_bar) c(g_bar; x)]| / (|eta| |x|^3)`` at the reference, per M.
+
+    A complex step of ``D T`` along each direction of ``eta = (p_ec, w_ec)``; the form
+    ``(eta, x, x, x) -> sum_k eta_k M dDT_k[x, x, x]`` is bounded by its Gram lift.
+    """
+    h = 1e-30
+    dDT = []
+    for k in range(6):
+        d = np.zeros(6, complex)
+        d[k] = 1j * h
+        w = d[3:]
+        Rb = (np.eye(3) + np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])) @ R_d
+        qb = p_d + d[:3] + features @ Rb.T
+        dDT.append(np.einsum("ij,jabc->iabc", _projection_rows(qb), _polarised_cubic(Rb, features, qb[:, 2])).imag / h)
+    dDT = np.array(dDT)  # (6, 2n, 6, 6, 6)
+    return [_gram(np.einsum("mi,kiabc->mkabc", M, dDT).reshape(len(M), -1)) for M in Ms]
+
+
+def _product(A, B):
+    """Bounds of a product's path derivatives (orders 0-2) from its factors' (Leibniz)."""
+    return [A[0] * B[0], A[1] * B[0] + A[0] * B[1], A[2] * B[0] + 2 * A[1] * B[1] + A[0] * B[2]]
+
+
+def cubic_variation_rest(kappa, features, z_est, mu_est):
+    """Per feature, ``sup |(D_i c_i)''| / 2`` along the estimate's path, per ``s_eta^2 |x|^3``.
+
+    From ``c = -(a_z d1 + d1_z a) f + d1_z^2 d1 f^2`` (``f = 1 / z_bar``), the bounds
+    ``|a^(j)| <= |p_o| |w|^j |x|^2 / 2``, ``|d1| <= g |x|``, ``|d1^(j)| <= |w|^j |p_o| |x|`` and the
+    pinhole's and ``f``'s derivatives over the ball, by Leibniz.
+    """
+    po_n = np.sqrt(np.sum(np.square(features), 1))
+    g = np.sqrt(1 + po_n ** 2)
+    k, z = kappa, z_est
+    v1, v2 = 1 + k * po_n, k ** 2 * po_n
+    K0, K1, K2, _ = _pinhole_norms(z_est, mu_est)
+    a = [0.5 * po_n, 0.5 * po_n * k, 0.5 * po_n * k ** 2]
+    d1 = [g, k * po_n, k ** 2 * po_n]
+    f = [1 / z, v1 / z ** 2, 2 * v1 ** 2 / z ** 3 + v2 / z ** 2]
+    first = _product([2 * t for t in _product(a, d1)], f)
+    second = _product(_product(_product(d1, d1), d1), _product(f, f))
+    c = [u + w for u, w in zip(first, second)]
+    D = [K0, K1 * v1, K2 * v1 ** 2 + K1 * v2]
+    return 0.5 * _product(D, c)[2] * (1 + _ALLOW)
 
 
 def cubic_constants(s, features, z0, z_est, mu_est, z_true):

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .roa_rank import third_order_rest
+from .roa_rank import fourth_order_rest, third_order_rest
 from .roa_structured import _least, reference_forms, structured_ratio
 
 __all__ = ["feature_radii", "visibility_level", "NBound", "n_ratio_bound", "roa_record", "verify_roa_record",
@@ -125,7 +125,24 @@ def _jacobian(pb, Rb, po):
 
 def _jacobian_derivatives(p_d, R_d, features):
     """``J_0 = J(p_d, R_d)``, its six directional derivatives along ``(p_ec, w_ec)`` (complex step)
-    and the structured bound's reference forms (:func:`vfcert.certify.roa_structured.reference_forms`)."""
+    and the structured bound's reference forms (:func:`vfcert.certify.roa_structured.reference_forms`).
+
+    Cached per pose and layout (the forms' SDP certificates take about a second).
+    """
+    p_d, R_d, features = (np.ascontiguousarray(a, dtype=float) for a in (p_d, R_d, features))
+    key = (p_d.tobytes(), R_d.tobytes(), features.shape, features.tobytes())
+    if key not in _REFERENCE_CACHE:
+        if len(_REFERENCE_CACHE) >= 64:
+            _REFERENCE_CACHE.pop(next(iter(_REFERENCE_CACHE)))
+        _REFERENCE_CACHE[key] = _reference(p_d, R_d, features)
+    return _REFERENCE_CACHE[key]
+
+
+_REFERENCE_CACHE: dict = {}
+
+
+def _reference(p_d, R_d, features):
+    """What :func:`_jacobian_derivatives` caches."""
     J0 = _jacobian(p_d, R_d, features)
     h = 1e-30
     out = []
@@ -134,7 +151,10 @@ def _jacobian_derivatives(p_d, R_d, features):
         d[k] = 1j * h
         Rb = (np.eye(3) + skew(d[3:])) @ R_d  # exp(w) to first order: the same first derivative
         out.append(_jacobian(p_d + d[:3], Rb, features).imag / h)
-    return J0, out, reference_forms(J0, out, p_d, R_d, features)
+    forms = reference_forms(J0, out, p_d, R_d, features)
+    for a in (J0, *out):
+        a.setflags(write=False)  # shared through the cache
+    return J0, tuple(out), forms
 
 
 @dataclass(frozen=True)
@@ -220,7 +240,8 @@ def _n_ratio_parts(c, p_d, R_d, features, _derivs=None):
         return NBound(c, math.inf, pinv_norm, math.inf, math.inf), {}
     # |E|: exact first order, |sum_k d_k J0+ dJ_k| <= |d| sqrt(|sum_k A_k^T A_k|), plus the remainder
     A = [J0p @ d for d in dJ]
-    first = s * kappa * math.sqrt(float(np.linalg.eigvalsh(sum(a.T @ a for a in A))[-1])) * (1 + _ALLOW)
+    first = s * kappa * min(math.sqrt(float(np.linalg.eigvalsh(sum(a.T @ a for a in A))[-1])), forms.first_order) \
+        * (1 + _ALLOW)
     dp, dw = s, s * kappa  # |p_ec| <= s, |w_ec| <= kappa s
     v1 = dp + dw * po_n  # |q'| along the segment t -> (t p_ec, exp(t w_ec))
     v2 = dw ** 2 * po_n  # |q''|
@@ -232,10 +253,16 @@ def _n_ratio_parts(c, p_d, R_d, features, _derivs=None):
     second = pinv_norm * jac_remainder
     # or the exact second order (a lift) and a third-order rest: only the rest meets |J0^+|
     rest = math.sqrt(float(np.sum(third_order_rest(s, kappa, po, z_est, mu_est) ** 2)))
+    # or the exact third order too (a lift) and a fourth-order rest
+    rest4 = math.sqrt(float(np.sum(fourth_order_rest(s, kappa, po, z_est, mu_est) ** 2)))
     e_alts = [(first / s, second / s ** 2 * (1 + _ALLOW)),
-              (first / s, forms.second_order * kappa ** 2, pinv_norm * rest / s ** 3 * (1 + _ALLOW))]
+              (first / s, forms.second_order * kappa ** 2, pinv_norm * rest / s ** 3 * (1 + _ALLOW)),
+              (first / s, forms.second_order * kappa ** 2, forms.third_order * kappa ** 3,
+               pinv_norm * rest4 / s ** 4 * (1 + _ALLOW))]
     f_alts = [(kappa * forms.perp_first_order, jac_remainder / s ** 2 * (1 + _ALLOW)),
-              (kappa * forms.perp_first_order, forms.second_order_perp * kappa ** 2, rest / s ** 3)]
+              (kappa * forms.perp_first_order, forms.second_order_perp * kappa ** 2, rest / s ** 3),
+              (kappa * forms.perp_first_order, forms.second_order_perp * kappa ** 2, forms.third_order_perp * kappa ** 3,
+               rest4 / s ** 4)]
     e_bound = float(_least(e_alts, s)) * (1 + _ALLOW)
     if not e_bound < 1:
         return NBound(c, math.inf, pinv_norm, e_bound, math.inf), {}

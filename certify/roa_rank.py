@@ -13,8 +13,10 @@ whose norm is at most ``k! sqrt(1 + k^2 + (k+1)^2 |m|^2) / z^(k+1)`` on unit h. 
 
 where ``J''(0)`` is a quadratic form in ``eta = (p, w)`` whose sup through ``J_0^+`` (and through
 the projection off ``J_0``'s range) is bounded by a Gram lift, and ``sup |J'''|`` is a closed form
-over the balls of the feature points. Multiplied by ``|J_0^+|`` only the third-order rest meets
-the poorly observed tilt, where the second-order rest of :mod:`vfcert.certify.roa_proof` met it.
+over the balls of the feature points. One order further, ``J'''(0)`` (with ``D''' = D^3D[q']^3 +
+3 D^2D[q', q''] + DD[q''']``) is a cubic form, bounded the same way, and the rest is
+``sup |J''''| / 24``. Multiplied by ``|J_0^+|`` only the last rest meets the poorly observed tilt,
+where the second-order rest of :mod:`vfcert.certify.roa_proof` met it.
 
 References
 ----------
@@ -23,11 +25,13 @@ References
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 
-__all__ = ["pinhole_derivative", "second_derivative", "second_order_lifts", "third_order_rest"]
+__all__ = ["pinhole_derivative", "second_derivative", "second_order_lifts", "third_order_rest", "third_derivative",
+           "third_order_lifts", "fourth_order_rest"]
 
 _ALLOW = 1e-9  # relative allowance for floating-point rounding in the computed norms
 
@@ -36,8 +40,17 @@ def _hat(a):
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
+def _projection_rows(q):
+    """The blocks ``Dpi(q_i) = [I, -m_i] / z_i`` (focal units), shape (2n, 3n); complex-safe."""
+    n = len(q)
+    D = np.zeros((2 * n, 3 * n), dtype=np.result_type(q, float))
+    for i, (x, y, z) in enumerate(q):
+        D[2 * i:2 * i + 2, 3 * i:3 * i + 3] = [[1 / z, 0, -x / z ** 2], [0, 1 / z, -y / z ** 2]]
+    return D
+
+
 def pinhole_derivative(q, h, k):
-    """``D^(k)[h, ..., h]``: the k-th directional derivative of ``Dpi`` at q along h (k = 1, 2), shape (2, 3)."""
+    """``D^(k)[h, ..., h]``: the k-th directional derivative of ``Dpi`` at q along h (k >= 1), shape (2, 3)."""
     x, y, z = q
     a, b, c = h
     mx, my = x / z, y / z
@@ -86,10 +99,11 @@ def second_order_lifts(J0, p_d, R_d, features):
     return tuple(out)
 
 
-def _pinhole_norms(z, mu):
-    """Bounds of ``|D^k D|`` on unit directions, k = 0..3, at depth >= z and ``sqrt(1 + |m|^2) <= mu``."""
+def _pinhole_norms(z, mu, order=3):
+    """Bounds of ``|D^k D|`` on unit directions, k = 0..order, at depth >= z and ``sqrt(1 + |m|^2) <= mu``."""
     m2 = mu ** 2 - 1
-    return [mu / z] + [math.factorial(k) * np.sqrt(1 + k * k + (k + 1) ** 2 * m2) / z ** (k + 1) for k in (1, 2, 3)]
+    return [mu / z] + [math.factorial(k) * np.sqrt(1 + k * k + (k + 1) ** 2 * m2) / z ** (k + 1)
+                       for k in range(1, order + 1)]
 
 
 def third_order_rest(s_eta, kappa, features, z_est, mu_est):
@@ -120,3 +134,69 @@ def third_order_rest(s_eta, kappa, features, z_est, mu_est):
     D3 = K3 * v1 ** 3 + 3 * K2 * v1 * v2 + K1 * v3
     J3 = D3 * g + 3 * D2 * dw * po_n + 3 * D1 * dw ** 2 * po_n + K0 * dw ** 3 * po_n
     return J3 / 6 * (1 + _ALLOW)
+
+
+def third_derivative(p_d, R_d, features, eta):
+    """``J'''(0)`` along ``t -> (p_d + t p, exp(t hat w) R_d)``, ``eta = (p, w)``, focal units, shape (2n, 6).
+
+    ``D''' = D^3 D[q', q', q'] + 3 D^2 D[q', q''] + D D[q''']`` (the mixed term polarised) and
+    ``J''' = D'''G + 3D''G' + 3D'G'' + DG'''``.
+    """
+    p, w = np.asarray(eta[:3], float), np.asarray(eta[3:], float)
+    W = _hat(w)
+    out = []
+    for po in features:
+        y = R_d @ po
+        q = p_d + y
+        x, yy, z = q
+        D = np.array([[1 / z, 0.0, -x / z ** 2], [0.0, 1 / z, -yy / z ** 2]])
+        q1, q2, q3 = p + W @ y, W @ W @ y, W @ W @ W @ y
+        Gs = [np.hstack([np.eye(3), -R_d @ _hat(po)])] + [
+            np.hstack([np.zeros((3, 3)), -np.linalg.matrix_power(W, j) @ R_d @ _hat(po)]) for j in (1, 2, 3)]
+        mixed = (pinhole_derivative(q, q1 + q2, 2) - pinhole_derivative(q, q1 - q2, 2)) / 4
+        D1 = pinhole_derivative(q, q1, 1)
+        D2 = pinhole_derivative(q, q1, 2) + pinhole_derivative(q, q2, 1)
+        D3 = pinhole_derivative(q, q1, 3) + 3 * mixed + pinhole_derivative(q, q3, 1)
+        out.append(D3 @ Gs[0] + 3 * D2 @ Gs[1] + 3 * D1 @ Gs[2] + D @ Gs[3])
+    return np.vstack(out)
+
+
+def third_order_lifts(J0, p_d, R_d, features):
+    """Bounds of ``sup_{|eta| = 1} |M J'''(0)[eta, eta, eta]| / 6`` for ``M = J_0^+`` and ``I - J_0 J_0^+``.
+
+    ``J'''(0)`` is a cubic form in eta, polarised (``(1/48) sum_{signs}``) into symmetric
+    coefficients; the sup of the spectral norm is at most that of the Frobenius norm.
+    """
+    eye = np.eye(6)
+    T = np.empty((6, 6, 6) + J0.shape)
+    signs = list(itertools.product((1.0, -1.0), repeat=3))
+    for a, b, c in itertools.combinations_with_replacement(range(6), 3):
+        v = sum(e1 * e2 * e3 * third_derivative(p_d, R_d, features, e1 * eye[a] + e2 * eye[b] + e3 * eye[c])
+                for e1, e2, e3 in signs) / 48
+        for i, j, k in set(itertools.permutations((a, b, c))):
+            T[i, j, k] = v
+    J0p = np.linalg.pinv(J0)
+    perp = np.eye(len(J0)) - J0 @ J0p
+    out = []
+    for M in (J0p, perp):
+        W = np.einsum("ij,abcjd->abcid", M, T).reshape(216, -1)
+        out.append(math.sqrt(max(float(np.linalg.eigvalsh(W @ W.T)[-1]), 0.0)) / 6 * (1 + _ALLOW))
+    return tuple(out)
+
+
+def fourth_order_rest(s_eta, kappa, features, z_est, mu_est):
+    """Per feature, ``sup |J_i''''| / 24``: a bound of J_i's rest after its third-order Taylor polynomial.
+
+    ``D''''`` by Faa di Bruno (``D^4D[q']^4 + 6 D^3D[q', q', q''] + 3 D^2D[q'', q''] + 4 D^2D[q', q'''] + DD[q'''']``)
+    with the pinhole's bounds over the ball, and ``J'''' = sum_i C(4, i) D^(i) G^(4-i)``.
+    """
+    po_n = np.sqrt(np.sum(np.square(features), 1))
+    g = np.sqrt(1 + po_n ** 2)
+    dp, dw = s_eta, kappa * s_eta
+    v = [dp + dw * po_n] + [dw ** j * po_n for j in (2, 3, 4)]  # |q'|, |q''|, |q'''|, |q''''|
+    K = _pinhole_norms(z_est, mu_est, order=4)
+    Dk = [K[0], K[1] * v[0], K[2] * v[0] ** 2 + K[1] * v[1],
+          K[3] * v[0] ** 3 + 3 * K[2] * v[0] * v[1] + K[1] * v[2],
+          K[4] * v[0] ** 4 + 6 * K[3] * v[0] ** 2 * v[1] + 3 * K[2] * v[1] ** 2 + 4 * K[2] * v[0] * v[2] + K[1] * v[3]]
+    Gk = [g] + [dw ** j * po_n for j in (1, 2, 3, 4)]
+    return sum(math.comb(4, i) * Dk[i] * Gk[4 - i] for i in range(5)) / 24 * (1 + _ALLOW)

@@ -24,11 +24,12 @@ sphere where the norm bound pays 130. This module proves it and keeps the struct
   estimate is its value at the reference, plus its exact first-order change (a complex step),
   plus its exact second-order change (:mod:`~vfcert.certify.roa_hessian`), plus a proven rest;
 - **the forms' sups**: each form (quadratic in x; linear or quadratic in the estimate and
-  quadratic in x; cubic in x) is bounded through M by the Gram lift ``sqrt(lambda_max(W W^T))``
-  of its coefficient matrix W (rows: M's outputs);
-- **E and F**: the exact first order (six directional derivatives), the exact second order of J
-  (a lift) and a proven third-order rest (:mod:`~vfcert.certify.roa_rank`); ``sigma_min(I + E)``
-  also from ``1 + lambda_min(E_1 + E_1^T)``, the first order's symmetric part.
+  quadratic in x; cubic in x, and its first-order change) is bounded through M by the Gram lift
+  ``sqrt(lambda_max(W W^T))`` of its coefficient matrix W (rows: M's outputs); those with a
+  36-dimensional lift by a checked SDP certificate (:mod:`~vfcert.certify.roa_sos`);
+- **E and F**: the exact first order (six directional derivatives), the exact second and third
+  orders of J (lifts) and a proven fourth-order rest (:mod:`~vfcert.certify.roa_rank`);
+  ``sigma_min(I + E)`` also from ``1 + lambda_min(E_1 + E_1^T)``, the first order's symmetric part.
 
 Every rest is a closed form over the balls that hold the feature points on ``S_c``; each of the
 alternatives (the norm route and the structured one, per term) is a bound, and the least is used.
@@ -48,24 +49,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .roa_cubic import cubic_constants, cubic_lifts
+from .roa_cubic import cubic_constants, cubic_lifts, cubic_variation_lifts, cubic_variation_rest
 from .roa_hessian import hessian_lifts, hessian_rest
-from .roa_rank import second_order_lifts
+from .roa_rank import _pinhole_norms, _projection_rows, second_order_lifts, third_order_lifts
+from .roa_sos import product_keys, sup_of_square_form, sup_on_spheres
 
 __all__ = ["ReferenceForms", "reference_forms", "quadratic_residual", "structured_ratio"]
 
 _ALLOW = 1e-9  # relative allowance for floating-point rounding in the computed norms
 _M3 = 2 / (3 * math.sqrt(3))  # sup of a^2 b (and a b^2) on a^2 + b^2 = 1
 _M31 = 3 * math.sqrt(3) / 16  # sup of a^3 b on a^2 + b^2 = 1
-
-
-def _projection_rows(q):
-    """The blocks ``Dpi(q_i) = [I, -m_i] / z_i`` (focal units), shape (2n, 3n); complex-safe."""
-    n = len(q)
-    D = np.zeros((2 * n, 3 * n), dtype=np.result_type(q, float))
-    for i, (x, y, z) in enumerate(q):
-        D[2 * i:2 * i + 2, 3 * i:3 * i + 3] = [[1 / z, 0, -x / z ** 2], [0, 1 / z, -y / z ** 2]]
-    return D
 
 
 def quadratic_residual(x, R, features, depths):
@@ -124,7 +117,6 @@ def variation_rest(kappa, features, z_est, mu_est):
     ``(D q)'' = D''q + 2D'q' + Dq''`` with the pinhole's bounds over the ball and ``q``'s from
     ``|R_bar^(j)| <= |w|^j``, ``|d| <= sqrt(1 + |p_o|^2) |x|``, ``|d^(j)| <= |w|^j |p_o| |x|``.
     """
-    from .roa_rank import _pinhole_norms
     po_n = np.sqrt(np.sum(np.square(features), 1))
     g = np.sqrt(1 + po_n ** 2)
     v1, v2 = 1 + kappa * po_n, kappa ** 2 * po_n  # |q_bar'|, |q_bar''| per s_eta, s_eta^2
@@ -139,8 +131,24 @@ def variation_rest(kappa, features, z_est, mu_est):
 
 
 def _lift_bound(M, S):
-    """``sup_{|x| = 1} |M q^0(x)|`` from above: the square root of the Gram matrix's largest eigenvalue."""
-    return _gram_lift(np.einsum("kj,jab->kab", M, S).reshape(len(M), -1))
+    """``sup_{|x| = 1} |M q^0(x)|`` from above: the Gram lift, tightened by a checked SDP certificate (roa_sos)."""
+    W = np.einsum("kj,jab->kab", M, S).reshape(len(M), -1)
+    return math.sqrt(sup_of_square_form(W.T @ W, 6)) * (1 + _ALLOW)
+
+
+def _first_order_sup(A):
+    """``sup_{|eta| = |x| = 1} |sum_k eta_k A_k x|``: the column bound, or a checked SDP certificate (roa_sos)."""
+    col = math.sqrt(float(np.linalg.eigvalsh(sum(a.T @ a for a in A))[-1]))
+    Q = np.einsum("kia,lib->kalb", np.array(A), np.array(A)).reshape(36, 36)
+    return min(col, math.sqrt(sup_on_spheres(Q, product_keys(6, 6)))) * (1 + _ALLOW)
+
+
+def _symmetric_first_order_sup(A):
+    """``sup_{|eta| = |x| = 1} |x^T (sum_k eta_k (A_k + A_k^T)) x|``: the column bound, or a checked SDP certificate."""
+    S = [a + a.T for a in A]
+    col = math.sqrt(float(np.linalg.eigvalsh(sum(m.T @ m for m in S))[-1]))
+    W = np.array([m.ravel() for m in S])
+    return min(col, math.sqrt(sup_of_square_form(W.T @ W, 6))) * (1 + _ALLOW)
 
 
 def _least(alternatives, x):
@@ -179,6 +187,14 @@ class ReferenceForms:
     hessian, hessian_perp : float
         Bounds of ``sup |M (D q)''[eta, eta; x, x]| / 2`` for ``M = J_0^+`` and ``I - P_0``
         (:func:`vfcert.certify.roa_hessian.hessian_lifts`): the second-order change with the estimate.
+    cubic_variation, cubic_variation_perp : float
+        Bounds of ``sup |d/d eta [M D c](x)| / (|eta| |x|^3)``
+        (:func:`vfcert.certify.roa_cubic.cubic_variation_lifts`).
+    third_order, third_order_perp : float
+        Bounds of ``sup_{|eta| = 1} |M J^(3)[eta, eta, eta]| / 6``
+        (:func:`vfcert.certify.roa_rank.third_order_lifts`): the third-order coefficients of ``|E|`` and ``|F|``.
+    first_order : float
+        A bound of ``sup_{|eta| = 1} |sum_k eta_k J_0^+ dJ_k|``: the first-order coefficient of ``|E|``.
     """
 
     quadratic: float
@@ -195,6 +211,11 @@ class ReferenceForms:
     sym_first_order: float = math.inf
     hessian: float = math.inf
     hessian_perp: float = math.inf
+    cubic_variation: float = math.inf
+    cubic_variation_perp: float = math.inf
+    third_order: float = math.inf
+    third_order_perp: float = math.inf
+    first_order: float = math.inf
 
 
 def reference_forms(J0, dJ, p_d, R_d, features):
@@ -217,19 +238,21 @@ def reference_forms(J0, dJ, p_d, R_d, features):
     S = _polarised(R_d, features, q0[:, 2])
     M, Mp = J0p @ D0, perp @ D0
     A = [perp @ d for d in dJ]
-    Sym = [J0p @ d + (J0p @ d).T for d in dJ]
     up = 1 + _ALLOW
     e2, f2 = second_order_lifts(J0, p_d, R_d, features)
     var, var_p = _variation_lifts((J0p, perp), p_d, R_d, features)
     cub, cub_p = cubic_lifts((J0p, perp), D0, R_d, features, q0[:, 2])
     hess, hess_p = hessian_lifts((J0p, perp), p_d, R_d, features)
+    cvar, cvar_p = cubic_variation_lifts((J0p, perp), p_d, R_d, features)
+    e3, f3 = third_order_lifts(J0, p_d, R_d, features)
     return ReferenceForms(quadratic=_lift_bound(M, S), quadratic_perp=_lift_bound(Mp, S),
                           pinv_projection_norm=float(np.linalg.norm(M, 2)) * up,
                           perp_projection_norm=float(np.linalg.norm(Mp, 2)) * up,
-                          perp_first_order=math.sqrt(float(np.linalg.eigvalsh(sum(a.T @ a for a in A))[-1])) * up,
+                          perp_first_order=_first_order_sup(A), first_order=_first_order_sup([J0p @ d for d in dJ]),
                           second_order=e2, second_order_perp=f2, variation=var, variation_perp=var_p,
                           cubic=cub, cubic_perp=cub_p, hessian=hess, hessian_perp=hess_p,
-                          sym_first_order=math.sqrt(float(np.linalg.eigvalsh(sum(a.T @ a for a in Sym))[-1])) * up)
+                          cubic_variation=cvar, cubic_variation_perp=cvar_p, third_order=e3, third_order_perp=f3,
+                          sym_first_order=_symmetric_first_order_sup([J0p @ d for d in dJ]))
 
 
 def structured_ratio(s, forms, pinv_norm, e_coeffs, jac_coeffs, features, z0, balls, intervals=256):
@@ -300,8 +323,14 @@ def structured_ratio(s, forms, pinv_norm, e_coeffs, jac_coeffs, features, z0, ba
     # the estimate) and a fourth-order rest (roa_cubic)
     c_var, c_rest = (math.sqrt(float(np.sum((v * w) ** 2)))
                      for v, w in zip(cubic_constants(s, features, z0, z_est, mu_est, z_true), (1, mu_est / z_est)))
-    third = np.minimum(pinv_norm * cub_d, forms.cubic + pinv_norm * (c_var * se + c_rest * sx))
-    third_p = np.minimum(cub_d, forms.cubic_perp + c_var * se + c_rest * sx)
+    c_rest2 = math.sqrt(float(np.sum(cubic_variation_rest(kappa, features, z_est, mu_est) ** 2)))
+    third = np.minimum.reduce([np.full_like(se, pinv_norm * cub_d),
+                               forms.cubic + pinv_norm * (c_var * se + c_rest * sx),
+                               forms.cubic + kappa * forms.cubic_variation * se
+                               + pinv_norm * (c_rest2 * se ** 2 + c_rest * sx)])
+    third_p = np.minimum.reduce([np.full_like(se, cub_d), forms.cubic_perp + c_var * se + c_rest * sx,
+                                 forms.cubic_perp + kappa * forms.cubic_variation_perp * se
+                                 + c_rest2 * se ** 2 + c_rest * sx])
     # the second order in the estimate by norms, or exactly (a lift) with a third-order rest (roa_hessian)
     rest3 = math.sqrt(float(np.sum(hessian_rest(kappa, features, z_est, mu_est) ** 2)))
     second = np.minimum(pinv_norm * rest, kappa ** 2 * forms.hessian + pinv_norm * rest3 * se) * se ** 2

@@ -263,7 +263,7 @@ def real_loop_note(study):
             f"and estimated feature stays in {size} at {fmt(cam['focal_length'])} px and deeper than "
             f"{fmt(cam['min_depth'])} m, and J keeps its rank; every run that starts there converges. The bound of "
             "|n|/|e_e| follows the residual's structure (an exact split of the pseudoinverse, the residual to third "
-            "order and the estimate to second, each rest in closed form); it is still several times the sampled "
+            "order and the estimate to second, each rest in closed form); it is still a few times the sampled "
             "supremum at the same level, which is why the proven level is below the sampled one. Sampled level: the same conditions checked on samples, an upper estimate, not proven. "
             "Runs from the boundary: the real loop from points of the proven level's boundary, and how far out along "
             "a direction it still converged.")

@@ -103,13 +103,13 @@ def test_the_lift_bounds_are_bounds_and_not_trivially_large():
     X /= np.linalg.norm(X, axis=1)[:, None]
     Q = np.array([quadratic_residual(x, np.eye(3), PO, q0[:, 2]) for x in X])
     sup, sup_perp = np.linalg.norm(Q @ (J0p @ D0).T, axis=1).max(), np.linalg.norm(Q @ (perp @ D0).T, axis=1).max()
-    assert sup <= forms.quadratic <= 2 * sup
-    assert sup_perp <= forms.quadratic_perp <= 2 * sup_perp
+    assert sup <= forms.quadratic <= 1.02 * sup  # the SDP certificate is tight here (the Gram lift: 1.47x)
+    assert sup_perp <= forms.quadratic_perp <= 1.02 * sup_perp
     # the norm route pays |J0^+| sup |D0 q0(x)| on the same form: the structure is the point
     assert 10 * forms.quadratic < np.linalg.norm(J0p, 2) * np.linalg.norm(Q @ D0.T, axis=1).max()
 
 
-@pytest.mark.parametrize("c", [1e-5, 1e-4, 2.4e-3])
+@pytest.mark.parametrize("c", [1e-5, 1e-4, 4.1e-3])
 def test_the_two_intermediate_bounds_hold_at_random_points(c):
     # |J0^+ r| <= s_x^2 (Lambda + a1 s_eta + a2 s_x) and |(I - P0) r| <= s_x^2 (Lambda_perp + b1 s_eta + b2 s_x)
     b, parts = _n_ratio_parts(c, PD, np.eye(3), PO)
@@ -131,11 +131,11 @@ def test_the_two_intermediate_bounds_hold_at_random_points(c):
                                    b / (forms.quadratic_perp + parts["b1"] * se + parts["b2"] * sx),
                                    a / (forms.quadratic + forms.variation * var[0] + P * var[1]),
                                    b / (forms.quadratic_perp + forms.variation_perp * var[0] + var[1])])
-    assert np.all(worst <= 1) and np.all(worst > 0.05)
+    assert np.all(worst <= 1) and np.all(worst > 0.02)
 
 
 def test_the_structured_bound_holds_against_a_climbing_search_and_beats_the_norm_bound():
-    for c in (1e-6, 1e-5, 1e-4, 2.4e-3):
+    for c in (1e-6, 1e-5, 1e-4, 4.1e-3):
         b = n_ratio_bound(c, PD, np.eye(3), PO)
         found, _ = sampled_n_ratio(c, PD, np.eye(3), PO, samples=3000, seed=4)
         assert 0 < found <= b.structured_ratio and b.ratio == min(b.norm_ratio, b.structured_ratio)
@@ -145,7 +145,7 @@ def test_the_structured_bound_holds_against_a_climbing_search_and_beats_the_norm
 
 @settings(max_examples=20, deadline=None)
 @given(x=st.floats(-0.15, 0.15), y=st.floats(-0.15, 0.15), z=st.floats(0.7, 1.5),
-       w=st.tuples(*[st.floats(-0.3, 0.3)] * 3), c=st.floats(1e-6, 3e-3), seed=st.integers(0, 10 ** 6))
+       w=st.tuples(*[st.floats(-0.3, 0.3)] * 3), c=st.floats(1e-6, 5e-3), seed=st.integers(0, 10 ** 6))
 def test_the_structured_bound_holds_at_random_poses(x, y, z, w, c, seed):
     p_d, R_d = np.array([x, y, z]), exp(np.array(w))
     b = n_ratio_bound(c, p_d, R_d, PO)
@@ -159,9 +159,10 @@ def test_the_structured_bound_holds_at_random_poses(x, y, z, w, c, seed):
 
 @pytest.mark.parametrize("kc,ke", [(24.0, 2.4), (72.0, 24.0)])
 def test_the_proven_level_of_the_paper_gains(kc, ke):
-    # 108x and 123x the norm bound's 2.2e-5 and 1.8e-5: 67-70 mm or 3.8-4.0 deg (0.25-0.26 of the sampled level)
+    # 182x and 208x the norm bound's 2.2e-5 and 1.8e-5: 87-90 mm or 5.0-5.2 deg, 0.41-0.45 of the sampled level
     r = region_of_attraction(kc, ke, samples=500)
-    assert 2.2e-3 < r.level_proven < 2.6e-3 and r.binding == "n"
+    assert 3.7e-3 < r.level_proven < 4.3e-3 and r.binding == "n"
+    assert r.level_proven >= 0.4 * r.level_sampled
     assert r.proof["n_bound"]["structured_ratio"] <= r.rho_star < r.proof["n_bound"]["norm_ratio"]
 
 
@@ -202,7 +203,7 @@ def test_the_third_order_rest_and_the_second_order_lifts_are_bounds(c):
     assert 0.01 < worst <= 1 and 0.2 < worst_lift <= 1
 
 
-@pytest.mark.parametrize("c", [2.4e-3, 3e-3])
+@pytest.mark.parametrize("c", [4.1e-3, 5e-3])
 def test_the_rank_bound_holds_at_the_new_levels(c):
     b = n_ratio_bound(c, PD, np.eye(3), PO)
     J0 = image_jacobian(PD[None], np.eye(3)[None], PO, 1.0)[0]
@@ -315,3 +316,85 @@ def test_the_second_order_change_with_the_estimate_and_its_rest_are_bounds(c):
         R3 = _Dq(eta, x) - _Dq(np.zeros(6), x) - d1 - H / 2
         worst[2] = max(worst[2], max(np.linalg.norm(R3[2 * i:2 * i + 2]) / (rest[i] * se ** 3) for i in range(len(PO))))
     assert worst[0] < 1 and 0.2 < worst[1] <= 1 and 0.01 < worst[2] <= 1
+
+
+@pytest.mark.parametrize("c", [1e-4, 3.4e-3, 6e-3])
+def test_the_third_order_of_j_and_its_fourth_order_rest_are_bounds(c):
+    from vfcert.certify.roa_rank import pinhole_derivative, second_derivative, third_derivative, fourth_order_rest
+    J0p, forms, s, kappa, z_est, mu_est = _level(c)
+    J0, dJ, _ = _jacobian_derivatives(PD, np.eye(3), PO)
+    perp = np.eye(18) - J0 @ J0p
+    rest = fourth_order_rest(s, kappa, PO, z_est, mu_est)
+    rng = np.random.default_rng(12)
+    worst = np.zeros(4)
+    for _ in range(150):
+        _, eta, _ = _unit_and_estimate(rng, s, low=0.5)
+        h = 1e-3 / np.linalg.norm(eta)
+
+        def J(t):
+            return image_jacobian((PD + t * eta[:3])[None], exp(t * eta[3:])[None], PO, 1.0)[0]
+        T3 = third_derivative(PD, np.eye(3), PO, eta)
+        fd = (J(2 * h) - 2 * J(h) + 2 * J(-h) - J(-2 * h)) / (2 * h ** 3)
+        worst[0] = max(worst[0], np.linalg.norm(T3 - fd) / np.linalg.norm(T3) * 1e3)
+        n3 = np.linalg.norm(eta) ** 3
+        worst[1] = max(worst[1], np.linalg.norm(J0p @ T3, 2) / 6 / n3 / forms.third_order)
+        worst[2] = max(worst[2], np.linalg.norm(perp @ T3, 2) / 6 / n3 / forms.third_order_perp)
+        R4 = (J(1.0) - J0 - np.tensordot(eta, np.array(dJ), 1) - second_derivative(PD, np.eye(3), PO, eta) / 2
+              - T3 / 6)
+        worst[3] = max(worst[3], max(np.linalg.norm(R4[2 * i:2 * i + 2], 2) / rest[i] for i in range(len(PO))))
+    assert worst[0] < 1 and np.all(worst[1:] <= 1) and np.all(worst[1:] > 0.01)
+    # the pinhole's third derivative along a line
+    q, d, h = np.array([0.1, -0.2, 0.9]), np.array([0.3, 0.5, -0.4]), 1e-3
+    D = [pinhole_derivative(q + t * d, d, 1) for t in (-h, 0.0, h)]  # D' along the line, differentiated twice
+    assert np.allclose(pinhole_derivative(q, d, 3), (D[0] - 2 * D[1] + D[2]) / h ** 2, atol=1e-4)
+
+
+@pytest.mark.parametrize("c", [1e-4, 3.4e-3, 6e-3])
+def test_the_cubic_s_change_with_the_estimate_is_bounded(c):
+    from vfcert.certify.roa_cubic import _polarised_cubic, cubic_residual, cubic_variation_rest
+    J0p, forms, s, kappa, z_est, mu_est = _level(c)
+    rest = cubic_variation_rest(kappa, PO, z_est, mu_est)
+    perp = np.eye(18) - image_jacobian(PD[None], np.eye(3)[None], PO, 1.0)[0] @ J0p
+
+    def Dc(eta, x):
+        Rb = exp(eta[3:])
+        qb = PD + eta[:3] + PO @ Rb.T
+        return _projection_rows(qb) @ cubic_residual(x, Rb, PO, qb[:, 2])
+    rng = np.random.default_rng(13)
+    worst = np.zeros(3)
+    T = _polarised_cubic(np.eye(3), PO, PD[2] + PO[:, 2])
+    x = rng.normal(size=6)
+    assert np.allclose(np.einsum("jabc,a,b,c->j", T, x, x, x), cubic_residual(x, np.eye(3), PO, PD[2] + PO[:, 2]),
+                       atol=1e-13)
+    for _ in range(150):
+        x, eta, se = _unit_and_estimate(rng, s)
+        h = 1e-3 / np.linalg.norm(eta)
+        d1 = (Dc(h * eta, x) - Dc(-h * eta, x)) / (2 * h)
+        worst[0] = max(worst[0], np.linalg.norm(J0p @ d1) / np.linalg.norm(eta) / forms.cubic_variation)
+        worst[1] = max(worst[1], np.linalg.norm(perp @ d1) / np.linalg.norm(eta) / forms.cubic_variation_perp)
+        R2 = Dc(eta, x) - Dc(np.zeros(6), x) - d1
+        worst[2] = max(worst[2], max(np.linalg.norm(R2[2 * i:2 * i + 2]) / (rest[i] * se ** 2) for i in range(len(PO))))
+    assert np.all(worst <= 1) and np.all(worst > 0.01)
+
+
+def test_the_sdp_certificate_is_a_bound_and_tight_where_the_gram_lift_is_not():
+    from vfcert.certify.roa_sos import product_keys, sup_of_square_form, sup_on_spheres
+    # (x^T x)^2 = 1 on the unit sphere: the Gram lift says 6 (|vec I|^2), the certificate 1
+    v = np.eye(6).ravel()
+    b = sup_of_square_form(np.outer(v, v), 6)
+    assert 1.0 <= b < 1 + 1e-6 and np.linalg.eigvalsh(np.outer(v, v))[-1] == pytest.approx(6)
+    rng = np.random.default_rng(14)
+    for _ in range(3):
+        W = rng.normal(size=(4, 36))
+        L = W.T @ W
+        X = rng.normal(size=(20000, 6))
+        X /= np.linalg.norm(X, axis=1)[:, None]
+        Y = np.einsum("na,nb->nab", X, X).reshape(-1, 36)
+        found = np.max(np.einsum("ni,ij,nj->n", Y, L, Y))
+        assert found <= sup_of_square_form(L, 6) <= np.linalg.eigvalsh(L)[-1] * (1 + 1e-12)
+        A = rng.normal(size=(6, 5, 6))
+        Q = np.einsum("kia,lib->kalb", A, A).reshape(36, 36)
+        E = rng.normal(size=(20000, 6))
+        E /= np.linalg.norm(E, axis=1)[:, None]
+        found = max(np.linalg.norm(np.tensordot(e, A, 1) @ x) ** 2 for e, x in zip(E[:3000], X[:3000]))
+        assert found <= sup_on_spheres(Q, product_keys(6, 6)) <= np.linalg.eigvalsh(Q)[-1] * (1 + 1e-12)
