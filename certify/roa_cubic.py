@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from .roa_rank import _pinhole_norms, _projection_rows
+from .roa_rank import _pinhole_norms, _projection_rows, complex_step_estimates
 
 __all__ = ["cubic_residual", "cubic_lifts", "cubic_constants", "cubic_variation_lifts", "cubic_variation_rest"]
 
@@ -75,16 +75,8 @@ def cubic_variation_lifts(Ms, p_d, R_d, features):
     A complex step of ``D T`` along each direction of ``eta = (p_ec, w_ec)``; the form
     ``(eta, x, x, x) -> sum_k eta_k M dDT_k[x, x, x]`` is bounded by its Gram lift.
     """
-    h = 1e-30
-    dDT = []
-    for k in range(6):
-        d = np.zeros(6, complex)
-        d[k] = 1j * h
-        w = d[3:]
-        Rb = (np.eye(3) + np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])) @ R_d
-        qb = p_d + d[:3] + features @ Rb.T
-        dDT.append(np.einsum("ij,jabc->iabc", _projection_rows(qb), _polarised_cubic(Rb, features, qb[:, 2])).imag / h)
-    dDT = np.array(dDT)  # (6, 2n, 6, 6, 6)
+    dDT = np.array([np.einsum("ij,jabc->iabc", _projection_rows(qb), _polarised_cubic(Rb, features, qb[:, 2])).imag / h
+                    for Rb, qb, h in complex_step_estimates(p_d, R_d, features)])  # (6, 2n, 6, 6, 6)
     return [_gram(np.einsum("mi,kiabc->mkabc", M, dDT).reshape(len(M), -1)) for M in Ms]
 
 

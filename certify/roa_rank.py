@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-__all__ = ["pinhole_derivative", "second_derivative", "second_order_lifts", "third_order_rest", "third_derivative",
+__all__ = ["complex_step_estimates", "pinhole_derivative", "second_derivative", "second_order_lifts", "third_order_rest", "third_derivative",
            "third_order_lifts", "fourth_order_rest"]
 
 _ALLOW = 1e-9  # relative allowance for floating-point rounding in the computed norms
@@ -49,6 +49,37 @@ def _projection_rows(q):
     return D
 
 
+_STEP = 1e-30  # complex step: exact first derivatives (no cancellation)
+
+
+def complex_step_estimates(p_d, R_d, features):
+    """For each of the six directions of ``eta = (p_ec, w_ec)``, the estimate one complex step along it.
+
+    Yields ``(R_bar, q_bar, h)``: ``R_bar = (I + hat(i h e_k)) R_d`` (exp's first order), the
+    estimated points and the step; ``Im f(R_bar, q_bar) / h`` is f's exact derivative along e_k.
+    """
+    for k in range(6):
+        d = np.zeros(6, complex)
+        d[k] = 1j * _STEP
+        w = d[3:]
+        Rb = (np.eye(3) + np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])) @ R_d
+        yield Rb, p_d + d[:3] + features @ Rb.T, _STEP
+
+
+def _feature_paths(p_d, R_d, features, eta, order):
+    """Per feature, along the estimate's path: q0, Dpi(q0), ``q_bar^(j)`` and ``G^(j)`` for j = 1..order."""
+    p, W = np.asarray(eta[:3], float), _hat(np.asarray(eta[3:], float))
+    for po in features:
+        y = R_d @ po
+        q = p_d + y
+        D = np.array([[1 / q[2], 0.0, -q[0] / q[2] ** 2], [0.0, 1 / q[2], -q[1] / q[2] ** 2]])
+        Wj = [np.linalg.matrix_power(W, j) for j in range(order + 1)]
+        qs = [p + W @ y] + [Wj[j] @ y for j in range(2, order + 1)]
+        Gs = [np.hstack([np.eye(3), -R_d @ _hat(po)])] + [
+            np.hstack([np.zeros((3, 3)), -Wj[j] @ R_d @ _hat(po)]) for j in range(1, order + 1)]
+        yield q, D, qs, Gs
+
+
 def pinhole_derivative(q, h, k):
     """``D^(k)[h, ..., h]``: the k-th directional derivative of ``Dpi`` at q along h (k >= 1), shape (2, 3)."""
     x, y, z = q
@@ -60,21 +91,11 @@ def pinhole_derivative(q, h, k):
 
 def second_derivative(p_d, R_d, features, eta):
     """``J''(0)`` along ``t -> (p_d + t p, exp(t hat w) R_d)``, ``eta = (p, w)``, focal units, shape (2n, 6)."""
-    p, w = np.asarray(eta[:3], float), np.asarray(eta[3:], float)
-    W = _hat(w)
     out = []
-    for po in features:
-        y = R_d @ po
-        q = p_d + y
-        x, yy, z = q
-        D = np.array([[1 / z, 0.0, -x / z ** 2], [0.0, 1 / z, -yy / z ** 2]])
-        q1, q2 = p + W @ y, W @ W @ y
-        G = np.hstack([np.eye(3), -R_d @ _hat(po)])
-        G1 = np.hstack([np.zeros((3, 3)), -W @ R_d @ _hat(po)])
-        G2 = np.hstack([np.zeros((3, 3)), -W @ W @ R_d @ _hat(po)])
+    for q, D, (q1, q2), Gs in _feature_paths(p_d, R_d, features, eta, 2):
         D1 = pinhole_derivative(q, q1, 1)
         D2 = pinhole_derivative(q, q1, 2) + pinhole_derivative(q, q2, 1)
-        out.append(D2 @ G + 2 * D1 @ G1 + D @ G2)
+        out.append(D2 @ Gs[0] + 2 * D1 @ Gs[1] + D @ Gs[2])
     return np.vstack(out)
 
 
@@ -142,17 +163,8 @@ def third_derivative(p_d, R_d, features, eta):
     ``D''' = D^3 D[q', q', q'] + 3 D^2 D[q', q''] + D D[q''']`` (the mixed term polarised) and
     ``J''' = D'''G + 3D''G' + 3D'G'' + DG'''``.
     """
-    p, w = np.asarray(eta[:3], float), np.asarray(eta[3:], float)
-    W = _hat(w)
     out = []
-    for po in features:
-        y = R_d @ po
-        q = p_d + y
-        x, yy, z = q
-        D = np.array([[1 / z, 0.0, -x / z ** 2], [0.0, 1 / z, -yy / z ** 2]])
-        q1, q2, q3 = p + W @ y, W @ W @ y, W @ W @ W @ y
-        Gs = [np.hstack([np.eye(3), -R_d @ _hat(po)])] + [
-            np.hstack([np.zeros((3, 3)), -np.linalg.matrix_power(W, j) @ R_d @ _hat(po)]) for j in (1, 2, 3)]
+    for q, D, (q1, q2, q3), Gs in _feature_paths(p_d, R_d, features, eta, 3):
         mixed = (pinhole_derivative(q, q1 + q2, 2) - pinhole_derivative(q, q1 - q2, 2)) / 4
         D1 = pinhole_derivative(q, q1, 1)
         D2 = pinhole_derivative(q, q1, 2) + pinhole_derivative(q, q2, 1)

@@ -51,7 +51,7 @@ import numpy as np
 
 from .roa_cubic import cubic_constants, cubic_lifts, cubic_variation_lifts, cubic_variation_rest
 from .roa_hessian import hessian_lifts, hessian_rest
-from .roa_rank import _pinhole_norms, _projection_rows, second_order_lifts, third_order_lifts
+from .roa_rank import _pinhole_norms, _projection_rows, complex_step_estimates, second_order_lifts, third_order_lifts
 from .roa_sos import product_keys, sup_of_square_form, sup_on_spheres
 
 __all__ = ["ReferenceForms", "reference_forms", "quadratic_residual", "structured_ratio"]
@@ -97,16 +97,8 @@ def _variation_lifts(Ms, p_d, R_d, features):
     of ``D(g_bar) S(g_bar)``; the trilinear form ``(eta, x, x) -> sum_k eta_k M dDS_k[x, x]`` is
     bounded by the Gram lift of its coefficient matrix (rows: M's outputs; columns: (k, a, b)).
     """
-    h = 1e-30
-    dDS = []
-    for k in range(6):
-        d = np.zeros(6, complex)
-        d[k] = 1j * h
-        w = d[3:]
-        Rb = (np.eye(3) + np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])) @ R_d
-        qb = p_d + d[:3] + features @ Rb.T
-        dDS.append(np.einsum("ij,jab->iab", _projection_rows(qb), _polarised(Rb, features, qb[:, 2])).imag / h)
-    dDS = np.array(dDS)  # (6, 2n, 6, 6)
+    dDS = np.array([np.einsum("ij,jab->iab", _projection_rows(qb), _polarised(Rb, features, qb[:, 2])).imag / h
+                    for Rb, qb, h in complex_step_estimates(p_d, R_d, features)])  # (6, 2n, 6, 6)
     return [_gram_lift(np.einsum("mi,kiab->mkab", M, dDS).reshape(len(M), -1)) for M in Ms]
 
 
