@@ -398,3 +398,16 @@ def test_the_sdp_certificate_is_a_bound_and_tight_where_the_gram_lift_is_not():
         E /= np.linalg.norm(E, axis=1)[:, None]
         found = max(np.linalg.norm(np.tensordot(e, A, 1) @ x) ** 2 for e, x in zip(E[:3000], X[:3000]))
         assert found <= sup_on_spheres(Q, product_keys(6, 6)) <= np.linalg.eigvalsh(Q)[-1] * (1 + 1e-12)
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 10 ** 6), n=st.integers(4, 12), c=st.floats(1e-6, 3e-3))
+def test_the_structured_bound_holds_for_random_layouts(seed, n, c):
+    # non-planar targets of 4-12 points in a 0.3 m cube at 1 m: every term of the structured bound is exercised
+    rng = np.random.default_rng(seed)
+    po = rng.uniform(-0.15, 0.15, size=(n, 3))
+    b = n_ratio_bound(c, PD, np.eye(3), po)
+    if not math.isfinite(b.structured_ratio):
+        return
+    found, _ = sampled_n_ratio(c, PD, np.eye(3), po, samples=400, seed=seed, refine=4)
+    assert found <= b.structured_ratio
