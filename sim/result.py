@@ -8,6 +8,7 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import contextlib
 import io
 import json
 import math
@@ -204,6 +205,10 @@ class SimResult:
         buf = io.BytesIO()
         np.savez_compressed(buf, t=self.t, meta=np.array(json.dumps(meta, allow_nan=False)),
                             **{f"series_{k}": v for k, v in self.series.items()})
+        # an earlier run's summary goes first: a write cut short leaves a run without its summary,
+        # never a summary of another run beside it
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(json_path)
         atomic_write(npz_path, buf.getvalue(), mode="wb")
         atomic_write(json_path, json.dumps(meta, indent=2, allow_nan=False) + "\n")
         return npz_path

@@ -132,6 +132,24 @@ def test_result_round_trip(tmp_path, paper_runs):
     np.testing.assert_array_equal(back.series["e_c"], paper_runs[0].series["e_c"])
 
 
+def test_a_save_cut_short_never_leaves_another_run_s_summary(tmp_path, paper_runs, monkeypatch):
+    import vfcert.sim.result as result
+    path = tmp_path / "run.npz"
+    paper_runs[0].save(path)
+    real = result.atomic_write
+
+    def cut(target, data, mode="w"):  # the npz is written, then the process dies before the summary
+        if str(target).endswith(".json"):
+            raise KeyboardInterrupt
+        return real(target, data, mode=mode)
+    monkeypatch.setattr(result, "atomic_write", cut)
+    with pytest.raises(KeyboardInterrupt):
+        paper_runs[1].save(path)
+    assert not (tmp_path / "run.json").exists()
+    from vfcert.sim import SimResult
+    assert SimResult.load(path).summary == paper_runs[1].summary
+
+
 def test_compiled_kernel_matches_numpy_reference():
     from vfcert.sim.loop import simulate_arrays
     Kc = np.stack([24 * I6, np.diag([30, 40, 50, 20, 25, 35.0])])
