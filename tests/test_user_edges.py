@@ -143,13 +143,14 @@ def test_ctrl_c_while_the_command_line_imports_is_one_line(after):
             "def stop(*a):\n    os.kill(os.getpid(), signal.SIGINT)  # a real Ctrl-C, wherever the import is\n"
             "signal.signal(signal.SIGALRM, stop)\n"
             f"signal.setitimer(signal.ITIMER_REAL, {after})  # while main() imports the subcommands (about 1 s)\n"
-            "sys.argv = ['vfcert', 'gamma', '--pd', '0', '0', '1', '--kc', '24', '--ke', '2.4']\n"
+            # roa runs for about 2 s after its imports: a late alarm still lands in the command
+            "sys.argv = ['vfcert', 'roa', '--kc', '24', '--ke', '2.4']\n"
             "from vfcert._entry import run\nrun()\n")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     # while it imports: "vfcert: ..."; on a fast machine the imports may be over, and the command says it
     assert proc.returncode == 130, proc.stderr
     assert proc.stderr.strip() in ("vfcert: interrupted; nothing was written",
-                                   "vfcert gamma: interrupted; nothing was written"), proc.stderr
+                                   "vfcert roa: interrupted; nothing was written"), proc.stderr
 
 
 def test_a_ctrl_c_that_unwinds_through_exec_still_exits_130(tmp_path):
