@@ -19,12 +19,12 @@ References
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
 
-from .roa_rank import _pinhole_norms, _projection_rows, complex_step_estimates
+from .roa_rank import (_pinhole_norms, _projection_rows, complex_step_estimates, gram_lift, leibniz, path_bounds,
+                       polarise, reciprocal_norms)
 
 __all__ = ["cubic_residual", "cubic_lifts", "cubic_constants", "cubic_variation_lifts", "cubic_variation_rest"]
 
@@ -41,23 +41,8 @@ def cubic_residual(x, R, features, depths):
 
 
 def _polarised_cubic(R, features, depths):
-    """The symmetric coefficients ``T_abc = (1/48) sum_{signs} e1 e2 e3 c(e1 u_a + e2 u_b + e3 u_c)`` of c, (3n, 6, 6, 6).
-
-    Exact for a homogeneous cubic; complex-safe in R and the depths.
-    """
-    eye = np.eye(6)
-    T = np.empty((3 * len(features), 6, 6, 6), dtype=np.result_type(R, depths))
-    signs = list(itertools.product((1.0, -1.0), repeat=3))
-    for a, b, c in itertools.combinations_with_replacement(range(6), 3):
-        v = sum(e1 * e2 * e3 * cubic_residual(e1 * eye[a] + e2 * eye[b] + e3 * eye[c], R, features, depths)
-                for e1, e2, e3 in signs) / 48
-        for i, j, k in set(itertools.permutations((a, b, c))):
-            T[:, i, j, k] = v
-    return T
-
-
-def _gram(W):
-    return math.sqrt(max(float(np.linalg.eigvalsh(W @ W.T)[-1]), 0.0)) * (1 + _ALLOW)
+    """The symmetric coefficients ``T_abc`` of c (:func:`vfcert.certify.roa_rank.polarise`), shape (3n, 6, 6, 6)."""
+    return polarise(lambda x: cubic_residual(x, R, features, depths), 3)
 
 
 def cubic_lifts(Ms, D0, R_d, features, depths):
@@ -66,7 +51,7 @@ def cubic_lifts(Ms, D0, R_d, features, depths):
     ``|M D_0 c^0(x)| = |W (x ⊗ x ⊗ x)| <= sqrt(lambda_max(W W^T)) |x|^3``.
     """
     T = _polarised_cubic(R_d, features, depths)
-    return [_gram(np.einsum("mi,ij,jabc->mabc", M, D0, T).reshape(len(M), -1)) for M in Ms]
+    return [gram_lift(np.einsum("mi,ij,jabc->mabc", M, D0, T).reshape(len(M), -1)) for M in Ms]
 
 
 def cubic_variation_lifts(Ms, p_d, R_d, features):
@@ -76,13 +61,8 @@ def cubic_variation_lifts(Ms, p_d, R_d, features):
     ``(eta, x, x, x) -> sum_k eta_k M dDT_k[x, x, x]`` is bounded by its Gram lift.
     """
     dDT = np.array([np.einsum("ij,jabc->iabc", _projection_rows(qb), _polarised_cubic(Rb, features, qb[:, 2])).imag / h
-                    for Rb, qb, h in complex_step_estimates(p_d, R_d, features)])  # (6, 2n, 6, 6, 6)
-    return [_gram(np.einsum("mi,kiabc->mkabc", M, dDT).reshape(len(M), -1)) for M in Ms]
-
-
-def _product(A, B):
-    """Bounds of a product's path derivatives (orders 0-2) from its factors' (Leibniz)."""
-    return [A[0] * B[0], A[1] * B[0] + A[0] * B[1], A[2] * B[0] + 2 * A[1] * B[1] + A[0] * B[2]]
+                    for _, Rb, qb, h in complex_step_estimates(p_d, R_d, features)])  # (6, 2n, 6, 6, 6)
+    return [gram_lift(np.einsum("mi,kiabc->mkabc", M, dDT).reshape(len(M), -1)) for M in Ms]
 
 
 def cubic_variation_rest(kappa, features, z_est, mu_est):
@@ -94,17 +74,16 @@ def cubic_variation_rest(kappa, features, z_est, mu_est):
     """
     po_n = np.sqrt(np.sum(np.square(features), 1))
     g = np.sqrt(1 + po_n ** 2)
-    k, z = kappa, z_est
-    v1, v2 = 1 + k * po_n, k ** 2 * po_n
-    K0, K1, K2, _ = _pinhole_norms(z_est, mu_est)
+    k = kappa
+    v = [1 + k * po_n, k ** 2 * po_n]  # |q_bar'|, |q_bar''| per s_eta, s_eta^2
     a = [0.5 * po_n, 0.5 * po_n * k, 0.5 * po_n * k ** 2]
     d1 = [g, k * po_n, k ** 2 * po_n]
-    f = [1 / z, v1 / z ** 2, 2 * v1 ** 2 / z ** 3 + v2 / z ** 2]
-    first = _product([2 * t for t in _product(a, d1)], f)
-    second = _product(_product(_product(d1, d1), d1), _product(f, f))
+    f = path_bounds(reciprocal_norms(z_est, 2), v)
+    first = leibniz([2 * t for t in leibniz(a, d1)], f)
+    second = leibniz(leibniz(leibniz(d1, d1), d1), leibniz(f, f))
     c = [u + w for u, w in zip(first, second)]
-    D = [K0, K1 * v1, K2 * v1 ** 2 + K1 * v2]
-    return 0.5 * _product(D, c)[2] * (1 + _ALLOW)
+    D = path_bounds(_pinhole_norms(z_est, mu_est, order=2), v)
+    return 0.5 * leibniz(D, c)[2] * (1 + _ALLOW)
 
 
 def cubic_constants(s, features, z0, z_est, mu_est, z_true):

@@ -20,19 +20,15 @@ References
 from __future__ import annotations
 
 import itertools
-import math
 
 import numpy as np
 
-from .roa_rank import _pinhole_norms, pinhole_derivative
+from .roa_rank import (_pinhole_norms, gram_lift, leibniz, path_bounds, pinhole_derivative, pinhole_jacobian,
+                       reciprocal_norms, skew)
 
 __all__ = ["path_second_derivative", "hessian_lifts", "hessian_rest"]
 
 _ALLOW = 1e-9  # relative allowance for floating-point rounding in the computed norms
-
-
-def _hat(a):
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
 def path_second_derivative(p_d, R_d, features, eta, X):
@@ -47,24 +43,23 @@ def path_second_derivative(p_d, R_d, features, eta, X):
     X : ndarray, shape (B, 6)
         Errors ``x = (p_ee, u a)``.
     """
-    p, W = np.asarray(eta[:3], float), _hat(np.asarray(eta[3:], float))
+    p, W = np.asarray(eta[:3], float), skew(np.asarray(eta[3:], float))
     px, wx = X[:, :3], X[:, 3:]
     out = []
     for po in features:
         y = R_d @ po
         q = p_d + y
         q1, q2 = p + W @ y, W @ W @ y
-        D = np.array([[1 / q[2], 0.0, -q[0] / q[2] ** 2], [0.0, 1 / q[2], -q[1] / q[2] ** 2]])
+        D = pinhole_jacobian(q)
         D1 = pinhole_derivative(q, q1, 1)
         D2 = pinhole_derivative(q, q2, 1) + pinhole_derivative(q, q1, 2)
         Y = np.sum(wx * wx, 1)[:, None] * po - (wx @ po)[:, None] * wx  # (B, 3)
         c = np.cross(wx, po)
         d = [px + c @ R_d.T, c @ (W @ R_d).T, c @ (W @ W @ R_d).T]  # d1 and its path derivatives
         f = [1 / q[2], -q1[2] / q[2] ** 2, 2 * q1[2] ** 2 / q[2] ** 3 - q2[2] / q[2] ** 2]
-        P2 = [d[0][:, 2:3] * d[0], d[1][:, 2:3] * d[0] + d[0][:, 2:3] * d[1],
-              d[2][:, 2:3] * d[0] + 2 * d[1][:, 2:3] * d[1] + d[0][:, 2:3] * d[2]]
+        P2 = leibniz([dj[:, 2:3] for dj in d], d)  # d1_z d1
         Rs = [R_d, W @ R_d, W @ W @ R_d]
-        qs = [-0.5 * Y @ Rs[j].T - sum(math.comb(j, i) * P2[i] * f[j - i] for i in range(j + 1)) for j in range(3)]
+        qs = [-0.5 * Y @ Rj.T - Pf for Rj, Pf in zip(Rs, leibniz(P2, f))]
         out.append(qs[0] @ D2.T + 2 * qs[1] @ D1.T + qs[2] @ D.T)
     return np.hstack(out)
 
@@ -88,8 +83,7 @@ def hessian_lifts(Ms, p_d, R_d, features):
             for kk, ll in {(k, l), (l, k)}:
                 for aa, bb in {(a, b), (b, a)}:
                     C[:, kk, ll, aa, bb] = v
-    return [0.5 * math.sqrt(max(float(np.linalg.eigvalsh((lambda W: W @ W.T)(
-        np.einsum("mi,iklab->mklab", M, C).reshape(len(M), -1)))[-1]), 0.0)) * (1 + _ALLOW) for M in Ms]
+    return [0.5 * gram_lift(np.einsum("mi,iklab->mklab", M, C).reshape(len(M), -1)) for M in Ms]
 
 
 def hessian_rest(kappa, features, z_est, mu_est):
@@ -102,13 +96,9 @@ def hessian_rest(kappa, features, z_est, mu_est):
     g = np.sqrt(1 + po_n ** 2)
     k = kappa
     v = [1 + k * po_n, k ** 2 * po_n, k ** 3 * po_n]  # |q_bar^(j)| per s_eta^j
-    K0, K1, K2, K3 = _pinhole_norms(z_est, mu_est)
-    D = [K0, K1 * v[0], K2 * v[0] ** 2 + K1 * v[1], K3 * v[0] ** 3 + 3 * K2 * v[0] * v[1] + K1 * v[2]]
-    z = z_est
-    f = [1 / z, v[0] / z ** 2, 2 * v[0] ** 2 / z ** 3 + v[1] / z ** 2,
-         6 * v[0] ** 3 / z ** 4 + 6 * v[0] * v[1] / z ** 3 + v[2] / z ** 2]
+    D = path_bounds(_pinhole_norms(z_est, mu_est), v)
+    f = path_bounds(reciprocal_norms(z_est, 3), v)  # 1 / z_bar
     d = [g] + [k ** j * po_n for j in (1, 2, 3)]  # |d1^(j)| per |x| s_eta^j
-    P2 = [sum(math.comb(j, i) * d[i] * d[j - i] for i in range(j + 1)) for j in range(4)]  # |(d1_z d1)^(j)|
     A = [0.5 * po_n * k ** j for j in range(4)]
-    q = [A[j] + sum(math.comb(j, i) * P2[i] * f[j - i] for i in range(j + 1)) for j in range(4)]
-    return (D[3] * q[0] + 3 * D[2] * q[1] + 3 * D[1] * q[2] + D[0] * q[3]) / 6 * (1 + _ALLOW)
+    q = [a + b for a, b in zip(A, leibniz(leibniz(d, d), f))]
+    return leibniz(D, q)[3] / 6 * (1 + _ALLOW)

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .roa_rank import fourth_order_rest, third_order_rest
+from .roa_rank import complex_step_estimates, fourth_order_rest, pinhole_jacobian, skew, third_order_rest
 from .roa_structured import _least, reference_forms, structured_ratio
 
 __all__ = ["feature_radii", "visibility_level", "NBound", "n_ratio_bound", "roa_record", "verify_roa_record",
@@ -106,16 +106,9 @@ def _point_bounds(q0, r):
     return z_lo, np.sqrt(1 + m ** 2)
 
 
-def skew(a):
-    """``hat(a)``, complex-safe (for complex-step derivatives; :func:`vfcert.lie.hat` is real)."""
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-
-
 def point_jacobian(c, R, q, lam=1.0):
     """``J_i = lam g(c) [I, -R hat(q)]`` (31) for one feature at camera-frame point c, complex-safe."""
-    x, y, z = c
-    g = np.array([[1 / z, 0 * z, -x / z ** 2], [0 * z, 1 / z, -y / z ** 2]])
-    return lam * g @ np.hstack([np.eye(3), -R @ skew(q)])
+    return lam * pinhole_jacobian(c) @ np.hstack([np.eye(3), -R @ skew(q)])
 
 
 def _jacobian(pb, Rb, po):
@@ -144,13 +137,7 @@ _REFERENCE_CACHE: dict = {}
 def _reference(p_d, R_d, features):
     """What :func:`_jacobian_derivatives` caches."""
     J0 = _jacobian(p_d, R_d, features)
-    h = 1e-30
-    out = []
-    for k in range(6):
-        d = np.zeros(6, complex)
-        d[k] = 1j * h
-        Rb = (np.eye(3) + skew(d[3:])) @ R_d  # exp(w) to first order: the same first derivative
-        out.append(_jacobian(p_d + d[:3], Rb, features).imag / h)
+    out = [_jacobian(pb, Rb, features).imag / h for pb, Rb, _, h in complex_step_estimates(p_d, R_d, features)]
     forms = reference_forms(J0, out, p_d, R_d, features)
     for a in (J0, *out):
         a.setflags(write=False)  # shared through the cache
@@ -238,10 +225,8 @@ def _n_ratio_parts(c, p_d, R_d, features, _derivs=None):
     z_true, _ = _point_bounds(q0, r_true)
     if not (np.all(z_est > 0) and np.all(z_true > 0)):
         return NBound(c, math.inf, pinv_norm, math.inf, math.inf), {}
-    # |E|: exact first order, |sum_k d_k J0+ dJ_k| <= |d| sqrt(|sum_k A_k^T A_k|), plus the remainder
-    A = [J0p @ d for d in dJ]
-    first = s * kappa * min(math.sqrt(float(np.linalg.eigvalsh(sum(a.T @ a for a in A))[-1])), forms.first_order) \
-        * (1 + _ALLOW)
+    # |E|: exact first order, |sum_k d_k J0+ dJ_k| <= |d| forms.first_order (|d| <= kappa s), plus the remainder
+    first = s * kappa * forms.first_order
     dp, dw = s, s * kappa  # |p_ec| <= s, |w_ec| <= kappa s
     v1 = dp + dw * po_n  # |q'| along the segment t -> (t p_ec, exp(t w_ec))
     v2 = dw ** 2 * po_n  # |q''|

@@ -30,23 +30,86 @@ import math
 
 import numpy as np
 
-__all__ = ["complex_step_estimates", "pinhole_derivative", "second_derivative", "second_order_lifts", "third_order_rest", "third_derivative",
+__all__ = ["complex_step_estimates", "pinhole_jacobian", "pinhole_derivative", "gram_lift", "polarise", "leibniz",
+           "path_bounds", "reciprocal_norms", "second_derivative", "second_order_lifts", "third_order_rest", "third_derivative",
            "third_order_lifts", "fourth_order_rest"]
 
 _ALLOW = 1e-9  # relative allowance for floating-point rounding in the computed norms
 
 
-def _hat(a):
+def skew(a):
+    """``hat(a)``, complex-safe (for complex-step derivatives; :func:`vfcert.lie.hat` is real)."""
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
+def pinhole_jacobian(q):
+    """``Dpi(q) = [I, -m] / z`` (focal units, ``m = (x, y)/z``), shape (2, 3); complex-safe."""
+    x, y, z = q
+    return np.array([[1 / z, 0 * z, -x / z ** 2], [0 * z, 1 / z, -y / z ** 2]])
+
+
 def _projection_rows(q):
-    """The blocks ``Dpi(q_i) = [I, -m_i] / z_i`` (focal units), shape (2n, 3n); complex-safe."""
+    """The blocks ``Dpi(q_i)`` stacked block-diagonally, shape (2n, 3n); complex-safe."""
     n = len(q)
     D = np.zeros((2 * n, 3 * n), dtype=np.result_type(q, float))
-    for i, (x, y, z) in enumerate(q):
-        D[2 * i:2 * i + 2, 3 * i:3 * i + 3] = [[1 / z, 0, -x / z ** 2], [0, 1 / z, -y / z ** 2]]
+    for i, qi in enumerate(q):
+        D[2 * i:2 * i + 2, 3 * i:3 * i + 3] = pinhole_jacobian(qi)
     return D
+
+
+def gram_lift(W):
+    """``sqrt(lambda_max(W W^T))``, rounded up: ``|W y| <= gram_lift(W) |y|``."""
+    return math.sqrt(max(float(np.linalg.eigvalsh(W @ W.T)[-1]), 0.0)) * (1 + _ALLOW)
+
+
+def polarise(f, degree, n=6):
+    """The symmetric coefficients of a homogeneous form f of degree 2 or 3 on R^n, shape ``f(x).shape + (n,) * degree``.
+
+    Degree 2: ``B(u_a, u_b) = (f(u_a + u_b) - f(u_a - u_b)) / 4``; degree 3:
+    ``T(u_a, u_b, u_c) = (1/48) sum_{signs} e1 e2 e3 f(e1 u_a + e2 u_b + e3 u_c)``. Exact for such forms.
+    """
+    if degree not in (2, 3):
+        raise ValueError(f"polarise: degree 2 or 3, got {degree}")
+    eye = np.eye(n)
+    signs = list(itertools.product((1.0, -1.0), repeat=3))
+    out = None
+    for idx in itertools.combinations_with_replacement(range(n), degree):
+        if degree == 2:
+            a, b = idx
+            v = (np.asarray(f(eye[a] + eye[b])) - np.asarray(f(eye[a] - eye[b]))) / 4
+        else:
+            a, b, c = idx
+            v = sum(e1 * e2 * e3 * np.asarray(f(e1 * eye[a] + e2 * eye[b] + e3 * eye[c]))
+                    for e1, e2, e3 in signs) / 48
+        if out is None:
+            out = np.empty(v.shape + (n,) * degree, dtype=v.dtype)
+        for perm in set(itertools.permutations(idx)):
+            out[(...,) + perm] = v
+    return out
+
+
+def leibniz(A, B):
+    """Bounds of a product's path derivatives ``(AB)^(j)`` from its factors' (j up to the shorter list's last order)."""
+    return [sum(math.comb(j, i) * A[i] * B[j - i] for i in range(j + 1)) for j in range(min(len(A), len(B)))]
+
+
+def path_bounds(K, v):
+    """Bounds of ``F(q(t))``'s path derivatives, orders 0 to ``len(K) - 1`` (2 to 4), by Faa di Bruno.
+
+    ``K[k]`` bounds ``|D^k F|`` on unit directions, ``v[j - 1]`` bounds ``|q^(j)|``.
+    """
+    out = [K[0], K[1] * v[0], K[2] * v[0] ** 2 + K[1] * v[1]]
+    if len(K) > 3:
+        out.append(K[3] * v[0] ** 3 + 3 * K[2] * v[0] * v[1] + K[1] * v[2])
+    if len(K) > 4:
+        out.append(K[4] * v[0] ** 4 + 6 * K[3] * v[0] ** 2 * v[1] + 3 * K[2] * v[1] ** 2 + 4 * K[2] * v[0] * v[2]
+                   + K[1] * v[3])
+    return out
+
+
+def reciprocal_norms(z, order):
+    """``|d^k (1/z)| = k! / z^(k+1)``, k = 0..order, at depth >= z (for :func:`path_bounds`)."""
+    return [math.factorial(k) / z ** (k + 1) for k in range(order + 1)]
 
 
 _STEP = 1e-30  # complex step: exact first derivatives (no cancellation)
@@ -55,29 +118,28 @@ _STEP = 1e-30  # complex step: exact first derivatives (no cancellation)
 def complex_step_estimates(p_d, R_d, features):
     """For each of the six directions of ``eta = (p_ec, w_ec)``, the estimate one complex step along it.
 
-    Yields ``(R_bar, q_bar, h)``: ``R_bar = (I + hat(i h e_k)) R_d`` (exp's first order), the
-    estimated points and the step; ``Im f(R_bar, q_bar) / h`` is f's exact derivative along e_k.
+    Yields ``(p_bar, R_bar, q_bar, h)``: ``p_bar = p_d + i h e_k[:3]``, ``R_bar = (I + hat(i h e_k[3:])) R_d``
+    (exp's first order), the estimated points and the step; ``Im f(...) / h`` is f's exact
+    derivative along e_k.
     """
     for k in range(6):
         d = np.zeros(6, complex)
         d[k] = 1j * _STEP
-        w = d[3:]
-        Rb = (np.eye(3) + np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])) @ R_d
-        yield Rb, p_d + d[:3] + features @ Rb.T, _STEP
+        Rb = (np.eye(3) + skew(d[3:])) @ R_d
+        yield p_d + d[:3], Rb, p_d + d[:3] + features @ Rb.T, _STEP
 
 
 def _feature_paths(p_d, R_d, features, eta, order):
     """Per feature, along the estimate's path: q0, Dpi(q0), ``q_bar^(j)`` and ``G^(j)`` for j = 1..order."""
-    p, W = np.asarray(eta[:3], float), _hat(np.asarray(eta[3:], float))
+    p, W = np.asarray(eta[:3], float), skew(np.asarray(eta[3:], float))
     for po in features:
         y = R_d @ po
         q = p_d + y
-        D = np.array([[1 / q[2], 0.0, -q[0] / q[2] ** 2], [0.0, 1 / q[2], -q[1] / q[2] ** 2]])
         Wj = [np.linalg.matrix_power(W, j) for j in range(order + 1)]
         qs = [p + W @ y] + [Wj[j] @ y for j in range(2, order + 1)]
-        Gs = [np.hstack([np.eye(3), -R_d @ _hat(po)])] + [
-            np.hstack([np.zeros((3, 3)), -Wj[j] @ R_d @ _hat(po)]) for j in range(1, order + 1)]
-        yield q, D, qs, Gs
+        Gs = [np.hstack([np.eye(3), -R_d @ skew(po)])] + [
+            np.hstack([np.zeros((3, 3)), -Wj[j] @ R_d @ skew(po)]) for j in range(1, order + 1)]
+        yield q, pinhole_jacobian(q), qs, Gs
 
 
 def pinhole_derivative(q, h, k):
@@ -105,19 +167,11 @@ def second_order_lifts(J0, p_d, R_d, features):
     ``J''(0)`` is polarised into symmetric matrix coefficients ``H_kl``; the sup of the spectral
     norm is at most that of the Frobenius norm, ``sqrt(lambda_max)`` of their Gram matrix.
     """
-    eye = np.eye(6)
-    H = np.empty((6, 6) + J0.shape)
-    for k in range(6):
-        for l in range(k, 6):
-            H[k, l] = H[l, k] = (second_derivative(p_d, R_d, features, eye[k] + eye[l])
-                                 - second_derivative(p_d, R_d, features, eye[k] - eye[l])) / 4
+    H = polarise(lambda e: second_derivative(p_d, R_d, features, e), 2)  # (2n, 6, k, l)
     J0p = np.linalg.pinv(J0)
     perp = np.eye(len(J0)) - J0 @ J0p
-    out = []
-    for M in (J0p, perp):
-        W = np.einsum("ij,kljc->klic", M, H).reshape(36, -1)  # rows: the pairs (k, l); columns: M H_kl's entries
-        out.append(0.5 * math.sqrt(max(float(np.linalg.eigvalsh(W @ W.T)[-1]), 0.0)) * (1 + _ALLOW))
-    return tuple(out)
+    # rows: the pairs (k, l); columns: M H_kl's entries
+    return tuple(0.5 * gram_lift(np.einsum("ij,jckl->klic", M, H).reshape(36, -1)) for M in (J0p, perp))
 
 
 def _pinhole_norms(z, mu, order=3):
@@ -148,13 +202,10 @@ def third_order_rest(s_eta, kappa, features, z_est, mu_est):
     po_n = np.sqrt(np.sum(np.square(features), 1))
     g = np.sqrt(1 + po_n ** 2)
     dp, dw = s_eta, kappa * s_eta
-    v1, v2, v3 = dp + dw * po_n, dw ** 2 * po_n, dw ** 3 * po_n  # |q'|, |q''|, |q'''|
-    K0, K1, K2, K3 = _pinhole_norms(z_est, mu_est)
-    D1 = K1 * v1
-    D2 = K2 * v1 ** 2 + K1 * v2
-    D3 = K3 * v1 ** 3 + 3 * K2 * v1 * v2 + K1 * v3
-    J3 = D3 * g + 3 * D2 * dw * po_n + 3 * D1 * dw ** 2 * po_n + K0 * dw ** 3 * po_n
-    return J3 / 6 * (1 + _ALLOW)
+    v = [dp + dw * po_n, dw ** 2 * po_n, dw ** 3 * po_n]  # the path's |q'|, |q''|, |q'''|
+    D = path_bounds(_pinhole_norms(z_est, mu_est), v)
+    G = [g] + [dw ** j * po_n for j in (1, 2, 3)]
+    return leibniz(D, G)[3] / 6 * (1 + _ALLOW)
 
 
 def third_derivative(p_d, R_d, features, eta):
@@ -179,21 +230,10 @@ def third_order_lifts(J0, p_d, R_d, features):
     ``J'''(0)`` is a cubic form in eta, polarised (``(1/48) sum_{signs}``) into symmetric
     coefficients; the sup of the spectral norm is at most that of the Frobenius norm.
     """
-    eye = np.eye(6)
-    T = np.empty((6, 6, 6) + J0.shape)
-    signs = list(itertools.product((1.0, -1.0), repeat=3))
-    for a, b, c in itertools.combinations_with_replacement(range(6), 3):
-        v = sum(e1 * e2 * e3 * third_derivative(p_d, R_d, features, e1 * eye[a] + e2 * eye[b] + e3 * eye[c])
-                for e1, e2, e3 in signs) / 48
-        for i, j, k in set(itertools.permutations((a, b, c))):
-            T[i, j, k] = v
+    T = polarise(lambda e: third_derivative(p_d, R_d, features, e), 3)  # (2n, 6, a, b, c)
     J0p = np.linalg.pinv(J0)
     perp = np.eye(len(J0)) - J0 @ J0p
-    out = []
-    for M in (J0p, perp):
-        W = np.einsum("ij,abcjd->abcid", M, T).reshape(216, -1)
-        out.append(math.sqrt(max(float(np.linalg.eigvalsh(W @ W.T)[-1]), 0.0)) / 6 * (1 + _ALLOW))
-    return tuple(out)
+    return tuple(gram_lift(np.einsum("ij,jdabc->abcid", M, T).reshape(216, -1)) / 6 for M in (J0p, perp))
 
 
 def fourth_order_rest(s_eta, kappa, features, z_est, mu_est):
@@ -205,10 +245,7 @@ def fourth_order_rest(s_eta, kappa, features, z_est, mu_est):
     po_n = np.sqrt(np.sum(np.square(features), 1))
     g = np.sqrt(1 + po_n ** 2)
     dp, dw = s_eta, kappa * s_eta
-    v = [dp + dw * po_n] + [dw ** j * po_n for j in (2, 3, 4)]  # |q'|, |q''|, |q'''|, |q''''|
-    K = _pinhole_norms(z_est, mu_est, order=4)
-    Dk = [K[0], K[1] * v[0], K[2] * v[0] ** 2 + K[1] * v[1],
-          K[3] * v[0] ** 3 + 3 * K[2] * v[0] * v[1] + K[1] * v[2],
-          K[4] * v[0] ** 4 + 6 * K[3] * v[0] ** 2 * v[1] + 3 * K[2] * v[1] ** 2 + 4 * K[2] * v[0] * v[2] + K[1] * v[3]]
-    Gk = [g] + [dw ** j * po_n for j in (1, 2, 3, 4)]
-    return sum(math.comb(4, i) * Dk[i] * Gk[4 - i] for i in range(5)) / 24 * (1 + _ALLOW)
+    v = [dp + dw * po_n] + [dw ** j * po_n for j in (2, 3, 4)]  # the path's |q^(j)|, j = 1..4
+    D = path_bounds(_pinhole_norms(z_est, mu_est, order=4), v)
+    G = [g] + [dw ** j * po_n for j in (1, 2, 3, 4)]
+    return leibniz(D, G)[4] / 24 * (1 + _ALLOW)

@@ -51,14 +51,13 @@ import numpy as np
 
 from .roa_cubic import cubic_constants, cubic_lifts, cubic_variation_lifts, cubic_variation_rest
 from .roa_hessian import hessian_lifts, hessian_rest
-from .roa_rank import _pinhole_norms, _projection_rows, complex_step_estimates, second_order_lifts, third_order_lifts
+from .roa_rank import (_pinhole_norms, _projection_rows, complex_step_estimates, gram_lift, leibniz, path_bounds,
+                       polarise, reciprocal_norms, second_order_lifts, third_order_lifts)
 from .roa_sos import product_keys, sup_of_square_form, sup_on_spheres
 
 __all__ = ["ReferenceForms", "reference_forms", "quadratic_residual", "structured_ratio"]
 
 _ALLOW = 1e-9  # relative allowance for floating-point rounding in the computed norms
-_M3 = 2 / (3 * math.sqrt(3))  # sup of a^2 b (and a b^2) on a^2 + b^2 = 1
-_M31 = 3 * math.sqrt(3) / 16  # sup of a^3 b on a^2 + b^2 = 1
 
 
 def quadratic_residual(x, R, features, depths):
@@ -76,18 +75,7 @@ def quadratic_residual(x, R, features, depths):
 
 def _polarised(R, features, depths):
     """The symmetric matrices ``S_j`` with ``q_j(x) = x^T S_j x``, shape (3n, 6, 6)."""
-    eye = np.eye(6)
-    S = np.empty((3 * len(features), 6, 6), dtype=np.result_type(R, depths))
-    for a in range(6):
-        for b in range(a, 6):
-            S[:, a, b] = S[:, b, a] = (quadratic_residual(eye[a] + eye[b], R, features, depths)
-                                       - quadratic_residual(eye[a] - eye[b], R, features, depths)) / 4
-    return S
-
-
-def _gram_lift(W):
-    """``sqrt(lambda_max(W W^T))``: ``|W y| <= _gram_lift(W) |y|``, rounded up."""
-    return math.sqrt(max(float(np.linalg.eigvalsh(W @ W.T)[-1]), 0.0)) * (1 + _ALLOW)
+    return polarise(lambda x: quadratic_residual(x, R, features, depths), 2)
 
 
 def _variation_lifts(Ms, p_d, R_d, features):
@@ -98,8 +86,8 @@ def _variation_lifts(Ms, p_d, R_d, features):
     bounded by the Gram lift of its coefficient matrix (rows: M's outputs; columns: (k, a, b)).
     """
     dDS = np.array([np.einsum("ij,jab->iab", _projection_rows(qb), _polarised(Rb, features, qb[:, 2])).imag / h
-                    for Rb, qb, h in complex_step_estimates(p_d, R_d, features)])  # (6, 2n, 6, 6)
-    return [_gram_lift(np.einsum("mi,kiab->mkab", M, dDS).reshape(len(M), -1)) for M in Ms]
+                    for _, Rb, qb, h in complex_step_estimates(p_d, R_d, features)])  # (6, 2n, 6, 6)
+    return [gram_lift(np.einsum("mi,kiab->mkab", M, dDS).reshape(len(M), -1)) for M in Ms]
 
 
 def variation_rest(kappa, features, z_est, mu_est):
@@ -111,15 +99,13 @@ def variation_rest(kappa, features, z_est, mu_est):
     """
     po_n = np.sqrt(np.sum(np.square(features), 1))
     g = np.sqrt(1 + po_n ** 2)
-    v1, v2 = 1 + kappa * po_n, kappa ** 2 * po_n  # |q_bar'|, |q_bar''| per s_eta, s_eta^2
-    K0, K1, K2, _ = _pinhole_norms(z_est, mu_est)
-    A = 0.5 * po_n * np.array([1, kappa, kappa ** 2])[:, None]  # -R_bar (u^2 I - w w^T) p_o / 2 and its derivatives
-    P2 = [g ** 2, 2 * g * kappa * po_n, 2 * kappa ** 2 * po_n ** 2 + 2 * g * kappa ** 2 * po_n]  # d_z d
-    f = [1 / z_est, v1 / z_est ** 2, 2 * v1 ** 2 / z_est ** 3 + v2 / z_est ** 2]  # 1 / z_bar
-    q = [A[0] + P2[0] * f[0], A[1] + P2[1] * f[0] + P2[0] * f[1],
-         A[2] + P2[2] * f[0] + 2 * P2[1] * f[1] + P2[0] * f[2]]
-    D = [K0, K1 * v1, K2 * v1 ** 2 + K1 * v2]
-    return 0.5 * (D[2] * q[0] + 2 * D[1] * q[1] + D[0] * q[2]) * (1 + _ALLOW)
+    v = [1 + kappa * po_n, kappa ** 2 * po_n]  # |q_bar'|, |q_bar''| per s_eta, s_eta^2
+    A = [0.5 * po_n * kappa ** j for j in range(3)]  # -R_bar (u^2 I - w w^T) p_o / 2 and its derivatives
+    d1 = [g, kappa * po_n, kappa ** 2 * po_n]
+    Pf = leibniz(leibniz(d1, d1), path_bounds(reciprocal_norms(z_est, 2), v))  # (d_z d) / z_bar
+    q = [a + b for a, b in zip(A, Pf)]
+    D = path_bounds(_pinhole_norms(z_est, mu_est, order=2), v)
+    return 0.5 * leibniz(D, q)[2] * (1 + _ALLOW)
 
 
 def _lift_bound(M, S):
