@@ -96,6 +96,28 @@ def test_a_scheduler_without_workers_ends_in_one_line(tmp_path):
         sched.kill()
 
 
+_PROBE = """
+import signal
+from multiprocessing import forkserver, resource_tracker
+from vfcert.execute import _processes_ignoring_interrupts
+_processes_ignoring_interrupts(["vfcert._worker_signals"])
+def blocked(pid):
+    line = [l for l in open(f"/proc/{pid}/status") if l.startswith("SigBlk")][0]
+    return bool(int(line.split()[1], 16) & (1 << (signal.SIGINT - 1)))
+print(blocked(forkserver._forkserver._forkserver_pid), blocked(resource_tracker._resource_tracker._pid),
+      signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, set()))
+"""
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/status"), reason="reads signal masks from /proc")
+def test_the_fork_server_starts_with_ctrl_c_blocked():
+    # the resource tracker's own start unblocks SIGINT once it is spawned: the fork server, started
+    # after it, must still get a blocked mask (else a Ctrl-C in its first second prints a traceback)
+    proc = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["True", "True", "False"], proc.stdout
+
+
 @pytest.mark.slow
 def test_ctrl_c_of_a_two_worker_sweep_is_one_line(tmp_path):
     proc = subprocess.Popen(_sweep(tmp_path / "d", "--workers", "2"), stdout=subprocess.PIPE,

@@ -118,6 +118,9 @@ def _processes_ignoring_interrupts(preload):
     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         resource_tracker.ensure_running()
+        # the tracker's start unblocks SIGINT and SIGTERM when it is done (bpo-33613), whatever the
+        # mask was before: block again, or the fork server starts with Ctrl-C live until its preload
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         forkserver.ensure_running()
     finally:
         sys.warnoptions.remove(quiet)
