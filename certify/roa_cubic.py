@@ -23,13 +23,10 @@ import math
 
 import numpy as np
 
-from .roa_rank import (_pinhole_norms, _projection_rows, complex_step_estimates, gram_lift, leibniz, path_bounds,
-                       polarise, reciprocal_norms)
+from .roa_rank import (_ALLOW, _pinhole_norms, _projection_rows, complex_step_estimates, feature_lengths, gram_lift,
+                       leibniz, path_bounds, polarise, reciprocal_norms)
 
 __all__ = ["cubic_residual", "cubic_lifts", "cubic_constants", "cubic_variation_lifts", "cubic_variation_rest"]
-
-_ALLOW = 1e-9  # relative allowance for floating-point rounding in the computed norms
-
 
 def cubic_residual(x, R, features, depths):
     """``c(x)``: the third-order part of ``v`` at an estimate of rotation R, stacked per feature, shape (3n,)."""
@@ -72,8 +69,7 @@ def cubic_variation_rest(kappa, features, z_est, mu_est):
     ``|a^(j)| <= |p_o| |w|^j |x|^2 / 2``, ``|d1| <= g |x|``, ``|d1^(j)| <= |w|^j |p_o| |x|`` and the
     pinhole's and ``f``'s derivatives over the ball, by Leibniz.
     """
-    po_n = np.sqrt(np.sum(np.square(features), 1))
-    g = np.sqrt(1 + po_n ** 2)
+    po_n, g = feature_lengths(features)
     k = kappa
     v = [1 + k * po_n, k ** 2 * po_n]  # |q_bar'|, |q_bar''| per s_eta, s_eta^2
     a = [0.5 * po_n, 0.5 * po_n * k, 0.5 * po_n * k ** 2]
@@ -96,8 +92,7 @@ def cubic_constants(s, features, z0, z_est, mu_est, z_true):
     quartic : ndarray, shape (n,)
         ``|v_i - q_i - c_i| <= quartic_i |x|^4`` (``q_i``, ``c_i`` at the estimate).
     """
-    po_n = np.sqrt(np.sum(np.square(features), 1))
-    g = np.sqrt(1 + po_n ** 2)
+    po_n, g = feature_lengths(features)
     zb, z = z_est, z_true
     d_lip = 2 * mu_est * g / zb ** 2  # |D_i - D0_i| per s_eta
     size = g * po_n / zb + g ** 3 / zb ** 2  # |c_i| per |x|^3

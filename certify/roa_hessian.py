@@ -23,13 +23,10 @@ import itertools
 
 import numpy as np
 
-from .roa_rank import (_pinhole_norms, gram_lift, leibniz, path_bounds, pinhole_derivative, pinhole_jacobian,
-                       reciprocal_norms, skew)
+from .roa_rank import (_ALLOW, _pinhole_norms, feature_lengths, gram_lift, leibniz, path_bounds, pinhole_derivative,
+                       pinhole_jacobian, reciprocal_norms, skew)
 
 __all__ = ["path_second_derivative", "hessian_lifts", "hessian_rest"]
-
-_ALLOW = 1e-9  # relative allowance for floating-point rounding in the computed norms
-
 
 def path_second_derivative(p_d, R_d, features, eta, X):
     """``(D_i q_i)''(0)`` along the estimate's path for the step ``eta = (p, w)``, per x in X, shape (B, 2n).
@@ -92,8 +89,7 @@ def hessian_rest(kappa, features, z_est, mu_est):
     ``(D q)''' = D'''q + 3D''q' + 3D'q'' + Dq'''`` with ``|R_bar^(j)| <= |w|^j``, ``|d1| <= g |x|``,
     ``|d1^(j)| <= |w|^j |p_o| |x|`` and the pinhole's and ``1 / z_bar``'s derivatives over the ball.
     """
-    po_n = np.sqrt(np.sum(np.square(features), 1))
-    g = np.sqrt(1 + po_n ** 2)
+    po_n, g = feature_lengths(features)
     k = kappa
     v = [1 + k * po_n, k ** 2 * po_n, k ** 3 * po_n]  # |q_bar^(j)| per s_eta^j
     D = path_bounds(_pinhole_norms(z_est, mu_est), v)

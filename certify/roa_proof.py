@@ -33,18 +33,17 @@ References
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .roa_rank import complex_step_estimates, fourth_order_rest, pinhole_jacobian, skew, third_order_rest
+from .roa_rank import (_ALLOW, complex_step_estimates, feature_lengths, fourth_order_rest, pinhole_jacobian, skew,
+                       third_order_rest)
 from .roa_structured import _least, reference_forms, structured_ratio
 
 __all__ = ["feature_radii", "visibility_level", "NBound", "n_ratio_bound", "roa_record", "verify_roa_record",
            "binding_above", "point_jacobian", "skew",
            "RECORD_KEYS", "RECORD_STATUS"]
-
-_ALLOW = 1e-9  # relative allowance for floating-point rounding in the computed norms
 
 
 def feature_radii(c, features):
@@ -178,9 +177,7 @@ class NBound:
     quadratic: float = math.inf
 
     def to_dict(self) -> dict:
-        return {"level": self.level, "ratio": self.ratio, "pinv_norm": self.pinv_norm,
-                "e_bound": self.e_bound, "residual": self.residual, "norm_ratio": self.norm_ratio,
-                "structured_ratio": self.structured_ratio, "quadratic": self.quadratic}
+        return asdict(self)  # every field is a float: the record's n_bound, key for key
 
 
 def n_ratio_bound(c, p_d, R_d, features, _derivs=None):
@@ -217,8 +214,7 @@ def _n_ratio_parts(c, p_d, R_d, features, _derivs=None):
         return NBound(c, math.inf, pinv_norm, math.inf, math.inf), {}
     theta_max = 2 * math.asin(s / 2)  # u = 2 sin(theta/2) <= s
     kappa = theta_max / s  # |w| <= kappa u
-    po_n = np.sqrt(np.sum(np.square(po), 1))
-    g = np.sqrt(1 + po_n ** 2)
+    po_n, g = feature_lengths(po)
     q0 = p_d + po @ R_d.T
     r_est, r_true = feature_radii(c, po)
     z_est, mu_est = _point_bounds(q0, r_est)

@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-__all__ = ["complex_step_estimates", "pinhole_jacobian", "pinhole_derivative", "gram_lift", "polarise", "leibniz",
+__all__ = ["complex_step_estimates", "feature_lengths", "projectors", "pinhole_jacobian", "pinhole_derivative", "gram_lift", "polarise", "leibniz",
            "path_bounds", "reciprocal_norms", "second_derivative", "second_order_lifts", "third_order_rest", "third_derivative",
            "third_order_lifts", "fourth_order_rest"]
 
@@ -40,6 +40,18 @@ _ALLOW = 1e-9  # relative allowance for floating-point rounding in the computed 
 def skew(a):
     """``hat(a)``, complex-safe (for complex-step derivatives; :func:`vfcert.lie.hat` is real)."""
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def feature_lengths(features):
+    """Per feature point of the target, ``|p_oi|`` and ``sqrt(1 + |p_oi|^2)``, each shape (n,)."""
+    po_n = np.sqrt(np.sum(np.square(features), 1))
+    return po_n, np.sqrt(1 + po_n ** 2)
+
+
+def projectors(J0):
+    """``(J_0^+, I - J_0 J_0^+)``: the two M through which the lifts bound J's and the residual's forms."""
+    J0p = np.linalg.pinv(J0)
+    return J0p, np.eye(len(J0)) - J0 @ J0p
 
 
 def pinhole_jacobian(q):
@@ -161,17 +173,15 @@ def second_derivative(p_d, R_d, features, eta):
     return np.vstack(out)
 
 
-def second_order_lifts(J0, p_d, R_d, features):
-    """Bounds of ``sup_{|eta| = 1} |M J''(0)[eta, eta]| / 2`` for ``M = J_0^+`` and ``I - J_0 J_0^+``.
+def second_order_lifts(Ms, p_d, R_d, features):
+    """Bounds of ``sup_{|eta| = 1} |M J''(0)[eta, eta]| / 2`` per M (``J_0^+`` and ``I - J_0 J_0^+``: :func:`projectors`).
 
     ``J''(0)`` is polarised into symmetric matrix coefficients ``H_kl``; the sup of the spectral
     norm is at most that of the Frobenius norm, ``sqrt(lambda_max)`` of their Gram matrix.
     """
     H = polarise(lambda e: second_derivative(p_d, R_d, features, e), 2)  # (2n, 6, k, l)
-    J0p = np.linalg.pinv(J0)
-    perp = np.eye(len(J0)) - J0 @ J0p
     # rows: the pairs (k, l); columns: M H_kl's entries
-    return tuple(0.5 * gram_lift(np.einsum("ij,jckl->klic", M, H).reshape(36, -1)) for M in (J0p, perp))
+    return tuple(0.5 * gram_lift(np.einsum("ij,jckl->klic", M, H).reshape(36, -1)) for M in Ms)
 
 
 def _pinhole_norms(z, mu, order=3):
@@ -199,8 +209,7 @@ def third_order_rest(s_eta, kappa, features, z_est, mu_est):
     ndarray, shape (n,)
         ``sup |J_i'''| / 6`` over the path.
     """
-    po_n = np.sqrt(np.sum(np.square(features), 1))
-    g = np.sqrt(1 + po_n ** 2)
+    po_n, g = feature_lengths(features)
     dp, dw = s_eta, kappa * s_eta
     v = [dp + dw * po_n, dw ** 2 * po_n, dw ** 3 * po_n]  # the path's |q'|, |q''|, |q'''|
     D = path_bounds(_pinhole_norms(z_est, mu_est), v)
@@ -224,16 +233,14 @@ def third_derivative(p_d, R_d, features, eta):
     return np.vstack(out)
 
 
-def third_order_lifts(J0, p_d, R_d, features):
-    """Bounds of ``sup_{|eta| = 1} |M J'''(0)[eta, eta, eta]| / 6`` for ``M = J_0^+`` and ``I - J_0 J_0^+``.
+def third_order_lifts(Ms, p_d, R_d, features):
+    """Bounds of ``sup_{|eta| = 1} |M J'''(0)[eta, eta, eta]| / 6`` per M (``J_0^+`` and ``I - J_0 J_0^+``: :func:`projectors`).
 
     ``J'''(0)`` is a cubic form in eta, polarised (``(1/48) sum_{signs}``) into symmetric
     coefficients; the sup of the spectral norm is at most that of the Frobenius norm.
     """
     T = polarise(lambda e: third_derivative(p_d, R_d, features, e), 3)  # (2n, 6, a, b, c)
-    J0p = np.linalg.pinv(J0)
-    perp = np.eye(len(J0)) - J0 @ J0p
-    return tuple(gram_lift(np.einsum("ij,jdabc->abcid", M, T).reshape(216, -1)) / 6 for M in (J0p, perp))
+    return tuple(gram_lift(np.einsum("ij,jdabc->abcid", M, T).reshape(216, -1)) / 6 for M in Ms)
 
 
 def fourth_order_rest(s_eta, kappa, features, z_est, mu_est):
@@ -242,8 +249,7 @@ def fourth_order_rest(s_eta, kappa, features, z_est, mu_est):
     ``D''''`` by Faa di Bruno (``D^4D[q']^4 + 6 D^3D[q', q', q''] + 3 D^2D[q'', q''] + 4 D^2D[q', q'''] + DD[q'''']``)
     with the pinhole's bounds over the ball, and ``J'''' = sum_i C(4, i) D^(i) G^(4-i)``.
     """
-    po_n = np.sqrt(np.sum(np.square(features), 1))
-    g = np.sqrt(1 + po_n ** 2)
+    po_n, g = feature_lengths(features)
     dp, dw = s_eta, kappa * s_eta
     v = [dp + dw * po_n] + [dw ** j * po_n for j in (2, 3, 4)]  # the path's |q^(j)|, j = 1..4
     D = path_bounds(_pinhole_norms(z_est, mu_est, order=4), v)

@@ -51,14 +51,12 @@ import numpy as np
 
 from .roa_cubic import cubic_constants, cubic_lifts, cubic_variation_lifts, cubic_variation_rest
 from .roa_hessian import hessian_lifts, hessian_rest
-from .roa_rank import (_pinhole_norms, _projection_rows, complex_step_estimates, gram_lift, leibniz, path_bounds,
-                       polarise, reciprocal_norms, second_order_lifts, third_order_lifts)
+from .roa_rank import (_ALLOW, _pinhole_norms, _projection_rows, complex_step_estimates, feature_lengths, gram_lift,
+                       leibniz, path_bounds, polarise, projectors, reciprocal_norms, second_order_lifts,
+                       third_order_lifts)
 from .roa_sos import product_keys, sup_of_square_form, sup_on_spheres
 
 __all__ = ["ReferenceForms", "reference_forms", "quadratic_residual", "structured_ratio"]
-
-_ALLOW = 1e-9  # relative allowance for floating-point rounding in the computed norms
-
 
 def quadratic_residual(x, R, features, depths):
     """``q(x)``: the second-order part of ``v`` at an estimate of rotation R, stacked per feature, shape (3n,).
@@ -97,8 +95,7 @@ def variation_rest(kappa, features, z_est, mu_est):
     ``(D q)'' = D''q + 2D'q' + Dq''`` with the pinhole's bounds over the ball and ``q``'s from
     ``|R_bar^(j)| <= |w|^j``, ``|d| <= sqrt(1 + |p_o|^2) |x|``, ``|d^(j)| <= |w|^j |p_o| |x|``.
     """
-    po_n = np.sqrt(np.sum(np.square(features), 1))
-    g = np.sqrt(1 + po_n ** 2)
+    po_n, g = feature_lengths(features)
     v = [1 + kappa * po_n, kappa ** 2 * po_n]  # |q_bar'|, |q_bar''| per s_eta, s_eta^2
     A = [0.5 * po_n * kappa ** j for j in range(3)]  # -R_bar (u^2 I - w w^T) p_o / 2 and its derivatives
     d1 = [g, kappa * po_n, kappa ** 2 * po_n]
@@ -114,9 +111,14 @@ def _lift_bound(M, S):
     return math.sqrt(sup_of_square_form(W.T @ W, 6)) * (1 + _ALLOW)
 
 
+def _column_bound(A):
+    """``sqrt(lambda_max(sum_k A_k^T A_k))``: ``|sum_k eta_k A_k| <= |eta|`` times it."""
+    return math.sqrt(float(np.linalg.eigvalsh(sum(a.T @ a for a in A))[-1]))
+
+
 def _first_order_sup(A):
     """``sup_{|eta| = |x| = 1} |sum_k eta_k A_k x|``: the column bound, or a checked SDP certificate (roa_sos)."""
-    col = math.sqrt(float(np.linalg.eigvalsh(sum(a.T @ a for a in A))[-1]))
+    col = _column_bound(A)
     Q = np.einsum("kia,lib->kalb", np.array(A), np.array(A)).reshape(36, 36)
     return min(col, math.sqrt(sup_on_spheres(Q, product_keys(6, 6)))) * (1 + _ALLOW)
 
@@ -124,7 +126,7 @@ def _first_order_sup(A):
 def _symmetric_first_order_sup(A):
     """``sup_{|eta| = |x| = 1} |x^T (sum_k eta_k (A_k + A_k^T)) x|``: the column bound, or a checked SDP certificate."""
     S = [a + a.T for a in A]
-    col = math.sqrt(float(np.linalg.eigvalsh(sum(m.T @ m for m in S))[-1]))
+    col = _column_bound(S)
     W = np.array([m.ravel() for m in S])
     return min(col, math.sqrt(sup_of_square_form(W.T @ W, 6))) * (1 + _ALLOW)
 
@@ -210,27 +212,26 @@ def reference_forms(J0, dJ, p_d, R_d, features):
     features : ndarray, shape (n, 3)
     """
     q0 = p_d + features @ R_d.T
-    J0p = np.linalg.pinv(J0)
-    perp = np.eye(len(J0)) - J0 @ J0p
+    Ms = J0p, perp = projectors(J0)
     D0 = _projection_rows(q0)
     S = _polarised(R_d, features, q0[:, 2])
     M, Mp = J0p @ D0, perp @ D0
-    A = [perp @ d for d in dJ]
+    A_e, A_f = [J0p @ d for d in dJ], [perp @ d for d in dJ]  # E's and F's first orders
     up = 1 + _ALLOW
-    e2, f2 = second_order_lifts(J0, p_d, R_d, features)
-    var, var_p = _variation_lifts((J0p, perp), p_d, R_d, features)
-    cub, cub_p = cubic_lifts((J0p, perp), D0, R_d, features, q0[:, 2])
-    hess, hess_p = hessian_lifts((J0p, perp), p_d, R_d, features)
-    cvar, cvar_p = cubic_variation_lifts((J0p, perp), p_d, R_d, features)
-    e3, f3 = third_order_lifts(J0, p_d, R_d, features)
+    e2, f2 = second_order_lifts(Ms, p_d, R_d, features)
+    var, var_p = _variation_lifts(Ms, p_d, R_d, features)
+    cub, cub_p = cubic_lifts(Ms, D0, R_d, features, q0[:, 2])
+    hess, hess_p = hessian_lifts(Ms, p_d, R_d, features)
+    cvar, cvar_p = cubic_variation_lifts(Ms, p_d, R_d, features)
+    e3, f3 = third_order_lifts(Ms, p_d, R_d, features)
     return ReferenceForms(quadratic=_lift_bound(M, S), quadratic_perp=_lift_bound(Mp, S),
                           pinv_projection_norm=float(np.linalg.norm(M, 2)) * up,
                           perp_projection_norm=float(np.linalg.norm(Mp, 2)) * up,
-                          perp_first_order=_first_order_sup(A), first_order=_first_order_sup([J0p @ d for d in dJ]),
+                          perp_first_order=_first_order_sup(A_f), first_order=_first_order_sup(A_e),
                           second_order=e2, second_order_perp=f2, variation=var, variation_perp=var_p,
                           cubic=cub, cubic_perp=cub_p, hessian=hess, hessian_perp=hess_p,
                           cubic_variation=cvar, cubic_variation_perp=cvar_p, third_order=e3, third_order_perp=f3,
-                          sym_first_order=_symmetric_first_order_sup([J0p @ d for d in dJ]))
+                          sym_first_order=_symmetric_first_order_sup(A_e))
 
 
 def structured_ratio(s, forms, pinv_norm, e_coeffs, jac_coeffs, features, z0, balls, intervals=256):
@@ -269,8 +270,7 @@ def structured_ratio(s, forms, pinv_norm, e_coeffs, jac_coeffs, features, z0, ba
         is largest) and the constants behind them.
     """
     z_est, mu_est, z_true = balls
-    po_n = np.sqrt(np.sum(np.square(features), 1))
-    g = np.sqrt(1 + po_n ** 2)
+    po_n, g = feature_lengths(features)
     lam, lam_p = forms.quadratic, forms.quadratic_perp
     # per feature, with s_x = |x| and s_eta the estimate error:
     v_size = po_n / 2 + g ** 2 / z_true                      # |v_i| <= s_x^2 v_size
