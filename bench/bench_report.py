@@ -49,7 +49,7 @@ def main():
     print(f"vfcert report (fresh process, no arguments): {t_cli:.1f} s (target: well under 120 s on 2 cores)")
     print(f"  study {t_study:.1f} s, HTML {t_html:.1f} s, PDF {t_pdf:.1f} s")
     print(f"  study with the numpy reference simulator {t_numpy:.1f} s: ratio {t_numpy / t_study:.1f}x")
-    print("  (the first run on a new install also compiles the simulation kernel once, about 20 s)")
+    print("  (the first run on a new install also compiles the simulation kernel once, about 15 s)")
 
 
 if __name__ == "__main__":

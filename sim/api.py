@@ -32,8 +32,8 @@ def _bar(progress, desc, compiled):
     if not progress:
         return None, None
     if compiled and not _compile_announced and _needs_compiling():
-        # numba compiles the kernel on an install's first run (about 20 s) and loads
-        # it from its cache afterwards: say so rather than show a bar that stalls
+        # numba compiles the kernel on an install's first run (about 15 s) and loads
+        # it from the per-user cache (vfcert.cache) afterwards: say so rather than show a bar that stalls
         log.info("preparing the compiled simulator (compiled once per install)...")
         _compile_announced = True
     bar = progress_bar(total=100, desc=desc, unit="%", leave=False)

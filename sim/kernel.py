@@ -12,7 +12,8 @@ References
 """
 
 import numpy as np
-from numba import njit
+
+from vfcert.cache import cached_njit
 
 __all__ = ["run_rkmk4", "run_sampled", "RECORD_LAYOUT", "RECORD_SLICES", "N_REC", "needs_compiling"]
 
@@ -35,7 +36,7 @@ R_COND, R_ZMIN, R_ZARG, R_ORTH = (RECORD_SLICES[k][0] for k in ("cond", "z_min",
 STOP_BEHIND, STOP_ESTIMATE_BEHIND, STOP_RANK, STOP_DIVERGED = 1, 2, 3, 4
 
 
-@njit(cache=True)
+@cached_njit
 def _hat(a):
     H = np.zeros((3, 3))
     H[0, 1], H[0, 2], H[1, 0] = -a[2], a[1], a[2]
@@ -43,17 +44,17 @@ def _hat(a):
     return H
 
 
-@njit(cache=True)
+@cached_njit
 def _vee_sk(R):
     return 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
 
 
-@njit(cache=True)
+@cached_njit
 def _cross(a, b):
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
-@njit(cache=True)
+@cached_njit
 def _mv(A, x):
     """A @ x for small dense A, without a BLAS call (whose overhead dominates at 3x3)."""
     m, n = A.shape
@@ -66,7 +67,7 @@ def _mv(A, x):
     return out
 
 
-@njit(cache=True)
+@cached_njit
 def _mtv(A, x):
     """A.T @ x without BLAS."""
     m, n = A.shape
@@ -79,7 +80,7 @@ def _mtv(A, x):
     return out
 
 
-@njit(cache=True)
+@cached_njit
 def _mm(A, B):
     """A @ B without BLAS."""
     m, k = A.shape
@@ -94,13 +95,13 @@ def _mm(A, B):
     return out
 
 
-@njit(cache=True)
+@cached_njit
 def _mtm(A, B):
     """A.T @ B without BLAS."""
     return _mm(A.T.copy(), B)
 
 
-@njit(cache=True)
+@cached_njit
 def _solve_spd6(G, b):
     """Cholesky solve of the 6x6 normal equations J^T J x = J^T r."""
     n = 6
@@ -129,7 +130,7 @@ def _solve_spd6(G, b):
     return x
 
 
-@njit(cache=True)
+@cached_njit
 def _orth_err(R):
     """max |R^T R - I|: how far a propagated rotation is from SO(3)."""
     worst = 0.0
@@ -142,7 +143,7 @@ def _orth_err(R):
     return worst
 
 
-@njit(cache=True)
+@cached_njit
 def _exp(w):
     t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
     th = np.sqrt(t2)
@@ -156,7 +157,7 @@ def _exp(w):
     return np.eye(3) + a * W + b * _mm(W, W)
 
 
-@njit(cache=True)
+@cached_njit
 def _dexp_inv(u, w):
     t2 = u[0] * u[0] + u[1] * u[1] + u[2] * u[2]
     th = np.sqrt(t2)
@@ -168,7 +169,7 @@ def _dexp_inv(u, w):
     return w - 0.5 * uxw + d * _cross(u, uxw)
 
 
-@njit(cache=True)
+@cached_njit
 def _evaluate(pwo, Rwo, V, Rc, pc, Rb, pb, KcB, Ke, pd, Rd, po, lam, pm, lam_m, noise, rec):
     """Rates of the loop at one state; fills ``rec`` (length N_REC + 2n) when it has length.
 
@@ -261,7 +262,7 @@ def _evaluate(pwo, Rwo, V, Rc, pc, Rb, pb, KcB, Ke, pd, Rd, po, lam, pm, lam_m, 
     return dpc, wRc, dpb, wRb, dq
 
 
-@njit(cache=True)
+@cached_njit
 def _stop_code(r, e2, pb, Rb, pm, cond_max, err_max):
     """Why the run must stop at this record (0: it goes on); one test for both loops."""
     if not (r[R_ZMIN] > 0):
@@ -276,7 +277,7 @@ def _stop_code(r, e2, pb, Rb, pm, cond_max, err_max):
     return 0
 
 
-@njit(cache=True)
+@cached_njit
 def run_rkmk4(t, k_begin, k_end, P0, R0, V0, Pm, Rm, Vm, P1, R1, V1, Rc, pc, Rb, pb, q_all,
               KcB, Ke, pd, Rd, po, lam, pm, lam_m, cond_max, err_max, rec, integ, stop, code):
     """Record t_k and step to t_{k+1} for k_begin <= k < k_end, for every live item.
@@ -334,7 +335,7 @@ def run_rkmk4(t, k_begin, k_end, P0, R0, V0, Pm, Rm, Vm, P1, R1, V1, Rc, pc, Rb,
         Rc[i], pc[i], Rb[i], pb[i], q_all[i] = Rci, pci, Rbi, pbi, q
 
 
-@njit(cache=True)
+@cached_njit
 def _left_jacobian(w):
     t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
     th = np.sqrt(t2)
@@ -348,7 +349,7 @@ def _left_jacobian(w):
     return np.eye(3) + b * W + c * _mm(W, W)
 
 
-@njit(cache=True)
+@cached_njit
 def _errors(pwo, Rwo, Rc, pc, Rb, pb, pd, Rd):
     """|e|^2 of the true errors e = [e_c; e_e] at one state (for the trapezoid of int |e|^2)."""
     p = _mtv(Rc, pwo - pc)
@@ -363,7 +364,7 @@ def _errors(pwo, Rwo, Rc, pc, Rb, pb, pd, Rd):
     return acc
 
 
-@njit(cache=True)
+@cached_njit
 def run_sampled(t, is_frame, delay, k_begin, k_end, P0, R0, V0, P1, R1, V1, Rc, pc, Rb, pb, q_all,
                 queue, n_queued, held, frame_no, noise, KcB, Ke, pd, Rd, po, lam, pm, lam_m, cond_max, err_max,
                 rec, integ, stop, code):
@@ -437,7 +438,7 @@ def run_sampled(t, is_frame, delay, k_begin, k_end, P0, R0, V0, P1, R1, V1, Rc, 
 
 
 def needs_compiling():
-    """Will the next run compile the kernel (about 20 s)? False once it is compiled here or cached on disk."""
+    """Will the next run compile the kernel (about 15 s)? False once it is compiled here or cached in :func:`vfcert.cache.numba_cache_dir`."""
     import os
     try:
         if run_rkmk4.signatures:
