@@ -45,7 +45,7 @@ def main():
     args = ap.parse_args()
     from vfcert.certify import gamma_theorem2
     from vfcert.certify import Limits
-    from vfcert.certify.design_theorem2 import compiled_theorem2_problem, solve_theorem2
+    from vfcert.certify.design.theorem2 import compiled_theorem2_problem, solve_theorem2
     from vfcert.certify.model import B
 
     Kc, Ke, pd = 24 * np.eye(6), 2.4 * np.eye(6), np.array([0, 0, 1.0])

@@ -25,10 +25,10 @@ import numpy as np
 import vfcert
 from timing import best_time  # bench/: the script's own folder is on the path
 from vfcert.certify.noise import frontier, noise_gains
-from vfcert.sim.calibration import biased_equilibrium, closed_loop_jacobian
-from vfcert.sim.calibration_box import calibration_analysis
-from vfcert.sim.calibration_proof import prove_box
-from vfcert.sim.camera import grid_features
+from vfcert.sim.calibration.equilibrium import biased_equilibrium, closed_loop_jacobian
+from vfcert.sim.calibration.box import calibration_analysis
+from vfcert.certify.realloop.calibration import prove_box
+from vfcert.camera import grid_features
 from vfcert.sim.montecarlo import montecarlo_chunk, montecarlo_spec, run_inputs
 
 PD = [0.0, 0.0, 1.0]

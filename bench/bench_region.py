@@ -25,9 +25,9 @@ import numpy as np
 import vfcert
 from timing import best_time  # bench/: the script's own folder is on the path
 from vfcert.certify import gamma_theorem2
-from vfcert.certify.region import box_region, certify_region
-from vfcert.certify.region_design import region_design
-from vfcert.certify.schedule import run_schedule, schedule_spec
+from vfcert.certify.region.polytope import box_region, certify_region
+from vfcert.certify.design.region import region_design
+from vfcert.certify.region.schedule import run_schedule, schedule_spec
 
 
 def main():

@@ -21,10 +21,10 @@ import time
 import numpy as np
 
 from timing import best_time  # bench/: the script's own folder is on the path
-from vfcert.sim.camera import grid_features
-from vfcert.sim.roa import region_of_attraction
-from vfcert.certify.roa_proof import _REFERENCE_CACHE, _jacobian_derivatives, n_ratio_bound
-from vfcert.sim.roa_bounds import sampled_n_ratio
+from vfcert.camera import grid_features
+from vfcert.sim.roa.analysis import region_of_attraction
+from vfcert.certify.realloop.proof import _REFERENCE_CACHE, _jacobian_derivatives, n_ratio_bound
+from vfcert.sim.roa.sampled import sampled_n_ratio
 
 
 def main():

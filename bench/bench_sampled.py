@@ -16,7 +16,7 @@ import numpy as np
 
 import vfcert
 from vfcert.certify import K
-from vfcert.certify.sampled import Camera, gamma_fast_sampling_lower, gamma_sampled, min_frame_rate
+from vfcert.certify.sampled.bracket import Camera, gamma_fast_sampling_lower, gamma_sampled, min_frame_rate
 
 
 def _best(f, repeat=3):

@@ -22,7 +22,7 @@ import tempfile
 import time
 
 import vfcert
-from vfcert.certify.sweep_dataset import run_sweep, sweep_chunk, sweep_spec
+from vfcert.certify.region.sweep_dataset import run_sweep, sweep_chunk, sweep_spec
 
 LIMITS = vfcert.Limits(kc_max=24, ke_max=2.4)
 

@@ -22,7 +22,7 @@ import straightforward  # noqa: E402
 
 from vfcert.certify.model import K  # noqa: E402
 from vfcert.sim import LoopConfig, PaperScenario, simulate, simulate_batch  # noqa: E402
-from vfcert.sim.camera import grid_features  # noqa: E402
+from vfcert.camera import grid_features  # noqa: E402
 from vfcert.sim.loop import simulate_arrays  # noqa: E402
 
 I6 = np.eye(6)

@@ -1,7 +1,7 @@
 """Fuzz harness: random valid and invalid inputs through the command line and the Python API.
 
 Run: ``python bench/fuzz.py --cases N --seed S [--quiet]``.  Every case runs in this
-process (``vfcert.cli.main(argv)`` with stdout and stderr captured, or a call of the
+process (``vfcert.commands.main(argv)`` with stdout and stderr captured, or a call of the
 Python API) inside a scratch folder, and is judged by the project's policy:
 
 * exit code 0, 2 or 3 (1 is an internal error: counted with the tracebacks), and a
@@ -161,7 +161,7 @@ def _mutate(rng, content):
     elif isinstance(obj, dict):
         obj["extra_" + str(rng.integers(100))] = values[int(rng.integers(len(values)))]
     if rng.random() < 0.6:
-        from vfcert.certify.gainfile import canonical_sha256
+        from vfcert.certify.files.gainset import canonical_sha256
         try:
             c["sha256"] = canonical_sha256(c)
         except (TypeError, ValueError):
@@ -357,7 +357,7 @@ def case_special(rng, ctx):
 def case_near_fmin(rng, ctx):
     """Frame rates within 1e-9 to 1e-3 of F_min: a bracket with proven ends, or the reason, exit 0."""
     from vfcert.certify.model import K
-    from vfcert.certify.sampled import min_frame_rate
+    from vfcert.certify.sampled.bracket import min_frame_rate
     kc = [float(10 ** rng.uniform(0, 2)) for _ in range(6)]
     ke = [float(10 ** rng.uniform(0, 1.5)) for _ in range(3)] + [float(10 ** rng.uniform(0, 1.5))] * 3
     pd = [float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-0.3, 0.3)), float(rng.uniform(0.5, 2.0))]
@@ -502,7 +502,7 @@ def case_roa(rng, ctx):
 
 def case_roa_record(rng, ctx):
     """A gain file's region-of-attraction record with one field edited (hash recomputed): refused."""
-    from vfcert.certify.gainfile import canonical_sha256
+    from vfcert.certify.files.gainset import canonical_sha256
     c = json.loads(json.dumps(ctx["roa_content"]))
     rec = c["real_loop"]
     field = rng.choice(["level", "rho", "rho_star", "tau", "visibility_level", "binding", "status", "extra",
@@ -541,7 +541,7 @@ def case_dataset_edit(rng, ctx):
     import pyarrow.parquet as pq
     from vfcert.dataset import MANIFEST, values_hash
     from vfcert.io import file_sha256
-    from vfcert.cli import main
+    from vfcert.commands import main
     out = "d" + str(rng.integers(1e9))
     argv = ["sweep", "--x", "-0.2", "0.2", "3", "--z", "0.8", "1.2", "3", "--kc-max", "24", "--ke-max", "2.4",
             "--chunk-size", "3", "--workers", "1", "--quiet", "--out", out]
@@ -801,8 +801,8 @@ def _verify_region(obj):
     """A printed region of attraction, re-checked: its proven bound at its level, rho*, the decay condition."""
     from vfcert.certify.model import K
     from vfcert.certify.noise import E_n
-    from vfcert.certify.roa_lmi import decay_matrix
-    from vfcert.certify.roa_proof import n_ratio_bound, visibility_level
+    from vfcert.certify.realloop.lmi import decay_matrix
+    from vfcert.certify.realloop.proof import n_ratio_bound, visibility_level
     Kc, Ke, pd = np.array(obj["K_c"]), np.array(obj["K_e"]), np.array(obj["p_d"])
     cam = obj["camera"]
     po = np.array(cam["features"])
@@ -872,7 +872,7 @@ def _alarm(signum, frame):
 
 def run_cli(argv, out_file, expect=None):
     import signal
-    from vfcert.cli import main
+    from vfcert.commands import main
     expect = expect or {}
     stdout, stderr = io.StringIO(), io.StringIO()
     before = out_file is not None and os.path.exists(out_file)
@@ -984,7 +984,7 @@ def run_api(rng):
             vfcert.simulate(pick(), pick(), pose[int(rng.integers(len(pose)))],
                             config=vfcert.LoopConfig(step=0.01, frame_rate=None if rng.random() < 0.5 else pick()))
         elif which == "camera":
-            from vfcert.certify.sampled import Camera
+            from vfcert.certify.sampled.bracket import Camera
             Camera(pick(), pick() if rng.random() < 0.5 else 0, pick() if rng.random() < 0.3 else None)
         else:
             vfcert.GainSet.load(str(pick()))
@@ -1029,8 +1029,8 @@ def _setup(ctx_dir):
                 for _ in range(64):
                     fh.write(block)
         os.replace(bomb + ".tmp", bomb)
-    from vfcert.certify.roa_proof import roa_record
-    from vfcert.sim.roa import region_of_attraction
+    from vfcert.certify.realloop.proof import roa_record
+    from vfcert.sim.roa.analysis import region_of_attraction
     import dataclasses
     gs = vfcert.GainSet.load(files[1])
     c = gs.certificate

@@ -5,12 +5,12 @@ Knows nothing of the simulator or the reports (``docs/guide.rst``, *Layout*).
 
 from vfcert.errors import (VfcertError, InvalidInputError, NotCertifiableError, SolverError,
                            InfeasibleLimitsError, GainFileError)
-from .model import B, M, K, P, E0, storage_weights
-from .certificate import Certificate, certify_gains, gamma_theorem2, gamma_linear
-from .limits import Limits, check_limits
-from .design_result import Design
-from .design import design
-from .gainfile import GainSet, load_gainset, save_gainset
+from vfcert.certify.model import B, M, K, P, E0, storage_weights
+from vfcert.certify.certificate import Certificate, certify_gains, gamma_theorem2, gamma_linear
+from vfcert.certify.limits import Limits, check_limits
+from vfcert.certify.design.result import Design
+from vfcert.certify.design.gains import design
+from vfcert.certify.files.gainset import GainSet, load_gainset, save_gainset
 
 __all__ = [
     "VfcertError", "InvalidInputError", "NotCertifiableError", "SolverError",

@@ -28,15 +28,15 @@ from numpy.typing import ArrayLike
 
 from vfcert.errors import InvalidInputError, NotCertifiableError, SolverError
 from vfcert.validate import as_gain, as_pose_position, as_rotation
-from .checks import classify_invariance, round_up_verified
-from .kinds import KINDS, Bound, Context
-from .kinds.linear import gamma_linear, linearised_system, sigma_response
-from .kinds.theorem2 import gamma_theorem2
-from .kinds.tight import gamma_tight_for_alpha, solve_tight, tight_lmi
-from .model import K
+from vfcert.certify.checks import classify_invariance, round_up_verified
+from vfcert.certify.kinds import KINDS, Bound, Context
+from vfcert.certify.kinds.linear import gamma_linear, linearised_system, sigma_response
+from vfcert.certify.kinds.theorem2 import gamma_theorem2
+from vfcert.certify.kinds.tight import gamma_tight_for_alpha, solve_tight, tight_lmi
+from vfcert.certify.model import K
 
 if TYPE_CHECKING:
-    from .sampled import Camera
+    from vfcert.certify.sampled.bracket import Camera
 
 __all__ = [
     "Certificate",
@@ -70,15 +70,15 @@ def context_of(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, R_d: ArrayLike | 
 
 
 def _to_statespace(cert, camera=None, degree=None):
-    from .kinds.linear import linearised_system
+    from vfcert.certify.kinds.linear import linearised_system
     if camera is None:
         return linearised_system(K(cert.K_c, cert.K_e, cert.p_d, cert.R_d if cert.invariance != "exact" else None))
     import control
-    from .sampled import Camera
-    from .sampled_lifting import LIFT_DEGREE, lifted_system
+    from vfcert.certify.sampled.bracket import Camera
+    from vfcert.certify.sampled.lifting import LIFT_DEGREE, lifted_system
     if not isinstance(camera, Camera):
         from vfcert.errors import InvalidInputError
-        raise InvalidInputError(f"camera must be a vfcert.certify.sampled.Camera, got {type(camera).__name__}")
+        raise InvalidInputError(f"camera must be a vfcert.certify.sampled.bracket.Camera, got {type(camera).__name__}")
     Km = K(cert.K_c, cert.K_e, cert.p_d, cert.R_d if cert.invariance != "exact" else None)
     Ad, Bd, Cd, Dd = lifted_system(Km, camera.frame_rate, camera.delay, LIFT_DEGREE if degree is None else degree)
     return control.ss(Ad, Bd, Cd, Dd, 1.0 / camera.frame_rate)
@@ -229,7 +229,7 @@ class Certificate:
         tight : bool
             Also the weighted storage (an SDP); False keeps the closed forms only.
         """
-        from .noise import noise_gains
+        from vfcert.certify.noise import noise_gains
         return noise_gains(self.K_c, self.K_e, self.p_d, gamma_w, tight)
 
     def frontier(self, tight: bool = True) -> list:
@@ -240,7 +240,7 @@ class Certificate:
         tight : bool
             Also the weighted storage's curve.
         """
-        from .noise import frontier
+        from vfcert.certify.noise import frontier
         return frontier(self.K_c, self.K_e, self.p_d, tight=tight)
 
     def plot_frontier(self, ax: Any = None, tight: bool = True) -> Any:
@@ -276,7 +276,7 @@ class Certificate:
         """The loop as a python-control :class:`control.StateSpace`.
 
     Without a camera: the loop linearised at ``e = 0``, ``e' = -K e + E0 w`` with output e
-    (its H-infinity norm is ``gamma_linear``).  With a :class:`vfcert.certify.sampled.Camera`:
+    (its H-infinity norm is ``gamma_linear``).  With a :class:`vfcert.certify.sampled.bracket.Camera`:
     the lifted sampled loop as a discrete system of period ``1/F`` whose input is w within
     a frame as a polynomial of ``degree`` (coordinates in an orthonormal basis) and whose
     output's squared norm is the energy of e over the frame; its H-infinity norm is a lower
@@ -326,7 +326,7 @@ class Certificate:
         if channel == "w":
             sig = sigma_response(Km, omegas)
         else:
-            from .noise import E_n
+            from vfcert.certify.noise import E_n
             En = E_n(self.K_e_certified)
             sig = np.array([np.linalg.svd(np.linalg.solve(1j * w * np.eye(12) + Km, En), compute_uv=False)
                             for w in omegas])
@@ -356,7 +356,7 @@ def certify_gains(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, R_d: ArrayLike
     tight : bool
         Also solve the weighted-storage SDP (otherwise the ``tight`` bound is
         Theorem 2's with ``alpha = 1``).
-    camera : vfcert.certify.sampled.Camera | None
+    camera : vfcert.certify.sampled.bracket.Camera | None
         Also bound the linearised sampled loop on this camera (kind ``sampled``).
 
     Returns

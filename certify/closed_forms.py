@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .certificate import context_of
-from .kinds.linear import gamma_linear as _gamma_linear_of_K
-from .kinds.theorem2 import gamma_theorem2 as _gamma_theorem2
+from vfcert.certify.certificate import context_of
+from vfcert.certify.kinds.linear import gamma_linear as _gamma_linear_of_K
+from vfcert.certify.kinds.theorem2 import gamma_theorem2 as _gamma_theorem2
 
 __all__ = ["gamma_theorem2", "gamma_linear"]
 

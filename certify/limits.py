@@ -14,7 +14,7 @@ import numpy as np
 
 from vfcert.errors import InvalidInputError, SolverError
 from vfcert.validate import as_limit, as_positive
-from .model import K
+from vfcert.certify.model import K
 
 __all__ = ["Limits", "check_limits", "effort", "LIMIT_NAMES"]
 

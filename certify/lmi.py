@@ -14,7 +14,7 @@ References
 import numpy as np
 
 from vfcert.errors import InvalidInputError
-from .model import E0
+from vfcert.certify.model import E0
 
 __all__ = ["STRUCTURES", "gain_variables", "gain_expressions", "bound_constraints", "limit_constraints",
            "closed_loop_K", "theorem2_lmi", "tight_lmi_constraints"]

@@ -32,8 +32,8 @@ import math
 import numpy as np
 
 from vfcert.errors import InvalidInputError, NotCertifiableError, SolverError
-from .checks import classify_invariance, lambda_min, round_up_verified, sym
-from .model import E0, K, storage_weights
+from vfcert.certify.checks import classify_invariance, lambda_min, round_up_verified, sym
+from vfcert.certify.model import E0, K, storage_weights
 
 __all__ = ["E_n", "two_channel_lmi", "noise_gain_for_alpha", "noise_floor", "NoiseGains", "noise_gains",
            "frontier", "FRONTIER_FACTORS", "verify_noise_record", "verified_noise_gain"]
@@ -113,7 +113,7 @@ class _TightNoiseProblem:
     def solve(self, gamma_w):
         """The solver's alpha at gamma_w, or None (any status but OPTIMAL)."""
         import cvxpy as cp
-        from .solver import solve_clarabel
+        from vfcert.certify.solver import solve_clarabel
         self.gw2.value = float(gamma_w) ** 2
         info = solve_clarabel(self.prob, "noise channel (weighted storage)")
         if info["status"] != cp.OPTIMAL or self.alpha.value is None:

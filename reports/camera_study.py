@@ -10,7 +10,7 @@ rate, and the worst-case gain of the nonlinear sampled loop at a few frame rates
 import numpy as np
 
 from vfcert.certify.model import K
-from vfcert.certify.sampled import camera_verdict, gamma_sampled, min_frame_rate
+from vfcert.certify.sampled.bracket import camera_verdict, gamma_sampled, min_frame_rate
 from vfcert.sim import LoopConfig, PaperScenario, check_l2, simulate_batch, worst_case
 from vfcert.sim.result import storage_kinds
 

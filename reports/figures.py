@@ -3,7 +3,7 @@
 import numpy as np
 
 from vfcert.certify.kinds import KINDS
-from .fmt import continuous_kinds, fmt
+from vfcert.reports.fmt import continuous_kinds, fmt
 
 __all__ = ["all_figures"]
 
@@ -287,7 +287,7 @@ def fig_schedule(study):
 
 def fig_real_loop(study):
     """A slice of each gain set's proven and sampled region of attraction, with runs of the real loop."""
-    from vfcert.sim.roa import RegionOfAttraction
+    from vfcert.sim.roa.analysis import RegionOfAttraction
     rows = [r for r in study.rows if (r.get("real_loop") or {}).get("kind") == "vfcert-roa"]
     if not rows:
         return None

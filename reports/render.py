@@ -11,12 +11,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from vfcert.io import atomic_write
-from .figures import all_figures
-from .fmt import (SUMMARY_GROUPS, calibration_note, calibration_table, fmt, montecarlo_table, real_loop_note,
+from vfcert.reports.figures import all_figures
+from vfcert.reports.fmt import (SUMMARY_GROUPS, calibration_note, calibration_table, fmt, montecarlo_table, real_loop_note,
                   real_loop_table, summary_table, verdict, verdict_lines)
 
 if TYPE_CHECKING:
-    from .study import Study
+    from vfcert.reports.study import Study
 
 __all__ = ["render_html", "render_pdf", "render_terminal"]
 
@@ -220,7 +220,7 @@ def render_pdf(study: Study, path: str | os.PathLike) -> str | os.PathLike:
 
 def render_terminal(study):
     """The summary table as plain text."""
-    from vfcert.cliutil import format_table
+    from vfcert.table import format_table
     headers, rows = summary_table(study)
     cal_headers, cal_rows = calibration_table(study)
     text = format_table(rows, headers) + "\n\n" + format_table(cal_rows, cal_headers)

@@ -21,15 +21,15 @@ from numpy.typing import ArrayLike
 
 from vfcert.certify import K, Limits, certify_gains, design
 from vfcert.certify.certificate import sigma_response, with_camera
-from vfcert.certify.gainfile import load_gainset
-from vfcert.certify.sampled import Camera
-from vfcert.certify.sweep import sweep
+from vfcert.certify.files.gainset import load_gainset
+from vfcert.certify.sampled.bracket import Camera
+from vfcert.certify.region.sweep import sweep
 from vfcert.errors import InvalidInputError
 from vfcert.io import atomic_write, json_safe, package_versions, validate_schema
 from vfcert.progress import log
 from vfcert.sim import LoopConfig, PaperScenario, check_l2, simulate_batch, worst_case
 from vfcert.sim.result import storage_kinds
-from .camera_study import camera_rows
+from vfcert.reports.camera_study import camera_rows
 
 __all__ = ["Study", "run_study", "DEFAULT_LIMITS", "DEFAULT_CAMERA", "PAPER_SETS"]
 
@@ -129,7 +129,7 @@ def _noise_record(cert):
 def _calibration_record(cert, camera):
     """The calibration table's row: the default box (2 % focal, 2 mm layout) on the study's camera."""
     from vfcert.errors import VfcertError
-    from vfcert.sim.calibration_box import calibration_analysis
+    from vfcert.sim.calibration.box import calibration_analysis
     try:
         return calibration_analysis(cert.K_c, cert.K_e, cert.p_d, frame_rate=camera.frame_rate, delay=camera.delay,
                                     R_d=cert.R_d).to_dict()
@@ -139,7 +139,7 @@ def _calibration_record(cert, camera):
 
 def _region_record(cert):
     """Theorem 2 over the default box around p_d: x, y within 0.2 m, z from 0.8 to 1.25 times z_d."""
-    from vfcert.certify.region import box_region, certify_region
+    from vfcert.certify.region.polytope import box_region, certify_region
     from vfcert.errors import VfcertError
     x, y, z = cert.p_d
     box = [x - 0.2, x + 0.2, y - 0.2, y + 0.2, 0.8 * z, 1.25 * z]
@@ -152,8 +152,8 @@ def _region_record(cert):
 def _real_loop_record(cert):
     """vfcert roa for the gain set on the default camera (640 x 480 px, 800 px), with a few runs from its boundary."""
     from vfcert.errors import VfcertError
-    from vfcert.sim.roa import region_of_attraction
-    from vfcert.sim.roa_check import simulate_boundary
+    from vfcert.sim.roa.analysis import region_of_attraction
+    from vfcert.sim.roa.boundary import simulate_boundary
     import dataclasses
     try:
         res = region_of_attraction(cert.K_c, cert.K_e, cert.p_d, R_d=cert.R_d, samples=1500)
@@ -217,7 +217,7 @@ def run_study(gain_files: Sequence[str] = (), p_d: ArrayLike = (0.0, 0.0, 1.0), 
         Progress on stderr.
     sweep_grid : (int, int)
         Points in x and z of the sweep of reference positions.
-    camera : vfcert.certify.sampled.Camera
+    camera : vfcert.certify.sampled.bracket.Camera
         The study's camera (default 30 Hz, one frame of latency): every gain set gets
         its verdict on it, a set designed for it joins the study, and the paper
         scenario and the worst case are simulated with it too.

@@ -11,8 +11,8 @@ from numpy.typing import ArrayLike
 from vfcert.errors import InvalidInputError
 from vfcert.progress import log, progress_bar
 from vfcert.validate import as_gain, as_pose_position, as_real_array
-from .loop import LoopConfig, check_run_size, simulate_arrays
-from .result import SimResult, summarise
+from vfcert.sim.loop import LoopConfig, check_run_size, simulate_arrays
+from vfcert.sim.result import SimResult, summarise
 
 __all__ = ["simulate", "simulate_batch", "PAPER_INITIAL"]
 
@@ -23,7 +23,7 @@ _compile_announced = False
 
 
 def _needs_compiling():
-    from .kernel import needs_compiling
+    from vfcert.sim.kernel import needs_compiling
     return needs_compiling()
 
 
@@ -53,7 +53,7 @@ def _scenario(scenario, K_c, K_e, p_d, duration=None):
     if not isinstance(scenario, str):
         return scenario
     from vfcert.certify.model import K
-    from .scenarios import make_scenario
+    from vfcert.sim.scenarios import make_scenario
     Ks = np.stack([K(a, b, p) for a, b, p in zip(K_c, K_e, np.broadcast_to(p_d, (len(K_c), 3)))])
     return make_scenario(scenario, Ks, duration)
 
@@ -63,7 +63,7 @@ def _noise_rms(K_c, K_e, p_d, config):
     if not config.noise_px or config.frame_rate is None:
         return None
     from vfcert.errors import VfcertError
-    from .calibration import FOCAL_LENGTH, pixel_noise_rms
+    from vfcert.sim.calibration.equilibrium import FOCAL_LENGTH, pixel_noise_rms
     try:  # the noise in pixels at the camera's focal length, as the calibration module's 800 px sees it
         return pixel_noise_rms(K_c, K_e, p_d, config.noise_px * FOCAL_LENGTH / config.focal_length,
                                config.frame_rate, config.delay)["rms_e"]

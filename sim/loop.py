@@ -28,7 +28,7 @@ import numpy as np
 from vfcert.errors import InvalidInputError
 from vfcert.certify.model import B
 from vfcert.validate import as_pose_position, as_positive
-from .camera import feature_points_camera, grid_features, measured_estimation_error, project
+from vfcert.camera import feature_points_camera, grid_features, measured_estimation_error, project
 from vfcert.lie import dexp_inv, e_R, exp, left_jacobian, phi
 
 __all__ = ["LoopConfig", "simulate_arrays", "frame_grid", "estimate_steps", "check_run_size", "bytes_per_step"]
@@ -350,7 +350,7 @@ def _base_bytes():
 
 def bytes_per_step(n_features):
     """Bytes of memory a recorded integration step costs (an upper bound of the measured slope)."""
-    from .kernel import N_REC
+    from vfcert.sim.kernel import N_REC
     return 16 * (N_REC + 2 * n_features) + 8 * 3 * 18 + 200
 
 
@@ -559,7 +559,7 @@ def _simulate_compiled(loop, Rc, pc, Rb, pb, progress, t, is_frame=None, final=N
     Continuous time (``is_frame`` None): RKMK4 on the grid ``t``.  Sampled data: the
     image at the frames, inputs held, exact flows, as the numpy reference does.
     """
-    from .kernel import N_REC, RECORD_SLICES, run_rkmk4, run_sampled
+    from vfcert.sim.kernel import N_REC, RECORD_SLICES, run_rkmk4, run_sampled
     sc, cfg, N = loop.sc, loop.cfg, loop.N
 
     def full(a):  # C-contiguous, writable float64: one compiled signature for every call
@@ -604,7 +604,7 @@ def _simulate_compiled(loop, Rc, pc, Rb, pb, progress, t, is_frame=None, final=N
         step(int(k0), int(k1))
         if progress is not None:
             progress(int(k1) - 1, T)
-    from .kernel import STOP_BEHIND, STOP_DIVERGED, STOP_ESTIMATE_BEHIND, STOP_RANK
+    from vfcert.sim.kernel import STOP_BEHIND, STOP_DIVERGED, STOP_ESTIMATE_BEHIND, STOP_RANK
     kinds = {STOP_BEHIND: "behind", STOP_ESTIMATE_BEHIND: "estimate behind", STOP_RANK: "rank",
              STOP_DIVERGED: "diverged"}
     stop = [None] * N

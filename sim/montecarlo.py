@@ -73,9 +73,9 @@ def run_inputs(spec, i):
         The run's index (its draws derive from the spec's seed and i alone).
     """
     from vfcert.lie import exp, se3_exp
-    from .camera import grid_features
-    from .loop import LoopConfig
-    from .scenarios import TrajectoryScenario
+    from vfcert.camera import grid_features
+    from vfcert.sim.loop import LoopConfig
+    from vfcert.sim.scenarios import TrajectoryScenario
     rng = np.random.default_rng([spec["seed"], i])
     p_d = np.array(spec["p_d"])
     T = spec["duration"]
@@ -101,8 +101,8 @@ def run_inputs(spec, i):
 
 
 def _run(spec, i, cert):
-    from .api import simulate
-    from .result import check_l2, check_l2_two_channel, storage_kinds
+    from vfcert.sim.api import simulate
+    from vfcert.sim.result import check_l2, check_l2_two_channel, storage_kinds
     p_d, sc, cfg, init, twist = run_inputs(spec, i)
     features, model, lam_model = cfg.features, cfg.model_features, cfg.model_focal_length
     run = simulate(cert.K_c, cert.K_e, p_d, sc, cfg, init=init)
@@ -131,7 +131,7 @@ def _run(spec, i, cert):
 def _predicted_final_pose(p_d, features, focal_error, layout_error, run):
     """The run's final pose error as the biased equilibrium predicts it, and how far the run ended from it."""
     from vfcert.lie import e_R
-    from .calibration import biased_equilibrium
+    from vfcert.sim.calibration.equilibrium import biased_equilibrium
     try:
         eq = biased_equilibrium(p_d, None, features, focal_error, layout_error)
     except VfcertError:

@@ -1,7 +1,7 @@
 """A reference that moves across a gain schedule's leaves: one run in segments, (52) checked per segment.
 
 The reference position steps through waypoints; on each segment the controller uses the gains
-of the leaf that holds that waypoint (:meth:`vfcert.certify.schedule.Schedule.gains_at`,
+of the leaf that holds that waypoint (:meth:`vfcert.certify.region.schedule.Schedule.gains_at`,
 re-verified), and the segment starts from the state where the last one ended. When the
 reference moves, ``e_c`` jumps and Theorem 2's storage with it, so (52) is checked on each
 segment from its own ``V(t_k+)`` (docs/theory.rst *Gain schedules*), with Theorem 2's gamma of
@@ -19,13 +19,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vfcert.certify.certificate import certify_gains
-from vfcert.certify.schedule import Schedule
+from vfcert.certify.region.schedule import Schedule
 from vfcert.errors import InvalidInputError
 from vfcert.validate import as_positive
-from .api import PAPER_INITIAL, simulate
-from .loop import LoopConfig
-from .result import SimResult, check_l2
-from .scenarios import SCENARIOS, Scenario, make_scenario
+from vfcert.sim.api import PAPER_INITIAL, simulate
+from vfcert.sim.loop import LoopConfig
+from vfcert.sim.result import SimResult, check_l2
+from vfcert.sim.scenarios import SCENARIOS, Scenario, make_scenario
 
 __all__ = ["ShiftedScenario", "ScheduleRun", "simulate_schedule"]
 

@@ -8,8 +8,8 @@ import scipy.io as sio
 import yaml
 
 from vfcert.certify import certify_gains
-from vfcert.certify.bare_gains import read_bare_gains
-from vfcert.cli import main
+from vfcert.certify.files.bare import read_bare_gains
+from vfcert.commands import main
 from vfcert.errors import GainFileError
 
 KC = np.diag([24.0, 24.0, 24.0, 20.0, 20.0, 20.0])

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 import vfcert
-from vfcert.certify.hybrid import spectral_radius
+from vfcert.certify.sampled.hybrid import spectral_radius
 from vfcert.certify.model import K
-from vfcert.cli import main
+from vfcert.commands import main
 from vfcert.errors import InvalidInputError
 from vfcert.lie import e_R
-from vfcert.sim.calibration import biased_equilibrium, closed_loop_jacobian, pixel_noise_rms, stability
-from vfcert.sim.calibration_box import calibration_analysis
-from vfcert.sim.camera import grid_features
+from vfcert.sim.calibration.equilibrium import biased_equilibrium, closed_loop_jacobian, pixel_noise_rms, stability
+from vfcert.sim.calibration.box import calibration_analysis
+from vfcert.camera import grid_features
 from vfcert.sim.loop import LoopConfig
 
 PO = grid_features()

@@ -13,14 +13,14 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from vfcert.cli import main
+from vfcert.commands import main
 from vfcert.errors import InvalidInputError
 from vfcert.lie import hat, log
-from vfcert.sim.calibration import _image, biased_equilibrium, closed_loop_jacobian, stability
-from vfcert.sim.calibration_box import calibration_analysis
-from vfcert.sim.calibration_proof import _blocks, nominal_jacobian, perturbation_bound, prove_box
-from vfcert.sim.calibration_search import growth_rate, search_box
-from vfcert.sim.camera import grid_features, image_jacobian
+from vfcert.sim.calibration.equilibrium import _image, biased_equilibrium, closed_loop_jacobian, stability
+from vfcert.sim.calibration.box import calibration_analysis
+from vfcert.certify.realloop.calibration import _blocks, nominal_jacobian, perturbation_bound, prove_box
+from vfcert.sim.calibration.search import growth_rate, search_box
+from vfcert.camera import grid_features, image_jacobian
 
 PO = grid_features()
 PD = np.array([0.0, 0.0, 1.0])
@@ -161,7 +161,7 @@ def test_a_proof_that_never_closes_on_a_rounded_box_still_ends_with_a_proven_box
     # the proof need not be monotone in the box: where no rounded-down box is proven, the printed
     # box is the one the scale was proven at (the loop that shrank by 1 % ran on for ever, fuzz seed 7)
     import signal
-    from vfcert.sim import calibration_box
+    from vfcert.sim.calibration import box as calibration_box
     real = calibration_box.prove_box
 
     def not_on_round_boxes(K_c, K_e, p_d, R_d, po, focal, layout, *rest):

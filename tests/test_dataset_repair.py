@@ -12,10 +12,10 @@ import pyarrow as pa  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
 
 import vfcert  # noqa: E402
-from vfcert.certify.sweep_dataset import run_sweep, sweep_spec  # noqa: E402
+from vfcert.certify.region.sweep_dataset import run_sweep, sweep_spec  # noqa: E402
 from vfcert.dataset import MANIFEST, values_hash  # noqa: E402
 from vfcert.io import file_sha256  # noqa: E402
-from vfcert.cli import main  # noqa: E402
+from vfcert.commands import main  # noqa: E402
 
 SPEC = sweep_spec((-0.2, 0.2, 3), (0.0, 0.0, 1), (0.8, 1.2, 3), "scalar", vfcert.Limits(kc_max=24, ke_max=2.4))
 

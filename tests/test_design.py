@@ -116,8 +116,8 @@ def test_every_non_optimal_status_is_a_specific_error(status, cls, msg):
 def test_tight_design_where_the_limits_exclude_theorem2(tmp_path, capsys):
     # a far target on a slow camera with two frames of latency: lambda_max(K) <= 14.83 leaves
     # Theorem 2's storage without a finite gamma, but not the weighted storage
-    from vfcert.cli import main
-    from vfcert.certify.gainfile import load_gainset
+    from vfcert.commands import main
+    from vfcert.certify.files.gainset import load_gainset
     out = str(tmp_path / "g.json")
     argv = ["design", "--pd", "0", "0", "2", "--structure", "diagonal", "--kc-max", "100", "--ke-max", "100",
             "--frame-rate", "30", "--delay", "2", "--out", out, "--json"]
@@ -136,7 +136,7 @@ def test_tight_design_where_the_limits_exclude_theorem2(tmp_path, capsys):
 
 
 def test_small_gains_get_a_finite_tight_gamma_on_the_command_line(capsys):
-    from vfcert.cli import main
+    from vfcert.commands import main
     assert main(["gamma", "--pd", "0", "0", "2", "--kc", "2", "--ke", "2", "--json"]) == 0
     res = __import__("json").loads(capsys.readouterr().out)
     assert res["gamma_theorem2"] is None and res["bounds"]["theorem2"]["status"].startswith("unavailable")

@@ -5,8 +5,8 @@ import importlib
 
 import pytest
 
-MODULES = ["vfcert.certify.certificate", "vfcert.certify.design", "vfcert.certify.hybrid", "vfcert.certify.noise",
-           "vfcert.certify.sampled", "vfcert.sim.api", "vfcert.sim.result"]
+MODULES = ["vfcert.certify.certificate", "vfcert.certify.design.gains", "vfcert.certify.sampled.hybrid", "vfcert.certify.noise",
+           "vfcert.certify.sampled.bracket", "vfcert.sim.api", "vfcert.sim.result"]
 
 
 @pytest.mark.parametrize("name", MODULES)

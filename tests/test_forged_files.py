@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 import vfcert
-from vfcert.certify.gainfile import canonical_sha256
-from vfcert.certify.gainformats import GAIN_FORMATS
-from vfcert.cli import main
+from vfcert.certify.files.gainset import canonical_sha256
+from vfcert.certify.files.formats import GAIN_FORMATS
+from vfcert.commands import main
 from vfcert.errors import GainFileError
 
 PD = [0.0, 0.0, 1.0]
@@ -25,7 +25,7 @@ PD = [0.0, 0.0, 1.0]
 def designed(tmp_path_factory):
     """A design for a 30 Hz camera (it carries a camera record and a design record), as JSON content."""
     d = vfcert.design(PD, "diagonal", vfcert.Limits(kc_max=100, ke_max=100),
-                      camera=vfcert.certify.sampled.Camera(30.0, 1))
+                      camera=vfcert.certify.sampled.bracket.Camera(30.0, 1))
     path = d.save(tmp_path_factory.mktemp("g") / "g.json")
     return json.loads(open(path).read())
 
@@ -70,9 +70,9 @@ def test_numbers_carried_but_not_derived_are_refused_in_every_format(designed, t
 
 
 def test_gains_scaled_with_every_gamma_recomputed_keep_no_old_design_record(designed, tmp_path):
-    from vfcert.certify.gainfile import gainset_content
+    from vfcert.certify.files.gainset import gainset_content
     K_c, K_e = 1.1 * np.array(designed["K_c"]), 1.1 * np.array(designed["K_e"])
-    cert = vfcert.certify_gains(K_c, K_e, PD, camera=vfcert.certify.sampled.Camera(30.0, 1))
+    cert = vfcert.certify_gains(K_c, K_e, PD, camera=vfcert.certify.sampled.bracket.Camera(30.0, 1))
     c = gainset_content(cert, structure="diagonal", design=designed["design"])
     _refused(_write(tmp_path, c, ".json"), "lambda_max")
 

@@ -10,8 +10,8 @@ import pytest
 
 from vfcert.certify import Limits, design
 from vfcert.errors import GainFileError
-from vfcert.certify.gainfile import gainset_content, load_gainset, save_gainset, canonical_sha256
-from vfcert.cli import main
+from vfcert.certify.files.gainset import gainset_content, load_gainset, save_gainset, canonical_sha256
+from vfcert.commands import main
 from conftest import PAPER_PD
 
 

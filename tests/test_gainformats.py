@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from vfcert.certify import Limits, design
-from vfcert.certify.gainfile import load_gainset, save_gainset
-from vfcert.certify.gainformats import EXTENSIONS, GAIN_FORMATS, format_help
-from vfcert.cli import main
+from vfcert.certify.files.gainset import load_gainset, save_gainset
+from vfcert.certify.files.formats import EXTENSIONS, GAIN_FORMATS, format_help
+from vfcert.commands import main
 from vfcert.errors import GainFileError
 from conftest import PAPER_PD
 

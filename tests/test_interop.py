@@ -13,7 +13,7 @@ def test_to_statespace_is_the_linearised_loop_and_the_lifted_sampled_loop():
     sys_c = cert.to_statespace()
     assert sys_c.nstates == 12 and sys_c.dt == 0
     assert control.norm(sys_c, "inf") == pytest.approx(cert.gamma_linear, rel=1e-9)
-    from vfcert.certify.sampled import Camera, gamma_sampled
+    from vfcert.certify.sampled.bracket import Camera, gamma_sampled
     sys_d = cert.to_statespace(Camera(60))
     assert sys_d.dt == pytest.approx(1 / 60, rel=1e-15)
     g = gamma_sampled(vfcert.certify.K(cert.K_c, cert.K_e, cert.p_d), 60)

@@ -12,7 +12,7 @@ import pytest
 
 from vfcert.certify.certificate import certify_gains, context_of
 from vfcert.certify.kinds import KINDS, CertificateKind
-from vfcert.certify.sampled import Camera
+from vfcert.certify.sampled.bracket import Camera
 from vfcert.errors import GainFileError
 
 PD = [0.0, 0.0, 1.0]
@@ -113,7 +113,7 @@ class Dummy(CertificateKind):
 
 
 def test_a_new_kind_reaches_every_consumer(monkeypatch, tmp_path, capsys):
-    from vfcert.cli import main
+    from vfcert.commands import main
     import vfcert
     monkeypatch.setitem(KINDS, "dummy", Dummy())
     # the gamma table and JSON

@@ -1,8 +1,9 @@
-"""The import graph of the installed vfcert: no cycle, nothing importing against the layer order.
+"""The house of the installed vfcert: its layers, its rooms and its commands.
 
 Layers, bottom up: the bottom modules of ``vfcert`` (errors, validation, files, Lie groups,
-execution, datasets, command-line helpers), ``vfcert.certify``, ``vfcert.sim``,
-``vfcert.reports``, and at the top the ``vfcert`` package itself and its command line.
+the camera model, execution, datasets, tables), ``vfcert.certify`` (every proven number),
+``vfcert.sim`` (every simulated or sampled one), ``vfcert.reports``, and at the top the
+``vfcert`` package itself and its command line, ``vfcert.commands`` (one module a command).
 Imports inside functions count too: a lazy import that dodges a cycle is still a cycle.
 """
 
@@ -12,8 +13,9 @@ import os
 
 import pytest
 
-TOP = {"vfcert", "vfcert.cli", "vfcert.__main__", "vfcert._entry", "vfcert.schedule"}
+TOP = {"vfcert", "vfcert.__main__", "vfcert._entry", "vfcert.schedule"}
 LAYERS = ("vfcert", "vfcert.certify", "vfcert.sim", "vfcert.reports")
+ROOMS = ("vfcert.certify", "vfcert.sim")
 
 
 def _modules():
@@ -56,7 +58,7 @@ def _graph():
 
 
 def _layer(name):
-    if name in TOP:
+    if name in TOP or name == "vfcert.commands" or name.startswith("vfcert.commands."):
         return len(LAYERS)
     parts = name.split(".")
     return LAYERS.index(".".join(parts[:2])) if ".".join(parts[:2]) in LAYERS else 0
@@ -94,8 +96,10 @@ def _cycles(edges):
 
 def test_the_graph_is_read_from_the_installed_package():
     edges = _graph()
-    assert {"vfcert.certify.kinds.sampled", "vfcert.sim.loop", "vfcert.reports.study", "vfcert.cliutil"} <= set(edges)
-    assert "vfcert.certify.sampled" in edges["vfcert.certify.kinds.sampled"]
+    assert {"vfcert.certify.kinds.sampled", "vfcert.sim.loop", "vfcert.reports.study", "vfcert.commands.options",
+            "vfcert.camera", "vfcert.certify.realloop.proof", "vfcert.sim.roa.analysis"} <= set(edges)
+    assert "vfcert.certify.sampled.bracket" in edges["vfcert.certify.kinds.sampled"]
+    assert "vfcert.camera" in edges["vfcert.sim.loop"]
 
 
 def test_no_import_cycle():
@@ -108,13 +112,62 @@ def test_no_import_against_the_layer_order():
     assert upward == []
 
 
+def test_certify_imports_nothing_of_the_simulator_or_the_reports():
+    # every proven number comes from certify, and a proof never rests on a simulation
+    edges = _graph()
+    bad = sorted(f"{a} -> {b}" for a, bs in edges.items() if a.startswith("vfcert.certify")
+                 for b in bs if b.startswith(("vfcert.sim", "vfcert.reports", "vfcert.commands")))
+    assert bad == []
+
+
+def test_the_camera_model_is_the_bottom_and_both_rooms_use_it():
+    edges = _graph()
+    assert _layer("vfcert.camera") == 0
+    assert not {b for b in edges["vfcert.camera"] if _layer(b) > 0}
+    users = {a.split(".")[1] for a, bs in edges.items() if "vfcert.camera" in bs}
+    assert {"certify", "sim"} <= users
+
+
+def _files(pkg):
+    folder = list(importlib.util.find_spec(pkg).submodule_search_locations)[0]
+    for dirpath, dirs, files in os.walk(folder):
+        dirs[:] = [d for d in dirs if d != "__pycache__"]
+        yield dirpath, sorted(f[:-3] for f in files if f.endswith(".py") and f != "__init__.py"), dirs
+
+
+@pytest.mark.parametrize("pkg", ROOMS)
+def test_no_three_modules_of_a_folder_share_a_prefix(pkg):
+    # a topic told apart by a prefix (roa_*, sampled_*, design_*) is a folder of its own
+    crowded = {}
+    for dirpath, mods, dirs in _files(pkg):
+        prefixes = {}
+        for m in mods + list(dirs):
+            prefixes.setdefault(m.split("_")[0], []).append(m)
+        crowded.update({f"{dirpath}: {k}_": v for k, v in prefixes.items() if len(v) >= 3})
+    assert crowded == {}
+
+
+def test_command_modules_live_in_vfcert_commands_one_a_command():
+    from vfcert.commands import COMMANDS
+    stray = [os.path.join(d, m) for pkg in ("vfcert", *ROOMS, "vfcert.reports") for d, mods, _ in _files(pkg) for m in mods
+             if "cli" in m and os.path.basename(d) != "commands"]
+    assert stray == []
+    folder = list(importlib.util.find_spec("vfcert.commands").submodule_search_locations)[0]
+    mods = {f[:-3] for f in os.listdir(folder) if f.endswith(".py")} - {"__init__", "options"}
+    assert mods == set(COMMANDS)
+    import argparse
+    from vfcert.commands import build_parser
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    assert list(sub.choices) == list(COMMANDS)
+
+
 def test_the_checks_can_fail():
     # a cycle and an upward import planted in a copy of the graph are found
     edges = _graph()
-    edges["vfcert.io"] = edges["vfcert.io"] | {"vfcert.certify.gainfile"}
-    edges["vfcert.certify.gainfile"] = edges["vfcert.certify.gainfile"] | {"vfcert.io"}
+    edges["vfcert.io"] = edges["vfcert.io"] | {"vfcert.certify.files.gainset"}
+    edges["vfcert.certify.files.gainset"] = edges["vfcert.certify.files.gainset"] | {"vfcert.io"}
     assert _cycles(edges)
-    assert _layer("vfcert.certify.gainfile") > _layer("vfcert.io")
+    assert _layer("vfcert.certify.files.gainset") > _layer("vfcert.io")
 
 
 if __name__ == "__main__":

@@ -72,7 +72,7 @@ def test_floor_below_gamma_linear_is_infinite_and_a_coupled_or_anisotropic_ke_is
 
 
 def test_frontier_and_the_cli(capsys):
-    from vfcert.cli import main
+    from vfcert.commands import main
     points = frontier(24, 2.4, PD)
     assert len(points) == 10 and all(p.tight is not None for p in points)
     gn = [p.tight for p in points]
@@ -87,7 +87,7 @@ def test_frontier_and_the_cli(capsys):
 
 @pytest.mark.slow
 def test_two_channel_bound_holds_along_miscalibrated_runs():
-    from vfcert.sim.camera import grid_features
+    from vfcert.camera import grid_features
     from vfcert.sim.result import check_l2, check_l2_two_channel
     rng = np.random.default_rng(3)
     f = grid_features()
@@ -104,7 +104,7 @@ def test_two_channel_bound_holds_along_miscalibrated_runs():
 
 
 def test_settling_is_measured_from_the_final_value():
-    from vfcert.sim.camera import grid_features
+    from vfcert.camera import grid_features
     f = grid_features()
     cfg = vfcert.LoopConfig(model_focal_length=800 * 1.02, model_features=f)
     run = vfcert.simulate(24, 2.4, PD, "paper", cfg)
@@ -113,7 +113,7 @@ def test_settling_is_measured_from_the_final_value():
 
 
 def test_noise_aware_design_reproduces_the_reference_and_the_weighted_storage_is_never_worse(tmp_path):
-    from vfcert.certify.noise_design import noise_design
+    from vfcert.certify.design.noise import noise_design
     limits = vfcert.Limits(kc_max=100, ke_max=100, rate_max=60)
     # reference (diagonal gains <= 100, lambda_max(K) <= 60, paper storage): G -> gamma_w
     for G, gw in ((3.0, 0.455), (2.0, 0.663), (1.5, 0.995), (1.1, 2.690)):
@@ -129,7 +129,7 @@ def test_noise_aware_design_reproduces_the_reference_and_the_weighted_storage_is
     assert tight.noise["gamma_w"] <= paper.noise["gamma_w"] and tight.noise["gamma_w"] < 0.35
     path = tight.save(tmp_path / "g.json")
     vfcert.GainSet.load(path)
-    from vfcert.certify.gainfile import canonical_sha256
+    from vfcert.certify.files.gainset import canonical_sha256
     content = json.loads(open(path).read())
     for key, factor in (("gamma_w", 0.9), ("gamma_n", 1.5)):
         bad = json.loads(json.dumps(content))
@@ -141,7 +141,7 @@ def test_noise_aware_design_reproduces_the_reference_and_the_weighted_storage_is
 
 
 def test_a_noise_gain_below_one_is_refused(capsys, tmp_path):
-    from vfcert.cli import main
+    from vfcert.commands import main
     out = tmp_path / "g.json"
     assert main(["design", "--pd", "0", "0", "1", "--kc-max", "100", "--ke-max", "100", "--noise-gain-max", "0.9",
                  "--out", str(out)]) == 2
@@ -150,8 +150,8 @@ def test_a_noise_gain_below_one_is_refused(capsys, tmp_path):
 
 
 def test_noise_design_edges(capsys, tmp_path):
-    from vfcert.cli import main
-    from vfcert.certify.noise_design import G_CAP, noise_design
+    from vfcert.commands import main
+    from vfcert.certify.design.noise import G_CAP, noise_design
     limits = vfcert.Limits(kc_max=100, ke_max=100, rate_max=60)
     # the paper's storage certifies nothing at G = 1.01; the weighted one does (K_c = 22 I, K_e = 2.2 I is one witness)
     with pytest.raises(vfcert.InfeasibleLimitsError, match="--certificate tight also searches"):

@@ -82,7 +82,7 @@ def test_design_save_and_load_every_format(tmp_path):
 
 def test_yaml_floats_keep_their_type(tmp_path):
     yaml = pytest.importorskip("yaml")
-    from vfcert.certify.gainformats import _yaml_float
+    from vfcert.certify.files.formats import _yaml_float
     for x in (1e-05, 24.0, 1e300, -3.5e-7, 0.1, 100.0):
         assert yaml.safe_load(_yaml_float(x)) == x
 
@@ -111,7 +111,7 @@ def test_gainset_and_study_files_match_their_schemas(tmp_path):
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate(bad, schema("gainset"))
     # a re-hashed file with a mistyped or null gamma is refused naming the field, not with a TypeError
-    from vfcert.certify.gainfile import canonical_sha256
+    from vfcert.certify.files.gainset import canonical_sha256
     for value, msg in (("0.6", "bounds/theorem2/gamma"), (None, "bounds.theorem2: status 'verified' without")):
         bad["bounds"]["theorem2"]["gamma"] = value
         bad["sha256"] = canonical_sha256(bad)
@@ -177,7 +177,7 @@ def test_cli_version_and_module_help():
         h = subprocess.run([sys.executable, "-m", "vfcert", sub, "--help"], capture_output=True, text=True)
         assert h.returncode == 0 and "example" in h.stdout
     # every option has a help text
-    from vfcert.cli import build_parser
+    from vfcert.commands import build_parser
     parser = build_parser()
     for action in parser._subparsers._group_actions[0].choices.values():
         for opt in action._actions:
@@ -185,7 +185,7 @@ def test_cli_version_and_module_help():
 
 
 def test_design_refuses_an_unknown_extension_before_solving(tmp_path, capsys):
-    from vfcert.cli import main
+    from vfcert.commands import main
     assert main(["design", "--pd", "0", "0", "1", "--kc-max", "24", "--ke-max", "2.4",
                  "--out", str(tmp_path / "g.txt")]) == 2
     assert "unknown file type" in capsys.readouterr().err

@@ -7,10 +7,10 @@ import pytest
 
 import vfcert
 from vfcert.certify import K, gamma_theorem2
-from vfcert.certify.region import box_region, certify_region, polytope_region
-from vfcert.certify.region_design import region_design
-from vfcert.certify.sampled import Camera, min_frame_rate
-from vfcert.cli import main
+from vfcert.certify.region.polytope import box_region, certify_region, polytope_region
+from vfcert.certify.design.region import region_design
+from vfcert.certify.sampled.bracket import Camera, min_frame_rate
+from vfcert.commands import main
 from vfcert.errors import GainFileError, InvalidInputError, NotCertifiableError
 
 I6 = np.eye(6)
@@ -63,7 +63,7 @@ def test_a_region_design_holds_inside_and_at_its_vertices():
 
 
 def test_region_gain_file_round_trips_and_edits_are_refused(tmp_path, capsys):
-    from vfcert.certify.gainfile import canonical_sha256
+    from vfcert.certify.files.gainset import canonical_sha256
     out = tmp_path / "g.json"
     assert main(["design", "--region", *map(str, BOX), "--kc-max", "100", "--ke-max", "100", "--structure",
                  "diagonal", "--frame-rate", "30", "--delay", "1", "--out", str(out), "--json"]) == 0

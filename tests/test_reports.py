@@ -36,7 +36,7 @@ def test_numbers_come_from_the_library(built):
         assert row["certificate"]["gamma_linear"] == c.gamma_linear
         assert row["paper"]["l2"]["theorem2"]["holds"]
         assert row["worst"]["ratio_final"] <= c.gamma_tight
-    from vfcert.sim.roa import region_of_attraction
+    from vfcert.sim.roa.analysis import region_of_attraction
     rl = study.rows[0]["real_loop"]
     assert rl["level_proven"] == region_of_attraction(24, 2.4, samples=1500).level_proven
     assert rl["simulation"]["converged"] == rl["simulation"]["runs"] == 4
@@ -71,7 +71,7 @@ def test_pdf_pages_and_text(built):
 
 def test_calibration_table_comes_from_the_analysis(built):
     from vfcert.reports.fmt import calibration_table
-    from vfcert.sim.calibration_box import calibration_analysis
+    from vfcert.sim.calibration.box import calibration_analysis
     study, out, html_path, pdf_path = built
     headers, rows = calibration_table(study)
     assert len(rows) == len(study.rows) and "verdict over the box (30 Hz, d = 1)" in headers
@@ -92,8 +92,8 @@ def test_calibration_table_comes_from_the_analysis(built):
 def test_a_schedule_adds_its_figure(built, tmp_path):
     pytest.importorskip("pyarrow")
     import vfcert
-    from vfcert.certify.schedule import run_schedule, schedule_spec
-    from vfcert.cli import main
+    from vfcert.certify.region.schedule import run_schedule, schedule_spec
+    from vfcert.commands import main
     study, out, _, _ = built
     spec = schedule_spec([-0.2, 0.2, 0.0, 0.0, 0.8, 1.2], 1.0, "scalar", vfcert.Limits(kc_max=24, ke_max=2.4),
                          max_depth=1)
@@ -114,7 +114,7 @@ def test_a_montecarlo_study_adds_its_table_and_figure_in_html_and_pdf(built, tmp
     # on the installed matplotlib (>= 3.10 refuses a None colour): the figure renders, the table leads with (52')
     pytest.importorskip("pyarrow")
     import vfcert
-    from vfcert.cli import main
+    from vfcert.commands import main
     from vfcert.sim.montecarlo import montecarlo_spec, run_montecarlo
     from vfcert.reports.fmt import montecarlo_table
     from pypdf import PdfReader
@@ -140,7 +140,7 @@ def test_a_montecarlo_study_adds_its_table_and_figure_in_html_and_pdf(built, tmp
 def test_a_report_of_gain_files_renders_every_figure(tmp_path):
     # --gains: the study of the user's own gain sets, HTML and PDF, every figure
     import vfcert
-    from vfcert.cli import main
+    from vfcert.commands import main
     from pypdf import PdfReader
     g = vfcert.GainSet.from_certificate(vfcert.certify_gains(30, 3, PAPER_PD)).save(tmp_path / "mine.yaml")
     assert main(["report", "--gains", str(g), "--out", str(tmp_path / "r"), "--quiet"]) == 0
@@ -163,13 +163,13 @@ def test_load_rerenders_the_same_table(built, tmp_path):
     study, out, _, _ = built
     again = Study.load(out / "results.json")
     assert summary_table(again) == summary_table(study)
-    from vfcert.cli import main
+    from vfcert.commands import main
     assert main(["report", "--load", str(out / "results.json"), "--out", str(tmp_path), "--format", "html", "--quiet"]) == 0
     assert (tmp_path / "report.html").exists() and not (tmp_path / "report.pdf").exists()
 
 
 def test_an_output_that_is_a_file_is_blamed_not_the_input(built, tmp_path, capsys):
-    from vfcert.cli import main
+    from vfcert.commands import main
     afile = tmp_path / "afile"
     afile.write_text("x")
     assert main(["report", "--load", str(built[1] / "results.json"), "--out", str(afile), "--quiet"]) == 2
@@ -178,8 +178,8 @@ def test_an_output_that_is_a_file_is_blamed_not_the_input(built, tmp_path, capsy
 
 
 def test_an_output_it_cannot_write_is_refused_before_the_study_runs(tmp_path, capsys, monkeypatch):
-    from vfcert.cli import main
-    import vfcert.reports.report_cli as report_cli
+    from vfcert.commands import main
+    import vfcert.commands.report as report_cli
 
     def no_study(*args, **kwargs):
         raise AssertionError("the study ran before the output folder was checked")
@@ -194,7 +194,7 @@ def test_an_output_it_cannot_write_is_refused_before_the_study_runs(tmp_path, ca
 
 
 def test_report_errors(tmp_path, capsys):
-    from vfcert.cli import main
+    from vfcert.commands import main
     bad = tmp_path / "r.json"
     bad.write_text("{}")
     assert main(["report", "--load", str(bad), "--out", str(tmp_path / "o")]) == 2
@@ -230,7 +230,7 @@ def test_html_in_headless_chromium(built, tmp_path, width, height):
 
 def test_report_folder_is_replaced_as_one_set(built, tmp_path):
     # a re-render replaces the set in one exchange: other files survive, stale members go
-    from vfcert.cli import main
+    from vfcert.commands import main
     study, out, _, _ = built
     folder = tmp_path / "rep"
     folder.mkdir()
@@ -304,7 +304,7 @@ def test_the_report_folder_belongs_to_the_user(tmp_path):
 def test_a_kill_between_the_renames_is_seen_and_repaired(built, tmp_path, monkeypatch):
     # results.json renamed in, then the process dies before report.html and the index: never taken for a set
     import vfcert.io as vio
-    from vfcert.cli import main
+    from vfcert.commands import main
     study, out, _, _ = built
     folder = tmp_path / "rep"
     assert main(["report", "--load", str(out / "results.json"), "--out", str(folder), "--format", "html",
@@ -356,7 +356,7 @@ def test_sigterm_cleans_up_like_ctrl_c(built, tmp_path):
 
 @pytest.mark.parametrize("key,value", [("region", [1, 2]), ("noise", {"a": 1}), ("region", {"region": []})])
 def test_a_results_file_whose_new_sections_are_malformed_is_refused(built, tmp_path, capsys, key, value):
-    from vfcert.cli import main
+    from vfcert.commands import main
     _, out, _, _ = built
     d = json.loads((out / "results.json").read_text())
     d["rows"][0][key] = value

@@ -17,11 +17,11 @@ from vfcert.certify.closed_forms import gamma_theorem2
 from vfcert.certify.model import E0, K
 from vfcert.certify.noise import E_n
 from vfcert.lie import exp, hat
-from vfcert.sim.camera import grid_features, image_jacobian
-from vfcert.sim.roa import level_radii, paper_start_error, region_of_attraction
-from vfcert.certify.roa_proof import n_ratio_bound, visibility_level
-from vfcert.sim.roa_bounds import linearisation_error, sample_level_set, sampled_n_ratio, storage
-from vfcert.certify.roa_lmi import decay_matrix, local_gain_matrix, local_gamma, rho_max
+from vfcert.camera import grid_features, image_jacobian
+from vfcert.sim.roa.analysis import level_radii, paper_start_error, region_of_attraction
+from vfcert.certify.realloop.proof import n_ratio_bound, visibility_level
+from vfcert.sim.roa.sampled import linearisation_error, sample_level_set, sampled_n_ratio, storage
+from vfcert.certify.realloop.lmi import decay_matrix, local_gain_matrix, local_gamma, rho_max
 
 PD = np.array([0.0, 0.0, 1.0])
 PO = grid_features()
@@ -225,7 +225,7 @@ def test_region_certificate_is_rechecked_and_its_level_is_the_boundary(paper_reg
 
 
 def test_region_saves_loads_and_its_json_has_the_keys(paper_region, tmp_path):
-    from vfcert.sim.roa import RegionOfAttraction
+    from vfcert.sim.roa.analysis import RegionOfAttraction
     d = paper_region.to_dict()
     for k in ("rho_star", "rho_finite_gain", "level_proven", "level_sampled", "binding", "radius_translation_mm",
               "radius_rotation_deg", "local_gamma", "local_gamma_reason", "local_gamma_curve",
@@ -240,7 +240,7 @@ def test_region_saves_loads_and_its_json_has_the_keys(paper_region, tmp_path):
 
 @pytest.mark.slow
 def test_runs_from_the_proven_boundary_converge_and_never_leave_it(paper_region):
-    from vfcert.sim.roa_check import simulate_boundary
+    from vfcert.sim.roa.boundary import simulate_boundary
     s = simulate_boundary(paper_region, N=6, directions=2)
     assert s["converged"] == 6 and s["decreasing"] == 6
     assert s["max_V"] <= paper_region.level_proven * (1 + 1e-6)
@@ -288,7 +288,7 @@ def roa_gain_file(tmp_path_factory):
 
 @pytest.mark.parametrize("ext", ["json", "yaml", "csv", "npz", "mat"])
 def test_a_gain_file_carries_the_record_in_every_format(roa_gain_file, tmp_path, ext):
-    from vfcert.certify.gainfile import GainSet
+    from vfcert.certify.files.gainset import GainSet
     gs = GainSet.load(roa_gain_file)
     assert gs.real_loop["level"] > 0
     path = gs.save(tmp_path / f"g.{ext}")
@@ -299,7 +299,7 @@ def test_a_gain_file_carries_the_record_in_every_format(roa_gain_file, tmp_path,
 
 def _forge(content, edit):
     import copy
-    from vfcert.certify.gainfile import canonical_sha256
+    from vfcert.certify.files.gainset import canonical_sha256
     c = copy.deepcopy(content)
     edit(c["real_loop"])
     c["sha256"] = canonical_sha256(c)
@@ -325,7 +325,7 @@ FORGERIES = {
 @pytest.mark.parametrize("name", list(FORGERIES))
 def test_a_forged_record_is_refused(roa_gain_file, tmp_path, name):
     from vfcert.errors import GainFileError
-    from vfcert.certify.gainfile import GainSet
+    from vfcert.certify.files.gainset import GainSet
     content = json.loads(roa_gain_file.read_text())
     forged = _forge(content, FORGERIES[name])
     with pytest.raises(GainFileError):

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from vfcert.certify.roa_proof import _jacobian_derivatives, _n_ratio_parts, n_ratio_bound
-from vfcert.certify.roa_structured import _polarised, _projection_rows, quadratic_residual
+from vfcert.certify.realloop.proof import _jacobian_derivatives, _n_ratio_parts, n_ratio_bound
+from vfcert.certify.realloop.structured import _polarised, _projection_rows, quadratic_residual
 from vfcert.lie import exp
-from vfcert.sim.camera import feature_points_camera, grid_features, image_jacobian, project
-from vfcert.sim.roa import region_of_attraction
-from vfcert.sim.roa_bounds import lengths_to_errors, linearisation_error, sample_level_set, sampled_n_ratio
+from vfcert.camera import feature_points_camera, grid_features, image_jacobian, project
+from vfcert.sim.roa.analysis import region_of_attraction
+from vfcert.sim.roa.sampled import lengths_to_errors, linearisation_error, sample_level_set, sampled_n_ratio
 
 PD = np.array([0.0, 0.0, 1.0])
 PO = grid_features()
@@ -40,7 +40,7 @@ def _lengths(v):
 
 def _level(c):
     """What the bounds on S_c are computed from: J0^+, the reference forms, s, kappa and the estimates' ball."""
-    from vfcert.certify.roa_proof import _point_bounds, feature_radii
+    from vfcert.certify.realloop.proof import _point_bounds, feature_radii
     J0, dJ, forms = _jacobian_derivatives(PD, np.eye(3), PO)
     s = math.sqrt(2 * c)
     z_est, mu_est = _point_bounds(PD + PO, feature_radii(c, PO)[0])
@@ -167,7 +167,7 @@ def test_the_proven_level_of_the_paper_gains(kc, ke):
 
 
 def test_the_pinhole_and_jacobian_derivatives_match_finite_differences():
-    from vfcert.certify.roa_rank import pinhole_derivative, second_derivative
+    from vfcert.certify.realloop.rank import pinhole_derivative, second_derivative
 
     def Dpi(q):
         return np.array([[1 / q[2], 0, -q[0] / q[2] ** 2], [0, 1 / q[2], -q[1] / q[2] ** 2]])
@@ -187,7 +187,7 @@ def test_the_pinhole_and_jacobian_derivatives_match_finite_differences():
 
 @pytest.mark.parametrize("c", [1e-4, 6.3e-4, 2e-3])
 def test_the_third_order_rest_and_the_second_order_lifts_are_bounds(c):
-    from vfcert.certify.roa_rank import second_derivative, third_order_rest
+    from vfcert.certify.realloop.rank import second_derivative, third_order_rest
     J0p, forms, s, kappa, z_est, mu_est = _level(c)
     J0, dJ, _ = _jacobian_derivatives(PD, np.eye(3), PO)
     rest = third_order_rest(s, kappa, PO, z_est, mu_est)
@@ -223,7 +223,7 @@ def _Dq(eta, x, p_d=PD, R_d=np.eye(3)):
 
 @pytest.mark.parametrize("c", [1e-4, 1.1e-3, 3e-3])
 def test_the_variation_lift_and_its_rest_are_bounds(c):
-    from vfcert.certify.roa_structured import variation_rest
+    from vfcert.certify.realloop.structured import variation_rest
     J0p, forms, s, kappa, z_est, mu_est = _level(c)
     rest = variation_rest(kappa, PO, z_est, mu_est)
     rng = np.random.default_rng(8)
@@ -252,7 +252,7 @@ def _v(eta, p_ee, w_ee, p_d=PD, R_d=np.eye(3)):
 
 
 def test_the_cubic_residual_is_the_third_order_part_of_v():
-    from vfcert.certify.roa_cubic import cubic_residual
+    from vfcert.certify.realloop.cubic import cubic_residual
     rng = np.random.default_rng(9)
     for _ in range(5):
         x = rng.normal(size=6)
@@ -269,8 +269,8 @@ def test_the_cubic_residual_is_the_third_order_part_of_v():
 
 @pytest.mark.parametrize("c", [1e-4, 1.9e-3, 4e-3])
 def test_the_cubic_lift_and_constants_are_bounds(c):
-    from vfcert.certify.roa_cubic import cubic_constants, cubic_residual
-    from vfcert.certify.roa_proof import _point_bounds, feature_radii
+    from vfcert.certify.realloop.cubic import cubic_constants, cubic_residual
+    from vfcert.certify.realloop.proof import _point_bounds, feature_radii
     J0, _, forms = _jacobian_derivatives(PD, np.eye(3), PO)
     J0p = np.linalg.pinv(J0)
     q0 = PD + PO
@@ -300,7 +300,7 @@ def test_the_cubic_lift_and_constants_are_bounds(c):
 
 @pytest.mark.parametrize("c", [1e-4, 2.4e-3, 5e-3])
 def test_the_second_order_change_with_the_estimate_and_its_rest_are_bounds(c):
-    from vfcert.certify.roa_hessian import hessian_rest, path_second_derivative
+    from vfcert.certify.realloop.hessian import hessian_rest, path_second_derivative
     J0p, forms, s, kappa, z_est, mu_est = _level(c)
     rest = hessian_rest(kappa, PO, z_est, mu_est)
     rng = np.random.default_rng(11)
@@ -320,7 +320,7 @@ def test_the_second_order_change_with_the_estimate_and_its_rest_are_bounds(c):
 
 @pytest.mark.parametrize("c", [1e-4, 3.4e-3, 6e-3])
 def test_the_third_order_of_j_and_its_fourth_order_rest_are_bounds(c):
-    from vfcert.certify.roa_rank import pinhole_derivative, second_derivative, third_derivative, fourth_order_rest
+    from vfcert.certify.realloop.rank import pinhole_derivative, second_derivative, third_derivative, fourth_order_rest
     J0p, forms, s, kappa, z_est, mu_est = _level(c)
     J0, dJ, _ = _jacobian_derivatives(PD, np.eye(3), PO)
     perp = np.eye(18) - J0 @ J0p
@@ -351,7 +351,7 @@ def test_the_third_order_of_j_and_its_fourth_order_rest_are_bounds(c):
 
 @pytest.mark.parametrize("c", [1e-4, 3.4e-3, 6e-3])
 def test_the_cubic_s_change_with_the_estimate_is_bounded(c):
-    from vfcert.certify.roa_cubic import _polarised_cubic, cubic_residual, cubic_variation_rest
+    from vfcert.certify.realloop.cubic import _polarised_cubic, cubic_residual, cubic_variation_rest
     J0p, forms, s, kappa, z_est, mu_est = _level(c)
     rest = cubic_variation_rest(kappa, PO, z_est, mu_est)
     perp = np.eye(18) - image_jacobian(PD[None], np.eye(3)[None], PO, 1.0)[0] @ J0p
@@ -378,7 +378,7 @@ def test_the_cubic_s_change_with_the_estimate_is_bounded(c):
 
 
 def test_the_sdp_certificate_is_a_bound_and_tight_where_the_gram_lift_is_not():
-    from vfcert.certify.roa_sos import product_keys, sup_of_square_form, sup_on_spheres
+    from vfcert.certify.realloop.sos import product_keys, sup_of_square_form, sup_on_spheres
     # (x^T x)^2 = 1 on the unit sphere: the Gram lift says 6 (|vec I|^2), the certificate 1
     v = np.eye(6).ravel()
     b = sup_of_square_form(np.outer(v, v), 6)

@@ -8,10 +8,10 @@ import pytest
 
 import vfcert
 from vfcert.certify import K
-from vfcert.certify.sampled import (Camera, delay_constant, gamma_fast_sampling_lower, gamma_sampled,
+from vfcert.certify.sampled.bracket import (Camera, delay_constant, gamma_fast_sampling_lower, gamma_sampled,
                                     min_frame_rate, spectral_radius)
-from vfcert.certify.sampled_lifting import fast_sampling_gain_at, lifted_gain_at
-from vfcert.certify.sampled_storage import StorageTest, prove_gain_below
+from vfcert.certify.sampled.lifting import fast_sampling_gain_at, lifted_gain_at
+from vfcert.certify.sampled.storage import StorageTest, prove_gain_below
 from vfcert.errors import GainFileError, InvalidInputError
 
 PD = [0.0, 0.0, 1.0]
@@ -125,7 +125,7 @@ def test_camera_bad_input(kwargs, msg):
 
 
 def test_gamma_cli_camera_keys(capsys):
-    from vfcert.cli import main
+    from vfcert.commands import main
     assert main(["gamma", "--pd", "0", "0", "1", "--kc", "24", "--ke", "2.4", "--frame-rate", "30",
                  "--delay", "1", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -145,7 +145,7 @@ def test_gamma_cli_camera_keys(capsys):
                                       (["--frame-rate", "30", "--delay", "1.5"], "whole number"),
                                       (["--frame-rate", "30", "--jitter", "0.001"], "jitter")])
 def test_camera_options_refused(argv, msg, capsys):
-    from vfcert.cli import main
+    from vfcert.commands import main
     try:
         code = main(["gamma", "--pd", "0", "0", "1", "--kc", "24", "--ke", "2.4", *argv])
     except SystemExit as exc:
@@ -155,7 +155,7 @@ def test_camera_options_refused(argv, msg, capsys):
 
 @pytest.mark.slow
 def test_camera_design_runs_on_its_camera_and_rejects_edits(tmp_path):
-    from vfcert.certify.gainfile import canonical_sha256
+    from vfcert.certify.files.gainset import canonical_sha256
     cam = Camera(30, 1)
     d = vfcert.design(PD, "diagonal", vfcert.Limits(kc_max=100, ke_max=100), certificate="tight",
                       camera=cam)
@@ -183,7 +183,7 @@ def test_camera_design_runs_on_its_camera_and_rejects_edits(tmp_path):
 
 
 def _rehashed(content, edit, path):
-    from vfcert.certify.gainfile import canonical_sha256
+    from vfcert.certify.files.gainset import canonical_sha256
     bad = json.loads(json.dumps(content))
     edit(bad)
     bad["sha256"] = canonical_sha256(bad)  # re-hashed: the content itself must be re-verified
@@ -274,7 +274,7 @@ def test_jitter_frames_are_seeded_and_bounded():
 
 
 def test_compiled_path_with_noise_and_calibration_errors_matches_numpy():
-    from vfcert.sim.camera import grid_features
+    from vfcert.camera import grid_features
     layout = grid_features() + np.random.default_rng(3).normal(scale=0.003, size=(9, 3))
     for cfg in (dict(frame_rate=90, delay=1, noise_px=0.8, seed=5),
                 dict(model_focal_length=820.0, model_features=layout),
@@ -287,7 +287,7 @@ def test_compiled_path_with_noise_and_calibration_errors_matches_numpy():
 
 
 def test_jitter_certifies_stability_and_says_the_gain_is_periodic_only(capsys):
-    from vfcert.cli import main
+    from vfcert.commands import main
     argv = ["gamma", "--pd", "0", "0", "1", "--kc", "10", "--ke", "30", "--frame-rate", "40"]
     assert main([*argv, "--jitter", "0.02611", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -302,7 +302,7 @@ def test_jitter_certifies_stability_and_says_the_gain_is_periodic_only(capsys):
 
 
 def test_tiny_and_denormal_gains_are_refused_up_front(capsys):
-    from vfcert.cli import main
+    from vfcert.commands import main
     for ke in ("1e-320", "1e-7"):
         assert main(["gamma", "--pd", "0", "0", "1", "--kc", "24", "--ke", ke]) == 2
         err = capsys.readouterr().err
@@ -312,7 +312,7 @@ def test_tiny_and_denormal_gains_are_refused_up_front(capsys):
 def test_a_reader_that_goes_away_ends_quietly(monkeypatch, capsys):
     import io
     import os
-    from vfcert.cli import main
+    from vfcert.commands import main
 
     class Closed(io.StringIO):
         def write(self, s):
@@ -330,8 +330,8 @@ def test_a_reader_that_goes_away_ends_quietly(monkeypatch, capsys):
 def test_the_attained_lower_end_is_never_above_a_40_digit_evaluation(kc, ke, rel):
     # near F_min the float resolvent is ill conditioned; the stored lower end must still be attained
     import mpmath as mp
-    from vfcert.certify.hybrid import min_frame_rate as fmin
-    from vfcert.certify.sampled_lifting import lifted_peak, lifted_system
+    from vfcert.certify.sampled.hybrid import min_frame_rate as fmin
+    from vfcert.certify.sampled.lifting import lifted_peak, lifted_system
     Km = K(kc * np.eye(6), ke * np.eye(6), np.array([0, 0, 1.0]))
     F = fmin(Km, 0) * (1 + rel)
     peak = lifted_peak(Km, F, 0)

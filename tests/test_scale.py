@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 import vfcert
-from vfcert.certify.sweep import SWEEP_COLUMNS
-from vfcert.certify.sweep_dataset import run_sweep, sweep_spec
-from vfcert.cli import main
+from vfcert.certify.region.sweep import SWEEP_COLUMNS
+from vfcert.certify.region.sweep_dataset import run_sweep, sweep_spec
+from vfcert.commands import main
 from vfcert.dataset import Dataset
 from vfcert.errors import InvalidInputError
 
@@ -97,7 +97,7 @@ def test_bad_dataset_inputs_are_refused(tmp_path):
 
 @pytest.mark.parametrize("address", ["garbage", "", "http://host:80", "tcp://127.0.0.1:99999", "tcp://host"])
 def test_a_scheduler_that_is_no_address_is_refused_before_anything_is_made(address, tmp_path):
-    from vfcert.certify.schedule import run_schedule, schedule_spec
+    from vfcert.certify.region.schedule import run_schedule, schedule_spec
     with pytest.raises(InvalidInputError, match="is not a scheduler address: give tcp://HOST:PORT"):
         run_sweep(str(tmp_path / "s"), SPEC, chunk_size=5, scheduler=address, progress=False)
     spec = schedule_spec([-0.1, 0.1, -0.1, 0.1, 0.9, 1.1], 1.0, limits=vfcert.Limits(kc_max=100, ke_max=100))
@@ -107,7 +107,7 @@ def test_a_scheduler_that_is_no_address_is_refused_before_anything_is_made(addre
 
 
 def test_a_schedule_whose_scheduler_never_answers_leaves_no_folder(tmp_path):
-    from vfcert.certify.schedule import run_schedule, schedule_spec
+    from vfcert.certify.region.schedule import run_schedule, schedule_spec
     spec = schedule_spec([-0.1, 0.1, -0.1, 0.1, 0.9, 1.1], 1.0, limits=vfcert.Limits(kc_max=100, ke_max=100))
     with pytest.raises(InvalidInputError, match="no Dask scheduler answered"):
         run_schedule(str(tmp_path / "sc"), spec, scheduler="tcp://127.0.0.1:9", progress=False, cluster_timeout=2)
@@ -283,7 +283,7 @@ def test_pandas_and_pyarrow_read_the_folder_as_it_is(tmp_path):
 
 
 def test_a_run_with_missing_rows_exits_3_and_says_how_to_resume(tmp_path, capsys, monkeypatch):
-    import vfcert.certify.sweep_dataset as sd
+    import vfcert.certify.region.sweep_dataset as sd
     real = sd.sweep_chunk
 
     def flaky(chunk):

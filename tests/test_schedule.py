@@ -11,11 +11,11 @@ import pytest
 
 import vfcert
 from vfcert.certify import gamma_theorem2
-from vfcert.certify.design import design
+from vfcert.certify.design.gains import design
 from vfcert.certify.model import K
-from vfcert.certify.sampled import Camera
-from vfcert.certify.schedule import Schedule, run_schedule, schedule_spec, split_box
-from vfcert.cli import main
+from vfcert.certify.sampled.bracket import Camera
+from vfcert.certify.region.schedule import Schedule, run_schedule, schedule_spec, split_box
+from vfcert.commands import main
 from vfcert.errors import InvalidInputError, NotCertifiableError
 
 pytest.importorskip("pyarrow")

@@ -252,7 +252,7 @@ def test_feature_leaving_a_finite_image_stops_the_run(compiled):
 
 def test_simulate_cli_json_and_errors(tmp_path, capsys):
     import json
-    from vfcert.cli import main
+    from vfcert.commands import main
     assert main(["simulate", "--kc", "24", "--ke", "2.4", "--duration", "1", "--step", "4e-3",
                  "--quiet", "--json", "--out", str(tmp_path / "run.npz")]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -284,12 +284,12 @@ def test_memory_estimate_is_measured(tmp_path):
     peak_gb = int(out.stdout.split()[-1]) * 1024 / 1e9
     _, estimate_gb = check_run_size(1, 400.0, LoopConfig(), 9)
     assert peak_gb <= estimate_gb, (peak_gb, estimate_gb)
-    from vfcert.cli import main
+    from vfcert.commands import main
     assert main(["simulate", "--kc", "24", "--ke", "2.4", "--duration", "9990", "--quiet"]) == 2
 
 
 def test_simulate_takes_calibration_errors_and_checks_52_prime(tmp_path, capsys):
-    from vfcert.cli import main
+    from vfcert.commands import main
     f = tmp_path / "layout.csv"
     f.write_text("\n".join(",".join(["0.002", "-0.002", "0.001"]) for _ in range(9)) + "\n")
     assert main(["simulate", "--kc", "24", "--ke", "2.4", "--focal-error", "0.02", "--layout-error", str(f),

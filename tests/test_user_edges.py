@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import vfcert
-from vfcert.cli import main
+from vfcert.commands import main
 
 
 def test_the_same_gains_saved_twice_have_the_same_content_hash(tmp_path):
@@ -21,7 +21,7 @@ def test_the_same_gains_saved_twice_have_the_same_content_hash(tmp_path):
                             .save(tmp_path / "c.json")).read())
     assert other["sha256"] != a["sha256"]
     # a file hashed with its provenance, as earlier versions wrote them, still verifies
-    from vfcert.certify.gainfile import canonical_sha256
+    from vfcert.certify.files.gainset import canonical_sha256
     a["sha256"] = canonical_sha256(a, provenance=True)
     (tmp_path / "old.json").write_text(json.dumps(a))
     assert main(["check", str(tmp_path / "old.json")]) == 0
@@ -159,7 +159,7 @@ def test_a_ctrl_c_that_unwinds_through_exec_still_exits_130(tmp_path):
     import subprocess
     import sys
     (tmp_path / "cut_off_cli.py").write_text(
-        "import sys\nfrom vfcert import cli\n"
+        "import sys\nfrom vfcert import commands as cli\n"
         "cli.build_parser = lambda: exec('raise KeyboardInterrupt')  # as if Ctrl-C came inside an import\n"
         "sys.argv = ['vfcert', 'gamma']\ncli.run()\n")
     proc = subprocess.run([sys.executable, "-m", "cut_off_cli"], capture_output=True, text=True, timeout=120,
@@ -172,7 +172,7 @@ def test_a_ctrl_c_swallowed_by_an_optional_import_is_still_honoured(monkeypatch,
     # numpy turns a Ctrl-C inside its C import into an ImportError, which an optional import's
     # `except ImportError` may swallow: the command ran on as if nothing happened (exit 0)
     import signal
-    from vfcert import cli
+    from vfcert import commands as cli
     real = cli.build_parser
 
     def swallowing():
@@ -196,7 +196,7 @@ def test_negative_numbers_in_exponent_form_parse(capsys):
 
 
 def test_a_schedule_whose_leaves_do_not_tile_its_region_is_refused():
-    from vfcert.certify.schedule import verify_tiling
+    from vfcert.certify.region.schedule import verify_tiling
     box = [-0.2, 0.2, -0.2, 0.2, 0.8, 1.2]
 
     def leaf(row, b, depth):
@@ -257,11 +257,11 @@ def test_a_montecarlo_whose_every_run_failed_exits_3_naming_an_option_it_has(tmp
 
 
 _BEFORE_THE_WORK = {  # command -> (module, the function that does its expensive work)
-    "simulate": ("vfcert.sim.cli", "simulate"),
-    "calibration": ("vfcert.sim.calibration_cli", "calibration_analysis"),
-    "roa": ("vfcert.sim.roa_cli", "region_of_attraction"),
-    "design": ("vfcert.certify.cli", "design"),
-    "sweep": ("vfcert.certify.cli", "sweep"),
+    "simulate": ("vfcert.commands.simulate", "simulate"),
+    "calibration": ("vfcert.commands.calibration", "calibration_analysis"),
+    "roa": ("vfcert.commands.roa", "region_of_attraction"),
+    "design": ("vfcert.commands.design", "design"),
+    "sweep": ("vfcert.commands.sweep", "sweep"),
 }
 
 

@@ -38,13 +38,13 @@ _LAZY = {
     "Certificate": "vfcert.certify.certificate",
     "gamma_theorem2": "vfcert.certify.closed_forms",
     "gamma_linear": "vfcert.certify.closed_forms",
-    "design": "vfcert.certify.design",
-    "Design": "vfcert.certify.design_result",
+    "design": "vfcert.certify.design.gains",
+    "Design": "vfcert.certify.design.result",
     "Limits": "vfcert.certify.limits",
-    "GainSet": "vfcert.certify.gainfile",
-    "load_gainset": "vfcert.certify.gainfile",
-    "save_gainset": "vfcert.certify.gainfile",
-    "sweep": "vfcert.certify.sweep",
+    "GainSet": "vfcert.certify.files.gainset",
+    "load_gainset": "vfcert.certify.files.gainset",
+    "save_gainset": "vfcert.certify.files.gainset",
+    "sweep": "vfcert.certify.region.sweep",
     "simulate": "vfcert.sim.api",
     "simulate_batch": "vfcert.sim.api",
     "LoopConfig": "vfcert.sim.loop",
@@ -58,10 +58,10 @@ _LAZY = {
     "StaticScenario": "vfcert.sim.scenarios",
     "worst_case": "vfcert.sim.scenarios",
     "load_trajectory_csv": "vfcert.sim.scenarios",
-    "calibration_analysis": "vfcert.sim.calibration_box",
-    "region_of_attraction": "vfcert.sim.roa",
-    "RegionOfAttraction": "vfcert.sim.roa",
-    "biased_equilibrium": "vfcert.sim.calibration",
+    "calibration_analysis": "vfcert.sim.calibration.box",
+    "region_of_attraction": "vfcert.sim.roa.analysis",
+    "RegionOfAttraction": "vfcert.sim.roa.analysis",
+    "biased_equilibrium": "vfcert.sim.calibration.equilibrium",
     "read_dataset": "vfcert.dataset",
     "Study": "vfcert.reports.study",
     "run_study": "vfcert.reports.study",
@@ -72,18 +72,18 @@ _LAZY = {
 if TYPE_CHECKING:  # what the lazy names are, for type checkers and IDEs (kept equal to _LAZY by a test)
     from vfcert.certify.certificate import certify_gains, Certificate
     from vfcert.certify.closed_forms import gamma_theorem2, gamma_linear
-    from vfcert.certify.design import design
-    from vfcert.certify.design_result import Design
+    from vfcert.certify.design.gains import design
+    from vfcert.certify.design.result import Design
     from vfcert.certify.limits import Limits
-    from vfcert.certify.gainfile import GainSet, load_gainset, save_gainset
-    from vfcert.certify.sweep import sweep
+    from vfcert.certify.files.gainset import GainSet, load_gainset, save_gainset
+    from vfcert.certify.region.sweep import sweep
     from vfcert.sim.api import simulate, simulate_batch
     from vfcert.sim.loop import LoopConfig
     from vfcert.sim.result import SimResult, check_l2
     from vfcert.sim.scenarios import SCENARIOS, make_scenario, PaperScenario, ConstantTwistScenario, SinusoidScenario, StaticScenario, worst_case, load_trajectory_csv
-    from vfcert.sim.calibration import biased_equilibrium
-    from vfcert.sim.calibration_box import calibration_analysis
-    from vfcert.sim.roa import RegionOfAttraction, region_of_attraction
+    from vfcert.sim.calibration.equilibrium import biased_equilibrium
+    from vfcert.sim.calibration.box import calibration_analysis
+    from vfcert.sim.roa.analysis import RegionOfAttraction, region_of_attraction
     from vfcert.dataset import read_dataset
     from vfcert.reports.study import Study, run_study
     from vfcert.reports.render import render_html, render_pdf

@@ -17,7 +17,7 @@ def run():
     """``vfcert``: import the command line (numpy, the solvers: seconds on a cold start), then run it."""
     import sys
     try:
-        from vfcert.cli import run as _run
+        from vfcert.commands import run as _run
     except KeyboardInterrupt:
         sys.stderr.write("vfcert: interrupted; nothing was written\n")
         sys.stderr.flush()

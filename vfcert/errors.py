@@ -4,7 +4,7 @@ Every exception subclasses a built-in so that callers can catch it without
 importing vfcert, and carries a one-line message that says what is wrong and
 what to do.
 
-The command line maps them to exit codes once (:func:`vfcert.cli.main`):
+The command line maps them to exit codes once (:func:`vfcert.commands.main`):
 
 * **2, a user error**: any :class:`VfcertError` or ``OSError`` (bad input, a
   limit that admits no gains, a file that does not re-verify, a path that cannot

@@ -22,7 +22,7 @@ import numpy as np
 
 from vfcert.errors import InvalidInputError
 
-__all__ = ["SMALL_ANGLE", "hat", "vee", "exp", "log", "left_jacobian", "right_jacobian",
+__all__ = ["SMALL_ANGLE", "hat", "skew", "vee", "exp", "log", "left_jacobian", "right_jacobian",
            "dexp_inv", "se3_exp", "se3_log", "e_R", "phi"]
 
 #: Below this rotation angle [rad] the coefficients of exp, log and the Jacobians use
@@ -51,6 +51,11 @@ def _coeffs(theta):
     b = np.where(small, 0.5 - t2 / 24 + t2 * t2 / 720, (1 - np.cos(ts)) / ts ** 2)
     c = np.where(small, 1 / 6 - t2 / 120 + t2 * t2 / 5040, (ts - np.sin(ts)) / ts ** 3)
     return a, b, c
+
+
+def skew(a):
+    """``hat(a)`` of one 3-vector, complex-safe (for complex-step derivatives; :func:`hat` is real and batched)."""
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
 def hat(a):

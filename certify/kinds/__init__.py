@@ -7,12 +7,12 @@ one entry here, and one instance of the generic test suite (``tests/test_kinds.p
 Order matters: a kind may use the bounds of the kinds before it.
 """
 
-from .base import Bound, CertificateKind, Context
-from .linear import Linear
-from .noise import NoiseChannel
-from .sampled import Sampled
-from .theorem2 import Theorem2
-from .tight import Tight
+from vfcert.certify.kinds.base import Bound, CertificateKind, Context
+from vfcert.certify.kinds.linear import Linear
+from vfcert.certify.kinds.noise import NoiseChannel
+from vfcert.certify.kinds.sampled import Sampled
+from vfcert.certify.kinds.theorem2 import Theorem2
+from vfcert.certify.kinds.tight import Tight
 
 __all__ = ["KINDS", "Bound", "CertificateKind", "Context"]
 

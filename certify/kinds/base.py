@@ -22,7 +22,7 @@ class Context:
 
     ``K_cert`` is K (47) with ``K_e_certified`` (exact for every R_bar); ``K_lin`` is
     K with the true K_e at ``R_bar = R_d`` (the linearisation); ``camera`` is a
-    :class:`vfcert.certify.sampled.Camera` or None; ``solve_sdp`` False asks the
+    :class:`vfcert.certify.sampled.bracket.Camera` or None; ``solve_sdp`` False asks the
     kinds that need a solver for their cheapest sound bound instead.
     """
 

@@ -13,9 +13,9 @@ import math
 import numpy as np
 
 from vfcert.errors import GainFileError, NotCertifiableError
-from ..checks import sym
-from ..model import E0
-from .base import Bound, CertificateKind
+from vfcert.certify.checks import sym
+from vfcert.certify.model import E0
+from vfcert.certify.kinds.base import Bound, CertificateKind
 
 __all__ = ["Linear", "gamma_linear", "linearised_system", "sigma_response"]
 

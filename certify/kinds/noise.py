@@ -18,8 +18,8 @@ References
 import numpy as np
 
 from vfcert.errors import VfcertError
-from ..noise import lambda_min_lmi, noise_floor, verified_noise_gain
-from .base import Bound, CertificateKind
+from vfcert.certify.noise import lambda_min_lmi, noise_floor, verified_noise_gain
+from vfcert.certify.kinds.base import Bound, CertificateKind
 
 __all__ = ["NoiseChannel", "GAMMA_W_FACTOR"]
 

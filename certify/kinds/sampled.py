@@ -1,4 +1,4 @@
-"""The linearised sampled loop on a camera: frame rate F, latency d (see :mod:`vfcert.certify.sampled`).
+"""The linearised sampled loop on a camera: frame rate F, latency d (see :mod:`vfcert.certify.sampled.bracket`).
 
 Its gamma is the upper end of ``gamma_sampled``'s bracket, proved by a storage
 function of the hybrid loop; the lower end, an attained gain, is in its data.  Below
@@ -12,10 +12,10 @@ periodic frames at F only.
 import math
 
 from vfcert.errors import GainFileError
-from ..sampled import Camera, gamma_sampled
-from ..sampled_lifting import lifted_gain_at
-from ..sampled_storage import StorageTest, prove_gain_below
-from .base import Bound, CertificateKind
+from vfcert.certify.sampled.bracket import Camera, gamma_sampled
+from vfcert.certify.sampled.lifting import lifted_gain_at
+from vfcert.certify.sampled.storage import StorageTest, prove_gain_below
+from vfcert.certify.kinds.base import Bound, CertificateKind
 
 __all__ = ["Sampled"]
 

@@ -17,9 +17,9 @@ import math
 import numpy as np
 
 from vfcert.errors import GainFileError, NotCertifiableError
-from ..checks import lambda_min, round_up_verified, sym
-from ..model import B, P, gamma_from_s
-from .base import Bound, CertificateKind
+from vfcert.certify.checks import lambda_min, round_up_verified, sym
+from vfcert.certify.model import B, P, gamma_from_s
+from vfcert.certify.kinds.base import Bound, CertificateKind
 
 __all__ = ["Theorem2", "gamma_theorem2", "UNAVAILABLE"]
 

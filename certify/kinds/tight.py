@@ -11,11 +11,11 @@ the SDP fails, the bound is "unavailable" with the reason and the others stand.
 import numpy as np
 
 from vfcert.errors import SolverError
-from ..checks import lambda_min, round_up_verified, sym
-from ..lmi import tight_lmi_constraints
-from ..model import E0, storage_weights
-from ..solver import solve_clarabel, status_error
-from .base import Bound, CertificateKind
+from vfcert.certify.checks import lambda_min, round_up_verified, sym
+from vfcert.certify.lmi import tight_lmi_constraints
+from vfcert.certify.model import E0, storage_weights
+from vfcert.certify.solver import solve_clarabel, status_error
+from vfcert.certify.kinds.base import Bound, CertificateKind
 
 __all__ = ["Tight", "tight_lmi", "gamma_tight_for_alpha", "solve_tight", "best_scaled_storage"]
 

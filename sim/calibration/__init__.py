@@ -1,0 +1,12 @@
+"""A miscalibrated camera: the biased equilibrium, verdicts over a tolerance box, the search for a witness.
+
+- :mod:`~vfcert.sim.calibration.equilibrium`: the biased equilibrium, its Jacobian, pixel noise;
+- :mod:`~vfcert.sim.calibration.box`: the verdict of a box (a witness when unstable, the proof of
+  :mod:`vfcert.certify.realloop.calibration` when stable);
+- :mod:`~vfcert.sim.calibration.search`: the adversarial search for an unstable calibration error.
+
+The names of :mod:`~vfcert.sim.calibration.equilibrium` are importable from here too.
+"""
+
+from vfcert.sim.calibration.equilibrium import *  # noqa: F401,F403  (the room's entry point)
+from vfcert.sim.calibration.equilibrium import __all__  # noqa: F401

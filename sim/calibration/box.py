@@ -1,0 +1,383 @@
+"""Calibration verdicts over a tolerance box: a witness when unstable, a proof when stable.
+
+A tolerance box bounds the observer's calibration error: its focal length within
+``(1 +- eps)`` of the camera's and every coordinate of its feature layout within
+``+- delta``. Over the box the analysis gives one of three verdicts, never confused:
+
+- ``"unstable"``: a calibration error of the box (the **witness**) whose biased equilibrium
+  is unstable, found by :func:`vfcert.sim.calibration.search.search_box` and evaluated
+  exactly; ``vfcert calibration --focal-error ... --layout-error FILE`` reproduces it.
+- ``"proven_stable"``: :func:`vfcert.certify.realloop.calibration.prove_box` closed for the box.
+- ``"not_found"``: no instability found by search, and no proof: nothing is claimed.
+
+Beside it, two scales of the box: ``scale_unstable``, the smallest multiple of the box at
+which a witness was found (an upper bound of the stable tolerance, proven by that witness),
+and ``scale_proven``, the largest multiple proven stable (a lower bound). The final pose
+error over the box does not depend on the gains; it is reported as the largest found.
+
+References
+----------
+.. [1] The paper, eqs. (32), (46); docs/theory.rst *Calibration errors*.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from vfcert.certify.checks import floor_significant
+from vfcert.certify.sampled.hybrid import delay_constant
+from vfcert.errors import InvalidInputError
+from vfcert.sim.calibration.equilibrium import DEFAULT_FOCAL_TOLERANCE, DEFAULT_LAYOUT_TOLERANCE, biased_equilibrium, closed_loop_jacobian
+from vfcert.sim.calibration.equilibrium import pixel_noise_rms, stability
+from vfcert.certify.realloop.calibration import nominal_jacobian, prove_box, _nominal_stability
+from vfcert.sim.calibration.search import WITNESS_MARGIN, first_order_directions, growth_rate, search_box
+from vfcert.camera import grid_features
+
+__all__ = ["VERDICTS", "CalibrationAnalysis", "calibration_analysis"]
+
+VERDICTS = {"unstable": "NOT stable over the box (witness below)",
+            "proven_stable": "stable over the box (proven)",
+            "not_found": "no instability found by search (not proven)"}
+
+
+_ROUNDED_TRIES = 5  # rounded-down boxes tried before the unrounded proven one is printed
+
+
+def _round_down(x, digits=3):
+    """x rounded down to ``digits`` significant digits (a proven box stays proven when printed).
+
+    (It used to divide where it should multiply: 0.0171 became 1.7e6, and the box was then found
+    by shrinking 1 % at a time from there.)
+    """
+    return 0.0 if not x > 0 else floor_significant(x, digits)
+
+
+def _witness(rec, focal_error, layout_error, box_focal, box_layout, camera):
+    """The JSON record of a witness: the calibration error, its equilibrium and its eigenvalues."""
+    eq = rec["equilibrium"]
+    scale = max(abs(focal_error) / box_focal if box_focal > 0 else 0.0,
+                float(np.abs(layout_error).max()) / box_layout if box_layout > 0 else 0.0)
+    out = {"focal_error": float(focal_error), "layout_error": np.asarray(layout_error, float).tolist(),
+           "scale": scale, "equilibrium": eq.to_dict(), "residual": eq.residual,
+           "translation_error_mm": eq.translation_error_mm, "rotation_error_deg": eq.rotation_error_deg,
+           "max_real_eigenvalue": rec["max_real_eigenvalue"], "growth_rate": rec["growth_rate"],
+           "unstable_in": [k for k, bad in (("continuous", rec["max_real_eigenvalue"] > WITNESS_MARGIN),
+                                            ("camera", camera is not None and rec.get("spectral_radius", 0) > 1
+                                             + WITNESS_MARGIN / camera["frame_rate"])) if bad]}
+    if "spectral_radius" in rec:
+        out["spectral_radius"] = rec["spectral_radius"]
+    return out
+
+
+def _is_witness(rec, camera):
+    if rec is None:
+        return False
+    return rec["max_real_eigenvalue"] > WITNESS_MARGIN or (
+        camera is not None and rec["spectral_radius"] > 1 + WITNESS_MARGIN / camera["frame_rate"])
+
+
+@dataclass(frozen=True)
+class CalibrationAnalysis:
+    """The verdict of a tolerance box of calibration errors for one gain set, with its witness or proof.
+
+    Attributes
+    ----------
+    focal_tolerance, layout_tolerance : float
+        The box: focal error in ``[-eps, eps]``, every layout coordinate in ``[-delta, delta]`` [m].
+    camera : dict | None
+        ``frame_rate`` and ``delay`` of the sampled loop checked beside the continuous one.
+    verdict : str
+        ``"unstable"``, ``"proven_stable"`` or ``"not_found"`` (their texts: ``VERDICTS``).
+    witness : dict | None
+        The unstable calibration error (with ``focal_error``, ``layout_error`` as n x 3 in
+        metres, its equilibrium, residual, pose error, eigenvalue and spectral radius), when unstable.
+    proof : dict | None
+        The proof's numbers (:func:`vfcert.certify.realloop.calibration.prove_box`), when proven.
+    scale_unstable : float | None
+        Smallest multiple of the box with a witness found (None if none was found).
+    scale_proven : float
+        Largest multiple of the box proven stable (0 if none).
+    proven_box : dict
+        ``{"focal": EPS, "layout": DELTA_M}``: the box proven stable, rounded down to three digits.
+    search : dict
+        What the search did: evaluations, starts, seed, the largest growth rate found and where.
+    worst : dict
+        Largest final pose error and least stable values met (found, not bounds).
+    nominal : dict | None
+        The analysis at one given calibration error, when one was given.
+    noise : dict | None
+        Pixel-noise RMS (:func:`vfcert.sim.calibration.equilibrium.pixel_noise_rms`), when a noise level was given.
+    """
+
+    focal_tolerance: float
+    layout_tolerance: float
+    camera: dict | None
+    verdict: str
+    witness: dict | None
+    proof: dict | None
+    scale_unstable: float | None
+    scale_proven: float
+    proven_box: dict
+    search: dict
+    worst: dict
+    nominal: dict | None = None
+    noise: dict | None = None
+
+    @property
+    def witness_layout_csv(self) -> str | None:
+        """The witness's layout error as the CSV that ``--layout-error`` reads (None without a witness)."""
+        if self.witness is None:
+            return None
+        rows = ["# layout error of the witness [m]: dx,dy,dz per feature point of the observer's model"]
+        rows += [",".join(repr(float(v)) for v in row) for row in self.witness["layout_error"]]
+        return "\n".join(rows) + "\n"
+
+    def to_dict(self) -> dict:
+        return {"focal_tolerance": self.focal_tolerance, "layout_tolerance_m": self.layout_tolerance,
+                "camera": self.camera, "verdict": self.verdict, "verdict_text": VERDICTS[self.verdict],
+                "witness": self.witness, "proof": self.proof, "scale_unstable": self.scale_unstable,
+                "scale_proven": self.scale_proven, "proven_box": self.proven_box, "search": self.search,
+                "worst": self.worst, "nominal": self.nominal, "noise": self.noise,
+                "gain_independence": "the final pose error does not depend on the gains (any positive definite "
+                                     "gains rest at the same pose); stability does"}
+
+    def table(self) -> list[tuple[str, str]]:
+        """Rows for a terminal table."""
+        rows = [("box", f"±{100 * self.focal_tolerance:g} % focal, ±{1e3 * self.layout_tolerance:g} mm layout"),
+                ("verdict", VERDICTS[self.verdict])]
+        w = self.witness
+        if w is not None:
+            rows += [("witness: focal error", f"{100 * w['focal_error']:.4g} %"),
+                     ("witness: layout error", f"largest {1e3 * np.abs(w['layout_error']).max():.4g} mm "
+                                               "(all 27 numbers in the JSON; --out writes them as CSV)"),
+                     ("witness: final pose error", f"{w['translation_error_mm']:.4g} mm, {w['rotation_error_deg']:.4g} "
+                                                   f"deg (Newton residual {w['residual']:.2g})"),
+                     ("witness: max Re(lambda)", f"{w['max_real_eigenvalue']:.4g} 1/s")]
+            cam = self.camera or {}
+            if "spectral_radius" in w:
+                rows.append(("witness: spectral radius", f"{w['spectral_radius']:.6g} ({cam.get('frame_rate', 0):g} "
+                                                         f"Hz, delay {cam.get('delay')})"))
+        p = self.proof
+        if p is not None and "small_gain" in p:
+            sg = p["small_gain"]
+            rows += [("proof: equilibrium", f"unique within {1e3 * p['equilibrium_translation_m']:.3g} mm, "
+                                            f"{math.degrees(p['equilibrium_rotation_rad']):.3g} deg of p_d "
+                                            f"(contraction {p['contraction']:.3g})"),
+                     ("proof: |A - A_0| blocks", ", ".join(f"{k} {v:.3g}" for k, v in p["bounds"].items())),
+                     ("proof: small-gain index", ", ".join(f"{k} {v['gain_estimate']:.3g} < 1 (LMI verified)"
+                                                           for k, v in sg.items()))]
+        s = self.search
+        rows.append(("search", f"{s['evaluations']} evaluations from {s['starts']} starts (seed {s['seed']}); "
+                               f"largest growth rate found {s['growth_rate']:.4g} 1/s" if s.get("evaluations") else
+                               s.get("note", "not run")))
+        rows += [("worst final pose error found", f"{self.worst['translation_error_mm']:.4g} mm, "
+                                                  f"{self.worst['rotation_error_deg']:.4g} deg (found, not a bound)"),
+                 ("smallest unstable scale", "none found" if self.scale_unstable is None else
+                  f"x{self.scale_unstable:.3g}: ±{100 * self.scale_unstable * self.focal_tolerance:.3g} %, "
+                  f"±{1e3 * self.scale_unstable * self.layout_tolerance:.3g} mm (a witness there)"),
+                 ("largest proven scale", f"x{_round_down(self.scale_proven):.3g}"),
+                 ("calibration needed", "none proven stable (unstable at exact calibration)"
+                  if self.proven_box["focal"] == 0 and self.proven_box["layout"] == 0 and self.scale_proven == 0 else
+                  f"±{_round_down(100 * self.proven_box['focal']):.3g} % focal and "
+                  f"±{_round_down(1e3 * self.proven_box['layout']):.3g} mm "
+                  "layout: proven stable")]
+        if self.noise is not None:
+            n = self.noise
+            rows += [(f"pixel noise {n['noise_px']:g} px: RMS |e|", f"{n['rms_e']:.4g}"),
+                     ("  RMS pose error", f"{n['rms_translation_mm']:.4g} mm, {n['rms_rotation_deg']:.4g} deg")]
+            if "rms_e_bound_52prime" in n:
+                rows.append(("  bound from (52')", f"{n['rms_e_bound_52prime']:.4g} (gamma_n = {n['gamma_n']:.4g})"))
+        return rows
+
+
+def _ray_scale(evaluate, u, hi, camera, steps=12):
+    """``(t, point)``: the smallest t (to ~2^-steps of hi) along the ray ``t u`` (``|u|_box = 1``) with a witness,
+    given one at hi, and that witness's normalised point."""
+    lo = 0.0
+    best = hi
+    for _ in range(steps):
+        mid = 0.5 * (lo + best)
+        if _is_witness(evaluate(mid * u), camera):
+            best = mid
+        else:
+            lo = mid
+    return best, best * u
+
+
+def _proven_scale(prove, hi_cap, start_ok):
+    """The largest t <= hi_cap (to 2 %) at which the box scaled by t is proven, doubling from 1 or halving."""
+    if start_ok:
+        lo, hi = 1.0, 2.0
+        while hi <= hi_cap and prove(hi)["proven"]:
+            lo, hi = hi, 2 * hi
+        hi = min(hi, hi_cap)
+    else:
+        lo, hi = 0.0, 1.0
+        t = 0.5
+        for _ in range(30):  # halve until proven
+            if prove(t)["proven"]:
+                lo = t
+                break
+            hi, t = t, t / 2
+        if lo == 0.0:
+            return 0.0
+    while hi - lo > 0.02 * lo:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if prove(mid)["proven"] else (lo, mid)
+    return lo
+
+
+def calibration_analysis(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, focal_tolerance: float = DEFAULT_FOCAL_TOLERANCE,
+                         layout_tolerance: float = DEFAULT_LAYOUT_TOLERANCE, frame_rate: float | None = None,
+                         delay: int = 0, starts: int = 4, seed: int = 0, R_d: ArrayLike | None = None,
+                         focal_error: float | None = None, layout_error: ArrayLike | None = None,
+                         noise_px: float | None = None, gamma_n: float | None = None,
+                         max_scale: float = 16.0, image_size: tuple | None = None) -> CalibrationAnalysis:
+    """The verdict over a box of calibration errors, its witness or proof, and the two scales of the box.
+
+    Parameters
+    ----------
+    K_c, K_e : array_like, shape (6, 6)
+    p_d : array_like, shape (3,)
+    focal_tolerance : float
+        eps: the largest relative focal-length error.
+    layout_tolerance : float
+        delta [m]: the largest error of each coordinate of each feature point.
+    frame_rate : float | None
+        A camera at F Hz: the sampled loop's stability too.
+    delay : int
+        Latency in whole frames.
+    starts : int
+        Random starts of the search, besides the four first-order directions.
+    seed : int
+        Seed of the search.
+    R_d : array_like, shape (3, 3), optional
+    focal_error : float | None
+        One calibration error to analyse on its own (with ``layout_error``).
+    layout_error : array_like, shape (n, 3), optional
+    noise_px : float | None
+        Also the pixel-noise RMS (needs ``frame_rate``).
+    gamma_n : float | None
+        A certified gain from n to e, for the noise bound.
+    max_scale : float
+        The scales are searched up to this multiple of the box.
+    image_size : (width, height) | None
+        A finite image: a given calibration error with a feature outside it at the equilibrium is refused.
+
+    Returns
+    -------
+    CalibrationAnalysis
+    """
+    K_c, K_e = np.asarray(K_c, float), np.asarray(K_e, float)
+    p_d = np.asarray(p_d, float)
+    R_d = np.eye(3) if R_d is None else np.asarray(R_d, float)
+    for name, v in (("focal tolerance", focal_tolerance), ("layout tolerance", layout_tolerance)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            raise InvalidInputError(f"the {name} must be a finite number >= 0, got {v!r}")
+    if focal_tolerance >= 0.5:
+        raise InvalidInputError("the focal tolerance is a relative error and must be below 0.5 (0.02 is 2 %)")
+    if layout_tolerance >= 0.05:
+        raise InvalidInputError("the layout tolerance is in metres and must be below 0.05 (0.002 is 2 mm)")
+    if isinstance(starts, bool) or int(starts) != starts or not 0 <= starts <= 256:
+        raise InvalidInputError(f"starts must be a whole number of random search starts from 0 to 256, got {starts!r}")
+    if noise_px is not None and frame_rate is None:
+        raise InvalidInputError("the pixel-noise RMS is per frame: give the camera's frame rate too")
+    camera = None if frame_rate is None else {"frame_rate": float(frame_rate), "delay": int(delay),
+                                              "c_d": delay_constant(int(delay))}
+    fr, d = (camera["frame_rate"], camera["delay"]) if camera else (None, 0)
+    po = grid_features()
+    E, D = float(focal_tolerance), float(layout_tolerance)
+    empty = E == 0 and D == 0
+
+    def evaluate(u):  # u on the normalised box of scale 1: (eps / E, delta / D)
+        return growth_rate(K_c, K_e, p_d, R_d, po, E * u[0], (D * u[1:]).reshape(po.shape), fr, d)
+
+    def prove(t):
+        return prove_box(K_c, K_e, p_d, R_d, po, t * E, t * D, fr, d)
+
+    A0, _, _ = nominal_jacobian(K_c, K_e, p_d, R_d)
+    dirs = first_order_directions(p_d, R_d, po) if D > 0 else []
+    witness, proof, scale_unstable, ray_point = None, None, None, None
+    search: dict = {"note": "not run: the box is proven stable"}
+    found = []  # evaluations met, for the worst pose error
+    for sgn in dirs[:4]:
+        for f in ((-1.0, 1.0) if E > 0 else (0.0,)):
+            rec = evaluate(np.concatenate([[f], sgn]))
+            if rec is not None:
+                found.append(rec)
+    zero = evaluate(np.zeros(1 + po.size))
+    if zero is not None:
+        found.append(zero)
+    if _nominal_stability(A0, fr, d):
+        verdict = "unstable"
+        witness = _witness(zero, 0.0, np.zeros(po.shape), E, D, camera)
+        scale_unstable, scale_proven = 0.0, 0.0
+        search = {"note": "not run: unstable at exact calibration (the witness is the zero error)"}
+    else:
+        p1 = prove(1.0) if not empty else {"proven": True, "box": {"focal": 0.0, "layout": 0.0},
+                                           "note": "the box is exact calibration: stable by the eigenvalues of A_0"}
+        if p1["proven"]:
+            verdict, proof = "proven_stable", p1
+        else:
+            s = search_box(K_c, K_e, p_d, R_d, po, E, D, fr, d, starts=starts, seed=seed, directions=dirs)
+            search = {k: s[k] for k in ("growth_rate", "evaluations", "starts", "no_equilibrium", "seed")}
+            search["focal_error"], search["layout_error"] = s["focal_error"], (
+                None if s["layout_error"] is None else s["layout_error"].tolist())
+            if s["record"] is not None:
+                found.append(s["record"])
+            if _is_witness(s["record"], camera):
+                verdict = "unstable"
+                witness = _witness(s["record"], s["focal_error"], s["layout_error"], E, D, camera)
+                u = np.concatenate([[s["focal_error"] / E if E > 0 else 0.0],
+                                    (s["layout_error"].ravel() / D if D > 0 else np.zeros(po.size))])
+                scale_unstable, ray_point = _ray_scale(evaluate, u / witness["scale"], witness["scale"], camera)
+            else:
+                verdict = "not_found"
+        if scale_unstable is None and not empty:
+            t = 2.0  # beyond the box: a shorter search, for an upper bound of the stable tolerance
+            while t <= max_scale:
+                s = search_box(K_c, K_e, p_d, R_d, po, t * E, t * D, fr, d, starts=0, seed=seed, passes=2,
+                               local_iterations=0, directions=dirs)
+                if _is_witness(s["record"], camera):
+                    u = np.concatenate([[s["focal_error"] / E if E > 0 else 0.0],
+                                        (s["layout_error"].ravel() / D if D > 0 else np.zeros(po.size))])
+                    sc = float(np.abs(u).max())
+                    scale_unstable, ray_point = _ray_scale(evaluate, u / sc, sc, camera)
+                    break
+                t *= 2
+        scale_proven = (1.0 if empty else
+                        _proven_scale(prove, min(max_scale, scale_unstable or max_scale), verdict == "proven_stable"))
+    if ray_point is not None:  # the witness at the smallest unstable scale, reproducible like the box's
+        search["scale_unstable_witness"] = {"focal_error": float(E * ray_point[0]),
+                                            "layout_error": (D * ray_point[1:]).reshape(po.shape).tolist()}
+    proven_box = {"focal": _round_down(scale_proven * E), "layout": _round_down(scale_proven * D)}
+    if proven_box["focal"] > 0 or proven_box["layout"] > 0:
+        # the printed box is rounded down, and is proven itself; the proof need not be monotone in the box,
+        # so a few smaller rounded boxes are tried, then the very box the scale was proven at (not rounded).
+        # (This loop used to shrink by 1 % until a box was proven: with a box the proof never closes on
+        # again, it ran on for ever.)
+        for _ in range(_ROUNDED_TRIES):
+            if prove_box(K_c, K_e, p_d, R_d, po, proven_box["focal"], proven_box["layout"], fr, d)["proven"]:
+                break
+            proven_box = {k: _round_down(0.99 * v) for k, v in proven_box.items()}
+        else:
+            proven_box = {"focal": float(scale_proven * E), "layout": float(scale_proven * D)}
+    worst = {"translation_error_mm": max((r["translation_error_mm"] for r in found), default=0.0),
+             "rotation_error_deg": max((r["rotation_error_deg"] for r in found), default=0.0),
+             "max_real_eigenvalue": max((r["max_real_eigenvalue"] for r in found), default=-math.inf),
+             "label": "the largest met by the search and the first-order directions (found, not bounds)"}
+    if camera is not None:
+        worst["spectral_radius"] = max((r["spectral_radius"] for r in found), default=0.0)
+    nominal = None
+    if focal_error is not None or layout_error is not None:
+        eq = biased_equilibrium(p_d, R_d, po, focal_error or 0.0, layout_error, image_size=image_size)
+        A, _, _ = closed_loop_jacobian(K_c, K_e, eq, po, focal_error or 0.0, layout_error)
+        nominal = {**eq.to_dict(), "focal_error": float(focal_error or 0.0), **stability(A, fr, d),
+                   "eigenvalues": sorted(np.linalg.eigvals(A).real.tolist())}
+    noise = None if noise_px is None else pixel_noise_rms(K_c, K_e, p_d, noise_px, frame_rate, delay, R_d, gamma_n)
+    return CalibrationAnalysis(E, D, camera, verdict, witness, proof, scale_unstable, float(scale_proven),
+                               proven_box, search, worst, nominal, noise)

@@ -1,0 +1,539 @@
+"""The region of attraction of the real loop and its local L2 gain: what is proven, what is sampled.
+
+Theorem 2's gamma is the L2 gain of the loop *without* the error n of the linearisation (32).
+Of the real loop (exact calibration, no noise) it says nothing by itself. This module
+certifies a level set ``S_c = {V <= c}`` of Theorem 2's storage (42) on which
+
+- ``|n| <= rho |e_e|`` holds with a proven rho (:func:`vfcert.certify.realloop.proof.n_ratio_bound`),
+- every true and estimated feature point is in front of the camera, deeper than ``z_min`` and
+  inside the image, and J keeps full rank (closed forms over balls),
+
+and ``rho`` passes the decay condition (:func:`vfcert.certify.realloop.lmi.rho_max`): then V decreases
+along every solution in S_c, S_c is invariant and every solution that starts in it converges
+to the reference. On the same set the local-gain condition gives
+``int |e|^2 <= gamma^2 int |w|^2 + 2 V(0)`` for as long as the state stays in S_c, which it
+does while ``V(0) + gamma^2 int |w|^2 / 2 <= c``.
+
+The sampled level (the same conditions with the supremum of ``|n|/|e_e|`` and the features
+checked on seeded samples of S_c) is printed beside it, labelled: a sampled supremum is a lower
+bound of the true one, so the sampled level is not proven.
+
+References
+----------
+.. [1] The paper, eqs. (32), (42), (47), (48) and its conclusion (the region of attraction is
+   left as future work); docs/theory.rst *The real loop*.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+import json
+import math
+import os
+from typing import Any
+
+import numpy as np
+
+from vfcert.certify.checks import classify_invariance
+from vfcert.certify.certificate import certify_gains
+from vfcert.certify.model import E0, K
+from vfcert.certify.noise import E_n
+from vfcert.errors import InvalidInputError, NotCertifiableError, VfcertError
+from vfcert.io import atomic_write, json_safe
+from vfcert.lie import exp, log
+from vfcert.validate import as_gain, as_pose_position, as_positive
+from vfcert.camera import feature_points_camera, grid_features, project
+from vfcert.sim.loop import _outside_image
+from vfcert.certify.realloop.proof import _jacobian_derivatives, binding_above, n_ratio_bound, visibility_level
+from vfcert.sim.roa.sampled import sample_level_set, sampled_n_ratio, storage
+from vfcert.certify.realloop.lmi import decay_matrix, local_gamma, rho_max, rho_max_frame
+
+__all__ = ["RegionOfAttraction", "region_of_attraction", "paper_start_error", "DEFAULT_IMAGE_SIZE",
+           "DEFAULT_MIN_DEPTH", "level_radii"]
+
+DEFAULT_IMAGE_SIZE = (640.0, 480.0)
+"""The image the region is certified for when none is given [px] (VGA, principal point at its centre)."""
+DEFAULT_MIN_DEPTH = 0.1
+"""Least depth of a feature point [m]."""
+_CURVE_POINTS = 12
+
+
+def level_radii(c):
+    """The largest pure translation [mm] and pure rotation [deg] error of one pose inside ``S_c``."""
+    return 1000 * math.sqrt(2 * c), math.degrees(math.acos(max(1 - c, -1.0)))
+
+
+def paper_start_error(p_d=(0.0, 0.0, 1.0), R_d=None):
+    """The error ``(p_ec, w_ec, p_ee, w_ee)`` at t = 0 of the paper's scenario (estimate at the reference)."""
+    from vfcert.sim.scenarios import PaperScenario
+    p, R, _ = PaperScenario().state(0.0)
+    R_d = np.eye(3) if R_d is None else np.asarray(R_d, float)
+    p_bar, R_bar = np.array([0.0, 0.0, 1.0]), np.eye(3)  # the simulator's default estimate
+    return (p_bar - np.asarray(p_d, float), log(R_bar @ R_d.T), p[0] - p_bar, log(R_bar.T @ R[0]))
+
+
+def _error_storage(err):
+    p_ec, w_ec, p_ee, w_ee = (np.asarray(x, float)[None] for x in err)
+    return float(storage(p_ec, exp(w_ec), p_ee, exp(w_ee))[0])
+
+
+@dataclass(frozen=True)
+class RegionOfAttraction:
+    """A certified region of attraction of the real loop, its local gain, and what was only sampled.
+
+    Attributes
+    ----------
+    K_c, K_e : list
+        The gains (6 x 6).
+    p_d : list
+        Reference position [m].
+    camera : dict
+        ``focal_length`` [px], ``image_size`` [px] or None, ``min_depth`` [m], ``n_features``, ``features``.
+    rho_star : float
+        The largest sector bound ``|n| <= rho |e_e|`` under which V decreases.
+    rho_star_tau : float or None
+        Its S-procedure multiplier (the eigenvalues are checked at it).
+    rho_finite_gain : float
+        The largest rho with a finite local L2 gain.
+    level_proven : float
+        The proven level c of Theorem 2's storage (0: no region certified; see ``reason``).
+    binding : str
+        What stops the proven level from growing: ``"n"``, ``"image"``, ``"depth"`` or ``"rank"``.
+    proof : dict
+        The bound of ``|n|/|e_e|`` at the proven level and its constants, the multiplier and the
+        least eigenvalue of the decay condition at that bound, the visibility level, and the
+        sampled supremum at the same level with the point where it was found.
+    level_sampled : float
+        The level with sampled suprema in place of the proofs (not proven).
+    binding_sampled : str
+        What stops the sampled level.
+    sampled : dict
+        ``samples`` a level and ``seed``.
+    radius_translation_mm, radius_rotation_deg : float
+        The largest pure translation and rotation error of one pose inside the proven level.
+    radius_translation_mm_sampled, radius_rotation_deg_sampled : float
+        The same for the sampled level.
+    local_gamma : float or None
+        The local L2 gain at the proven level; None with ``local_gamma_reason``.
+    local_gamma_tau : float or None
+        Its multiplier.
+    local_gamma_reason : str or None
+        Why no local gain is finite at the proven level.
+    local_gamma_level : float or None
+        The level ``local_gamma_at_level`` and the disturbance energy are for: the proven level,
+        or the largest level of the curve below it with a finite gain.
+    local_gamma_at_level : float or None
+        The local gain there.
+    local_gamma_curve : list of dict
+        ``{"level": c, "gamma": gamma or None}`` up to the proven level.
+    disturbance_energy : float or None
+        ``int |w|^2`` that keeps a run from ``V(0) = 0`` inside ``S_c`` at ``local_gamma_level``.
+    gamma_theorem2 : float or None
+        Theorem 2's gamma of the same gains: the gain without n.
+    paper_scenario_V0 : float
+        V at the start of the paper's scenario.
+    paper_scenario_inside : bool
+        Whether that start lies inside the proven level.
+    reason : str or None
+        Why no region is certified.
+    init : dict or None
+        A given initial error, its V and whether it lies inside.
+    frame : dict or None
+        The camera's one-frame condition (linearised, not a proof).
+    focal : dict or None
+        The practical-stability estimate under a focal error (not a proof).
+    simulation : dict or None
+        Runs from the boundary (:func:`vfcert.sim.roa.boundary.simulate_boundary`).
+    kind : str
+        ``"vfcert-roa"``, the file's kind.
+    """
+
+    K_c: list
+    K_e: list
+    p_d: list
+    camera: dict
+    rho_star: float
+    rho_star_tau: float | None
+    rho_finite_gain: float
+    level_proven: float
+    binding: str
+    proof: dict
+    level_sampled: float
+    binding_sampled: str
+    sampled: dict
+    radius_translation_mm: float
+    radius_rotation_deg: float
+    radius_translation_mm_sampled: float
+    radius_rotation_deg_sampled: float
+    local_gamma: float | None
+    local_gamma_tau: float | None
+    local_gamma_reason: str | None
+    local_gamma_level: float | None
+    local_gamma_at_level: float | None
+    local_gamma_curve: list
+    disturbance_energy: float | None
+    gamma_theorem2: float | None
+    paper_scenario_V0: float
+    paper_scenario_inside: bool
+    reason: str | None = None
+    init: dict | None = None
+    frame: dict | None = None
+    focal: dict | None = None
+    simulation: dict | None = None
+    kind: str = field(default="vfcert-roa")
+
+    def to_dict(self) -> dict:
+        """Plain JSON-ready dictionary (the CLI's ``--json``)."""
+        return json_safe(asdict(self))
+
+    def save(self, path: str | os.PathLike) -> str:
+        """Write the result as JSON (atomically); :meth:`load` reads it back.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+        """
+        atomic_write(path, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
+        return str(path)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "RegionOfAttraction":
+        """Read a result written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+        """
+        from vfcert.io import read_bounded
+        data = read_bounded(path, "region-of-attraction file")  # its own one-line refusal, not wrapped
+        try:
+            d = json.loads(data)
+        except ValueError as exc:
+            raise InvalidInputError(f"{path}: not a region-of-attraction JSON file ({exc})") from None
+        if not isinstance(d, dict) or d.get("kind") != "vfcert-roa":
+            raise InvalidInputError(f"{path}: not a region-of-attraction file (kind must be 'vfcert-roa')")
+        names = {f for f in cls.__dataclass_fields__}
+        if set(d) - names or {"level_proven", "rho_star"} - set(d):
+            raise InvalidInputError(f"{path}: unexpected or missing keys {sorted(set(d) ^ names)[:5]}")
+        return cls(**d)
+
+    def table(self) -> list[tuple[str, str]]:
+        """Rows for a terminal table: each number with what it is."""
+        rows = [("rho* (V decreases when |n| <= rho |e_e|)", f"{self.rho_star:.4g} (verified multiplier)"),
+                ("largest rho with a finite local gain", f"{self.rho_finite_gain:.4g}")]
+        if self.reason:
+            rows.append(("proven level", f"no region certified: {self.reason}"))
+        else:
+            b = self.proof
+            rows += [("proven level c (V <= c)", f"{self.level_proven:.4g}: {self.radius_translation_mm:.3g} mm or "
+                      f"{self.radius_rotation_deg:.3g} deg; binds: {self.binding}"),
+                     ("  |n|/|e_e| on it", f"proven <= {b['n_bound']['ratio']:.4g}{_route(b['n_bound'])}, sampled "
+                      f"{b.get('sampled_ratio_at_level', float('nan')):.3g}"),
+                     ("  J keeps its rank", f"|J0^+ (J - J0)| <= {b['n_bound']['e_bound']:.3g} < 1 (|J0^+| "
+                      f"{b['n_bound']['pinv_norm']:.3g})"),
+                     ("  features in view, deep enough", f"up to level {b['visibility_level']:.4g} (proven; binds: "
+                      f"{b['visibility_binding']})")]
+        rows.append(("sampled level (sampled, not proven)",
+                     f"{self.level_sampled:.4g}: {self.radius_translation_mm_sampled:.3g} mm or "
+                     f"{self.radius_rotation_deg_sampled:.3g} deg; binds: {self.binding_sampled}"))
+        rows.append(("  samples", f"{self.sampled['samples']} a level, seed {self.sampled['seed']}"))
+        t2 = "none" if self.gamma_theorem2 is None else f"{self.gamma_theorem2:.4g}"
+        rows.append(("Theorem 2's gamma (the loop without n)", t2))
+        if self.local_gamma is not None:
+            rows.append(("local gamma of the real loop", f"{self.local_gamma:.4g} on the proven level"))
+        else:
+            rows.append(("local gamma of the real loop", f"none on the proven level: {self.local_gamma_reason}"))
+            if self.local_gamma_at_level is not None:
+                rows.append(("  at a lower level", f"{self.local_gamma_at_level:.4g} at c = {self.local_gamma_level:.4g} "
+                             "(the largest level of the curve with a finite gain)"))
+        if self.disturbance_energy is not None:
+            rows.append(("disturbance energy from rest", f"int |w|^2 <= {self.disturbance_energy:.4g} keeps V <= "
+                         f"{self.local_gamma_level:.3g}"))
+        rows.append(("paper scenario's start", f"V(0) = {self.paper_scenario_V0:.4g}: "
+                     + ("inside" if self.paper_scenario_inside else "outside") + " the proven level"))
+        if self.init:
+            rows.append(("given initial error", f"V(0) = {self.init['V0']:.4g}: "
+                         + ("inside" if self.init["inside"] else "outside") + " the proven level"))
+        if self.frame:
+            rows.append((f"camera at {self.frame['frame_rate']:g} Hz: rho*_h", self.frame["text"]))
+        if self.focal:
+            rows.append(("with a focal error", self.focal["text"]))
+        if self.simulation:
+            s = self.simulation
+            rows.append(("simulated from the proven level's boundary",
+                         f"{s['converged']} of {s['runs']} converged; largest V {s['max_V']:.4g} (level "
+                         f"{s['level']:.3g}); V decreased in {s['decreasing']} of {s['runs']}"))
+            if s.get("factors"):
+                rows.append(("  true basin / proven (distance, per direction)",
+                             ", ".join(f"{f:.3g}" + ("+" if not ok else "") for f, ok in
+                                       zip(s["factors"], s["factor_bounded"]))))
+        return rows
+
+    def plot(self, ax: Any = None) -> Any:
+        """A slice of the proven and sampled levels with simulated trajectories (see :mod:`vfcert.sim.roa.plot`).
+
+        Parameters
+        ----------
+        ax : matplotlib Axes | None
+            Where to draw (default the current axes).
+        """
+        from vfcert.sim.roa.plot import plot_region
+        return plot_region(self, ax)
+
+
+def _route(n_bound):
+    """Which proven bound of |n|/|e_e| gave the ratio, and what the other one says (a saved result may predate them)."""
+    norm, structured = n_bound.get("norm_ratio"), n_bound.get("structured_ratio")
+    if norm is None or structured is None:
+        return ""
+    return (f" (structured bound; the norm bound: {norm:.3g})" if structured <= norm
+            else f" (norm bound; the structured bound: {structured:.3g})")
+
+
+def _check_camera(focal_length, image_size, min_depth):
+    lam = as_positive(focal_length, "focal length [px]")
+    z_min = as_positive(min_depth, "least depth [m]")
+    if image_size is not None:
+        try:
+            size = tuple(float(v) for v in image_size)
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"image size must be two numbers of pixels, got {image_size!r}") from None
+        if len(size) != 2 or not all(math.isfinite(v) and v > 0 for v in size):
+            raise InvalidInputError(f"image size must be two finite numbers of pixels > 0, got {image_size!r}")
+        image_size = size
+    return lam, image_size, z_min
+
+
+def _check_features(features):
+    po = grid_features() if features is None else np.asarray(features, dtype=float)
+    if po.ndim != 2 or po.shape[1] != 3 or po.shape[0] < 4 or not np.all(np.isfinite(po)):
+        raise InvalidInputError(f"features must be a finite (n, 3) array of the target's points with n >= 4, "
+                                f"got shape {po.shape}")
+    return po
+
+
+def _proven_level(rho_ok, c_vis, p_d, R_d, po, derivs):
+    """Bisection on log c: the largest c <= c_vis whose proven bound of |n|/|e_e| is <= rho_ok."""
+    cap = min(c_vis, 0.999)
+
+    def ok(c):
+        b = n_ratio_bound(c, p_d, R_d, po, derivs)
+        return math.isfinite(b.ratio) and b.ratio <= rho_ok, b
+    good, bnd = ok(cap)
+    if good:
+        return cap, bnd
+    lo, hi = math.log(1e-14), math.log(cap)
+    good, bnd_lo = ok(1e-14)
+    if not good:
+        return 0.0, bnd_lo
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        g, b = ok(math.exp(mid))
+        if g:
+            lo, bnd_lo = mid, b
+        else:
+            hi = mid
+    return math.exp(lo), bnd_lo
+
+
+def _sampled_visible(c, p_d, R_d, po, lam, image_size, z_min, samples, seed):
+    rng = np.random.default_rng(seed + 1)
+    p_ec, w_ec, p_ee, w_ee = sample_level_set(c, samples, rng)
+    # plus the pure translations along each face of the image pyramid and the optical axis:
+    # p_ec = p_ee = sqrt(c) n on V = c, which move every point by 2 sqrt(c) n (the near-worst case)
+    t_x, t_y = (image_size[0] / (2 * lam), image_size[1] / (2 * lam)) if image_size else (1.0, 1.0)
+    normals = np.array([[1, 0, -t_x], [-1, 0, -t_x], [0, 1, -t_y], [0, -1, -t_y], [0, 0, -1.0]])
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    zero = np.zeros_like(normals)
+    p_ec, p_ee = np.vstack([p_ec, math.sqrt(c) * normals]), np.vstack([p_ee, math.sqrt(c) * normals])
+    w_ec, w_ee = np.vstack([w_ec, zero]), np.vstack([w_ee, zero])
+    Rb = exp(w_ec) @ R_d
+    pb = p_d + p_ec
+    worst = None
+    for p, R in ((pb, Rb), (pb + p_ee, Rb @ exp(w_ee))):
+        q = feature_points_camera(p, R, po)
+        if np.any(q[..., 2] < z_min):
+            return False, "depth"
+        if np.any(_outside_image(project(q, lam), image_size)):
+            worst = "image"
+    return worst is None, worst
+
+
+def _sampled_level(rho_ok, p_d, R_d, po, lam, image_size, z_min, samples, seed):
+    def ok(c):
+        vis, why = _sampled_visible(c, p_d, R_d, po, lam, image_size, z_min, samples, seed)
+        if not vis:
+            return False, why
+        r, _ = sampled_n_ratio(c, p_d, R_d, po, samples, seed)
+        return r <= rho_ok, "n"
+    lo, hi, why = math.log(1e-8), math.log(0.999), "n"
+    good, _ = ok(0.999)
+    if good:
+        return 0.999, "none below 1"
+    for _ in range(24):
+        mid = 0.5 * (lo + hi)
+        g, w = ok(math.exp(mid))
+        if g:
+            lo = mid
+        else:
+            hi, why = mid, w
+    return math.exp(lo), why
+
+
+def region_of_attraction(K_c, K_e, p_d=(0.0, 0.0, 1.0), R_d=None, focal_length=800.0,
+                         image_size=DEFAULT_IMAGE_SIZE, min_depth=DEFAULT_MIN_DEPTH, features=None,
+                         samples=4000, seed=0, init=None, frame_rate=None, delay=0,
+                         focal_error=None) -> RegionOfAttraction:
+    """Certify a region of attraction and the local L2 gain of the real loop (exact calibration).
+
+    Parameters
+    ----------
+    K_c, K_e : float, six numbers or array_like (6, 6)
+        Gains of (46); ``K_e = diag(K_ep, k I3)`` (the conditions are exact for every rotation estimate).
+    p_d : array_like, shape (3,)
+        Reference position [m].
+    R_d : array_like (3, 3), optional
+        Reference rotation (default the identity).
+    focal_length : float
+        lambda [px].
+    image_size : (width, height) or None
+        The image [px], centred on the principal point; None: unbounded.
+    min_depth : float
+        Least depth of a feature point [m].
+    features : array_like (n, 3), optional
+        The target's points in its frame (default the 3 x 3 grid of pitch 0.1 m).
+    samples, seed : int
+        Samples a level for the sampled level, and their seed.
+    init : tuple of four array_like (3,), optional
+        An initial error ``(p_ec, w_ec, p_ee, w_ee)`` to place against the proven level.
+    frame_rate : float, optional
+        Also print the camera's one-frame condition (linearised, not a proof).
+    delay : int
+        Latency in frames (the one-frame condition is not offered with latency).
+    focal_error : float, optional
+        Also print the first-order practical-stability radius under this relative focal error.
+
+    Returns
+    -------
+    RegionOfAttraction
+
+    References
+    ----------
+    .. [1] The paper, eqs. (32), (42), (47), (48); docs/theory.rst *The real loop*.
+    """
+    Kc, Ke = as_gain(K_c, "K_c"), as_gain(K_e, "K_e")
+    p_d = as_pose_position(p_d)
+    R_d = np.eye(3) if R_d is None else np.asarray(R_d, float)
+    lam, image_size, z_min = _check_camera(focal_length, image_size, min_depth)
+    po = _check_features(features)
+    if not (isinstance(samples, (int, np.integer)) and 100 <= samples <= 10 ** 7):
+        raise InvalidInputError(f"samples must be a whole number from 100 to 1e7, got {samples!r}")
+    if classify_invariance(Ke)[0] != "exact":
+        raise NotCertifiableError("the region of attraction is certified for K_e = diag(K_ep, k I3) only (the "
+                                  "conditions are exact for every rotation estimate); this K_e has an anisotropic "
+                                  "rotation block")
+    K_mat, En = K(Kc, Ke, p_d, R_d), E_n(Ke)
+    rho_star, tau_star = rho_max(K_mat, En)
+    rho_fg, _ = rho_max(K_mat - 0.5 * np.eye(12), En)
+    c_vis, vis_binding = visibility_level(p_d, R_d, po, z_min, lam, image_size)
+    if c_vis <= 0:
+        raise InvalidInputError(f"the target does not fit in the image at p_d = {p_d.tolist()} (a feature point is "
+                                f"outside the {image_size} px image or nearer than {z_min:g} m at the reference "
+                                "itself): move p_d, or give a larger --image-size or a smaller --focal-length")
+    derivs = _jacobian_derivatives(p_d, R_d, po)
+    reason = None
+    if rho_star <= 0:
+        reason = "rho* = 0: K is not positive definite, so no sector bound on n gives decay"
+        c_proven, bnd, binding = 0.0, n_ratio_bound(1e-14, p_d, R_d, po, derivs), "n"
+    else:
+        c_n, bnd = _proven_level(rho_star, c_vis, p_d, R_d, po, derivs)
+        if c_n >= c_vis * (1 - 1e-12):
+            c_proven, binding = c_vis, vis_binding
+        else:
+            c_proven = c_n
+            binding = binding_above(c_n, c_vis, rho_star, p_d, R_d, po, derivs) or "n"
+        if c_proven <= 0:
+            reason = "the proven bound of |n|/|e_e| exceeds rho* at every level"
+    proof = {"n_bound": bnd.to_dict(), "visibility_level": c_vis, "visibility_binding": vis_binding,
+             "tau": tau_star, "decay_min_eigenvalue": None}
+    if not reason:  # the certificate re-checked at the proven bound itself
+        proof["decay_min_eigenvalue"] = float(np.linalg.eigvalsh(decay_matrix(K_mat, En, bnd.ratio, tau_star))[0])
+        if not proof["decay_min_eigenvalue"] > 0:
+            raise AssertionError("the decay condition failed its eigenvalue check at the proven bound")
+    if c_proven > 0:  # the sampled supremum at the same level, beside the proven bound
+        r_s, pt = sampled_n_ratio(c_proven, p_d, R_d, po, samples, seed)
+        proof["sampled_ratio_at_level"] = r_s
+        proof["worst_point"] = [np.asarray(v).tolist() for v in pt]
+    c_samp, binding_samp = _sampled_level(rho_star, p_d, R_d, po, lam, image_size, z_min, samples, seed) \
+        if rho_star > 0 else (0.0, "n")
+    # the local gain: at the proven level, else the largest level below with a finite gain
+    E0m = E0()
+    g_loc, tau_loc, why, lvl, g_lvl = None, None, None, None, None
+    curve = []
+    if not reason:
+        g_loc, tau_loc = local_gamma(K_mat, E0m, En, bnd.ratio)
+        for c in np.geomspace(c_proven * 1e-3, c_proven, _CURVE_POINTS):
+            g, _ = local_gamma(K_mat, E0m, En, n_ratio_bound(float(c), p_d, R_d, po, derivs).ratio)
+            curve.append({"level": float(c), "gamma": g})
+        if g_loc is not None:
+            lvl, g_lvl = c_proven, g_loc
+        else:
+            why = ("K - I/2 is not positive definite: no level has a finite local gain" if rho_fg <= 0 else
+                   f"its bound of |n|/|e_e|, {bnd.ratio:.4g}, is not below {rho_fg:.4g}")
+            finite = [p for p in curve if p["gamma"] is not None]
+            if finite:  # the largest level of the curve with a finite gain
+                lvl, g_lvl = finite[-1]["level"], finite[-1]["gamma"]
+    energy = 2 * lvl / g_lvl ** 2 if lvl and g_lvl else None
+    g2: float | None = None
+    try:  # the certificate's value: rounded up until its LMI's eigenvalues pass at it
+        g2 = certify_gains(Kc, Ke, p_d, R_d, tight=False).gamma_theorem2
+    except VfcertError:  # Theorem 2 need not hold for these gains
+        pass
+    V0_paper = _error_storage(paper_start_error(p_d, R_d))
+    init_rec = None
+    if init is not None:
+        V0 = _error_storage(init)
+        init_rec = {"error": [np.asarray(x, float).tolist() for x in init], "V0": V0, "inside": V0 <= c_proven}
+    frame = None
+    if frame_rate is not None:
+        F = as_positive(frame_rate, "frame rate [Hz]")
+        if delay:
+            frame = {"frame_rate": F, "delay": int(delay), "rho_star_frame": None,
+                     "text": "not offered with a latency (the condition holds the input for one frame)"}
+        else:
+            rh = rho_max_frame(K_mat, En, F)
+            frame = {"frame_rate": F, "delay": 0, "rho_star_frame": rh,
+                     "text": f"{rh:.4g} (linearised in the frame's kinematics: not a proof)"}
+    focal = _focal_radius(focal_error, K_mat, En, p_d, R_d, po, lam) if focal_error is not None else None
+    rt, rr = level_radii(c_proven)
+    rts, rrs = level_radii(c_samp)
+    return RegionOfAttraction(
+        K_c=Kc.tolist(), K_e=Ke.tolist(), p_d=p_d.tolist(),
+        camera={"focal_length": lam, "image_size": list(image_size) if image_size else None, "min_depth": z_min,
+                "n_features": int(po.shape[0]), "features": po.tolist()},
+        rho_star=rho_star, rho_star_tau=tau_star, rho_finite_gain=rho_fg, level_proven=c_proven, binding=binding,
+        proof=proof, level_sampled=c_samp, binding_sampled=binding_samp,
+        sampled={"samples": int(samples), "seed": int(seed), "label": "sampled, not proven"},
+        radius_translation_mm=rt, radius_rotation_deg=rr, radius_translation_mm_sampled=rts,
+        radius_rotation_deg_sampled=rrs, local_gamma=g_loc, local_gamma_tau=tau_loc, local_gamma_reason=why,
+        local_gamma_level=lvl, local_gamma_at_level=g_lvl, local_gamma_curve=curve, disturbance_energy=energy,
+        gamma_theorem2=g2, paper_scenario_V0=V0_paper, paper_scenario_inside=bool(V0_paper <= c_proven),
+        reason=reason, init=init_rec, frame=frame, focal=focal)
+
+
+def _focal_radius(focal_error, K_mat, En, p_d, R_d, po, lam):
+    """First-order practical stability under a focal error: the bias n0 at the reference and ``|e| <= |E_n| |n0| / lambda_min(K)``."""
+    eps = float(focal_error)
+    if not (math.isfinite(eps) and -0.5 < eps < 0.5):
+        raise InvalidInputError("--focal-error is a relative error of the observer's focal length, between -0.5 and 0.5")
+    from vfcert.camera import feature_points_camera, measured_estimation_error, project
+    q = feature_points_camera(p_d[None], R_d[None], po)
+    f = project(q, lam)
+    n0, _, _ = measured_estimation_error(f, p_d[None], R_d[None], po, lam * (1 + eps))
+    a = float(np.linalg.norm(n0))
+    lmin = float(np.linalg.eigvalsh(K_mat)[0])
+    radius = float(np.linalg.norm(En, 2)) * a / lmin if lmin > 0 else math.inf
+    return {"focal_error": eps, "bias": a, "radius": radius,
+            "text": f"bias |n0| = {a:.3g} at the reference; |e| settles within about {radius:.3g} "
+                    "(a first-order estimate of practical stability: not a proof)"}
+

@@ -1,0 +1,148 @@
+"""Pinhole camera, feature layout, image Jacobian and the measured estimation error (Section 3).
+
+The one camera model of vfcert: the proofs in :mod:`vfcert.certify` and the simulator in
+:mod:`vfcert.sim` both use it.
+
+References
+----------
+.. [1] The paper, eqs. (22)-(24), (28)-(32); the corrected (31) is in docs/theory.rst *The closed loop*.
+"""
+
+import csv
+
+import numpy as np
+
+from vfcert.errors import InvalidInputError
+from vfcert.io import read_bounded
+from vfcert.lie import hat, skew
+
+__all__ = ["grid_features", "feature_points_camera", "project", "pinhole_jacobian", "point_jacobian", "image_jacobian",
+           "measured_estimation_error", "read_features", "read_layout_error"]
+
+
+def grid_features(n_side=3, pitch=0.1):
+    """Planar ``n_side x n_side`` grid in the object's x-y plane, centred (the default: the paper's Fig. 4 is not in its text)."""
+    c = (np.arange(n_side) - (n_side - 1) / 2) * pitch
+    X, Y = np.meshgrid(c, c, indexing="xy")
+    return np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], axis=1)
+
+
+def feature_points_camera(p, R, p_o):
+    """``p_ci = p + R p_oi`` (22): (N,3), (N,3,3), (n,3) -> (N, n, 3)."""
+    return p[:, None, :] + np.einsum("nij,kj->nki", R, p_o)
+
+
+def project(p_c, lam):
+    """``f_i = lam / z_ci [x_ci; y_ci]`` (23): (N, n, 3) -> (N, 2n)."""
+    f = lam * p_c[..., :2] / p_c[..., 2:3]
+    return f.reshape(p_c.shape[0], -1)
+
+
+def pinhole_jacobian(q, lam=1.0):
+    """The derivative of the projection ``lam (x, y) / z`` (23) at camera-frame points ``q = (x, y, z)``.
+
+    ``lam [I, -m] / z`` with ``m = (x, y) / z``: the one pinhole derivative of vfcert, used by
+    :func:`image_jacobian` (the simulator, batched) and :func:`point_jacobian` (the proofs).
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 3)
+        Points in the camera frame [m], real or complex (complex steps differentiate it).
+    lam : float
+        Focal length [px]; 1 gives it in units of the focal length.
+
+    Returns
+    -------
+    ndarray, shape (..., 2, 3)
+    """
+    q = np.asarray(q)
+    x, y, z = q[..., 0], q[..., 1], q[..., 2]
+    D = np.zeros(q.shape[:-1] + (2, 3), dtype=np.result_type(q, float))
+    D[..., 0, 0] = D[..., 1, 1] = lam / z
+    D[..., 0, 2] = -lam * x / z ** 2
+    D[..., 1, 2] = -lam * y / z ** 2
+    return D
+
+
+def point_jacobian(c, R, q, lam=1.0):
+    """``J_i = lam Dpi(c) [I, -R hat(q)]`` (31): one feature ``q`` of the layout seen at camera-frame point ``c``.
+
+    Complex-safe (the proofs differentiate it by complex steps); shape (2, 6).
+    """
+    return lam * pinhole_jacobian(c) @ np.hstack([np.eye(3), -R @ skew(q)])
+
+
+def image_jacobian(p_bar, R_bar, p_o, lam):
+    """``J(p_bar, R_bar)`` of (30) with the corrected ``L_i`` of (31): -> (N, 2n, 6)."""
+    pc = feature_points_camera(p_bar, R_bar, p_o)
+    N, n = pc.shape[:2]
+    D = pinhole_jacobian(pc, lam)
+    G = np.zeros((N, n, 3, 6))
+    G[..., :3] = np.eye(3)
+    G[..., 3:] = -np.einsum("nij,kjl->nkil", R_bar, hat(p_o))
+    return np.einsum("nkij,nkjl->nkil", D, G).reshape(N, 2 * n, 6)
+
+
+def measured_estimation_error(f, p_bar, R_bar, p_o, lam, with_cond=False):
+    """``e_e = J^+(p_bar, R_bar)(f - f_bar)`` (32), optionally with J's condition number.
+
+    The pseudo-inverse of the full-column-rank J is applied through the normal
+    equations (6x6), which is exact here and much cheaper than an SVD; the
+    condition number, when asked for, comes from the eigenvalues of ``J^T J``.
+
+    Returns ``(e_e (N, 6), cond (N,) or None, z_bar_min (N,))``.
+    """
+    J = image_jacobian(p_bar, R_bar, p_o, lam)
+    pc_bar = feature_points_camera(p_bar, R_bar, p_o)
+    r = f - project(pc_bar, lam)
+    JT = np.swapaxes(J, -1, -2)
+    G = JT @ J
+    ok = np.all(np.isfinite(G), axis=(1, 2)) & np.all(np.isfinite(r), axis=1)
+    rows = np.flatnonzero(ok)
+    e = np.full(r.shape[:1] + (6,), np.nan)
+    cond = np.full(r.shape[0], np.inf)  # a row that is not finite has lost J: the run stops there
+    if rows.size:
+        rhs = JT[rows] @ r[rows][..., None]
+        try:
+            e[rows] = np.linalg.solve(G[rows], rhs)[..., 0]
+        except np.linalg.LinAlgError:  # J lost rank somewhere: solve row by row, the singular ones stay NaN
+            for j, i in enumerate(rows):
+                try:
+                    e[i] = np.linalg.solve(G[i], rhs[j])[:, 0]
+                except np.linalg.LinAlgError:
+                    pass
+        if with_cond:
+            w = np.linalg.eigvalsh(G[rows])
+            cond[rows] = np.sqrt(w[:, -1] / np.maximum(w[:, 0], 1e-300))
+    return e, cond if with_cond else None, pc_bar[..., 2].min(axis=1)
+
+
+def read_features(path):
+    """A feature-layout CSV: one row ``x,y,z`` [m] per point of the target, in its own frame (``#`` lines are comments)."""
+    text = read_bounded(path, "feature file").decode("utf-8", errors="replace")
+    rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].lstrip().startswith("#")]
+    try:
+        arr = np.array([[float(v) for v in r] for r in rows], dtype=float)
+    except ValueError:
+        raise InvalidInputError(f"{path}: every row must be three numbers x,y,z [m]") from None
+    if arr.ndim != 2 or arr.shape[0] < 4 or arr.shape[1] != 3 or not np.all(np.isfinite(arr)):
+        raise InvalidInputError(f"{path}: expected at least 4 rows of three finite numbers x,y,z [m] (the target's "
+                                f"points in its frame), got shape {arr.shape}")
+    if np.linalg.matrix_rank(arr - arr.mean(0), tol=1e-9) < 2:
+        raise InvalidInputError(f"{path}: the points are collinear: the pose is not observable from them")
+    return arr
+
+
+def read_layout_error(path, n=None):
+    """A layout-error CSV: one row dx,dy,dz [m] per feature point (n, default the 3x3 grid's 9; ``#`` lines are comments)."""
+    n = grid_features().shape[0] if n is None else int(n)
+    text = read_bounded(path, "layout error file").decode("utf-8", errors="replace")
+    rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].lstrip().startswith("#")]
+    try:
+        arr = np.array([[float(v) for v in r] for r in rows], dtype=float)
+    except ValueError:
+        raise InvalidInputError(f"{path}: every row must be three numbers dx,dy,dz [m]") from None
+    if arr.shape != (n, 3) or not np.all(np.isfinite(arr)):
+        raise InvalidInputError(f"{path}: expected {n} rows of three finite numbers dx,dy,dz [m] (one per feature "
+                                f"point{' of the 3x3 grid' if n == 9 else ''}), got shape {arr.shape}")
+    return arr

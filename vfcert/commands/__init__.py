@@ -1,0 +1,213 @@
+"""The ``vfcert`` command: one parser, one module per subcommand.
+
+Each command is a module of this package with ``add_parser(sub)`` (its options) and
+``run(args)`` (thin over the library), and one entry in :data:`COMMANDS`; what they share
+(argument types, option groups, tables, JSON) is :mod:`vfcert.commands.options`.
+
+Exit codes follow :mod:`vfcert.errors`: 0 done, 2 a user error (one line on
+stderr), 3 a simulation that stopped (the diagnosis in the output), 1 a bug
+(one line; the traceback with ``--debug``).
+"""
+
+import argparse
+import logging
+import os
+import re
+import sys
+import traceback
+
+from vfcert._version import __version__
+from vfcert.errors import EXIT_BROKEN_PIPE, EXIT_STOPPED, StoppedError, VfcertError
+
+__all__ = ["main", "run", "build_parser", "finite", "positive", "COMMANDS"]
+
+COMMANDS = ("gamma", "design", "check", "certify", "export", "sweep", "schedule",
+            "simulate", "montecarlo", "calibration", "roa", "report")
+"""The subcommands, in the order ``vfcert --help`` lists them: each is ``vfcert.commands.<name>``."""
+
+EXAMPLES = """examples:
+  vfcert gamma --pd 0 0 1 --kc 24 --ke 2.4
+  vfcert design --pd 0 0 1 --structure diagonal --kc-max 100 --ke-max 100 --rate-max 60 --out g.json
+  vfcert check g.json
+  vfcert simulate --gains g.json --frame-rate 60
+  vfcert report                       # the paper's study as HTML and PDF in vfcert-report/
+"""
+
+
+def __getattr__(name):  # the argument types, re-exported lazily: importing this module stays free of numpy,
+    if name in ("finite", "positive"):  # so a Ctrl-C while the subcommands import is one line (main catches it)
+        from vfcert.commands import options
+        return getattr(options, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+# argparse reads "-1e-3" as an option (its negative-number pattern has no exponent): this one has
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+
+class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
+
+    def error(self, message):  # one line, no usage dump
+        sub = self.prog.split()[-1] if " " in self.prog else None
+        sys.stderr.write(f"vfcert: error: {message}" + (f" (see vfcert {sub} --help)\n" if sub else "\n"))
+        sys.exit(2)
+
+
+def build_parser():
+    """The whole command line: every module of :data:`COMMANDS` adds its subcommand."""
+    import importlib
+    parser = _Parser(prog="vfcert", epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter,
+                     description="Certify, design and validate the L2-gain of passivity-based 3-D "
+                                 "visual feedback control.")
+    parser.add_argument("--version", action="version", version=f"vfcert {__version__}")
+    parser.add_argument("--debug", action="store_true",
+                        help="on an internal error, print the traceback")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser,
+                                metavar="COMMAND")
+    for name in COMMANDS:
+        importlib.import_module(f"vfcert.commands.{name}").add_parser(sub)
+    return parser
+
+
+class _OneLine(logging.Formatter):
+    def format(self, record):
+        level = "" if record.levelno == logging.INFO else f"{record.levelname.lower()}: "
+        return f"vfcert: {level}{' '.join(record.getMessage().split())}"
+
+
+def _install_log_handler(debug, quiet=False):
+    """The library logs to the 'vfcert' logger; the command line shows it on stderr, one line a message."""
+    logger = logging.getLogger("vfcert")
+    if not any(getattr(h, "_vfcert_cli", False) for h in logger.handlers):
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(_OneLine())
+        handler._vfcert_cli = True
+        logger.addHandler(handler)
+        logger.propagate = False
+    logger.setLevel(logging.DEBUG if debug else logging.WARNING if quiet else logging.INFO)
+
+
+def main(argv=None):
+    """Run the command line; returns the exit code."""
+    import signal
+    interrupted = []
+
+    def on_interrupt(signum, frame):  # noted: a Ctrl-C inside numpy's C import surfaces as its ImportError
+        interrupted.append(signum)
+        raise KeyboardInterrupt
+    try:
+        previous = signal.signal(signal.SIGINT, on_interrupt)
+    except ValueError:  # not the main thread: no handler, the plain KeyboardInterrupt still counts
+        previous = None
+    try:  # building the parser imports every subcommand's modules: seconds in which Ctrl-C may come
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if interrupted:  # swallowed on the way: an optional import's `except ImportError` took it
+            raise KeyboardInterrupt
+    except KeyboardInterrupt:
+        sys.stderr.write("vfcert: interrupted; nothing was written\n")
+        return 130
+    except Exception:
+        if interrupted:
+            sys.stderr.write("vfcert: interrupted; nothing was written\n")
+            return 130
+        raise
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+    if args.command is None:  # bare `vfcert`: what it can do, and a user error's exit code
+        parser.print_help(sys.stderr)
+        return 2
+    _install_log_handler(args.debug, getattr(args, "quiet", False))
+    previous = _terminate_like_interrupt()
+    try:
+        code = args.func(args) or 0
+        sys.stdout.flush()  # a reader that went away shows here, not at interpreter exit
+        return code
+    except BrokenPipeError:  # e.g. piped into head: stop quietly, as a killed-by-SIGPIPE tool does
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
+    except StoppedError as exc:
+        sys.stderr.write(f"vfcert {args.command}: stopped: {' '.join(str(exc).split())}\n")
+        return EXIT_STOPPED
+    except (VfcertError, OSError) as exc:
+        msg = " ".join(str(exc).split())
+        sys.stderr.write(f"vfcert: error: {msg}\n")
+        return 2
+    except _Terminated:
+        sys.stderr.write(f"vfcert {args.command}: terminated; what it was writing was removed\n")
+        return 143
+    except KeyboardInterrupt as exc:
+        sys.stderr.write(f"vfcert {args.command}: {str(exc) or 'interrupted; nothing was written'}\n")
+        return 130
+    except Exception as exc:  # a bug: say so, in one line unless asked for the traceback
+        if args.debug:
+            traceback.print_exc()
+        sys.stderr.write(f"vfcert: internal error ({type(exc).__name__}: "
+                         f"{' '.join(str(exc).split())[:200]}); please report it with the command "
+                         f"line{'' if args.debug else ' and the output of --debug'}\n")
+        return 1
+    finally:
+        _restore(previous)
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the command is, so that its clean-up (``finally``, staged files) runs as for Ctrl-C."""
+
+
+def _terminate_like_interrupt():
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum, frame):
+        raise _Terminated()
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except (ValueError, OSError):
+        return None
+
+
+def _restore(previous):
+    import signal
+    if previous is not None:
+        try:
+            signal.signal(signal.SIGTERM, previous)
+        except (ValueError, OSError):
+            pass
+
+
+def run():
+    """The console entry: :func:`main`, then exit; a Ctrl-C once the command has ended is ignored
+    (it would otherwise kill the interpreter's shutdown with no message)."""
+    import signal
+    code = main()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if code == 130:
+        exit_interrupted()
+    sys.exit(code)
+
+
+def exit_interrupted():
+    """Leave with exit code 130 after a Ctrl-C that was handled.
+
+    A Ctrl-C that unwinds through an import can leave CPython's "unhandled KeyboardInterrupt" flag
+    set although the command caught it; the interpreter would then end itself by SIGINT at exit
+    (status -2) instead of returning 130. So: run the exit hooks, flush, and leave with the code.
+    """
+    import atexit
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a reader that went away, a closed stream: the code still counts
+            pass
+    os._exit(130)
+
+
+if __name__ == "__main__":
+    run()

@@ -1,0 +1,58 @@
+"""The ``check`` command: re-verify a gain-set file, or a row of a sweep or schedule dataset (thin over :mod:`vfcert.certify.files.gainset`)."""
+
+import os
+
+
+from vfcert.commands.options import (add_command, dataset_row, emit)
+from vfcert.errors import InvalidInputError
+from vfcert.certify.files.gainset import load_gainset
+from vfcert.certify.files.formats import EXTENSIONS
+
+__all__ = ["add_parser", "run"]
+
+
+def run(args):
+    if os.path.isdir(args.file):
+        ds, row, cert, region, _ = dataset_row(args)
+        out = {**cert.to_dict(), "dataset": args.file, "row": args.row}
+        rows = [("dataset", args.file), ("row", args.row)] + cert.summary_rows()
+        if region is not None:
+            out.update(region.to_dict())
+            rows += [("box", str(region.region.box)),
+                     ("gamma_theorem2 over the box", f"{region.gamma_theorem2:.10g}: re-verified at every vertex")]
+        emit(out, args.json, rows)
+        return 0
+    if args.row is not None:
+        raise InvalidInputError("--row goes with a dataset folder, not a gain-set file")
+    content, cert = load_gainset(args.file)
+    rows = [("file", args.file), ("sha256", content["sha256"][:16] + "..."),
+            ("structure", content.get("structure"))] + cert.summary_rows()
+    out = {**cert.to_dict(), "file": args.file, "sha256": content["sha256"]}
+    if content.get("camera"):
+        out["camera"] = content["camera"]
+        rows += [("camera record", "re-verified")]
+    if content.get("region"):
+        r = content["region"]
+        out["region"] = r
+        rows += [("region", ", ".join(f"{k} {v}" for k, v in r.items() if k in ("box", "vertices"))),
+                 ("gamma_theorem2 over the region", f"{r['gamma_theorem2']:.10g}: re-verified at every vertex")]
+    if content.get("real_loop"):
+        rl = content["real_loop"]
+        out["real_loop"] = rl
+        size = rl["camera"]["image_size"]
+        rows += [("region of attraction", f"V <= {rl['level']:.6g} (binds: {rl['binding']}), |n|/|e_e| <= "
+                  f"{rl['rho']:.6g} <= rho* {rl['rho_star']:.6g}: re-verified for the "
+                  + (f"{size[0]:g}x{size[1]:g} px" if size else "unbounded") + f" image at "
+                  f"{rl['camera']['focal_length']:g} px")]
+    emit(out, args.json, rows)
+    return 0
+
+
+def add_parser(sub):
+    """Register ``check``."""
+    p = add_command(sub, "check", "re-verify a gain-set file (" + ", ".join(EXTENSIONS) + ")",
+             "vfcert check gains.json    # exit 0 when it re-verifies, 2 with the reason")
+    p.add_argument("file", help="the gain-set file, or a sweep or schedule dataset folder with --row")
+    p.add_argument("--row", type=int, metavar="I", help="the row of a sweep or schedule dataset to re-verify")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.set_defaults(func=run)

@@ -1,0 +1,116 @@
+"""The ``design`` command: gains that certify the smallest gamma, or the least effort for a target (thin over :mod:`vfcert.certify.design`)."""
+
+
+import numpy as np
+
+from vfcert.commands.options import (PD_HELP, add_camera_options, add_command, add_limits_options,
+                                     add_region_options, camera_from_args, camera_rows,
+                                     emit, finite, limits_from_args, positive, region_from_args)
+from vfcert.errors import InvalidInputError
+from vfcert.certify.design.gains import CERTIFICATES, design
+from vfcert.certify.files.gainset import GainSet, check_gainset_path
+from vfcert.certify.files.formats import format_help
+from vfcert.certify.model import K
+from vfcert.certify.sampled.bracket import camera_verdict
+
+__all__ = ["add_parser", "run"]
+
+
+def run(args):
+    if args.out is not None:
+        check_gainset_path(args.out)  # before the solve, not after
+    limits = limits_from_args(args)
+    objective = "effort" if args.target_gamma is not None else "gamma"
+    camera = None
+    if args.frame_rate is not None:
+        camera = camera_from_args(args)
+    elif args.delay or args.jitter is not None or args.stability_margin is not None:
+        raise InvalidInputError("--delay, --jitter and --stability-margin go with --frame-rate F")
+    mu = 0.8 if args.stability_margin is None else args.stability_margin
+    if not 0 < mu < 1:
+        raise InvalidInputError(f"--stability-margin must be in (0, 1), got {mu:g}")
+    region = region_from_args(args)
+    if args.noise_gain_max is not None:
+        from vfcert.certify.design.noise import noise_design
+        if region is not None or camera is not None or args.target_gamma is not None or args.pd is None:
+            raise InvalidInputError("--noise-gain-max goes with --pd (not with --region, --frame-rate or "
+                                    "--target-gamma yet)")
+        d = noise_design(args.pd, args.noise_gain_max, args.structure, limits, args.certificate)
+    elif region is not None:
+        from vfcert.certify.design.region import region_design
+        if args.pd is not None:
+            raise InvalidInputError("--region replaces --pd: give one of them")
+        if args.certificate != "theorem2":
+            raise InvalidInputError("a region design certifies with Theorem 2's storage (the weighted storage "
+                                    "has no vertex theorem): drop --certificate tight")
+        d = region_design(region, args.structure, limits, objective, args.target_gamma, camera, mu)
+    elif args.pd is None:
+        raise InvalidInputError("give --pd X Y Z, or --region (a box) or --region-file (a polytope)")
+    else:
+        d = design(args.pd, args.structure, limits, objective, args.target_gamma, args.certificate,
+                   camera=camera, stability_margin=mu)
+    if args.out is not None:
+        GainSet.from_design(d).save(args.out)
+    out = {**d.certificate.to_dict(), "structure": d.structure, "objective": d.objective,
+           "certificate": d.certificate_kind, "effort": d.effort, "rate": d.rate,
+           "limit_slacks": d.limit_slacks, "solver": d.solver, "file": args.out}
+    point = d.certificate.summary_rows()
+    if d.region is not None:  # the point certificate is at the box's centre: the region's numbers lead
+        point = [(f"at the box's centre: {k}", v) for k, v in point]
+    rows = [("structure", d.structure), ("objective", d.objective),
+            ("certificate optimised", d.certificate_kind)] + point + [
+        ("effort w_c tr K_c + w_e tr K_e", f"{d.effort:.6g}"),
+        ("rate lambda_max(K) [1/s]", f"{d.rate:.6g}"),
+        ("diag K_c", ", ".join(f"{v:.6g}" for v in np.diag(d.certificate.K_c))),
+        ("diag K_e", ", ".join(f"{v:.6g}" for v in np.diag(d.certificate.K_e))),
+        ("solver", f"{d.solver['name']} {d.solver['status']} (tol {d.solver['tolerance']:g})"),
+        ("written", args.out if args.out is not None else "nothing (no --out)")]
+    if d.camera is not None:
+        c = d.certificate
+        v = camera_verdict(K(c.K_c, c.K_e, c.p_d), c.camera, c.bounds["sampled"])
+        out.update({"camera": d.camera, **v})
+        rows[-1:-1] = [("camera rate bound mu c_d F [1/s]",
+                        f"{d.camera['rate_bound']:.6g} (mu = {d.camera['stability_margin']:g})")] \
+            + camera_rows(v)
+    if d.noise is not None:
+        out["noise"] = d.noise
+        rows[-1:-1] = [("noise_gain_max G", f"{d.noise['noise_gain_max']:g}"),
+                       ("certified (gamma_w, gamma_n)", f"({d.noise['gamma_w']:.10g}, {d.noise['gamma_n']:.10g}) "
+                                                        f"with {d.noise['storage']}'s storage")]
+    if d.region is not None:
+        r = d.region.to_dict()
+        out.update(r)
+        fmin = r.get("min_frame_rate_region") or {}
+        rows[3:3] = [("region", str(r["region"])),
+                     ("gamma_theorem2 over the region", f"{r['gamma_theorem2_region']:.10g} at the vertex "
+                                                        f"{r['gamma_theorem2_region_vertex']}"),
+                     *[(f"F_min over the region, d = {k} [Hz]", f"{v:.6g} at {r['min_frame_rate_region_vertex'][k]}")
+                       for k, v in fmin.items()],
+                     ("rate lambda_max(K), worst vertex [1/s]", f"{d.rate:.6g}")]
+    emit(out, args.json, rows)
+    return 0
+
+
+def add_parser(sub):
+    """Register ``design``."""
+    p = add_command(sub, "design", "gains that certify the smallest gamma (or the least effort for a target)",
+             "vfcert design --pd 0 0 1 --structure diagonal --kc-max 100 --ke-max 100 "
+             "--rate-max 60 --out gains.json")
+    p.add_argument("--pd", nargs=3, type=finite, metavar=("X", "Y", "Z"), help=PD_HELP + " (or --region)")
+    add_region_options(p)
+    add_limits_options(p)
+    p.add_argument("--target-gamma", type=positive, metavar="G",
+                   help="minimise the effort subject to gamma <= G (instead of minimising gamma)")
+    p.add_argument("--certificate", choices=CERTIFICATES, default="theorem2",
+                   help="the certificate the design optimises: theorem2 (one SDP) or tight "
+                        "(weighted storage, alternating SDPs) (default theorem2)")
+    add_camera_options(p)
+    p.add_argument("--noise-gain-max", type=positive, metavar="G",
+                   help="minimise gamma_w subject to gamma_n <= G (the measurement channel, (52')); G >= 1")
+    p.add_argument("--stability-margin", type=positive, metavar="MU",
+                   help="with --frame-rate: lambda_max(K) <= MU c_d F, MU in (0, 1) (default 0.8)")
+    p.add_argument("--out", metavar="FILE",
+                   help="gain-set file: " + format_help() + " (without it the design is printed and nothing written)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.add_argument("--quiet", action="store_true", help="no messages on stderr but errors")
+    p.set_defaults(func=run)
