@@ -258,6 +258,11 @@ class StaticScenario(Scenario):
         return (np.array([[0, 0, 1.0]]), exp(np.array([0, np.pi / 8, np.pi / 8]))[None],
                 np.zeros((1, 6)))
 
+    def states(self, ts, left=False):
+        # one pose at every time: evaluated once and repeated (the same numbers as state(t) each time)
+        n = np.asarray(ts, dtype=float).ravel().size
+        return tuple(np.repeat(a[None], n, axis=0) for a in self.state(0.0))
+
 
 class TrajectoryScenario(Scenario):
     """Time-stamped poses interpolated on SE(3): constant body twist between samples."""
