@@ -70,3 +70,14 @@ def browser_probe(html_path, tmp_path, width=1280, height=1600):
     m = re.search(r'<pre id="vfcert-probe">(.*?)</pre>', proc.stdout, re.S)
     assert m, proc.stderr[-2000:]
     return json.loads(m.group(1).replace("&quot;", '"'))
+
+
+def pytest_collection_modifyitems(config, items):
+    # Under pytest-xdist (--dist loadgroup), the tests that use a module-scoped fixture of their file run on one
+    # worker, so that the fixture (a whole study, a proven gain file) is computed once, not once a worker.
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)
+        if info is None:
+            continue
+        if any(defs and defs[-1].scope == "module" for defs in info.name2fixturedefs.values()):
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))

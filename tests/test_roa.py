@@ -249,7 +249,24 @@ def test_runs_from_the_proven_boundary_converge_and_never_leave_it(paper_region)
 
 
 def _cli(*args, cwd=None):
+    """``vfcert ARGS`` out of process: the console script, its imports and exit code."""
     return subprocess.run([sys.executable, "-m", "vfcert", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def _main(*args):
+    """``vfcert ARGS`` in this process: the same ``main()`` the console script runs, its output captured, with the
+    per-pose proof cache warm (out of process, each call re-proves the reference pose from scratch)."""
+    import contextlib
+    import io
+    from types import SimpleNamespace
+    from vfcert.commands import main
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main([str(a) for a in args])
+        except SystemExit as exc:  # argparse's refusal of an option's value: the console script's exit code
+            code = exc.code
+    return SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())
 
 
 def test_cli_roa_bad_input_is_one_line_exit_2(tmp_path):
@@ -258,7 +275,7 @@ def test_cli_roa_bad_input_is_one_line_exit_2(tmp_path):
     for args in (["--image-size", "0", "480"], ["--image-size", "nan", "480"], ["--focal-length", "-800"],
                  ["--min-depth", "inf"], ["--pd", "0.5", "0", "0.5"], ["--features", str(tmp_path / "f.csv")],
                  ["--init", str(tmp_path / "init.json")], ["--samples", "3"]):
-        r = _cli("roa", "--kc", "24", "--ke", "2.4", *args)
+        r = _main("roa", "--kc", "24", "--ke", "2.4", *args)
         assert r.returncode == 2, (args, r.stderr)
         assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, (args, r.stderr)
 
@@ -281,7 +298,7 @@ def test_cli_roa_json_and_reload(tmp_path):
 @pytest.fixture(scope="module")
 def roa_gain_file(tmp_path_factory):
     out = tmp_path_factory.mktemp("roa") / "g.json"
-    r = _cli("roa", "--kc", "24", "--ke", "2.4", "--samples", "300", "--write-gains", str(out))
+    r = _main("roa", "--kc", "24", "--ke", "2.4", "--samples", "300", "--write-gains", str(out))
     assert r.returncode == 0, r.stderr
     return out
 
@@ -292,7 +309,7 @@ def test_a_gain_file_carries_the_record_in_every_format(roa_gain_file, tmp_path,
     gs = GainSet.load(roa_gain_file)
     assert gs.real_loop["level"] > 0
     path = gs.save(tmp_path / f"g.{ext}")
-    r = _cli("check", path)
+    r = _main("check", path)
     assert r.returncode == 0 and "region of attraction" in r.stdout and "re-verified" in r.stdout, r.stderr
     assert GainSet.load(path).real_loop == gs.real_loop
 
@@ -331,5 +348,5 @@ def test_a_forged_record_is_refused(roa_gain_file, tmp_path, name):
     with pytest.raises(GainFileError):
         GainSet.from_dict(forged, "forged")
     (tmp_path / "f.json").write_text(json.dumps(forged))
-    r = _cli("check", str(tmp_path / "f.json"))
+    r = _main("check", str(tmp_path / "f.json"))
     assert r.returncode == 2 and r.stderr.count("\n") == 1, (name, r.stderr)

@@ -143,6 +143,7 @@ def test_the_structured_bound_holds_against_a_climbing_search_and_beats_the_norm
     assert small.norm_ratio > 50 * small.structured_ratio
 
 
+@pytest.mark.slow  # 20 poses, each with its own reference forms and SDP certificates (about 1 s a pose)
 @settings(max_examples=20, deadline=None)
 @given(x=st.floats(-0.15, 0.15), y=st.floats(-0.15, 0.15), z=st.floats(0.7, 1.5),
        w=st.tuples(*[st.floats(-0.3, 0.3)] * 3), c=st.floats(1e-6, 5e-3), seed=st.integers(0, 10 ** 6))
@@ -400,6 +401,7 @@ def test_the_sdp_certificate_is_a_bound_and_tight_where_the_gram_lift_is_not():
         assert found <= sup_on_spheres(Q, product_keys(6, 6)) <= np.linalg.eigvalsh(Q)[-1] * (1 + 1e-12)
 
 
+@pytest.mark.slow  # 10 layouts, each with its own reference forms and a refined sampled supremum
 @settings(max_examples=10, deadline=None)
 @given(seed=st.integers(0, 10 ** 6), n=st.integers(4, 12), c=st.floats(1e-6, 3e-3))
 def test_the_structured_bound_holds_for_random_layouts(seed, n, c):

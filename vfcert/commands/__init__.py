@@ -78,11 +78,24 @@ class _OneLine(logging.Formatter):
         return f"vfcert: {level}{' '.join(record.getMessage().split())}"
 
 
+class _StderrHandler(logging.StreamHandler):
+    """A handler that writes to ``sys.stderr`` as it is at each message, not as it was when the handler was made
+    (a second ``main()`` in one process, under a redirection or a test's capture, shows its messages there)."""
+
+    @property  # type: ignore[override]
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value):
+        pass
+
+
 def _install_log_handler(debug, quiet=False):
     """The library logs to the 'vfcert' logger; the command line shows it on stderr, one line a message."""
     logger = logging.getLogger("vfcert")
     if not any(getattr(h, "_vfcert_cli", False) for h in logger.handlers):
-        handler = logging.StreamHandler(sys.stderr)
+        handler = _StderrHandler()
         handler.setFormatter(_OneLine())
         handler._vfcert_cli = True
         logger.addHandler(handler)
