@@ -90,3 +90,37 @@ def test_an_edited_vfcert_gain_set_is_never_read_as_bare(tmp_path, capsys):
     assert "edited" in capsys.readouterr().err
     with pytest.raises(GainFileError, match="a vfcert gain set, not a bare file"):
         read_bare_gains(tmp_path / "edited.npz")
+
+
+def test_the_same_gains_certified_twice_or_from_any_format_hash_the_same(tmp_path, capsys):
+    # the hash covers the certified content only: no solver timings, no provenance (which file, when, versions)
+    hashes = {}
+    for i, (name, path) in enumerate(list(_files(tmp_path).items()) * 2):
+        out = tmp_path / f"g{i}.json"
+        assert main(["certify", str(path), "--out", str(out), "--json"]) == 0, name
+        capsys.readouterr()
+        content = json.loads(out.read_text())
+        hashes.setdefault(content["sha256"], []).append(name)
+    assert len(hashes) == 1, hashes
+    # the hash still sees the gains: an edited K_c is refused, an edited timing or provenance is not the hash's
+    content = json.loads((tmp_path / "g0.json").read_text())
+    content["bounds"]["tight"]["solver"]["wall_time"] = 99.0
+    content["design"] = {"certified_from": "elsewhere.mat"}
+    (tmp_path / "timing.json").write_text(json.dumps(content))
+    assert main(["check", str(tmp_path / "timing.json")]) == 0
+    content["K_c"][0][0] = 12.0
+    (tmp_path / "edited.json").write_text(json.dumps(content))
+    assert main(["check", str(tmp_path / "edited.json")]) == 2
+    assert "SHA-256 mismatch" in capsys.readouterr().err
+
+
+def test_files_hashed_by_the_earlier_rules_still_verify(tmp_path, capsys):
+    from vfcert.certify.files.gainset import canonical_sha256
+    out = tmp_path / "g.json"
+    assert main(["certify", str(_files(tmp_path)["plain.json"]), "--out", str(out)]) == 0
+    content = json.loads(out.read_text())
+    for rule in ("without created and versions", "everything"):
+        content["sha256"] = canonical_sha256(content, rule=rule)
+        assert content["sha256"] != canonical_sha256(content)  # the rules differ: this checks the old one
+        (tmp_path / "old.json").write_text(json.dumps(content))
+        assert main(["check", str(tmp_path / "old.json")]) == 0, rule

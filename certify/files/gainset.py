@@ -93,17 +93,43 @@ def _verify_region(record, ctx, path):
     return rc
 
 
-PROVENANCE = ("created", "versions")
-"""Keys beside the certified content: when and with what it was written. The hash leaves them out, so the same
-gains, certificate and design give the same SHA-256 whenever they are saved."""
+PROVENANCE = ("created", "versions", "design", "solver")
+"""Keys beside the certified content: when, with what and how the gains were obtained (the design's record, the
+design solver's record, which file they were certified from).  The hash leaves them out."""
+
+TIMINGS = ("solve_time", "wall_time")
+"""A solver record's timings, wherever one stands (each bound's ``solver``): the hash leaves them out too, so the
+same gains certified twice, or from any file format, hash the same."""
+
+_HASH_RULES = ("certified", "without created and versions", "everything")
+"""How files were hashed: the certified content only (this version); the content without ``created`` and
+``versions`` (0.2.0 until now); everything but the hash (earlier).  Files of every rule still verify."""
 
 
-def canonical_sha256(content, provenance=False):
-    """SHA-256 of the canonical JSON of ``content`` without its ``sha256`` key and its provenance.
+def _without_timings(value):
+    if isinstance(value, dict):
+        return {k: _without_timings(v) for k, v in value.items() if k not in TIMINGS}
+    if isinstance(value, list):
+        return [_without_timings(v) for v in value]
+    return value
 
-    ``provenance=True`` hashes the provenance too, as files written before this rule did (they still verify).
+
+def canonical_sha256(content, provenance=False, rule=None):
+    """SHA-256 of the canonical JSON of the certified content of ``content``.
+
+    The certified content is everything but the ``sha256`` key, the :data:`PROVENANCE` keys and the solver
+    timings (:data:`TIMINGS`).  ``rule`` picks one of :data:`_HASH_RULES` instead, as earlier versions hashed
+    (``provenance=True`` is the oldest rule, ``"everything"``); their files still verify.
     """
-    body = {k: v for k, v in content.items() if k != "sha256" and (provenance or k not in PROVENANCE)}
+    rule = rule or ("everything" if provenance else "certified")
+    if rule == "certified":
+        body = _without_timings({k: v for k, v in content.items() if k != "sha256" and k not in PROVENANCE})
+    elif rule == "without created and versions":
+        body = {k: v for k, v in content.items() if k not in ("sha256", "created", "versions")}
+    elif rule == "everything":
+        body = {k: v for k, v in content.items() if k != "sha256"}
+    else:
+        raise ValueError(f"unknown hash rule {rule!r}; one of {_HASH_RULES}")
     text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -237,10 +263,10 @@ def _verify(content, path):
                                 f"reads {SCHEMA!r}); re-create it with vfcert design")
         raise GainFileError(f"{path}: not a vfcert gain set (schema {found!r}, expected {SCHEMA!r})")
     try:
-        digest = canonical_sha256(content)
+        digests = [canonical_sha256(content, rule=rule) for rule in _HASH_RULES]
     except (TypeError, ValueError) as exc:
         raise GainFileError(f"{path}: content is not canonical JSON ({exc})") from None
-    if digest != content.get("sha256") and canonical_sha256(content, provenance=True) != content.get("sha256"):
+    if content.get("sha256") not in digests:
         raise GainFileError(f"{path}: SHA-256 mismatch, the file was edited after it was certified")
     try:
         validate_schema(content, "gainset", path, adapt=_required_kinds)
