@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from vfcert.camera import check_camera
 from vfcert.errors import InvalidInputError
 from vfcert.progress import log, progress_bar
 from vfcert.validate import as_gain, as_pose_position, as_real_array
@@ -100,7 +101,8 @@ def simulate_batch(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike = (0.0, 0.0, 1
         raise InvalidInputError(f"config must be a vfcert.LoopConfig, got {type(config).__name__}")
     p_arr = np.asarray(as_real_array(p_d, "p_d"))
     for p in p_arr.reshape(-1, 3) if p_arr.ndim == 2 and p_arr.shape[-1:] == (3,) else [p_arr]:
-        as_pose_position(p)
+        # a target of a few pixels at the reference is a focal length in the wrong unit
+        check_camera(config.focal_length, config.image_size, config.features, as_pose_position(p), R_d)
     try:
         K_c = np.asarray(K_c, dtype=float).reshape(-1, 6, 6)
         K_e = np.asarray(K_e, dtype=float).reshape(-1, 6, 6)

@@ -28,7 +28,7 @@ import numpy as np
 from vfcert.errors import InvalidInputError
 from vfcert.certify.model import B
 from vfcert.validate import as_pose_position, as_positive
-from vfcert.camera import feature_points_camera, grid_features, measured_estimation_error, project
+from vfcert.camera import check_camera, feature_points_camera, grid_features, measured_estimation_error, project
 from vfcert.lie import dexp_inv, e_R, exp, left_jacobian, phi
 
 __all__ = ["LoopConfig", "simulate_arrays", "frame_grid", "estimate_steps", "check_run_size", "bytes_per_step"]
@@ -100,7 +100,10 @@ class LoopConfig:
         f = np.asarray(self.features, dtype=float)
         if f.ndim != 2 or f.shape[1] != 3 or f.shape[0] < 4 or not np.all(np.isfinite(f)):
             raise InvalidInputError(f"features must be a finite (n, 3) array with n >= 4, got {f.shape}")
-        for name, lo, hi in (("focal_length", 1e-3, 1e7), ("step", 1e-12, 1.0)):
+        focal, size = check_camera(self.focal_length, self.image_size)  # a focal length in metres is refused
+        object.__setattr__(self, "focal_length", focal)
+        object.__setattr__(self, "image_size", size)
+        for name, lo, hi in (("step", 1e-12, 1.0),):
             v = as_positive(getattr(self, name), name)
             if not lo <= v <= hi:
                 raise InvalidInputError(f"{name} must be from {lo:g} to {hi:g}, got {v:g}")
@@ -114,19 +117,11 @@ class LoopConfig:
         object.__setattr__(self, "max_memory", as_positive(self.max_memory, "max_memory [GB]"))
         if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, (int, np.integer)) or self.max_steps < 1:
             raise InvalidInputError(f"max_steps must be a whole number >= 1, got {self.max_steps!r}")
-        if self.image_size is not None:
-            try:
-                size = tuple(as_positive(v, "image size [px]") for v in self.image_size)
-            except TypeError:
-                size = ()
-            if len(size) != 2 or not all(1.0 <= v <= 1e7 for v in size):
-                raise InvalidInputError(f"image size must be two numbers of pixels from 1 to 1e7, got {self.image_size!r}")
-            object.__setattr__(self, "image_size", size)
         if isinstance(self.delay, bool) or not isinstance(self.delay, (int, np.integer)) \
                 or not 0 <= self.delay <= 10:
             raise InvalidInputError(f"delay must be a whole number of frames from 0 to 10, got {self.delay!r}")
         if self.model_focal_length is not None:
-            object.__setattr__(self, "model_focal_length", as_positive(self.model_focal_length, "model focal length"))
+            object.__setattr__(self, "model_focal_length", check_camera(self.model_focal_length)[0])
         if self.model_features is not None:
             m = np.asarray(self.model_features, dtype=float)
             if m.shape != f.shape or not np.all(np.isfinite(m)):

@@ -9,15 +9,25 @@ References
 """
 
 import csv
+import math
 
 import numpy as np
 
 from vfcert.errors import InvalidInputError
 from vfcert.io import read_bounded
 from vfcert.lie import hat, skew
+from vfcert.validate import as_positive
 
 __all__ = ["grid_features", "feature_points_camera", "project", "pinhole_jacobian", "point_jacobian", "image_jacobian",
-           "measured_estimation_error", "read_features", "read_layout_error"]
+           "measured_estimation_error", "read_features", "read_layout_error", "check_camera",
+           "MIN_TARGET_PX", "MAX_PIXELS"]
+
+MIN_TARGET_PX = 10.0
+"""The least extent of the target's image at the reference pose that vfcert takes [px]: a smaller one is a unit
+mistake (a focal length in metres or millimetres), not a camera."""
+
+MAX_PIXELS = 1e7
+"""The largest focal length and image side vfcert takes [px]."""
 
 
 def grid_features(n_side=3, pitch=0.1):
@@ -146,3 +156,56 @@ def read_layout_error(path, n=None):
         raise InvalidInputError(f"{path}: expected {n} rows of three finite numbers dx,dy,dz [m] (one per feature "
                                 f"point{' of the 3x3 grid' if n == 9 else ''}), got shape {arr.shape}")
     return arr
+
+
+def check_camera(focal_length, image_size=None, features=None, p_d=None, R_d=None):
+    """Refuse a focal length or an image size that no camera has, naming the likely mistake.
+
+    Parameters
+    ----------
+    focal_length : float
+        [px], from 1 to :data:`MAX_PIXELS`: below one pixel it reads as metres.
+    image_size : (width, height) or None
+        [px], each side from 1 to :data:`MAX_PIXELS`.
+    features, p_d, R_d : array_like, optional
+        The target's points in its frame [m] and the reference pose: with them, the target's image at the
+        reference must span at least :data:`MIN_TARGET_PX` pixels (a smaller one is a focal length in the
+        wrong unit) and, for a finite image, fit in it.
+
+    Returns
+    -------
+    (float, tuple or None)
+        The focal length and the image size as floats.
+    """
+    lam = as_positive(focal_length, "focal length [px]")
+    if lam < 1.0:
+        raise InvalidInputError(f"a focal length of {lam:g} px is less than one pixel: it reads as metres; give it "
+                                "in pixels (the focal length over the pixel pitch, e.g. 8 mm / 0.01 mm = 800 px)")
+    if lam > MAX_PIXELS:
+        raise InvalidInputError(f"a focal length of {lam:g} px is beyond any camera's (at most {MAX_PIXELS:g} px)")
+    if image_size is not None:
+        try:
+            size = tuple(float(v) for v in image_size)
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"image size must be two numbers of pixels (width height), got {image_size!r}") \
+                from None
+        if len(size) != 2 or not all(math.isfinite(v) and 1.0 <= v <= MAX_PIXELS for v in size):
+            raise InvalidInputError(f"image size must be two numbers of pixels (width height) from 1 to "
+                                    f"{MAX_PIXELS:g}, got {image_size!r}")
+        image_size = size
+    if features is not None and p_d is not None:
+        po = np.asarray(features, dtype=float)
+        R = np.eye(3) if R_d is None else np.asarray(R_d, dtype=float)
+        pts = project(feature_points_camera(np.asarray(p_d, dtype=float)[None], R[None], po), lam).reshape(-1, 2)
+        extent = float(np.ptp(pts, axis=0).max())
+        if extent < MIN_TARGET_PX:
+            raise InvalidInputError(f"with a focal length of {lam:g} px the target spans {extent:.3g} px in the image "
+                                    f"at p_d (fewer than {MIN_TARGET_PX:g}): the focal length is in pixels (e.g. 800), "
+                                    "not in metres or millimetres")
+        if image_size is not None:
+            need = np.ptp(pts, axis=0)
+            if need[0] > image_size[0] or need[1] > image_size[1]:
+                raise InvalidInputError(f"the target's image at p_d ({need[0]:.4g} x {need[1]:.4g} px) does not fit a "
+                                        f"{image_size[0]:g} x {image_size[1]:g} px image: the image size is in pixels "
+                                        "(width height), e.g. 640 480")
+    return lam, image_size

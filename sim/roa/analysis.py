@@ -42,7 +42,7 @@ from vfcert.errors import InvalidInputError, NotCertifiableError, VfcertError
 from vfcert.io import atomic_write, json_safe
 from vfcert.lie import exp, log
 from vfcert.validate import as_gain, as_pose_position, as_positive
-from vfcert.camera import feature_points_camera, grid_features, project
+from vfcert.camera import check_camera, feature_points_camera, grid_features, project
 from vfcert.sim.loop import _outside_image
 from vfcert.certify.realloop.proof import _jacobian_derivatives, binding_above, n_ratio_bound, visibility_level
 from vfcert.sim.roa.sampled import sample_level_set, sampled_n_ratio, storage
@@ -291,16 +291,8 @@ def _route(n_bound):
 
 
 def _check_camera(focal_length, image_size, min_depth):
-    lam = as_positive(focal_length, "focal length [px]")
+    lam, image_size = check_camera(focal_length, image_size)
     z_min = as_positive(min_depth, "least depth [m]")
-    if image_size is not None:
-        try:
-            size = tuple(float(v) for v in image_size)
-        except (TypeError, ValueError):
-            raise InvalidInputError(f"image size must be two numbers of pixels, got {image_size!r}") from None
-        if len(size) != 2 or not all(math.isfinite(v) and v > 0 for v in size):
-            raise InvalidInputError(f"image size must be two finite numbers of pixels > 0, got {image_size!r}")
-        image_size = size
     return lam, image_size, z_min
 
 
@@ -426,6 +418,7 @@ def region_of_attraction(K_c, K_e, p_d=(0.0, 0.0, 1.0), R_d=None, focal_length=8
     R_d = np.eye(3) if R_d is None else np.asarray(R_d, float)
     lam, image_size, z_min = _check_camera(focal_length, image_size, min_depth)
     po = _check_features(features)
+    check_camera(lam, image_size, po, p_d, R_d)  # a target of a few pixels is a unit mistake
     if not (isinstance(samples, (int, np.integer)) and 100 <= samples <= 10 ** 7):
         raise InvalidInputError(f"samples must be a whole number from 100 to 1e7, got {samples!r}")
     if classify_invariance(Ke)[0] != "exact":

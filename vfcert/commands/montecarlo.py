@@ -54,7 +54,7 @@ def add_parser(sub):
     p.add_argument("--out", required=True, metavar="DIR", help="dataset folder (resumable)")
     p.add_argument("--seed", type=int, default=0, help="the one seed every run's draws derive from (default 0)")
     add_workers_options(p, 50, "runs")
-    p.add_argument("--duration", type=positive, metavar="S", help="seconds a run (default 4; the target stops at half)")
+    p.add_argument("--duration", type=positive, metavar="S", help="length of a run [s] (default 4; the target stops at half)")
     add_camera_options(p, "camera (default: continuous)")
     p.add_argument("--noise", type=finite, metavar="PX", help="pixel noise sigma [px] (needs --frame-rate)")
     p.add_argument("--init-position", type=finite, metavar="M", help="largest initial error of p_bar [m] (default 0.02)")
@@ -64,7 +64,7 @@ def add_parser(sub):
     p.add_argument("--layout-error", type=finite, metavar="M", help="sigma of the observer's feature layout error [m] (default 0.002)")
     p.add_argument("--twist-max", type=finite, metavar="V", help="largest target twist [m/s, rad/s] (default 0.1)")
     p.add_argument("--max-memory", type=positive, metavar="GB",
-                   help="refuse runs estimated to need more memory than GB (default 8)")
+                   help="refuse runs estimated to need more memory than GB [GB] (default 8)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=run)

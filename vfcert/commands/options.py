@@ -94,7 +94,7 @@ def add_camera_options(p, title="camera (the sampled loop a real camera runs)"):
     g = p.add_argument_group(title)
     g.add_argument("--frame-rate", type=positive, metavar="HZ", help="camera frame rate F [Hz]")
     g.add_argument("--delay", type=whole_frames, metavar="D",
-                   help="latency in whole frames (needs --frame-rate; default 0): frame k's inputs use the "
+                   help="latency [frames] (needs --frame-rate; default 0): frame k's inputs use the "
                         "image of frame k - D")
     g.add_argument("--jitter", type=positive, metavar="H_MAX",
                    help="aperiodic frames (needs --frame-rate): the largest frame interval h_max [s] (>= 1/F)")
@@ -111,7 +111,7 @@ def add_workers_options(p, chunk_size, unit):
     g.add_argument("--chunk-size", type=int, default=chunk_size, metavar="N",
                    help=f"{unit} a chunk (default {chunk_size})")
     g.add_argument("--cluster-timeout", type=positive, default=CLUSTER_TIMEOUT, metavar="S",
-                   help=f"give up (exit 3, resumable) after S seconds without an answering scheduler or "
+                   help=f"give up (exit 3, resumable) after S [s] without an answering scheduler or "
                         f"without workers; also the time to connect (default {CLUSTER_TIMEOUT:g})")
     return g
 
@@ -193,11 +193,11 @@ def add_limits_options(p, required=True):
     from vfcert.certify.design.gains import STRUCTURES
     g = p.add_argument_group("limits (eigenvalue bounds on the gains, in 1/s)")
     g.add_argument("--kc-max", type=positive, required=required, metavar="K",
-                   help="upper bound on K_c's eigenvalues")
+                   help="upper bound on K_c's eigenvalues [1/s]")
     g.add_argument("--ke-max", type=positive, required=required, metavar="K",
-                   help="upper bound on K_e's eigenvalues")
-    g.add_argument("--kc-min", type=positive, metavar="K", help="lower bound on K_c's eigenvalues")
-    g.add_argument("--ke-min", type=positive, metavar="K", help="lower bound on K_e's eigenvalues")
+                   help="upper bound on K_e's eigenvalues [1/s]")
+    g.add_argument("--kc-min", type=positive, metavar="K", help="lower bound on K_c's eigenvalues [1/s]")
+    g.add_argument("--ke-min", type=positive, metavar="K", help="lower bound on K_e's eigenvalues [1/s]")
     g.add_argument("--rate-max", type=positive, metavar="R",
                    help="closed-loop rate limit lambda_max(K) [1/s]")
     g.add_argument("--budget", type=positive, metavar="B",

@@ -126,7 +126,7 @@ def add_parser(sub):
     p.add_argument("--frame-rate", type=positive, default=30.0, metavar="HZ",
                    help="the study's camera frame rate [Hz] (default 30)")
     p.add_argument("--delay", type=whole_frames, default=1, metavar="D",
-                   help="the study's camera latency in whole frames (default 1)")
+                   help="the study's camera latency [frames] (default 1)")
     p.add_argument("--out", default="vfcert-report", metavar="DIR",
                    help="output folder (default vfcert-report/)")
     p.add_argument("--format", default="html,pdf", help="html, pdf or html,pdf (default both)")

@@ -154,7 +154,7 @@ def add_parser(sub):
     p.add_argument("--max-steps", type=int, default=5_000_000, metavar="N",
                    help="refuse runs needing more integration steps than N (default 5,000,000)")
     p.add_argument("--max-memory", type=positive, default=8.0, metavar="GB",
-                   help="refuse runs estimated to need more memory than GB (default 8; about 1.6 kB a step "
+                   help="refuse runs estimated to need more memory than GB [GB] (default 8; about 1.6 kB a step "
                         "with 9 features, measured)")
     p.add_argument("--out", metavar="FILE", help="save the run (FILE.npz + FILE.json)")
     g = p.add_argument_group("a gain schedule (vfcert schedule): the reference moves across its leaves")
@@ -163,7 +163,7 @@ def add_parser(sub):
     g.add_argument("--waypoint", nargs=3, type=finite, action="append", metavar=("X", "Y", "Z"),
                    help="a reference position for one segment [m] (repeat: one per segment)")
     g.add_argument("--segment-duration", type=positive, default=4.0, metavar="S",
-                   help="seconds a segment (default 4); (52) is checked on each from its own V(t_k+)")
+                   help="length of a segment [s] (default 4); (52) is checked on each from its own V(t_k+)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=run)
