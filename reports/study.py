@@ -230,17 +230,19 @@ def run_study(gain_files: Sequence[str] = (), p_d: ArrayLike = (0.0, 0.0, 1.0), 
         if progress:
             log.info("[%d/%d] %s...", i + 1, len(steps), steps[i])
 
+    files = []  # read and checked before any work: a file at another p_d is refused at once
+    for path in gain_files or ():
+        content, cert = load_gainset(path)
+        if not np.allclose(cert.p_d, p_d):
+            raise InvalidInputError(f"{path} is certified at p_d = {cert.p_d.tolist()}, the report uses {p_d.tolist()}")
+        files.append((f"file {path}", cert, f"gain set from {path}"))
     say(0)
     sets = []
     for name, kc, ke in PAPER_SETS:
         sets.append((name, certify_gains(kc * np.eye(6), ke * np.eye(6), p_d), f"K_c = {kc:g} I, K_e = {ke:g} I (Section 6)"))
     say(1)
     if gain_files:
-        for path in gain_files:
-            content, cert = load_gainset(path)
-            if not np.allclose(cert.p_d, p_d):
-                raise InvalidInputError(f"{path} is certified at p_d = {cert.p_d.tolist()}, the report uses {p_d.tolist()}")
-            sets.append((f"file {path}", cert, f"gain set from {path}"))
+        sets += files
     else:
         d = design(p_d, "diagonal", limits, certificate="tight")
         sets.append(("designed (rate ≤ 60 1/s)", d.certificate,

@@ -6,8 +6,17 @@ import numpy as np
 import pytest
 
 import vfcert
-from vfcert.commands import COMMANDS, build_parser, main
+from vfcert.commands import COMMANDS, build_parser
+from vfcert.commands import main as _main
 from vfcert.errors import InvalidInputError
+
+
+def main(argv):
+    """The exit code of ``vfcert ARGV``, argparse's refusals (SystemExit) included."""
+    try:
+        return _main(argv)
+    except SystemExit as exc:
+        return exc.code
 
 # options whose values carry a physical unit: their help says it, in brackets
 UNIT_OPTIONS = {"focal_length", "image_size", "pd", "min_depth", "frame_rate", "jitter", "step", "duration", "eps",
@@ -74,3 +83,78 @@ def test_the_boundary_of_the_target_size_check():
     with pytest.raises(InvalidInputError, match="target spans"):
         check_camera(lam * (1 - 1e-9), None, po, np.array([0, 0, 1.0]))
     assert check_camera(800.0, (640, 480), po, np.array([0, 0, 1.0])) == (800.0, (640.0, 480.0))
+
+
+def _json(capsys):
+    import json
+    return json.loads(capsys.readouterr().out)
+
+
+def test_numbers_take_spaces_or_commas_in_every_option(capsys):
+    ref = vfcert.certify_gains(np.diag([24, 24, 24, 20, 20, 20.0]), 2.4, [0, 0, 2]).gamma_theorem2
+    for argv in (["--pd", "0", "0", "2", "--kc", "24", "24", "24", "20", "20", "20"],
+                 ["--pd", "0,0,2", "--kc", "24,24,24,20,20,20"],
+                 ["--pd=0,0,2", "--kc", "24,24,24", "20", "20,20"],
+                 ["--pd", "0,", "0,", "2", "--kc", "24 24 24 20 20 20"]):
+        assert main(["gamma", *argv, "--ke", "2.4", "--json"]) == 0, argv
+        assert _json(capsys)["gamma_theorem2"] == pytest.approx(ref, rel=1e-12), argv
+    assert main(["gamma", "--pd", "0,0", "--kc", "24", "--ke", "2.4"]) == 2  # still three numbers
+    assert "expected 3 arguments" in capsys.readouterr().err
+    assert main(["sweep", "--x", "-0.1,0.1,2", "--z", "0.5,2,2", "--kc-max", "24", "--ke-max", "2.4", "--out",
+                 "/dev/null/x.csv", "--quiet"]) == 2  # parsed (six numbers), then refused for the path only
+    assert "cannot write" in capsys.readouterr().err
+
+
+def test_one_default_p_d_in_every_command(capsys):
+    assert main(["gamma", "--kc", "24", "--ke", "2.4", "--json"]) == 0
+    assert _json(capsys)["p_d"] == [0.0, 0.0, 1.0]
+    for name, p in _subparsers().items():
+        for a in p._actions:
+            if a.dest == "pd":
+                assert "default 0 0 1" in a.help, name
+
+
+def test_a_gain_file_beside_pd_kc_or_ke_is_refused_in_every_command(tmp_path, capsys):
+    g = vfcert.GainSet.from_certificate(vfcert.certify_gains(24, 2.4, [0, 0, 1])).save(tmp_path / "g.json")
+    takes_gains = [n for n, p in _subparsers().items() if any(a.dest == "gains" for a in p._actions)
+                   and any(a.dest == "pd" for a in p._actions)]
+    assert {"gamma", "simulate", "calibration", "roa"} <= set(takes_gains)
+    for name in takes_gains:
+        for extra in (["--pd", "0", "0", "2"], ["--kc", "30"], ["--ke", "3"]):
+            assert main([name, "--gains", str(g), *extra]) == 2, (name, extra)
+            err = capsys.readouterr().err
+            assert err.count("\n") == 1, (name, err)
+            if name == "report":  # its --gains are the study's gain sets, certified at the study's --pd
+                assert "is certified at p_d" in err or "unrecognized arguments" in err, err
+            else:
+                assert "not both" in err and extra[0] in err, (name, err)
+
+
+def test_certify_and_check_take_the_file_as_gains_too(tmp_path, capsys):
+    np.savez(tmp_path / "bare.npz", K_c=24 * np.eye(6), K_e=2.4 * np.eye(6), p_d=[0, 0, 1.0])
+    assert main(["certify", "--gains", str(tmp_path / "bare.npz"), "--out", str(tmp_path / "g.json")]) == 0
+    assert main(["check", "--gains", str(tmp_path / "g.json")]) == 0
+    capsys.readouterr()
+    assert main(["check", str(tmp_path / "g.json"), "--gains", str(tmp_path / "g.json")]) == 2
+    assert "not both" in capsys.readouterr().err
+    assert main(["check"]) == 2
+    assert "give the file" in capsys.readouterr().err
+    # a bare file given to check: the one line names the command that certifies it
+    assert main(["check", str(tmp_path / "bare.npz")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "vfcert certify" in err and "bare gains" in err
+
+
+@pytest.mark.parametrize("typed,meant", [("--p-d", "--pd"), ("--Kc", "--kc"), ("--frame_rate", "--frame-rate"),
+                                         ("--framerate", "--frame-rate"), ("--kcmax", "--kc-max")])
+def test_a_mistyped_option_is_answered_with_the_nearest_one(typed, meant, capsys):
+    argv = ["design", "--ke-max", "2.4"] if typed == "--kcmax" else ["gamma", "--kc", "24", "--ke", "2.4"]
+    assert main([*argv, typed, "24"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"did you mean {meant}?" in err, err
+
+
+def test_an_option_nowhere_near_gets_no_guess(capsys):
+    assert main(["gamma", "--frobnicate", "3", "--kc", "24", "--ke", "2.4"]) == 2
+    err = capsys.readouterr().err
+    assert "unrecognized arguments: --frobnicate" in err and "did you mean" not in err

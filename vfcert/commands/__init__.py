@@ -72,6 +72,75 @@ def build_parser():
     return parser
 
 
+def _subparser(parser, name):
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return sub.choices.get(name)
+
+
+def _numbers_with_commas(parser, argv):
+    """``--pd 0,0,1`` as ``--pd 0 0 1``: every option that takes a fixed count of numbers takes either spelling."""
+    command = next((a for a in argv if not a.startswith("-")), None)
+    sp = _subparser(parser, command) if command else None
+    if sp is None:
+        return argv
+    counts = {o: a.nargs for a in sp._actions for o in a.option_strings if isinstance(a.nargs, int) and a.nargs > 1}
+    out, i = [], 0
+    while i < len(argv):
+        a = argv[i]
+        name, eq, value = a.partition("=")
+        i += 1
+        if name in counts and eq and "," in value:  # --pd=0,0,1
+            out += [name] + [v for v in value.split(",") if v.strip()]
+            continue
+        out.append(a)
+        if a in counts:  # split the values that follow while they hold commas and the count is not reached
+            taken = 0
+            while i < len(argv) and taken < counts[a] and "," in argv[i]:
+                values = [v for v in argv[i].split(",") if v.strip()]
+                out += values
+                taken += len(values)
+                i += 1
+    return out
+
+
+def _refuse_unknown_options(parser, argv):
+    """Options the subcommand does not have (nor abbreviates) are refused with the nearest one it has."""
+    command = next((a for a in argv if not a.startswith("-")), None)
+    sp = _subparser(parser, command) if command else None
+    if sp is None:
+        return
+    known = [o for a in sp._actions for o in a.option_strings]
+    unknown = []
+    for a in argv[argv.index(command) + 1:]:
+        if a == "--":
+            break
+        if not a.startswith("--") or _NEGATIVE_NUMBER.match(a):
+            continue
+        name = a.split("=", 1)[0]
+        if name not in known and not any(o.startswith(name) for o in known):
+            unknown.append(a)
+    if unknown:
+        _unrecognized(parser, argparse.Namespace(command=command), unknown)
+
+
+def _unrecognized(parser, args, unknown):
+    """The one-line refusal of options the command does not have, with the nearest it does have."""
+    import difflib
+    sp = _subparser(parser, args.command) if args.command else None
+    target = sp or parser
+    options = [o for a in target._actions for o in a.option_strings if o.startswith("--")]
+    norm = {o.lstrip("-").replace("_", "").replace("-", "").lower(): o for o in options}
+    hints = []
+    for u in unknown:
+        if not u.startswith("-"):
+            continue
+        key = u.split("=", 1)[0].lstrip("-").replace("_", "").replace("-", "").lower()
+        near = norm.get(key) or next(iter(difflib.get_close_matches(key, list(norm), n=1, cutoff=0.7)), None)
+        if near is not None:
+            hints.append(f"{u.split('=', 1)[0]}: did you mean {norm[near] if near in norm else near}?")
+    target.error(f"unrecognized arguments: {' '.join(unknown)}" + (f" ({'; '.join(hints)})" if hints else ""))
+
+
 class _OneLine(logging.Formatter):
     def format(self, record):
         level = "" if record.levelno == logging.INFO else f"{record.levelname.lower()}: "
@@ -117,7 +186,11 @@ def main(argv=None):
         previous = None
     try:  # building the parser imports every subcommand's modules: seconds in which Ctrl-C may come
         parser = build_parser()
-        args = parser.parse_args(argv)
+        argv = _numbers_with_commas(parser, sys.argv[1:] if argv is None else list(argv))
+        _refuse_unknown_options(parser, argv)  # before argparse, whose "required" error would hide a typo
+        args, unknown = parser.parse_known_args(argv)
+        if unknown:
+            _unrecognized(parser, args, unknown)
         if interrupted:  # swallowed on the way: an optional import's `except ImportError` took it
             raise KeyboardInterrupt
     except KeyboardInterrupt:

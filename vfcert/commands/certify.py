@@ -1,9 +1,9 @@
-"""The ``certify`` command: certify the gains of a file another tool wrote and write a verified gain set (thin over :mod:`vfcert.certify.files.bare`)."""
+"""The ``certify`` command: certify the gains of a file another tool wrote, and write a verified gain set."""
 
 import os
 
 
-from vfcert.commands.options import (add_command, emit)
+from vfcert.commands.options import add_command, add_file_argument, emit, file_from_args
 from vfcert.certify.certificate import certify_gains
 from vfcert.certify.files.gainset import GainSet, check_gainset_path
 from vfcert.certify.files.formats import EXTENSIONS
@@ -12,6 +12,7 @@ __all__ = ["add_parser", "run"]
 
 
 def run(args):
+    file_from_args(args)
     """Certify the gains of a bare file (or re-verify a gain set) and write a verified gain-set file."""
     from vfcert.certify.files.bare import gains_from_file
     check_gainset_path(args.out)
@@ -29,7 +30,7 @@ def add_parser(sub):
     p = add_command(sub, "certify", "certify the gains of a file another tool wrote (K_c, K_e, p_d in .mat, .npz, .json, "
                              "ROS 2 .yaml or .csv) and write a verified gain-set file",
              "vfcert certify gains_from_matlab.mat --out gains.json")
-    p.add_argument("file", help="a bare file holding K_c, K_e and p_d (or a vfcert gain set, re-verified)")
+    add_file_argument(p, "a bare file holding K_c, K_e and p_d (or a vfcert gain set, re-verified)")
     p.add_argument("--out", required=True, metavar="FILE", help="the gain-set file to write (" + ", ".join(EXTENSIONS) + ")")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=run)

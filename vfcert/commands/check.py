@@ -1,17 +1,31 @@
-"""The ``check`` command: re-verify a gain-set file, or a row of a sweep or schedule dataset (thin over :mod:`vfcert.certify.files.gainset`)."""
+"""The ``check`` command: re-verify a gain-set file, or a row of a sweep or schedule dataset."""
 
 import os
 
 
-from vfcert.commands.options import (add_command, dataset_row, emit)
-from vfcert.errors import InvalidInputError
+from vfcert.commands.options import add_command, add_file_argument, dataset_row, emit, file_from_args
+from vfcert.errors import GainFileError, InvalidInputError, VfcertError
 from vfcert.certify.files.gainset import load_gainset
 from vfcert.certify.files.formats import EXTENSIONS
 
 __all__ = ["add_parser", "run"]
 
 
+def _bare(path):
+    """Does ``path`` read as a bare gain file (and carry no vfcert certificate, whose refusal stands)?"""
+    from vfcert.certify.files.bare import is_vfcert_gain_set, read_bare_gains
+    from vfcert.io import read_bounded
+    try:
+        if is_vfcert_gain_set(read_bounded(path, "gain file"), os.path.splitext(str(path))[1].lower()):
+            return False
+        read_bare_gains(path)
+    except (VfcertError, OSError, ValueError, RecursionError):  # whatever it is, it is not bare gains
+        return False
+    return True
+
+
 def run(args):
+    file_from_args(args)
     if os.path.isdir(args.file):
         ds, row, cert, region, _ = dataset_row(args)
         out = {**cert.to_dict(), "dataset": args.file, "row": args.row}
@@ -24,7 +38,13 @@ def run(args):
         return 0
     if args.row is not None:
         raise InvalidInputError("--row goes with a dataset folder, not a gain-set file")
-    content, cert = load_gainset(args.file)
+    try:
+        content, cert = load_gainset(args.file)
+    except GainFileError:
+        if _bare(args.file):  # gains another tool wrote: certify makes them a gain set
+            raise GainFileError(f"{args.file} holds bare gains (K_c, K_e, p_d), not a vfcert gain set: certify them "
+                                f"with: vfcert certify {args.file} --out gains.json") from None
+        raise
     rows = [("file", args.file), ("sha256", content["sha256"][:16] + "..."),
             ("structure", content.get("structure"))] + cert.summary_rows()
     out = {**cert.to_dict(), "file": args.file, "sha256": content["sha256"]}
@@ -52,7 +72,7 @@ def add_parser(sub):
     """Register ``check``."""
     p = add_command(sub, "check", "re-verify a gain-set file (" + ", ".join(EXTENSIONS) + ")",
              "vfcert check gains.json    # exit 0 when it re-verifies, 2 with the reason")
-    p.add_argument("file", help="the gain-set file, or a sweep or schedule dataset folder with --row")
+    add_file_argument(p, "the gain-set file, or a sweep or schedule dataset folder with --row")
     p.add_argument("--row", type=int, metavar="I", help="the row of a sweep or schedule dataset to re-verify")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=run)

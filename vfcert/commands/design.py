@@ -1,11 +1,11 @@
-"""The ``design`` command: gains that certify the smallest gamma, or the least effort for a target (thin over :mod:`vfcert.certify.design`)."""
+"""The ``design`` command: the gains that certify the smallest gamma, or the least effort for a target."""
 
 
 import numpy as np
 
-from vfcert.commands.options import (PD_HELP, add_camera_options, add_command, add_limits_options,
-                                     add_region_options, camera_from_args, camera_rows,
-                                     emit, finite, limits_from_args, positive, region_from_args)
+from vfcert.commands.options import (PD_DEFAULT, PD_HELP, add_camera_options, add_command, add_limits_options,
+                                     add_region_options, camera_from_args, camera_rows, emit, finite,
+                                     limits_from_args, positive, region_from_args)
 from vfcert.errors import InvalidInputError
 from vfcert.certify.design.gains import CERTIFICATES, design
 from vfcert.certify.files.gainset import GainSet, check_gainset_path
@@ -30,12 +30,13 @@ def run(args):
     if not 0 < mu < 1:
         raise InvalidInputError(f"--stability-margin must be in (0, 1), got {mu:g}")
     region = region_from_args(args)
+    p_d = PD_DEFAULT if args.pd is None else args.pd  # without --region: the one default of every command
     if args.noise_gain_max is not None:
         from vfcert.certify.design.noise import noise_design
-        if region is not None or camera is not None or args.target_gamma is not None or args.pd is None:
+        if region is not None or camera is not None or args.target_gamma is not None:
             raise InvalidInputError("--noise-gain-max goes with --pd (not with --region, --frame-rate or "
                                     "--target-gamma yet)")
-        d = noise_design(args.pd, args.noise_gain_max, args.structure, limits, args.certificate)
+        d = noise_design(p_d, args.noise_gain_max, args.structure, limits, args.certificate)
     elif region is not None:
         from vfcert.certify.design.region import region_design
         if args.pd is not None:
@@ -44,10 +45,8 @@ def run(args):
             raise InvalidInputError("a region design certifies with Theorem 2's storage (the weighted storage "
                                     "has no vertex theorem): drop --certificate tight")
         d = region_design(region, args.structure, limits, objective, args.target_gamma, camera, mu)
-    elif args.pd is None:
-        raise InvalidInputError("give --pd X Y Z, or --region (a box) or --region-file (a polytope)")
     else:
-        d = design(args.pd, args.structure, limits, objective, args.target_gamma, args.certificate,
+        d = design(p_d, args.structure, limits, objective, args.target_gamma, args.certificate,
                    camera=camera, stability_margin=mu)
     if args.out is not None:
         GainSet.from_design(d).save(args.out)

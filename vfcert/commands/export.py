@@ -1,8 +1,8 @@
-"""The ``export`` command: one row of a sweep or schedule dataset as a gain-set file (thin over :mod:`vfcert.certify.region.sweep_dataset`)."""
+"""The ``export`` command: one row of a sweep or schedule dataset as a gain-set file."""
 
 
 
-from vfcert.commands.options import (add_command, dataset_row, emit)
+from vfcert.commands.options import add_command, dataset_row, emit
 from vfcert.certify.files.gainset import GainSet, check_gainset_path
 from vfcert.certify.files.formats import format_help
 

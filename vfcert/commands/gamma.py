@@ -1,10 +1,10 @@
-"""The ``gamma`` command: the gamma that given gains certify: Theorem 2, the weighted storage, the linear floor (thin over :mod:`vfcert.certify.certificate`)."""
+"""The ``gamma`` command: the gamma that given gains certify (thin over :mod:`vfcert.certify.certificate`)."""
 
 
 
-from vfcert.commands.options import (GAIN_HELP, PD_HELP, add_camera_options, add_command, add_region_options, camera_from_args, camera_rows,
-                                     emit, finite, parse_gain_spec,
-                                     positive, region_from_args)
+from vfcert.commands.options import (GAIN_HELP, PD_DEFAULT, PD_HELP, add_camera_options, add_command,
+                                     add_region_options, camera_from_args, camera_rows, emit, finite,
+                                     parse_gain_spec, positive, refuse_pd_with_gains, region_from_args)
 from vfcert.errors import InvalidInputError
 from vfcert.certify.certificate import certify_gains, with_camera
 from vfcert.certify.model import K
@@ -74,8 +74,7 @@ def run(args):
     elif args.delay or args.jitter is not None:
         raise InvalidInputError("--delay and --jitter go with --frame-rate F")
     if args.gains:
-        if args.kc or args.ke:
-            raise InvalidInputError("give either --gains FILE or --kc/--ke, not both")
+        refuse_pd_with_gains(args)
         from vfcert.certify.files.bare import gains_from_file
         K_c, K_e, p_d, R_d, cert, _ = gains_from_file(args.gains)
         if cert is None:  # a bare file (K_c, K_e, p_d from another tool): certified here
@@ -83,10 +82,10 @@ def run(args):
         elif camera is not None:
             cert = with_camera(cert, camera)
     else:
-        if args.kc is None or args.ke is None or args.pd is None:
-            raise InvalidInputError("give --pd X Y Z with --kc SPEC --ke SPEC, or --gains FILE")
-        cert = certify_gains(parse_gain_spec(args.kc, "--kc"), parse_gain_spec(args.ke, "--ke"), args.pd,
-                             camera=camera)
+        if args.kc is None or args.ke is None:
+            raise InvalidInputError("give --kc SPEC --ke SPEC (and --pd X Y Z, default 0 0 1), or --gains FILE")
+        cert = certify_gains(parse_gain_spec(args.kc, "--kc"), parse_gain_spec(args.ke, "--ke"),
+                             PD_DEFAULT if args.pd is None else args.pd, camera=camera)
     out, rows = cert.to_dict(), cert.summary_rows()
     if args.gamma_w is not None or args.frontier:
         out_n, rows_n = _noise(cert, args)
@@ -111,9 +110,10 @@ def add_parser(sub):
     p = add_command(sub, "gamma", "the gamma that given gains certify (Theorem 2, tight, linear floor)",
              "vfcert gamma --pd 0 0 1 --kc 24 --ke 2.4")
     p.add_argument("--pd", nargs=3, type=finite, metavar=("X", "Y", "Z"), help=PD_HELP)
-    p.add_argument("--kc", metavar="SPEC", help=GAIN_HELP.format("control gain K_c"))
-    p.add_argument("--ke", metavar="SPEC", help=GAIN_HELP.format("estimation gain K_e"))
-    p.add_argument("--gains", metavar="FILE", help="a gain-set file instead of --pd/--kc/--ke")
+    p.add_argument("--kc", nargs="+", metavar="SPEC", help=GAIN_HELP.format("control gain K_c"))
+    p.add_argument("--ke", nargs="+", metavar="SPEC", help=GAIN_HELP.format("estimation gain K_e"))
+    p.add_argument("--gains", metavar="FILE", help="a gain-set file or a bare gain file instead of --pd/--kc/--ke "
+                                                   "(it carries its p_d)")
     g = p.add_argument_group("measurement errors (the camera's calibration, pixel noise: (52'))")
     g.add_argument("--gamma-w", type=positive, metavar="GW",
                    help="gamma_n, the gain from the measurement error n to e, at gamma_w = GW, for every storage "

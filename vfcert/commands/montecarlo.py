@@ -1,4 +1,4 @@
-"""The ``montecarlo`` command: perturbed runs of the real loop, to a dataset folder (thin over :mod:`vfcert.sim.montecarlo`)."""
+"""The ``montecarlo`` command: perturbed runs of the real loop, to a dataset (:mod:`vfcert.sim.montecarlo`)."""
 
 import argparse
 import os

@@ -15,10 +15,11 @@ import numpy as np
 from vfcert.errors import EXIT_STOPPED, InvalidInputError
 from vfcert.table import format_table
 
-__all__ = ["finite", "positive", "whole_frames", "parse_gain_spec", "format_table", "emit",
+__all__ = ["refuse_pd_with_gains", "finite", "positive", "whole_frames", "parse_gain_spec", "format_table", "emit",
            "add_gain_options", "add_camera_options", "add_workers_options", "incomplete_exit", "CLUSTER_TIMEOUT",
            "add_command", "add_limits_options", "add_region_options", "limits_from_args", "region_from_args",
-           "camera_from_args", "camera_rows", "gains_from_args", "dataset_row", "PD_HELP", "GAIN_HELP"]
+           "camera_from_args", "camera_rows", "gains_from_args", "dataset_row", "PD_HELP", "GAIN_HELP", "PD_DEFAULT",
+           "add_file_argument", "file_from_args"]
 
 CLUSTER_TIMEOUT = 30.0
 """Default seconds without a scheduler or without workers before a run gives up (exit 3)."""
@@ -55,8 +56,14 @@ def whole_frames(text):
 
 
 def parse_gain_spec(spec, name):
-    """``"24"`` -> 24 I6; ``"1,2,3,4,5,6"`` -> diag(1..6); 36 numbers -> the matrix, row-major."""
-    what = "one number, six comma-separated numbers (the diagonal) or 36 (the matrix, row-major)"
+    """``"24"`` -> 24 I6; ``"1,2,3,4,5,6"`` or ``["1", "2", ...]`` -> diag(1..6); 36 numbers -> the matrix, row-major.
+
+    Numbers may be separated by commas, by spaces (several arguments), or both.
+    """
+    what = "one number, six numbers (the diagonal) or 36 (the matrix, row-major), separated by spaces or commas"
+    if isinstance(spec, (list, tuple)):
+        spec = ",".join(str(v) for v in spec)
+    spec = ",".join(v for v in str(spec).replace(";", ",").replace(" ", ",").split(",") if v != "")
     try:
         values = [float(v) for v in str(spec).replace(";", ",").split(",")]
     except ValueError:
@@ -82,9 +89,9 @@ def emit(obj, as_json, table_rows):
 
 def add_gain_options(p):
     """``--gains FILE`` or ``--kc/--ke SPEC``, and ``--pd``: the gain set of ``simulate``, ``calibration`` and ``roa``."""
-    p.add_argument("--gains", metavar="FILE", help="gain-set file (instead of --kc/--ke)")
-    p.add_argument("--kc", metavar="SPEC", help="K_c: one number (k I6), six diagonal entries or 36 (row-major) [1/s]")
-    p.add_argument("--ke", metavar="SPEC", help="K_e: one number (k I6), six diagonal entries or 36 (row-major) [1/s]")
+    p.add_argument("--gains", metavar="FILE", help="gain-set file (instead of --kc/--ke/--pd: it carries its p_d)")
+    p.add_argument("--kc", nargs="+", metavar="SPEC", help=GAIN_HELP.format("K_c"))
+    p.add_argument("--ke", nargs="+", metavar="SPEC", help=GAIN_HELP.format("K_e"))
     p.add_argument("--pd", nargs=3, type=finite, metavar=("X", "Y", "Z"),
                    help="reference position p_d [m] (default 0 0 1)")
 
@@ -183,9 +190,11 @@ def dataset_row(args):
     return (ds, row, *leaf_certificate(row, ds.manifest["spec"], where))
 
 
-PD_HELP = "reference position p_d of the object in the camera frame [m], z > 0"
-GAIN_HELP = ("{}: one number k (k I6), six comma-separated numbers (the diagonal) or 36 (the matrix, row-major) "
-             "[1/s]")
+PD_HELP = "reference position p_d of the object in the camera frame [m], z > 0 (default 0 0 1)"
+GAIN_HELP = ("{}: one number k (k I6), six numbers (the diagonal) or 36 (the matrix, row-major), separated by "
+             "spaces or commas [1/s]")
+PD_DEFAULT = (0.0, 0.0, 1.0)
+"""The reference position every command takes when none is given: the paper's [m]."""
 
 
 def add_limits_options(p, required=True):
@@ -228,12 +237,35 @@ def gains_from_args(args):
     """``(K_c, K_e, p_d, R_d)`` of :func:`add_gain_options`: a file's (re-verified or bare) or ``--kc/--ke/--pd``."""
     from vfcert.validate import as_gain, as_pose_position
     if args.gains:
-        if args.kc or args.ke or args.pd:
-            raise InvalidInputError("give either --gains FILE or --kc/--ke/--pd, not both")
+        refuse_pd_with_gains(args)
         from vfcert.certify.files.bare import gains_from_file
         K_c, K_e, p_d, R_d, _, _ = gains_from_file(args.gains)  # a gain set re-verified, or a bare file
         return K_c, K_e, p_d, R_d
     if args.kc is None or args.ke is None:
         raise InvalidInputError("give --gains FILE or --kc SPEC --ke SPEC")
     return (as_gain(parse_gain_spec(args.kc, "--kc"), "--kc"), as_gain(parse_gain_spec(args.ke, "--ke"), "--ke"),
-            as_pose_position(args.pd if args.pd else [0.0, 0.0, 1.0], "--pd"), np.eye(3))
+            as_pose_position(args.pd if args.pd else PD_DEFAULT, "--pd"), np.eye(3))
+
+
+def refuse_pd_with_gains(args):
+    """``--gains FILE`` carries its gains and its p_d: ``--kc``, ``--ke`` or ``--pd`` beside it is refused."""
+    given = [o for o, v in (("--kc", args.kc), ("--ke", args.ke), ("--pd", getattr(args, "pd", None))) if v]
+    if given:
+        raise InvalidInputError(f"give either --gains FILE or --kc/--ke/--pd, not both: {' and '.join(given)} would "
+                                "be ignored (a gain file carries its gains and its p_d)")
+
+
+def add_file_argument(p, help_, metavar="FILE"):
+    """The file a command reads, as a positional or as ``--gains FILE`` (one spelling in every command)."""
+    p.add_argument("file", nargs="?", metavar=metavar, help=help_)
+    p.add_argument("--gains", dest="gains_file", metavar=metavar, help="the same file, spelled as in the other commands")
+
+
+def file_from_args(args):
+    """The file of :func:`add_file_argument`: exactly one of the positional and ``--gains``."""
+    if args.file is not None and args.gains_file is not None:
+        raise InvalidInputError("give the file once: as the argument or as --gains FILE, not both")
+    if args.file is None and args.gains_file is None:
+        raise InvalidInputError("give the file: as the argument or as --gains FILE")
+    args.file = args.file if args.file is not None else args.gains_file
+    return args.file

@@ -1,4 +1,4 @@
-"""The ``roa`` subcommand (thin over :mod:`vfcert.sim.roa.analysis`): the real loop's region of attraction and local gain."""
+"""The ``roa`` command: the real loop's region of attraction and local gain (:mod:`vfcert.sim.roa`)."""
 
 import argparse
 import dataclasses

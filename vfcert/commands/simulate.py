@@ -4,7 +4,8 @@ import argparse
 import os
 
 from vfcert.certify.certificate import certify_gains
-from vfcert.commands.options import add_camera_options, add_gain_options, emit, finite, parse_gain_spec, positive
+from vfcert.commands.options import (PD_DEFAULT, add_camera_options, add_gain_options, emit, finite,
+                                     parse_gain_spec, positive, refuse_pd_with_gains)
 from vfcert.certify.model import K
 from vfcert.errors import InvalidInputError, VfcertError
 from vfcert.validate import as_gain, as_pose_position
@@ -57,8 +58,7 @@ def run(args):
     if args.out:
         _run_paths(args.out)  # a path it cannot write is refused now, not after the run
     if args.gains:
-        if args.kc or args.ke:
-            raise InvalidInputError("give either --gains FILE or --kc/--ke, not both")
+        refuse_pd_with_gains(args)
         from vfcert.certify.files.bare import gains_from_file
         Kc, Ke, p_d, _, cert, content = gains_from_file(args.gains)
         if cert is None:  # a bare file: certified here, simulated anyway if it certifies nothing
@@ -70,7 +70,7 @@ def run(args):
         if args.kc is None or args.ke is None:
             raise InvalidInputError("give --gains FILE or --kc SPEC --ke SPEC")
         Kc, Ke = as_gain(parse_gain_spec(args.kc, "--kc"), "--kc"), as_gain(parse_gain_spec(args.ke, "--ke"), "--ke")
-        p_d = as_pose_position(args.pd if args.pd else [0.0, 0.0, 1.0], "--pd")
+        p_d = as_pose_position(args.pd if args.pd else PD_DEFAULT, "--pd")
         try:
             cert = certify_gains(Kc, Ke, p_d)
         except VfcertError:

@@ -1,11 +1,11 @@
-"""The ``sweep`` command: the best Theorem 2 gamma over a grid of reference positions (thin over :mod:`vfcert.certify.region.sweep`)."""
+"""The ``sweep`` command: the best Theorem 2 gamma over a grid of reference positions, to a CSV or a dataset."""
 
 import sys
 
 import numpy as np
 
-from vfcert.commands.options import (add_command, add_limits_options,
-                                     add_workers_options, emit, finite, incomplete_exit, limits_from_args)
+from vfcert.commands.options import (add_command, add_limits_options, add_workers_options, emit, finite,
+                                     incomplete_exit, limits_from_args)
 from vfcert.errors import InvalidInputError
 from vfcert.certify.region.sweep import MAX_POINTS, check_grid_size, grid_axis, sweep
 
