@@ -158,3 +158,35 @@ def test_an_option_nowhere_near_gets_no_guess(capsys):
     assert main(["gamma", "--frobnicate", "3", "--kc", "24", "--ke", "2.4"]) == 2
     err = capsys.readouterr().err
     assert "unrecognized arguments: --frobnicate" in err and "did you mean" not in err
+
+
+def _table(capsys):
+    rows = {}
+    for line in capsys.readouterr().out.splitlines()[2:]:
+        key, _, value = line.partition("  ")
+        rows[key.strip()] = value.strip()
+    return rows
+
+
+def test_the_simulate_table_leads_with_its_verdicts_and_gives_units(capsys):
+    assert main(["simulate", "--kc", "24", "--ke", "2.4", "--duration", "1", "--quiet"]) == 0
+    rows = _table(capsys)
+    assert list(rows)[:4] == ["status", "scenario", "loop", "certificates cover this run"]
+    assert rows["certificates cover this run"].startswith("yes")
+    held = [k for k in rows if k.startswith("(52) with")]
+    assert held and all(rows[k].startswith("held: min slack") for k in held)
+    assert rows["int |e|^2 dt"].endswith("(m^2 + rad^2) s") and rows["final |e|"].endswith(" m, rad")
+    assert rows["empirical gain sqrt(int|e|^2 / int|V_wo|^2)"].endswith(" s")
+    assert len(rows) <= 24  # was 38 rows of keys; every number stays in --json
+
+
+def test_a_run_the_certificate_does_not_cover_says_so(capsys):
+    # the README's case: gains certified in continuous time, run on a 30 Hz camera, stopped
+    assert main(["simulate", "--kc", "100", "--ke", "100", "--frame-rate", "30", "--quiet"]) == 3
+    rows = _table(capsys)
+    assert rows["status"].startswith("STOPPED: feature")
+    assert rows["certificates cover this run"].startswith("NO:") and "30 Hz camera" in rows["certificates cover this run"]
+    assert any(v.startswith("FAILED: min slack -") for k, v in rows.items() if k.startswith("(52) with"))
+    assert main(["simulate", "--kc", "100", "--ke", "100", "--frame-rate", "30", "--quiet", "--json"]) == 3
+    out = _json(capsys)
+    assert out["covered_by_certificate"] is False and out["l2_held_tight"] is False and out["l2_min_slack_tight"] < 0

@@ -98,8 +98,8 @@ def run(args):
         for n in storage_kinds(cert):
             l2 = check_l2(r, cert, n)
             suffix = "" if n == "theorem2" else f"_{n}"
-            out.update({f"l2_min_slack{suffix}": l2.min_slack, f"l2_min_slack_time{suffix}": l2.at_time,
-                        f"l2_max_budget_used{suffix}": l2.max_budget_used})
+            out.update({f"l2_held{suffix}": l2.holds, f"l2_min_slack{suffix}": l2.min_slack,
+                        f"l2_min_slack_time{suffix}": l2.at_time, f"l2_max_budget_used{suffix}": l2.max_budget_used})
             if r.ok:  # (52'): the measurement error n (calibration, noise, the image's linearisation) as an input
                 try:
                     two = check_l2_two_channel(r, cert, 2.0 * cert.gamma(n), n)
@@ -109,13 +109,77 @@ def run(args):
                             f"two_channel_budget_used{suffix}": two.max_budget_used,
                             f"two_channel_gamma_w{suffix}": two.gamma_w, f"two_channel_gamma_n{suffix}": two.gamma_n,
                             f"int_n2{suffix}": two.int_n2})
+    out["covered_by_certificate"], out["coverage_note"] = _coverage(cert, cfg)
     if args.out:
         r.save(args.out)
         out["file"] = args.out
-    rows = [(k, "n/a" if v is None else f"{v:.6g}" if isinstance(v, float) else
-             "(in --json)" if isinstance(v, (dict, list)) else v) for k, v in out.items()]
-    emit(r.json_safe(out), args.json, rows)
+    emit(r.json_safe(out), args.json, _table(out, cert, cfg))
     return 0 if r.ok else 3
+
+
+def _coverage(cert, cfg):
+    """Is the loop that ran the one the certificates are about?  ``(bool, why)``."""
+    if cert is None:
+        return False, "these gains certify nothing: (52) is not checked"
+    outside = []
+    if cfg.frame_rate is not None:
+        outside.append(f"a {cfg.frame_rate:g} Hz camera (vfcert gamma --frame-rate certifies that loop)")
+    if cfg.model_focal_length is not None or cfg.model_features is not None:
+        outside.append("a calibration error ((52') covers it, n as an input)")
+    if cfg.noise_px:
+        outside.append("pixel noise ((52') covers it, n as an input)")
+    if not outside:
+        return True, "the continuous-time loop, exactly calibrated"
+    return False, ("the certificates are of the continuous-time loop, exactly calibrated; this run has "
+                   + ", ".join(outside) + ": a negative slack does not contradict (52)")
+
+
+def _table(out, cert, cfg):
+    """The table for people: the verdicts first, then the run's numbers with their units."""
+    def num(key, unit="", digits=6):
+        v = out.get(key)
+        return "n/a" if v is None else (f"{v:.{digits}g}" + (f" {unit}" if unit else "")) if isinstance(v, float) \
+            else str(v)
+    loop = "continuous time" if cfg.frame_rate is None else (
+        f"camera {cfg.frame_rate:g} Hz, {cfg.delay} frame(s) of latency" + (", jittered frames" if cfg.jitter else "")
+        + (f", pixel noise {cfg.noise_px:g} px" if cfg.noise_px else ""))
+    rows = [("status", out["status"] if out["status"] == "ok" else f"STOPPED: {out['status']}"),
+            ("scenario", f"{out['scenario']}, {num('duration', 's')}"),
+            ("loop", loop),
+            ("certificates cover this run", ("yes: " if out["covered_by_certificate"] else "NO: ") + out["coverage_note"])]
+    for n in storage_kinds(cert) if cert is not None else ():
+        sfx = "" if n == "theorem2" else f"_{n}"
+        if f"l2_held{sfx}" not in out:
+            continue
+        held = "held" if out[f"l2_held{sfx}"] else "FAILED"
+        rows.append((f"(52) with {n}'s storage (gamma {cert.gamma(n):.6g})",
+                     f"{held}: min slack {num('l2_min_slack' + sfx)} at t = {num('l2_min_slack_time' + sfx, 's', 4)}, "
+                     f"budget used {100 * out['l2_max_budget_used' + sfx]:.3g} %"))
+        if f"two_channel_held{sfx}" in out:
+            held2 = "held" if out[f"two_channel_held{sfx}"] else "FAILED"
+            rows.append((f"(52') with {n}'s storage, n as an input",
+                         f"{held2} at gamma_w = {num('two_channel_gamma_w' + sfx)}, gamma_n = "
+                         f"{num('two_channel_gamma_n' + sfx)}: budget used "
+                         f"{100 * out['two_channel_budget_used' + sfx]:.3g} %"))
+    if cert is not None:
+        rows.append(("gamma certified (Theorem 2 / tight / linear floor)",
+                     " / ".join(num(f"gamma_{k}") for k in ("theorem2", "tight", "linear"))
+                     + " (of the continuous-time loop)"))
+    units = [("int_e2", "int |e|^2 dt", "(m^2 + rad^2) s"), ("int_w2", "int |V_wo|^2 dt", "(m^2 + rad^2) / s"),
+             ("V0", "V(0), the storage at the start", "m^2 + rad^2"),
+             ("empirical_gain", "empirical gain sqrt(int|e|^2 / int|V_wo|^2)", "s"),
+             ("max_error_moving", "max |e| while the target moves", "m, rad"),
+             ("final_error", "final |e|", "m, rad"), ("settling_time", "settling time", "s"),
+             ("max_measurement_error", "max |e_e measured - e_e| (n, the image's linearisation)", "m, rad"),
+             ("int_n2", "int |n|^2 dt", "(m^2 + rad^2) s"), ("max_cond_J", "max condition number of J", ""),
+             ("max_orthogonality_error", "max |R^T R - I|", "")]
+    rows += [(label, num(key, unit)) for key, label, unit in units if key in out]
+    if out.get("settled") is False:
+        rows.append(("settled", "NO: |e| did not settle in the run"))
+    if "file" in out:
+        rows.append(("written", f"{out['file']}.npz and {out['file']}.json"))
+    rows.append(("every number", "vfcert simulate ... --json"))
+    return rows
 
 
 def add_parser(sub):
