@@ -304,8 +304,9 @@ class Certificate:
         ``channel="w"`` (the target's motion, ``(sI + K)^-1 E0``) draws the gains from w;
         ``channel="n"`` (the measurement error, ``(sI + K)^-1 E_n``) the gains from n. A gain
         from one input is never drawn on the other's plot; each kind has the line style of
-        the registry (:data:`vfcert.certify.kinds.KINDS`). Draws on ``ax``, or on pyplot's
-        current axes when None, and returns the axes; the backend is not changed.
+        the registry (:data:`vfcert.certify.kinds.KINDS`). Draws on ``ax``, or, when None, on pyplot's
+        current axes while they are empty and else on a new figure's (:func:`vfcert.axes.axes_to_draw_on`:
+        it never draws over a plot made before), and returns the axes; the backend is not changed.
 
         Parameters
         ----------
@@ -319,8 +320,8 @@ class Certificate:
         if channel not in ("w", "n"):
             raise InvalidInputError(f"channel must be 'w' (target motion) or 'n' (measurement error), got {channel!r}")
         if ax is None:
-            import matplotlib.pyplot as plt
-            ax = plt.gca()
+            from vfcert.axes import axes_to_draw_on
+            ax = axes_to_draw_on()
         omegas = np.logspace(-1, 3, 200) if omegas is None else np.asarray(omegas, dtype=float)
         Km = K(self.K_c, self.K_e_certified, self.p_d)
         if channel == "w":

@@ -107,41 +107,51 @@ class SimResult:
                    params=d.get("params") or {})
 
     def to_pandas(self) -> Any:
-        """The series as a pandas DataFrame indexed by t, one named column per component.
+        """The series as a pandas DataFrame indexed by t [s], one named column per component.
 
-        Columns: ``e_c_px ... e_c_wz``, ``e_e_*``, ``e_e_meas_*``, ``e_r_*``, ``u_c_*``,
-        ``u_e_*``, ``V_wo_*`` (translation x, y, z then rotation x, y, z),
-        ``storage_p_ec, storage_phi_ec, storage_p_ee, storage_phi_ee``, ``int_e2``,
-        ``int_w2``, ``cond``, ``z_min``, ``orthogonality_error``, ``f1_x, f1_y, ...``.
+        Columns: ``e_c_x, e_c_y, e_c_z`` [m] and ``e_c_wx, e_c_wy, e_c_wz`` [rad] (the position, then the
+        rotation, of each 6-vector), ``e_e_*``, ``e_e_meas_*``, ``e_r_*`` likewise, ``u_c_*``, ``u_e_*``,
+        ``V_wo_*`` [m/s, rad/s], ``storage_p_ec, storage_phi_ec, storage_p_ee, storage_phi_ee``, ``int_e2``,
+        ``int_w2``, ``cond``, ``z_min`` [m], ``orthogonality_error``, and the image ``f1_x, f1_y, ...`` [px].
+        ``df.attrs["units"]`` gives each column's unit.
         """
         try:
             import pandas as pd
         except ImportError:
             raise MissingDependencyError("pandas", "SimResult.to_pandas", extra="pandas") from None
-        comps = ("px", "py", "pz", "wx", "wy", "wz")
-        cols = {}
+        comps = ("x", "y", "z", "wx", "wy", "wz")
+        velocity = ("u_c", "u_e", "V_wo")
+        cols, units = {}, {}
         for name, v in self.series.items():
             v = np.asarray(v)
             if name == "integrals":
                 cols["int_e2"], cols["int_w2"] = v[:, 0], v[:, 1]
+                units["int_e2"], units["int_w2"] = "(m^2 + rad^2) s", "(m^2 + rad^2) / s"
             elif name == "storage":
                 for j, c in enumerate(("p_ec", "phi_ec", "p_ee", "phi_ee")):
                     cols[f"storage_{c}"] = v[:, j]
+                    units[f"storage_{c}"] = "m^2" if c.startswith("p_") else "1"
             elif name == "f":
                 for j in range(v.shape[1]):
                     cols[f"f{j // 2 + 1}_{'xy'[j % 2]}"] = v[:, j]
+                    units[f"f{j // 2 + 1}_{'xy'[j % 2]}"] = "px"
             elif v.ndim == 2 and v.shape[1] == 6:
                 for j, c in enumerate(comps):
                     cols[f"{name}_{c}"] = v[:, j]
+                    units[f"{name}_{c}"] = ("m", "rad")[j >= 3] + ("/s" if name in velocity else "")
             else:
                 cols[name] = v.reshape(len(self.t), -1)[:, 0]
-        return pd.DataFrame(cols, index=pd.Index(self.t, name="t"))
+                units[name] = "m" if name == "z_min" else "1"
+        df = pd.DataFrame(cols, index=pd.Index(self.t, name="t"))
+        df.attrs["units"] = {"t": "s", **units}
+        return df
 
     def plot(self, ax: Any = None) -> Any:
-        """Norm of the true error ``e = [e_c; e_e]`` over time, on ``ax`` (or pyplot's current axes).
+        """Norm of the true error ``e = [e_c; e_e]`` over time, on ``ax`` (or on empty or new axes).
 
-        Without ``ax`` it draws on ``plt.gca()``, so that a notebook shows it; the backend is
-        not changed.  Returns the axes.
+        Without ``ax`` it draws on pyplot's current axes while they are empty, else on a new figure's
+        (:func:`vfcert.axes.axes_to_draw_on`: never over a plot made before); the backend is not
+        changed.  Returns the axes.
 
         Parameters
         ----------
@@ -158,11 +168,11 @@ class SimResult:
         't [s]'
         """
         if ax is None:
-            import matplotlib.pyplot as plt
-            ax = plt.gca()
+            from vfcert.axes import axes_to_draw_on
+            ax = axes_to_draw_on()
         e = np.concatenate([self.series["e_c"], self.series["e_e"]], axis=1)
         ax.plot(self.t, np.linalg.norm(e, axis=1), lw=1.2, label="‖e‖")
-        ax.set_xlabel("t [s]"), ax.set_ylabel("‖e‖"), ax.grid(alpha=0.3)
+        ax.set_xlabel("t [s]"), ax.set_ylabel("‖e‖ [m, rad]"), ax.grid(alpha=0.3)
         ax.set_title(f"{self.params.get('scenario', {}).get('name', 'run')}: {self.status}", fontsize="medium")
         return ax
 

@@ -190,3 +190,39 @@ def test_a_run_the_certificate_does_not_cover_says_so(capsys):
     assert main(["simulate", "--kc", "100", "--ke", "100", "--frame-rate", "30", "--quiet", "--json"]) == 3
     out = _json(capsys)
     assert out["covered_by_certificate"] is False and out["l2_held_tight"] is False and out["l2_min_slack_tight"] < 0
+
+
+@pytest.mark.parametrize("header", [b"MATLAB 7.3 MAT-file, Platform: GLNXA64".ljust(512, b" ") + b"\x89HDF\r\n\x1a\n",
+                                    b"\x89HDF\r\n\x1a\n"], ids=["matlab-v7.3", "octave-hdf5"])
+@pytest.mark.parametrize("command", ["check", "certify", "gamma"])
+def test_an_hdf5_mat_file_is_refused_saying_how_to_save_it(header, command, tmp_path, capsys):
+    f = tmp_path / "gains.mat"
+    f.write_bytes(header + bytes(256))
+    argv = {"check": ["check", str(f)], "certify": ["certify", str(f), "--out", str(tmp_path / "g.json")],
+            "gamma": ["gamma", "--gains", str(f)]}[command]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "v7.3 (HDF5)" in err and "-v7" in err, err
+    assert not (tmp_path / "g.json").exists()
+
+
+def test_design_over_a_region_prints_the_box_not_a_dict(capsys):
+    assert main(["design", "--region", "-0.1", "0.1", "-0.1", "0.1", "0.8", "1.2", "--kc-max", "100",
+                 "--ke-max", "100"]) == 0
+    rows = _table(capsys)
+    assert rows["region"] == "x -0.1 .. 0.1, y -0.1 .. 0.1, z 0.8 .. 1.2 m (box)"
+    assert not any("{" in v for v in rows.values())
+
+
+def test_a_plot_without_axes_never_draws_over_another(tmp_path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    plt.close("all")
+    run = vfcert.simulate(24, 2.4, [0, 0, 1], "static", vfcert.LoopConfig(step=8e-3), progress=False)
+    a = run.plot()
+    b = vfcert.certify_gains(24, 2.4, [0, 0, 1]).plot_sigma()
+    assert a.figure is not b.figure and len(a.lines) == 1  # the guide's promise: the second is not drawn on the first
+    fig, ax = plt.subplots()  # an empty current axes is the pyplot user's: drawn there
+    assert run.plot() is ax
+    plt.close("all")

@@ -158,14 +158,17 @@ def test_simulate_defaults_pandas_and_plot_keep_the_backend():
     run = vfcert.simulate(24, 2.4, config=vfcert.LoopConfig(step=8e-3))  # paper scenario by default
     assert run.ok and run.params["scenario"]["name"] == "paper"
     ax = run.plot()
-    assert ax.figure is not None
-    vfcert.certify_gains(24, 2.4, PD).plot_sigma()
+    assert ax.figure is not None and ax.get_ylabel() == "‖e‖ [m, rad]"
+    ax2 = vfcert.certify_gains(24, 2.4, PD).plot_sigma()
+    assert ax2.figure is not ax.figure and len(ax.lines) == 1  # new axes: the run's figure is left as it was
     assert matplotlib.get_backend() == backend
     pd = pytest.importorskip("pandas")
     df = run.to_pandas()
     assert isinstance(df, pd.DataFrame) and df.index.name == "t"
-    for col in ("e_c_px", "e_e_wz", "int_e2", "storage_phi_ee", "f9_y", "cond"):
-        assert col in df.columns
+    for col, unit in (("e_c_x", "m"), ("e_e_wz", "rad"), ("u_c_x", "m/s"), ("V_wo_wy", "rad/s"),
+                      ("int_e2", "(m^2 + rad^2) s"), ("storage_phi_ee", "1"), ("f9_y", "px"), ("cond", "1")):
+        assert col in df.columns and df.attrs["units"][col] == unit, col
+    assert set(df.attrs["units"]) == set(df.columns) | {"t"} and not any(c.endswith("_px") for c in df.columns)
     back = vfcert.SimResult.from_dict(json.loads(json.dumps(run.to_dict(), allow_nan=False)))
     assert np.array_equal(back.t, run.t) and back.summary == run.to_dict()["summary"]
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from vfcert.errors import GainFileError
 from vfcert.io import read_bounded, strict_json_loads
+from vfcert.certify.files.formats import HDF5_MAT, is_hdf5_mat
 
 __all__ = ["BareGains", "is_vfcert_gain_set", "read_bare_gains"]
 
@@ -154,6 +155,8 @@ def _parse(data: bytes, path: str, ext: str) -> BareGains:
         return BareGains(*_pick(found, path, "the archive"), f"{path} (npz)")
     if ext == ".mat":
         from scipy.io import loadmat
+        if is_hdf5_mat(data):
+            raise GainFileError(HDF5_MAT.format(path=path))
         try:
             m = loadmat(io.BytesIO(data))  # type: ignore[arg-type]
         except Exception as exc:  # scipy raises many types on a file that is not MAT

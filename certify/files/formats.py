@@ -29,7 +29,7 @@ import numpy as np
 from vfcert.errors import GainFileError, MissingDependencyError
 from vfcert.io import strict_json_loads
 
-__all__ = ["GainFormat", "GAIN_FORMATS", "EXTENSIONS", "format_help"]
+__all__ = ["GainFormat", "GAIN_FORMATS", "EXTENSIONS", "format_help", "is_hdf5_mat", "HDF5_MAT"]
 
 
 def _gammas(content):
@@ -333,8 +333,20 @@ def _write_mat(content):
     return buf.getvalue()
 
 
+HDF5_MAT = ("{path}: a MATLAB v7.3 (HDF5) file, which vfcert does not read: save it as v7 (MATLAB: save(file, ..., "
+            "'-v7'); Octave: save -v7 file ...)")
+
+
+def is_hdf5_mat(data: bytes) -> bool:
+    """Is this a MATLAB v7.3 file (an HDF5 file behind a 512-byte MAT header), or Octave's ``save -hdf5``?"""
+    signature = b"\x89HDF\r\n\x1a\n"
+    return data[:8] == signature or data[512:520] == signature or data[:19] == b"MATLAB 7.3 MAT-file"
+
+
 def _read_mat(data, path):
     from scipy.io import loadmat, whosmat
+    if is_hdf5_mat(data):
+        raise GainFileError(HDF5_MAT.format(path=path))
     try:
         who = whosmat(io.BytesIO(data))
         names = [w[0] for w in who]

@@ -16,6 +16,14 @@ from vfcert.certify.sampled.bracket import camera_verdict
 __all__ = ["add_parser", "run"]
 
 
+def _region_text(region):
+    """``x -0.1 .. 0.1, y -0.1 .. 0.1, z 0.8 .. 1.2 m (box)`` or ``polytope of 5 vertices`` (not a dict)."""
+    if region.get("box") is not None:
+        b = region["box"]
+        return ", ".join(f"{a} {b[2 * i]:g} .. {b[2 * i + 1]:g}" for i, a in enumerate("xyz")) + " m (box)"
+    return f"polytope of {len(region['vertices'])} vertices [m]"
+
+
 def run(args):
     if args.out is not None:
         check_gainset_path(args.out)  # before the solve, not after
@@ -80,7 +88,7 @@ def run(args):
         r = d.region.to_dict()
         out.update(r)
         fmin = r.get("min_frame_rate_region") or {}
-        rows[3:3] = [("region", str(r["region"])),
+        rows[3:3] = [("region", _region_text(r["region"])),
                      ("gamma_theorem2 over the region", f"{r['gamma_theorem2_region']:.10g} at the vertex "
                                                         f"{r['gamma_theorem2_region_vertex']}"),
                      *[(f"F_min over the region, d = {k} [Hz]", f"{v:.6g} at {r['min_frame_rate_region_vertex'][k]}")
