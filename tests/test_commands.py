@@ -226,3 +226,37 @@ def test_a_plot_without_axes_never_draws_over_another(tmp_path):
     fig, ax = plt.subplots()  # an empty current axes is the pyplot user's: drawn there
     assert run.plot() is ax
     plt.close("all")
+
+
+def _sample_argv(action):
+    """A value of the right shape for an option (refused or used: never its default)."""
+    if action.nargs == 0:
+        return [action.option_strings[-1]]
+    n = action.nargs if isinstance(action.nargs, int) else 1
+    if action.choices:
+        value = next(str(c) for c in action.choices if c != action.default)
+    elif isinstance(action.default, (int, float)) and not isinstance(action.default, bool):
+        value = str(type(action.default)(action.default + 1))
+    else:
+        value = "1"
+    return [action.option_strings[-1]] + [value] * n
+
+
+@pytest.mark.parametrize("command", ["roa", "report"])
+def test_load_refuses_every_option_it_does_not_use(command, tmp_path, capsys):
+    # every option of the command, beside --load: honoured (the mode's list) or refused in one line, never ignored
+    import importlib
+    honoured = importlib.import_module(f"vfcert.commands.{command}").LOAD_OPTIONS
+    parser = _subparsers()[command]
+    saved = tmp_path / "saved.json"
+    saved.write_text("{}")  # never read: a refusal comes first
+    checked = 0
+    for a in parser._actions:
+        if not a.option_strings or a.dest in ("help", "load") or a.dest in honoured:
+            continue
+        argv = [command, "--load", str(saved), *_sample_argv(a)]
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and f"--load does not use {a.option_strings[-1]}" in err, (argv, err)
+        checked += 1
+    assert checked >= (12 if command == "roa" else 4)

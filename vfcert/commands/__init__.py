@@ -103,6 +103,15 @@ def _numbers_with_commas(parser, argv):
     return out
 
 
+def _note_given(parser, args):
+    """``args._given``: the options given on the command line (their values differ from the defaults), each with
+    its spelling, so that a command mode that uses only some options refuses the others
+    (:func:`vfcert.commands.options.refuse_beside`)."""
+    sp = _subparser(parser, args.command)
+    args._given = {a.dest: a.option_strings[-1] for a in sp._actions
+                   if a.option_strings and a.dest != "help" and getattr(args, a.dest, None) != a.default}
+
+
 def _refuse_unknown_options(parser, argv):
     """Options the subcommand does not have (nor abbreviates) are refused with the nearest one it has."""
     command = next((a for a in argv if not a.startswith("-")), None)
@@ -207,6 +216,7 @@ def main(argv=None):
     if args.command is None:  # bare `vfcert`: what it can do, and a user error's exit code
         parser.print_help(sys.stderr)
         return 2
+    _note_given(parser, args)
     _install_log_handler(args.debug, getattr(args, "quiet", False))
     previous = _terminate_like_interrupt()
     try:

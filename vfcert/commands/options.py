@@ -15,7 +15,7 @@ import numpy as np
 from vfcert.errors import EXIT_STOPPED, InvalidInputError
 from vfcert.table import format_table
 
-__all__ = ["refuse_pd_with_gains", "finite", "positive", "whole_frames", "parse_gain_spec", "format_table", "emit",
+__all__ = ["refuse_beside", "refuse_pd_with_gains", "finite", "positive", "whole_frames", "parse_gain_spec", "format_table", "emit",
            "add_gain_options", "add_camera_options", "add_workers_options", "incomplete_exit", "CLUSTER_TIMEOUT",
            "add_command", "add_limits_options", "add_region_options", "limits_from_args", "region_from_args",
            "camera_from_args", "camera_rows", "gains_from_args", "dataset_row", "PD_HELP", "GAIN_HELP", "PD_DEFAULT",
@@ -269,3 +269,22 @@ def file_from_args(args):
         raise InvalidInputError("give the file: as the argument or as --gains FILE")
     args.file = args.file if args.file is not None else args.gains_file
     return args.file
+
+
+def refuse_beside(args, mode, honoured):
+    """A mode that uses only some options (``--load`` re-renders a saved result) refuses the others given.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        As :func:`vfcert.commands.main` parsed it (``args._given``: the options given, by dest).
+    mode : str
+        The option that selects the mode, as the user writes it (``"--load"``).
+    honoured : iterable of str
+        The dests the mode uses.
+    """
+    given = getattr(args, "_given", {})
+    ignored = [opt for dest, opt in given.items() if dest not in set(honoured) and opt != mode]
+    if ignored:
+        raise InvalidInputError(f"{mode} does not use {', '.join(sorted(ignored))}: they would be ignored; drop them "
+                                f"(or drop {mode} to compute anew)")

@@ -4,13 +4,16 @@ import argparse
 import os
 
 from vfcert.certify.sampled.bracket import Camera
-from vfcert.commands.options import finite, positive, whole_frames
+from vfcert.commands.options import finite, positive, refuse_beside, whole_frames
 from vfcert.errors import InvalidInputError, VfcertError
 from vfcert.io import check_set_folder, write_set
 from vfcert.reports.render import render_html, render_pdf, render_terminal
 from vfcert.reports.study import Study, run_study
 
-__all__ = ["add_parser", "run", "REPORT_SET", "montecarlo_record", "schedule_record"]
+__all__ = ["add_parser", "run", "REPORT_SET", "montecarlo_record", "schedule_record", "LOAD_OPTIONS"]
+
+LOAD_OPTIONS = ("load", "out", "format", "montecarlo", "schedule", "quiet", "json")
+"""What ``report --load`` uses; any other option beside it (the study's gains, p_d, camera) is refused."""
 
 
 def montecarlo_record(folder):
@@ -69,7 +72,8 @@ def run(args):
     if bad or not formats:
         raise InvalidInputError(f"--format takes html, pdf or both, got {args.format!r}")
     check_set_folder(args.out)  # a folder it cannot write is refused now, not after the study's minute
-    if args.load:
+    if args.load:  # a saved study, rendered again: nothing is computed, so the study's own options are not used
+        refuse_beside(args, "--load", LOAD_OPTIONS)
         study = Study.load(args.load)
     else:
         camera = Camera(args.frame_rate, args.delay)

@@ -6,13 +6,17 @@ import json
 
 import numpy as np
 
-from vfcert.commands.options import add_camera_options, add_gain_options, emit, finite, gains_from_args, positive
+from vfcert.commands.options import (add_camera_options, add_gain_options, emit, finite, gains_from_args, positive,
+                                     refuse_beside)
 from vfcert.camera import read_features
 from vfcert.errors import InvalidInputError, VfcertError
 from vfcert.io import json_safe, read_bounded, strict_json_loads
 from vfcert.sim.roa.analysis import DEFAULT_IMAGE_SIZE, DEFAULT_MIN_DEPTH, RegionOfAttraction, region_of_attraction
 
-__all__ = ["add_parser", "run", "read_init"]
+__all__ = ["add_parser", "run", "read_init", "LOAD_OPTIONS"]
+
+LOAD_OPTIONS = ("load", "out", "plot", "json", "quiet")
+"""What ``roa --load`` uses; any other option beside it is refused."""
 
 
 def read_init(path):
@@ -59,9 +63,8 @@ def run(args):
     for path in (args.out, args.plot):  # refused now, not after the proof and the runs
         if path:
             check_output_file(path)
-    if args.load:
-        if args.gains or args.kc or args.ke or args.simulate or args.write_gains:
-            raise InvalidInputError("--load prints a saved result: give no gains, --simulate or --write-gains with it")
+    if args.load:  # a saved result, printed, saved or drawn again: nothing is computed, so nothing else is used
+        refuse_beside(args, "--load", LOAD_OPTIONS)
         res = RegionOfAttraction.load(args.load)
     else:
         if args.write_gains:
