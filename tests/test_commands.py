@@ -260,3 +260,15 @@ def test_load_refuses_every_option_it_does_not_use(command, tmp_path, capsys):
         assert err.count("\n") == 1 and f"--load does not use {a.option_strings[-1]}" in err, (argv, err)
         checked += 1
     assert checked >= (12 if command == "roa" else 4)
+
+
+@pytest.mark.parametrize("option", ["--features", "--layout-error"])
+@pytest.mark.parametrize("text", ["1," + "2" * 200_000 + ",3\n", "0,0\n1,2,3\n", "a,b,c\n"],
+                         ids=["field-beyond-the-csv-limit", "ragged", "words"])
+def test_a_points_file_that_is_not_rows_of_three_numbers_is_one_line(option, text, tmp_path, capsys):
+    f = tmp_path / "points.csv"
+    f.write_text(text)
+    command = "roa" if option == "--features" else "simulate"
+    assert main([command, "--kc", "24", "--ke", "2.4", option, str(f)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "every row must be three numbers" in err, err

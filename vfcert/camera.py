@@ -127,14 +127,19 @@ def measured_estimation_error(f, p_bar, R_bar, p_o, lam, with_cond=False):
     return e, cond if with_cond else None, pc_bar[..., 2].min(axis=1)
 
 
+def _read_point_rows(path, what, columns):
+    """The rows of three numbers of a CSV of points (``#`` lines are comments), as an (n, 3) array."""
+    text = read_bounded(path, what).decode("utf-8", errors="replace")
+    try:
+        rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].lstrip().startswith("#")]
+        return np.array([[float(v) for v in r] for r in rows], dtype=float)
+    except (ValueError, csv.Error):  # a word, a ragged row, a field beyond the csv module's limit
+        raise InvalidInputError(f"{path}: every row must be three numbers {columns} [m]") from None
+
+
 def read_features(path):
     """A feature-layout CSV: one row ``x,y,z`` [m] per point of the target, in its own frame (``#`` lines are comments)."""
-    text = read_bounded(path, "feature file").decode("utf-8", errors="replace")
-    rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].lstrip().startswith("#")]
-    try:
-        arr = np.array([[float(v) for v in r] for r in rows], dtype=float)
-    except ValueError:
-        raise InvalidInputError(f"{path}: every row must be three numbers x,y,z [m]") from None
+    arr = _read_point_rows(path, "feature file", "x,y,z")
     if arr.ndim != 2 or arr.shape[0] < 4 or arr.shape[1] != 3 or not np.all(np.isfinite(arr)):
         raise InvalidInputError(f"{path}: expected at least 4 rows of three finite numbers x,y,z [m] (the target's "
                                 f"points in its frame), got shape {arr.shape}")
@@ -146,12 +151,7 @@ def read_features(path):
 def read_layout_error(path, n=None):
     """A layout-error CSV: one row dx,dy,dz [m] per feature point (n, default the 3x3 grid's 9; ``#`` lines are comments)."""
     n = grid_features().shape[0] if n is None else int(n)
-    text = read_bounded(path, "layout error file").decode("utf-8", errors="replace")
-    rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].lstrip().startswith("#")]
-    try:
-        arr = np.array([[float(v) for v in r] for r in rows], dtype=float)
-    except ValueError:
-        raise InvalidInputError(f"{path}: every row must be three numbers dx,dy,dz [m]") from None
+    arr = _read_point_rows(path, "layout error file", "dx,dy,dz")
     if arr.shape != (n, 3) or not np.all(np.isfinite(arr)):
         raise InvalidInputError(f"{path}: expected {n} rows of three finite numbers dx,dy,dz [m] (one per feature "
                                 f"point{' of the 3x3 grid' if n == 9 else ''}), got shape {arr.shape}")
