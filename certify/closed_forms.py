@@ -1,4 +1,4 @@
-"""Theorem 2's gamma and the linear floor in closed form, taking what :func:`certify_gains` takes.
+"""Theorem 2's gamma and the linear floor in closed form, taking what :func:`~vfcert.certify.certificate.certify_gains` takes.
 
 The kinds' own functions (:mod:`vfcert.certify.kinds`) take validated matrices and are the fast
 path inside vfcert; these two are the notebook's: a gain may be a number, six numbers or a 6x6

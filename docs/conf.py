@@ -32,7 +32,8 @@ intersphinx_timeout = 5
 # numpydoc's free-text types in Parameters sections, and numpy's private typing classes
 # that an evaluated ArrayLike annotation expands to
 nitpick_ignore_regex = [(r"py:class", r"numpy\._typing\..*"), (r"py:class", r"callable|optional|array_like"),
-                        (r"py:class", r"ArrayLike")]  # a string annotation names numpy.typing.ArrayLike by its short name
+                        (r"py:class", r"ArrayLike"),  # a string annotation names numpy.typing.ArrayLike by its short name
+                        (r"py:class", r"np\.ndarray")]  # and numpy.ndarray as np.ndarray (a NamedTuple's fields)
 # the References sections cite the paper, not a page; a class re-exported by its package
 # (Context, Bound) has two names, and an annotation naming it is ambiguous, not broken
 suppress_warnings = ["ref.citation", "ref.python"]

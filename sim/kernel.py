@@ -14,6 +14,7 @@ References
 import numpy as np
 
 from vfcert.cache import cached_njit
+from vfcert.camera import pinhole_entries
 
 __all__ = ["run_rkmk4", "run_sampled", "RECORD_LAYOUT", "RECORD_SLICES", "N_REC", "needs_compiling"]
 
@@ -34,6 +35,9 @@ R_UC, R_UE, R_V, R_STORE = (RECORD_SLICES[k][0] for k in ("u_c", "u_e", "V_wo", 
 R_COND, R_ZMIN, R_ZARG, R_ORTH = (RECORD_SLICES[k][0] for k in ("cond", "z_min", "z_min_feature",
                                                                "orthogonality_error"))
 STOP_BEHIND, STOP_ESTIMATE_BEHIND, STOP_RANK, STOP_DIVERGED = 1, 2, 3, 4
+
+
+_pinhole_entries = cached_njit(pinhole_entries)  # the camera model's own function, compiled
 
 
 @cached_njit
@@ -198,11 +202,12 @@ def _evaluate(pwo, Rwo, V, Rc, pc, Rb, pb, KcB, Ke, pd, Rd, po, lam, pm, lam_m, 
             zmin, zarg = cz, i
         f0 = lam * cx / cz + noise[2 * i]                           # (23)
         f1 = lam * cy / cz + noise[2 * i + 1]
+        diag, dx, dy = _pinhole_entries(bx, by, bz, lam_m)                 # vfcert.camera's pinhole derivative
         for k in range(2):
             # row k of L_i (31): dk^T [I, -R_bar hat(p_oi)], dk^T(-R_bar hat(o)) = o x (R_bar^T dk)
-            d0 = lam_m / bz if k == 0 else 0.0
-            d1 = lam_m / bz if k == 1 else 0.0
-            d2 = -lam_m * (bx if k == 0 else by) / (bz * bz)
+            d0 = diag if k == 0 else 0.0
+            d1 = diag if k == 1 else 0.0
+            d2 = dx if k == 0 else dy
             g0 = Rb[0, 0] * d0 + Rb[1, 0] * d1 + Rb[2, 0] * d2
             g1 = Rb[0, 1] * d0 + Rb[1, 1] * d1 + Rb[2, 1] * d2
             g2 = Rb[0, 2] * d0 + Rb[1, 2] * d1 + Rb[2, 2] * d2

@@ -258,10 +258,21 @@ class StaticScenario(Scenario):
         return (np.array([[0, 0, 1.0]]), exp(np.array([0, np.pi / 8, np.pi / 8]))[None],
                 np.zeros((1, 6)))
 
-    def states(self, ts, left=False):
-        # one pose at every time: evaluated once and repeated (the same numbers as state(t) each time)
+    def states(self, ts: ArrayLike, left: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`state` at many times: the one pose evaluated once and repeated (the same numbers).
+
+        Parameters
+        ----------
+        ts : array_like, shape (T,)
+            Times [s].
+        left : bool
+            Left limits at breakpoints (there are none).
+        """
         n = np.asarray(ts, dtype=float).ravel().size
-        return tuple(np.repeat(a[None], n, axis=0) for a in self.state(0.0))
+        if type(self).state is not StaticScenario.state or n == 0:  # a subclass that moves, or nothing to repeat
+            return super().states(ts, left)
+        p, R, V = self.state(0.0)
+        return np.repeat(p[None], n, axis=0), np.repeat(R[None], n, axis=0), np.repeat(V[None], n, axis=0)
 
 
 class TrajectoryScenario(Scenario):

@@ -14,7 +14,8 @@ def test_the_theory_pages_maths_renders_offline(tmp_path):
     import os
     docs = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs")
     out = tmp_path / "html"
-    proc = subprocess.run([sys.executable, "-m", "sphinx", "-q", "-b", "html", docs, str(out)], capture_output=True,
+    proc = subprocess.run([sys.executable, "-m", "sphinx", "-q", "-n", "-W", "--keep-going", "-b", "html", docs, str(out)],
+                          capture_output=True,
                           text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
     html = (out / "theory.html").read_text(encoding="utf-8")

@@ -172,3 +172,19 @@ def test_the_checks_can_fail():
 
 if __name__ == "__main__":
     pytest.main([__file__])
+
+
+@pytest.mark.parametrize("pkg,names", [
+    ("vfcert.certify.region", ["dumps_region", "region_from_record", "box_region", "certify_region"]),
+    ("vfcert.sim.calibration", ["FOCAL_LENGTH", "biased_equilibrium", "_spectral_radius"]),
+    ("vfcert.certify.design", ["Design", "theorem2_design", "tight_design", "design", "STRUCTURES"]),
+    ("vfcert.certify.sampled", ["lifted_peak", "prove_gain_below", "rate_bound", "StorageTest", "gamma_sampled"]),
+    ("vfcert.sim.roa", ["_proven_level", "region_of_attraction", "RegionOfAttraction"]),
+])
+def test_a_package_that_was_a_module_keeps_every_name_the_module_had(pkg, names):
+    # these five were modules before the tree was arranged by topic: code that imported from them still runs
+    import importlib
+    mod = importlib.import_module(pkg)
+    assert all(getattr(mod, n) is not None for n in names)
+    with pytest.raises(AttributeError):
+        getattr(mod, "no_such_name")

@@ -260,13 +260,18 @@ def _main(*args):
     import io
     from types import SimpleNamespace
     from vfcert.commands import main
+    import warnings
     out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), \
+            warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         try:
             code = main([str(a) for a in args])
         except SystemExit as exc:  # argparse's refusal of an option's value: the console script's exit code
             code = exc.code
-    return SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())
+    # a warning is a line on the console's stderr: counted here as the console would show it
+    shown = "".join(warnings.formatwarning(w.message, w.category, w.filename, w.lineno) for w in caught)
+    return SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue() + shown)
 
 
 def test_cli_roa_bad_input_is_one_line_exit_2(tmp_path):
@@ -337,6 +342,15 @@ FORGERIES = {
     "n_bound edited": lambda r: r["n_bound"].update(pinv_norm=1.0),
     "a string": lambda r: r.update(level="0.1"),
 }
+
+
+def test_a_forged_record_is_refused_out_of_process_with_a_cold_cache(roa_gain_file, tmp_path):
+    # the console script, re-proving the pose from scratch (in process the per-pose cache is warm)
+    content = json.loads(roa_gain_file.read_text())
+    (tmp_path / "f.json").write_text(json.dumps(_forge(content, FORGERIES["level doubled"])))
+    r = _cli("check", str(tmp_path / "f.json"))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
+    assert _cli("check", str(roa_gain_file)).returncode == 0
 
 
 @pytest.mark.parametrize("name", list(FORGERIES))

@@ -18,7 +18,7 @@ from vfcert.io import read_bounded
 from vfcert.lie import hat, skew
 from vfcert.validate import as_positive
 
-__all__ = ["grid_features", "feature_points_camera", "project", "pinhole_jacobian", "point_jacobian", "image_jacobian",
+__all__ = ["grid_features", "feature_points_camera", "project", "pinhole_entries", "pinhole_jacobian", "point_jacobian", "image_jacobian",
            "measured_estimation_error", "read_features", "read_layout_error", "check_camera",
            "MIN_TARGET_PX", "MAX_PIXELS"]
 
@@ -66,12 +66,20 @@ def pinhole_jacobian(q, lam=1.0):
     ndarray, shape (..., 2, 3)
     """
     q = np.asarray(q)
-    x, y, z = q[..., 0], q[..., 1], q[..., 2]
     D = np.zeros(q.shape[:-1] + (2, 3), dtype=np.result_type(q, float))
-    D[..., 0, 0] = D[..., 1, 1] = lam / z
-    D[..., 0, 2] = -lam * x / z ** 2
-    D[..., 1, 2] = -lam * y / z ** 2
+    D[..., 0, 0], D[..., 0, 2], D[..., 1, 2] = pinhole_entries(q[..., 0], q[..., 1], q[..., 2], lam)
+    D[..., 1, 1] = D[..., 0, 0]
     return D
+
+
+def pinhole_entries(x, y, z, lam=1.0):
+    """The entries of the pinhole derivative ``lam [I, -m] / z`` (23): ``(lam / z, -lam x / z^2, -lam y / z^2)``.
+
+    Plain arithmetic on scalars or arrays, real or complex: :func:`pinhole_jacobian` evaluates it on arrays,
+    and the compiled loop (:mod:`vfcert.sim.kernel`) compiles this same function, so that one function gives
+    the pinhole derivative to the proofs and to both simulators.
+    """
+    return lam / z, -lam * x / (z * z), -lam * y / (z * z)
 
 
 def point_jacobian(c, R, q, lam=1.0):

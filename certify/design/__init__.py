@@ -1,6 +1,6 @@
 """Gain design: the SDPs that choose gains, and the verification of what they return.
 
-- :mod:`~vfcert.certify.design.gains`: the entry point, :func:`design` (smallest gamma, or least effort);
+- :mod:`~vfcert.certify.design.gains`: the entry point, :func:`~vfcert.certify.design.gains.design` (smallest gamma, or least effort);
 - :mod:`~vfcert.certify.design.theorem2`: Theorem 2's design SDP; :mod:`~vfcert.certify.design.dpp` the same
   at many poses at the solver's speed; :mod:`~vfcert.certify.design.codesign`: gains with storage weights;
 - :mod:`~vfcert.certify.design.noise`: noise-aware design; :mod:`~vfcert.certify.design.region`: one gain
@@ -8,8 +8,17 @@
 - :mod:`~vfcert.certify.design.verify`: from a solver's gains to a verified design, whose result is
   :mod:`~vfcert.certify.design.result`.
 
-The names of :mod:`~vfcert.certify.design.gains` are importable from here too.
+Every name of :mod:`~vfcert.certify.design.gains` (the module this package was before the tree was arranged by
+topic) is importable from here too.
 """
 
 from vfcert.certify.design.gains import *  # noqa: F401,F403  (the room's entry point)
 from vfcert.certify.design.gains import __all__  # noqa: F401
+
+
+def __getattr__(name):  # every name the module of this package's name had, public or not, still resolves
+    import importlib
+    try:
+        return getattr(importlib.import_module("vfcert.certify.design.gains"), name)
+    except AttributeError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None

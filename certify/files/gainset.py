@@ -117,9 +117,10 @@ def _without_timings(value):
 def canonical_sha256(content, provenance=False, rule=None):
     """SHA-256 of the canonical JSON of the certified content of ``content``.
 
-    The certified content is everything but the ``sha256`` key, the :data:`PROVENANCE` keys and the solver
-    timings (:data:`TIMINGS`).  ``rule`` picks one of :data:`_HASH_RULES` instead, as earlier versions hashed
-    (``provenance=True`` is the oldest rule, ``"everything"``); their files still verify.
+    The certified content is everything but the ``sha256`` key, the ``PROVENANCE`` keys (``created``,
+    ``versions``, ``design``, ``solver``) and the solver timings (``TIMINGS``: ``solve_time``, ``wall_time``).
+    ``rule`` picks an earlier rule instead (``"without created and versions"``, or ``"everything"``, which
+    ``provenance=True`` also picks), as earlier versions hashed; their files still verify.
     """
     rule = rule or ("everything" if provenance else "certified")
     if rule == "certified":

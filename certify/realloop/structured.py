@@ -106,7 +106,7 @@ def variation_rest(kappa, features, z_est, mu_est):
 
 
 def _lift_bound(M, S):
-    """``sup_{|x| = 1} |M q^0(x)|`` from above: the Gram lift, tightened by a checked SDP certificate (roa_sos)."""
+    """``sup_{|x| = 1} |M q^0(x)|`` from above: the Gram lift, tightened by a checked SDP certificate (vfcert.certify.realloop.sos)."""
     W = np.einsum("kj,jab->kab", M, S).reshape(len(M), -1)
     return math.sqrt(sup_of_square_form(W.T @ W, 6)) * (1 + _ALLOW)
 
@@ -117,7 +117,7 @@ def _column_bound(A):
 
 
 def _first_order_sup(A):
-    """``sup_{|eta| = |x| = 1} |sum_k eta_k A_k x|``: the column bound, or a checked SDP certificate (roa_sos)."""
+    """``sup_{|eta| = |x| = 1} |sum_k eta_k A_k x|``: the column bound, or a checked SDP certificate (vfcert.certify.realloop.sos)."""
     col = _column_bound(A)
     Q = np.einsum("kia,lib->kalb", np.array(A), np.array(A)).reshape(36, 36)
     return min(col, math.sqrt(sup_on_spheres(Q, product_keys(6, 6)))) * (1 + _ALLOW)
@@ -298,7 +298,7 @@ def structured_ratio(s, forms, pinv_norm, e_coeffs, jac_coeffs, features, z0, ba
     one = np.maximum(1 - eps, np.sqrt(np.maximum(1 - kappa * forms.sym_first_order * se, 0)) - higher)
     phi = _least(jac_coeffs, se)
     # and M D (v - q) by norms, or as the exact cubic (a lift at the reference, its change with
-    # the estimate) and a fourth-order rest (roa_cubic)
+    # the estimate) and a fourth-order rest (vfcert.certify.realloop.cubic)
     c_var, c_rest = (math.sqrt(float(np.sum((v * w) ** 2)))
                      for v, w in zip(cubic_constants(s, features, z0, z_est, mu_est, z_true), (1, mu_est / z_est)))
     c_rest2 = math.sqrt(float(np.sum(cubic_variation_rest(kappa, features, z_est, mu_est) ** 2)))
@@ -309,7 +309,7 @@ def structured_ratio(s, forms, pinv_norm, e_coeffs, jac_coeffs, features, z0, ba
     third_p = np.minimum.reduce([np.full_like(se, cub_d), forms.cubic_perp + c_var * se + c_rest * sx,
                                  forms.cubic_perp + kappa * forms.cubic_variation_perp * se
                                  + c_rest2 * se ** 2 + c_rest * sx])
-    # the second order in the estimate by norms, or exactly (a lift) with a third-order rest (roa_hessian)
+    # the second order in the estimate by norms, or exactly (a lift) with a third-order rest (vfcert.certify.realloop.hessian)
     rest3 = math.sqrt(float(np.sum(hessian_rest(kappa, features, z_est, mu_est) ** 2)))
     second = np.minimum(pinv_norm * rest, kappa ** 2 * forms.hessian + pinv_norm * rest3 * se) * se ** 2
     second_p = np.minimum(rest, kappa ** 2 * forms.hessian_perp + rest3 * se) * se ** 2

@@ -5,8 +5,17 @@
 - :mod:`~vfcert.certify.region.sweep` and :mod:`~vfcert.certify.region.sweep_dataset`: the best gamma over a
   grid of reference positions, as a CSV or as a dataset.
 
-The names of :mod:`~vfcert.certify.region.polytope` are importable from here too.
+Every name of :mod:`~vfcert.certify.region.polytope` (the module this package was before the tree was arranged by
+topic) is importable from here too.
 """
 
 from vfcert.certify.region.polytope import *  # noqa: F401,F403  (the room's entry point)
 from vfcert.certify.region.polytope import __all__  # noqa: F401
+
+
+def __getattr__(name):  # every name the module of this package's name had, public or not, still resolves
+    import importlib
+    try:
+        return getattr(importlib.import_module("vfcert.certify.region.polytope"), name)
+    except AttributeError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None

@@ -5,8 +5,17 @@
 - :mod:`~vfcert.certify.sampled.lifting`: the attained lower end (the lifted loop on a subspace of inputs);
 - :mod:`~vfcert.certify.sampled.storage`: the proven upper end (a storage of the hybrid loop, checked).
 
-The names of :mod:`~vfcert.certify.sampled.bracket` are importable from here too.
+Every name of :mod:`~vfcert.certify.sampled.bracket` (the module this package was before the tree was arranged by
+topic) is importable from here too.
 """
 
 from vfcert.certify.sampled.bracket import *  # noqa: F401,F403  (the room's entry point)
 from vfcert.certify.sampled.bracket import __all__  # noqa: F401
+
+
+def __getattr__(name):  # every name the module of this package's name had, public or not, still resolves
+    import importlib
+    try:
+        return getattr(importlib.import_module("vfcert.certify.sampled.bracket"), name)
+    except AttributeError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
