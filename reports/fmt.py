@@ -7,7 +7,18 @@ import numpy as np
 from vfcert.certify.checks import floor_significant
 from vfcert.certify.kinds import KINDS
 
-__all__ = ["montecarlo_table", "calibration_table", "calibration_note", "real_loop_table", "real_loop_note", "fmt", "summary_table", "summary_headers", "verdict", "verdict_lines", "camera_verdict_text", "continuous_kinds"]
+__all__ = ["montecarlo_table", "calibration_table", "calibration_note", "real_loop_table", "real_loop_note", "fmt",
+           "summary_table", "summary_headers", "summary_note", "verdict", "verdict_lines", "verdict_headline", "VERDICT_MARKS",
+           "camera_verdict_text", "continuous_kinds", "REPORT_TITLE", "REAL_LOOP_TITLE"]
+
+REPORT_TITLE = "vfcert report: do the certified gains behave as certified?"
+"""The report's one title: the HTML's <title> and heading, the PDF's first page and its metadata."""
+
+REAL_LOOP_TITLE = "Proven region of attraction and local gain"
+"""The heading of the region-of-attraction table (HTML and PDF): what is proven of the nonlinear loop."""
+
+VERDICT_MARKS = {"pass": "✓", "fail": "✗", "open": "?", "n/a": "–"}
+"""The mark printed before a verdict of each state; the words say it too (colour is never the only carrier)."""
 
 
 def continuous_kinds():
@@ -43,36 +54,133 @@ def _held(l2):
     return all(v["holds"] for v in l2.values())
 
 
-def camera_verdict_text(row):
-    """The camera column: stable with its sampled-loop gain, or unstable with the F it needs."""
+def _camera_verdict(row):
+    """The study's camera row as (state, words, what it needs): stable, or NOT stable and the F the gains need.
+
+    None without a camera row.
+    """
     cam = row.get("camera")
     if not cam:
-        return "n/a"
+        return None
     v = cam["verdict"]
     if not v["stable_at_frame_rate"]:
-        return f"UNSTABLE (needs ≥ {fmt(v['min_frame_rate'], 4)} Hz)"
-    return f"stable, γ_s ≤ {fmt(v['gamma_sampled_upper'], 4)}"
+        return "fail", "NOT stable", f" (needs F ≥ {fmt(v['min_frame_rate'], 4)} Hz)"
+    return "pass", "stable", ""
+
+
+def camera_verdict_text(row):
+    """The camera column: stable with its sampled-loop gain, or NOT stable with the F it needs."""
+    got = _camera_verdict(row)
+    if got is None:
+        return "n/a"
+    if got[0] == "fail":
+        return got[1] + got[2]
+    return f"stable, γ_s ≤ {fmt(row['camera']['verdict']['gamma_sampled_upper'], 4)}"
+
+
+_CALIBRATION = {"unstable": ("fail", "NOT stable"), "proven_stable": ("pass", "stable (proven)"),
+                "not_found": ("open", "no instability found (not proven)")}
+"""The calibration record's verdict as (state, words), for the cards and the calibration table alike."""
+
+
+def _best_gamma(c):
+    """The smallest certified γ from w of a certificate record (the kinds that are certificates, not floors)."""
+    got = [c.get(f"gamma_{k}") for k in continuous_kinds() if not KINDS[k].floor and KINDS[k].channel == "w"]
+    got = [g for g in got if g is not None]
+    return min(got) if got else None
+
+
+def _proven_region(rl, more=""):
+    """The region-of-attraction record as (state, words): the proven level and its extent, or none."""
+    if rl.get("reason"):
+        return "fail", f"NOT proven ({rl['reason']})"
+    return "pass", (f"V ≤ {fmt(rl['level_proven'], 3)} ({fmt(rl['radius_translation_mm'], 3)} mm or "
+                    f"{fmt(rl['radius_rotation_deg'], 3)}°{more})")
+
+
+def _proven_extent(rl):
+    """The headline's words of a proven region: how far it reaches (the translation or the rotation alone), or none."""
+    state, words = _proven_region(rl)
+    if state != "pass":
+        return state, words
+    return state, f"{fmt(rl['radius_translation_mm'], 3)} mm or {fmt(rl['radius_rotation_deg'], 3)}°"
+
+
+def verdict_headline(row):
+    """The first line of a gain set's card: four verdicts, each ``(label, words, state)``.
+
+    The model's certificate (verified or not), the study's camera (stable or NOT stable, from its
+    camera row), the calibration box (from the calibration record) and the proven region of
+    attraction (from the region-of-attraction record). The words say the verdict as well as the
+    state does, so that colour is never its only carrier.
+
+    Parameters
+    ----------
+    row : dict
+        One gain set's record of a :class:`vfcert.reports.study.Study`.
+
+    Returns
+    -------
+    list of (str, str, str)
+        ``state`` is ``"pass"``, ``"fail"``, ``"open"`` (nothing proven either way) or ``"n/a"``
+        (the study has no such record).
+    """
+    c = row["certificate"]
+    g = _best_gamma(c)
+    out = [("model", f"certified, γ ≤ {fmt(g, 4)}" if c.get("verified") and g is not None else "NOT certified",
+            "pass" if c.get("verified") and g is not None else "fail")]
+    cam = _camera_verdict(row)
+    if cam is None:
+        out.append(("camera", "none in the study", "n/a"))
+    else:
+        v = row["camera"]["verdict"]
+        out.append((f"{fmt(v['frame_rate'])} Hz camera, d = {v['delay']}", cam[1], cam[0]))  # F_min: in the card
+    cal = row.get("calibration")
+    if cal and "verdict" in cal:
+        state, words = _CALIBRATION[cal["verdict"]]
+        out.append((f"calibration ±{fmt(100 * cal['focal_tolerance'])} %, ±{fmt(1e3 * cal['layout_tolerance_m'])} mm",
+                    words, state))
+    else:
+        out.append(("calibration", "not analysed" + (f" ({cal['reason']})" if cal and cal.get("reason") else ""),
+                    "n/a"))
+    rl = row.get("real_loop")
+    if rl and "level_proven" in rl:
+        state, words = _proven_extent(rl)
+        out.append(("proven region of attraction", words, state))
+    else:
+        out.append(("proven region of attraction", "not analysed" + (f" ({rl['reason']})" if rl and rl.get("reason")
+                                                                      else ""), "n/a"))
+    return out
 
 
 def verdict_lines(row):
-    """One gain set's verdict as short labelled lines: certified, real loop, camera, measurement, region, calibration."""
+    """One gain set's verdict as short labelled lines, after :func:`verdict_headline`'s line.
+
+    The model's certificate, the simulations of the nonlinear loop, the camera, the measurement channel,
+    the box of reference positions, the calibration box and the proven region of attraction.
+    "Simulated" and "proven" never share a label: the simulations are of the nonlinear loop, the
+    region of attraction is what is proven of it.
+    """
     c, w, p = row["certificate"], row["worst"], row["paper"]
-    lines = [("certified", f"γ = {fmt(c['gamma_tight'], 3)} (weighted storage; Theorem 2: {fmt(c['gamma_theorem2'], 3)}, "
-                           f"floor {fmt(c['gamma_linear'], 3)}), for the loop without the image's linearisation error")]
-    lines.append(("real loop", ("(52) held" if _held(p["l2"]) else "(52) FAILED") + " along the paper scenario, using at "
-                  "most " + " and ".join(f"{fmt(100 * v['max_budget_used'], 3)} % of the "
-                                         f"{KINDS[k].label.replace('γ ', '')} budget" for k, v in p["l2"].items())
+    lines = [("model certificate", f"γ = {fmt(c['gamma_tight'], 3)} (weighted storage; Theorem 2: "
+                                   f"{fmt(c['gamma_theorem2'], 3)}, floor {fmt(c['gamma_linear'], 3)}), for the model: "
+                                   "the loop without the image's linearisation error")]
+    lines.append(("simulated (nonlinear loop)", ("(52) held" if _held(p["l2"]) else "(52) FAILED")
+                  + " along the paper scenario, using at most "
+                  + " and ".join(f"{fmt(100 * v['max_budget_used'], 3)} % of the "
+                                 f"{KINDS[k].label.replace('γ ', '')} budget" for k, v in p["l2"].items())
                   + f"; the worst-case target attained {fmt(w['ratio_final'], 3)}"))
     cam = row.get("camera")
     if cam:
         v, cp = cam["verdict"], cam["paper"]
         where = f"{fmt(v['frame_rate'])} Hz, {v['delay']} frame(s) of latency"
         ran = "ran" if cp["status"] == "ok" else f"stopped: {cp['status']}"
-        lines.append(("camera", f"{where}: stable, F_min = {fmt(v['min_frame_rate'], 4)} Hz, sampled-loop gain in "
-                                f"[{fmt(v['gamma_sampled_lower'], 5)}, {fmt(v['gamma_sampled_upper'], 5)}]; the paper "
-                                f"scenario {ran}" if v["stable_at_frame_rate"] else
-                      f"{where}: NOT stable, these gains need F ≥ {fmt(v['min_frame_rate'], 4)} Hz; the paper scenario "
-                      + ("ran anyway" if cp["status"] == "ok" else ran)))
+        state, words, needs = _camera_verdict(row)
+        words += needs
+        lines.append(("camera", f"{where}: {words}, F_min = {fmt(v['min_frame_rate'], 4)} Hz, sampled-loop gain in "
+                                f"[{fmt(v['gamma_sampled_lower'], 5)}, {fmt(v['gamma_sampled_upper'], 5)}]; the simulated "
+                                f"paper scenario {ran}" if state == "pass" else
+                      f"{where}: {words}; the simulated paper scenario " + ("ran anyway" if cp["status"] == "ok" else ran)))
     noise = row.get("noise")
     if noise:
         q = min(noise, key=lambda x: abs(x["gamma_w"] - 2 * (c.get("gamma_tight") or c["gamma_linear"])))
@@ -81,7 +189,7 @@ def verdict_lines(row):
     reg = row.get("region")
     if reg:
         box = ", ".join(fmt(v, 3) for v in reg["region"]["box"])
-        lines.append(("region", f"box [{box}]: " + (
+        lines.append(("reference box", f"p_d in [{box}] m: " + (
             f"Theorem 2's γ = {fmt(reg['gamma_theorem2_region'], 4)} (exact, at the vertex "
             f"{[round(v, 3) for v in reg['gamma_theorem2_region_vertex']]}), F_min (d = 1) = "
             f"{fmt(reg['min_frame_rate_region']['1'], 4)} Hz" if reg.get("gamma_theorem2_region") is not None
@@ -89,27 +197,25 @@ def verdict_lines(row):
     cal = row.get("calibration")
     if cal and "verdict" in cal:
         pb = cal["proven_box"]
-        lines.append(("calibration", {"unstable": "NOT stable over the box (a witness)",
-                                      "proven_stable": "stable over the box (proven)",
-                                      "not_found": "no instability found (not proven)"}[cal["verdict"]]
+        lines.append(("calibration", _CALIBRATION[cal["verdict"]][1] + " over the box"
+                      + (" (a witness)" if cal["verdict"] == "unstable" else "")
                       + (f"; proven stable within ±{fmt_down(100 * pb['focal'])} %, ±{fmt_down(1e3 * pb['layout'])} mm"
                          if pb["focal"] or pb["layout"] else "")))
     rl = row.get("real_loop")
     if rl and "level_proven" in rl:
-        lines.append(("region of attraction", _real_loop_line(rl)))
+        lines.append(("proven region of attraction", _real_loop_line(rl)))
     return lines
 
 
 def _real_loop_line(rl):
-    if rl.get("reason"):
-        return f"none certified ({rl['reason']})"
+    state, words = _proven_region(rl, f", binds: {rl['binding']}")
+    if state != "pass":
+        return words
     g = (f"local γ {fmt(rl['local_gamma'], 3)}" if rl["local_gamma"] is not None else
          f"no finite local γ on it ({fmt(rl['local_gamma_at_level'], 3)} at V ≤ {fmt(rl['local_gamma_level'], 3)})"
          if rl["local_gamma_at_level"] is not None else "no finite local γ")
-    return (f"proven V ≤ {fmt(rl['level_proven'], 3)} ({fmt(rl['radius_translation_mm'], 3)} mm or "
-            f"{fmt(rl['radius_rotation_deg'], 3)}°, binds: {rl['binding']}), {g}; sampled V ≤ "
-            f"{fmt(rl['level_sampled'], 3)} (not proven); the paper scenario starts "
-            + ("inside" if rl["paper_scenario_inside"] else "outside"))
+    return (f"{words}, {g}; sampled V ≤ {fmt(rl['level_sampled'], 3)} (not proven); "
+            "the paper scenario starts " + ("inside" if rl["paper_scenario_inside"] else "outside"))
 
 
 def verdict(row):
@@ -128,6 +234,21 @@ SUMMARY_GROUPS = {"certified": lambda h: h == "gain set" or h.startswith("γ") o
                   or h == "on the camera",
                   "simulated": lambda h: not (h.startswith("γ") or h.startswith("F_min") or h == "on the camera")}
 """The summary's two halves for a narrow page: what is certified, and what the simulator measured."""
+
+
+def summary_note(study):
+    """What the summary table's columns are, in one paragraph (both renderers)."""
+    return ("γ Theorem 2: smallest γ with P(γ) ⪰ 0 (48), closed form. γ tight: weighted storage certificate (vfcert "
+            "documentation, Theory: Weighted storage). γ linear: H∞ norm of the linearised loop, a floor no certificate "
+            "can beat. Every γ is of the model, the loop without the image's linearisation error. Empirical gain: "
+            "√(∫|e|²/∫|V_wo|²) on the simulated paper scenario (nonlinear loop; true e, includes the initial-estimate "
+            f"transient). Worst-case ratio: the same ratio at T = {fmt(study.params['duration'])} s under the simulated "
+            "worst-case target from e(0) = 0. Min slack: smallest value over T > 0 of γ²∫₀ᵀ|V_wo|² + 2V(0) − ∫₀ᵀ|e|² "
+            "(52), over both certificates. F_min: the slowest frame rate at which the linearised sampled loop is stable, "
+            "without (d = 0) and with one frame of latency (d = 1). On the camera: the verdict on the study's camera; "
+            "γ_s is the L2-gain of the linearised sampled loop (the upper end of its bracket), exact for that loop and a "
+            "floor for the nonlinear one, not a certificate of it. Settling: time after the target stops until ‖e‖ "
+            "stays below 10⁻³ + 2% of its value at t = 4 s.")
 
 
 def summary_table(study):
@@ -178,8 +299,7 @@ def calibration_table(study):
             out.append([r["name"]] + ["n/a"] * 4 + [(c or {}).get("reason", "n/a")])
             continue
         pb, su = c["proven_box"], c["scale_unstable"]
-        out.append([r["name"], {"unstable": "NOT stable", "proven_stable": "stable (proven)",
-                                "not_found": "no instability found (not proven)"}[c["verdict"]],
+        out.append([r["name"], _CALIBRATION[c["verdict"]][1],
                     _calibration_evidence(c),
                     f"{fmt(c['worst']['translation_error_mm'], 4)} mm, {fmt(c['worst']['rotation_error_deg'], 4)} deg",
                     "none" if pb["focal"] == 0 and pb["layout"] == 0 else
@@ -220,9 +340,13 @@ def montecarlo_table(study):
 
 
 def real_loop_table(study):
-    """Headers and rows of the real loop's table (vfcert roa per gain set), for every renderer."""
-    headers = ["gain set", "proven level V ≤ c", "binds", "|n|/|e_e| proven / sampled", "sampled level (not proven)",
-               "local γ (Theorem 2 without n)", "∫|w|² from rest", "paper start inside", "runs from the boundary"]
+    """Headers and rows of the proven region of attraction's table (vfcert roa per gain set), for every renderer.
+
+    The last column is what the simulations of the nonlinear loop from the proven level's boundary found.
+    """
+    headers = ["gain set", "proven level", "binds", "|n|/|e_e| proven / sampled", "sampled level (not proven)",
+               "local γ (Theorem 2 without n)", "∫|w|² from rest", "paper start inside",
+               "simulated runs (nonlinear loop) from the boundary"]
     out = []
     for r in study.rows:
         rl = r.get("real_loop")
@@ -237,10 +361,7 @@ def real_loop_table(study):
         runs = (f"{sim['converged']} of {sim['runs']} converged, max V {fmt(sim['max_V'], 3)}; still converged at "
                 + ", ".join(f"{fmt(f, 3)}×" for f in sim.get("factors", [])) + " the distance"
                 if sim.get("runs") else "not run")
-        out.append([r["name"],
-                    f"{fmt(rl['level_proven'], 3)}: {fmt(rl['radius_translation_mm'], 3)} mm or "
-                    f"{fmt(rl['radius_rotation_deg'], 3)}°" if not rl.get("reason") else f"none ({rl['reason']})",
-                    rl["binding"],
+        out.append([r["name"], _proven_region(rl)[1], rl["binding"],
                     f"{fmt(pr['n_bound']['ratio'], 3)} / {fmt(pr.get('sampled_ratio_at_level'), 3)} (ρ* {fmt(rl['rho_star'], 4)})",
                     f"{fmt(rl['level_sampled'], 3)}: {fmt(rl['radius_translation_mm_sampled'], 3)} mm or "
                     f"{fmt(rl['radius_rotation_deg_sampled'], 3)}° ({rl['binding_sampled']})",
@@ -250,20 +371,21 @@ def real_loop_table(study):
 
 
 def real_loop_note(study):
-    """What the real loop's table is, in one paragraph."""
+    """What the proven region of attraction's table is, in one paragraph."""
     rl = next((r["real_loop"] for r in study.rows if (r.get("real_loop") or {}).get("camera")), None)
     if rl is None:
         return ""
     cam = rl["camera"]
     size = "an unbounded image" if not cam["image_size"] else f"a {fmt(cam['image_size'][0])}×{fmt(cam['image_size'][1])} px image"
-    return ("The real loop: every γ above is the gain of the loop without the error n of the image's linearisation. "
-            "With exact calibration n is part of the state, and Theorem 2's γ holds of the real loop only inside a "
-            "certified level set {V ≤ c} of its storage, and only where the local γ is finite. Proven level: on it "
+    return ("Proven region of attraction: every γ above is the gain of the model, the loop without the error n of "
+            "the image's linearisation. In the nonlinear loop (exact calibration) n is part of the state, and Theorem 2's "
+            "γ holds of it only inside a certified level set {V ≤ c} of its storage, and only where the local γ is "
+            "finite. Proven level: on it "
             "|n| ≤ ρ|e_e| is proven with a ρ that makes V decrease (S-procedure, checked by eigenvalues), every true "
             f"and estimated feature stays in {size} at {fmt(cam['focal_length'])} px and deeper than "
             f"{fmt(cam['min_depth'])} m, and J keeps its rank; every run that starts there converges. The bound of "
             "|n|/|e_e| follows the residual's structure (an exact split of the pseudoinverse, the residual to third "
             "order and the estimate to second, each rest in closed form); it is still a few times the sampled "
             "supremum at the same level, which is why the proven level is below the sampled one. Sampled level: the same conditions checked on samples, an upper estimate, not proven. "
-            "Runs from the boundary: the real loop from points of the proven level's boundary, and how far out along "
-            "a direction it still converged.")
+            "Simulated runs (nonlinear loop) from the boundary: simulations from points of the proven level's boundary, "
+            "and how far out along a direction they still converged (simulated, not proven).")

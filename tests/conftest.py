@@ -36,15 +36,29 @@ def chromium():
     pytest.skip("no Chromium on this machine")
 
 
-# What a page measures of itself once loaded: horizontal overflow of the body and of every table, and MathJax's output
+# What a page measures of itself once loaded: horizontal overflow of the body and of every table, MathJax's output,
+# the width the content takes, text that overflows its box, and each gain set's card: its first element and the rows
+# its verdict line takes
 _PROBE = """<script>window.addEventListener('load', function () { setTimeout(function () {
-  var doc = document.documentElement, wide = [];
+  var doc = document.documentElement, wide = [], over = [], cards = [];
   document.querySelectorAll('table, pre, .table-wrap').forEach(function (t) {
     if (t.scrollWidth > t.clientWidth + 1 || t.getBoundingClientRect().right > window.innerWidth + 1)
       wide.push(t.id || t.tagName); });
+  document.querySelectorAll('td, th, dt, dd, p, li, h1, h2, h3, figcaption, .v').forEach(function (e) {
+    var r = e.getBoundingClientRect();
+    if (getComputedStyle(e).overflowX === 'visible' && (e.scrollWidth > e.clientWidth + 1 || r.right > window.innerWidth + 1))
+      over.push(e.tagName + ': ' + e.textContent.slice(0, 40)); });
+  document.querySelectorAll('section.verdict').forEach(function (c) {
+    var first = c.firstElementChild, tops = {}, top = Infinity;
+    first.querySelectorAll('.v').forEach(function (v) { tops[Math.round(v.getBoundingClientRect().top)] = 1; });
+    Array.prototype.forEach.call(c.querySelectorAll('*'), function (e) {
+      if (e.textContent.trim() && !first.contains(e) && e !== first) top = Math.min(top, e.getBoundingClientRect().top); });
+    cards.push({first: first.className, rows: Object.keys(tops).length, chips: first.querySelectorAll('.v').length,
+                above: first.getBoundingClientRect().top <= top, text: first.textContent.replace(/\\s+/g, ' ').trim()}); });
   var out = document.createElement('pre'); out.id = 'vfcert-probe';
   out.textContent = JSON.stringify({body: doc.scrollWidth, window: window.innerWidth, wide: wide,
-                                    math: document.querySelectorAll('mjx-container').length});
+                                    math: document.querySelectorAll('mjx-container').length,
+                                    content: document.body.getBoundingClientRect().width, overflow: over, cards: cards});
   document.body.appendChild(out); }, 1500); });</script>"""
 
 

@@ -57,12 +57,24 @@ def test_html_is_self_contained_with_every_figure_and_the_table(built):
             assert f"<td>{escape(cell)}</td>" in html
 
 
+def _text_pages(reader):
+    """The PDF's pages before its first figure (the figures follow them, one a page, then the provenance)."""
+    texts = [p.extract_text() for p in reader.pages]
+    first = next(i for i, t in enumerate(texts) if "Figure 1. " in t)
+    return texts[:first], texts[first:first + N_FIGURES], texts[first + N_FIGURES:]
+
+
 def test_pdf_pages_and_text(built):
     from pypdf import PdfReader
+    from vfcert.reports.fmt import REPORT_TITLE
     study, out, _, pdf_path = built
     reader = PdfReader(pdf_path)
-    assert len(reader.pages) == 4 + N_FIGURES + 1  # summary, verdicts, calibration, real loop, figures, provenance
+    text_pages, figure_pages, last = _text_pages(reader)
+    # the verdicts, the summary, the cards and the tables flow onto three pages; a figure a page; the provenance
+    assert len(text_pages) == 3 and len(last) == 1 and len(reader.pages) == 3 + N_FIGURES + 1
+    assert [re.findall(r"Figure (\d+)\. ", t) for t in figure_pages] == [[str(i)] for i in range(1, N_FIGURES + 1)]
     text = reader.pages[0].extract_text()
+    assert text.lstrip().startswith(REPORT_TITLE)
     for row in summary_table(study)[1]:
         for cell in row[1:6]:
             assert cell in text, cell
@@ -85,8 +97,11 @@ def test_calibration_table_comes_from_the_analysis(built):
     html = open(html_path, encoding="utf-8").read()
     assert 'id="calibration-table"' in html and all(f"<td>{escape(c)}</td>" in html for c in rows[-1])
     from pypdf import PdfReader
-    assert "Calibration errors" in PdfReader(pdf_path).pages[2].extract_text()
-    assert "The real loop" in PdfReader(pdf_path).pages[3].extract_text()
+    from vfcert.reports.fmt import REAL_LOOP_TITLE
+    text = " ".join(_text_pages(PdfReader(pdf_path))[0])
+    assert "Calibration errors" in text and REAL_LOOP_TITLE in text
+    after = text[text.index("Calibration errors"):]
+    assert all(c.split()[0] in after for c in rows[-1])
 
 
 def test_a_schedule_adds_its_figure(built, tmp_path):
@@ -105,6 +120,10 @@ def test_a_schedule_adds_its_figure(built, tmp_path):
     from pypdf import PdfReader
     text = " ".join(p.extract_text() for p in PdfReader(tmp_path / "r" / "report.pdf").pages)
     assert "schedule" in text.lower()
+    import pdfplumber  # the test extra installs it: a missing one fails, it does not skip
+    from layout_checks import outside_page, overlapping_glyphs
+    with pdfplumber.open(tmp_path / "r" / "report.pdf") as pdf:  # its figure's ticks and caption too
+        assert all(outside_page(p) == [] and overlapping_glyphs(p) == [] for p in pdf.pages)
     again = Study.load(tmp_path / "r" / "results.json")
     assert len(again.params["schedule"]["leaves"]) >= 1
 
@@ -134,6 +153,11 @@ def test_a_montecarlo_study_adds_its_table_and_figure_in_html_and_pdf(built, tmp
     assert rows[names.index("(52') held: the certificate's check")][1].startswith("3/3")
     text = " ".join(p.extract_text() for p in PdfReader(tmp_path / "r" / "report.pdf").pages)
     assert "Monte-Carlo study mc" in text and "(52') held" in text
+    import pdfplumber  # the test extra installs it: a missing one fails, it does not skip
+    from layout_checks import outside_page, overlapping_glyphs, text_across_cells
+    with pdfplumber.open(tmp_path / "r" / "report.pdf") as pdf:  # its table flows on, inside its cells
+        assert all(outside_page(p) == [] and overlapping_glyphs(p) == [] and text_across_cells(p) == []
+                   for p in pdf.pages)
 
 
 @pytest.mark.slow
@@ -206,6 +230,25 @@ def test_the_report_fits_a_1280_px_page(built, tmp_path):
     from conftest import browser_probe
     got = browser_probe(built[2], tmp_path, 1280)
     assert got["body"] <= got["window"] and got["wide"] == [], got
+
+
+@pytest.mark.parametrize("width", [1280, 1920])
+def test_the_report_uses_the_window_and_every_card_opens_with_its_verdict_line(built, tmp_path, width):
+    # Chromium as a reader sees it: nothing overflows its box or the window, the content takes the window's width
+    # (no narrow column at 1920 px), and each card's first line is its verdict line, the four verdicts in one row
+    from conftest import browser_probe
+    from vfcert.reports.fmt import verdict_headline
+    study = built[0]
+    got = browser_probe(built[2], tmp_path, width)
+    assert got["body"] <= got["window"] and got["wide"] == [] and got["overflow"] == [], got
+    assert got["content"] >= 0.9 * got["window"], got["content"]
+    assert len(got["cards"]) == len(study.rows)
+    for card, row in zip(got["cards"], study.rows):
+        assert card["first"] == "verdict-line" and card["above"] and card["chips"] == 4, card
+        assert card["rows"] == 1, card  # one line: the verdicts side by side
+        assert card["text"].startswith(row["name"])
+        for label, words, _ in verdict_headline(row):
+            assert f"{label}: {words}" in card["text"], (label, words, card["text"])
 
 
 @pytest.mark.parametrize("width,height", [(1280, 2400), (390, 2400)])  # desktop and phone
@@ -365,3 +408,160 @@ def test_a_results_file_whose_new_sections_are_malformed_is_refused(built, tmp_p
                  "--quiet"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "results do not hold what the report renders" in err
+
+
+# -- reading at a glance: the verdict line, the words, the PDF's geometry, the figures ---------------------------------
+
+
+def _cards(html):
+    """Each card's markup (section.verdict), in order."""
+    return re.findall(r'<section class="verdict">(.*?)</section>', html, re.S)
+
+
+def test_every_card_opens_with_the_studys_four_verdicts(built):
+    from vfcert.reports.fmt import VERDICT_MARKS, verdict_headline
+    study, _, html_path, _ = built
+    html = open(html_path, encoding="utf-8").read()
+    cards = _cards(html)
+    assert len(cards) == len(study.rows)
+    states = {}
+    for card, row in zip(cards, study.rows):
+        line = re.match(r'\s*<p class="verdict-line"><span class="name">(.*?)</span>(.*?)</p>', card, re.S)
+        assert line, card[:200]  # the verdict line is the card's first element, the gain set's name its start
+        assert line.group(1) == escape(row["name"])
+        chips = re.findall(r'<span class="v (\w+)">(.) <b>(.*?):</b> (.*?)</span>', line.group(2))
+        head = verdict_headline(row)
+        assert [(c[0], c[1], c[2], c[3]) for c in chips] == [
+            ("na" if st == "n/a" else st, VERDICT_MARKS[st], escape(label), escape(words)) for label, words, st in head]
+        labels = [label for label, _, _ in head]
+        assert labels[0] == "model" and "camera" in labels[1] and labels[2].startswith("calibration") \
+            and labels[3] == "proven region of attraction"
+        # the study's own verdicts: the certificate, the camera row, the calibration record, the region's record
+        (_, model, m), (_, cam, c), (_, cal, k), (_, roa, r) = head
+        assert m == ("pass" if row["certificate"]["verified"] else "fail")
+        assert (c, cam) == (("pass", "stable") if row["camera"]["verdict"]["stable_at_frame_rate"]
+                            else ("fail", "NOT stable"))
+        assert (k, cal) == {"unstable": ("fail", "NOT stable"), "proven_stable": ("pass", "stable (proven)"),
+                            "not_found": ("open", "no instability found (not proven)")}[row["calibration"]["verdict"]]
+        assert r == ("fail" if row["real_loop"]["reason"] else "pass")
+        assert fmt(row["real_loop"]["radius_translation_mm"], 3) in roa and fmt(row["certificate"]["gamma_tight"]) in model
+        states[row["name"]] = (c, k)
+    # the default study as the issue reads it: three of four sets NOT stable on the 30 Hz camera, all four NOT stable
+    # over the calibration box, every model certified and every region proven
+    assert sorted(c for c, _ in states.values()) == ["fail", "fail", "fail", "pass"]
+    assert {k for _, k in states.values()} == {"fail"}
+    for card in cards:
+        for cls, words in re.findall(r'<span class="v (\w+)">.*?</b> (.*?)</span>', card):
+            assert ("NOT" in words) == (cls == "fail")  # the words say what the colour says
+
+
+def test_simulated_and_proven_never_share_a_word(built):
+    # "real loop" named both the simulations and the proven region: neither is called so any more
+    from pypdf import PdfReader
+    from vfcert.reports.fmt import verdict_lines
+    study, _, html_path, pdf_path = built
+    html = open(html_path, encoding="utf-8").read()
+    pdf = " ".join(p.extract_text() for p in PdfReader(pdf_path).pages)
+    for text in (html, pdf, " ".join(" ".join(x for line in verdict_lines(r) for x in line) for r in study.rows)):
+        assert "real loop" not in text.lower().replace("\n", " ")
+    for row in study.rows:
+        labels = [k for k, _ in verdict_lines(row)]
+        assert "simulated (nonlinear loop)" in labels and "proven region of attraction" in labels
+    assert "Simulated (nonlinear loop)" in html and "Proven region of attraction" in html
+
+
+def test_one_title_for_the_html_and_the_pdf(built):
+    from pypdf import PdfReader
+    from vfcert.reports.fmt import REPORT_TITLE
+    _, _, html_path, pdf_path = built
+    html = open(html_path, encoding="utf-8").read()
+    reader = PdfReader(pdf_path)
+    assert re.search(r"<title>(.*?)</title>", html).group(1) == escape(REPORT_TITLE)
+    assert re.search(r"<h1>(.*?)</h1>", html).group(1) == escape(REPORT_TITLE)
+    assert reader.metadata.title == REPORT_TITLE
+    assert reader.pages[0].extract_text().strip().splitlines()[0] == REPORT_TITLE
+
+
+def _geometry(page):
+    from layout_checks import largest_blank_band, outside_page, overlapping_glyphs, text_across_cells
+    return {"outside": outside_page(page), "overlap": overlapping_glyphs(page), "cells": text_across_cells(page),
+            "blank": largest_blank_band(page)}
+
+
+def test_every_pdf_page_holds_its_text_inside_and_is_not_half_empty(built):
+    # the text boxes of every page lie inside the page and inside their table cells, none lies over another,
+    # and no page has a band of a third of its height without ink
+    import pdfplumber  # the test extra installs it: a missing one fails, it does not skip
+    with pdfplumber.open(built[3]) as pdf:
+        assert len(pdf.pages) == 3 + N_FIGURES + 1
+        for i, page in enumerate(pdf.pages, 1):
+            g = _geometry(page)
+            assert g["outside"] == [] and g["overlap"] == [] and g["cells"] == [], (i, g)
+            assert g["blank"] < 0.3, (i, g["blank"])
+            assert len(page.chars) > 100, i
+
+
+def test_the_pdf_checks_catch_a_bad_page(tmp_path):
+    # the checks above on a page made to fail: a cell's text over its border, two labels on each other,
+    # a title off the page, and the lower half empty
+    import pdfplumber  # the test extra installs it: a missing one fails, it does not skip
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Rectangle
+    fig = Figure(figsize=(11.69, 8.27))
+    fig.add_artist(Rectangle((0.1, 0.8), 0.05, 0.05, transform=fig.transFigure, facecolor="none", edgecolor="k"))
+    fig.text(0.11, 0.82, "a cell's text far wider than its cell", fontsize=9)
+    fig.text(0.5, 0.7, "camera 30 Hz", fontsize=9)
+    fig.text(0.505, 0.7, "gamma sampled", fontsize=9)
+    fig.text(0.9, 0.95, "a title cut at the page's edge", fontsize=11)
+    fig.savefig(tmp_path / "bad.pdf")
+    with pdfplumber.open(tmp_path / "bad.pdf") as pdf:
+        g = _geometry(pdf.pages[0])
+    assert g["cells"] and g["overlap"] and g["outside"] and g["blank"] > 0.5, g
+
+
+def test_figures_name_their_units_and_no_legend_or_label_lies_on_another(built):
+    # every axis that shows numbers names its unit; no legend has more than six entries told apart by colour alone;
+    # no legend or label of an axes lies on a curve; and drawn (HTML size, and the PDF's), no text lies on another
+    # or leaves its figure
+    import io
+    import pdfplumber  # the test extra installs it: a missing one fails, it does not skip
+    from layout_checks import axes_without_units, colour_only_legends, covered_lines, legends, outside_page, \
+        overlapping_glyphs
+    from vfcert.reports.figures import LEGEND_LIMIT, all_figures
+    study = built[0]
+    assert LEGEND_LIMIT == 6
+    for size, font in ((None, 9.0), ((11.69, 8.27), 13)):
+        for key, _, fig in all_figures(study, font_size=font):
+            if size:
+                fig.set_size_inches(*size)
+            assert axes_without_units(fig) == [], (key, axes_without_units(fig))
+            assert colour_only_legends(fig) == [], key
+            assert all(len(leg.legend_handles) <= LEGEND_LIMIT for leg in legends(fig)), key
+            assert covered_lines(fig) == [], (key, covered_lines(fig))
+            buf = io.BytesIO()
+            fig.savefig(buf, format="pdf")
+            with pdfplumber.open(io.BytesIO(buf.getvalue())) as pdf:
+                page = pdf.pages[0]
+                assert outside_page(page) == [] and overlapping_glyphs(page) == [], (key, font)
+
+
+def test_the_figure_checks_catch_a_bad_figure():
+    # the checks above on figures made to fail: 12 entries told apart by colour alone, a legend on a curve,
+    # a label on a curve, an axis without its unit
+    from matplotlib.figure import Figure
+    from layout_checks import axes_without_units, colour_only_legends, covered_lines
+    fig = Figure(figsize=(7.5, 3.4))
+    ax = fig.subplots()
+    t = np.linspace(0, 8, 200)
+    for i in range(12):
+        ax.plot(t, np.full_like(t, 0.5) + 0.02 * i, label=f"set {i}")
+    ax.legend(loc="center")
+    ax.text(4, 0.6, "camera 30 Hz")
+    ax.set_xlabel("t [s]"), ax.set_ylabel("‖e‖")
+    assert colour_only_legends(fig) and axes_without_units(fig) == [("", "y", "‖e‖")]
+    assert {what for _, what, _ in covered_lines(fig)} == {"legend", "text 'camera 30 Hz'"}
+    for line, ls in zip(ax.get_lines(), ["-", "--", ":", "-."] * 3):
+        line.set_linestyle(ls)
+        line.set_marker("osD"[ax.get_lines().index(line) // 4])
+    ax.legend(loc="center")
+    assert colour_only_legends(fig) == []  # twelve entries, each its own line style and marker
