@@ -429,7 +429,7 @@ def test_every_card_opens_with_the_studys_four_verdicts(built):
         line = re.match(r'\s*<p class="verdict-line"><span class="name">(.*?)</span>(.*?)</p>', card, re.S)
         assert line, card[:200]  # the verdict line is the card's first element, the gain set's name its start
         assert line.group(1) == escape(row["name"])
-        chips = re.findall(r'<span class="v (\w+)">(.) <b>(.*?):</b> (.*?)</span>', line.group(2))
+        chips = re.findall(r'<span class="v (\w+)">(.) <b>(.*?):</b> <span class="w">(.*?)</span></span>', line.group(2))
         head = verdict_headline(row)
         assert [(c[0], c[1], c[2], c[3]) for c in chips] == [
             ("na" if st == "n/a" else st, VERDICT_MARKS[st], escape(label), escape(words)) for label, words, st in head]
@@ -451,7 +451,7 @@ def test_every_card_opens_with_the_studys_four_verdicts(built):
     assert sorted(c for c, _ in states.values()) == ["fail", "fail", "fail", "pass"]
     assert {k for _, k in states.values()} == {"fail"}
     for card in cards:
-        for cls, words in re.findall(r'<span class="v (\w+)">.*?</b> (.*?)</span>', card):
+        for cls, words in re.findall(r'<span class="v (\w+)">.*?</b> <span class="w">(.*?)</span>', card):
             assert ("NOT" in words) == (cls == "fail")  # the words say what the colour says
 
 
