@@ -26,6 +26,7 @@ import vfcert
 from timing import best_time  # bench/: the script's own folder is on the path
 from vfcert.certify.noise import frontier, noise_gains
 from vfcert.sim.calibration.equilibrium import biased_equilibrium, closed_loop_jacobian
+from vfcert.memo import clear_all
 from vfcert.sim.calibration.box import calibration_analysis
 from vfcert.certify.realloop.calibration import prove_box
 from vfcert.camera import grid_features
@@ -57,8 +58,9 @@ def main():
         cam = 100.0 if kc == 24 else 300.0  # 72/24 needs F >= 215.5 Hz at d = 1 even at exact calibration
         for F in (cam, None):
             res = []
-            t_cal = best_time(lambda: res.append(calibration_analysis(kc * I6, ke * I6, PD, frame_rate=F, delay=1
-                                                                      if F else 0)), 1)
+            # from scratch: no equilibrium of an earlier analysis in this process's memos
+            t_cal = best_time(lambda: (clear_all(), res.append(calibration_analysis(
+                kc * I6, ke * I6, PD, frame_rate=F, delay=1 if F else 0))), 1)
             a = res[-1]
             where = f"at {F:g} Hz, d = 1" if F else "continuous"
             print(f"  {kc:g}/{ke:g}: calibration verdict of the default box {where}: {t_cal:.2f} s (target <= 10 s; "

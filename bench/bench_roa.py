@@ -22,6 +22,7 @@ import numpy as np
 
 from timing import best_time  # bench/: the script's own folder is on the path
 from vfcert.camera import grid_features
+from vfcert.memo import clear_all
 from vfcert.sim.roa.analysis import region_of_attraction
 from vfcert.certify.realloop.proof import _REFERENCE_CACHE, _jacobian_derivatives, n_ratio_bound
 from vfcert.sim.roa.sampled import sampled_n_ratio
@@ -41,7 +42,8 @@ def main():
         t_proof = best_time(lambda: (_REFERENCE_CACHE.clear(), n_ratio_bound(c, pd, Rd, po)), repeat)
         ref = _jacobian_derivatives(pd, Rd, po)
         t_level = best_time(lambda: n_ratio_bound(c, pd, Rd, po, ref), repeat)
-        t_sample = best_time(lambda: sampled_n_ratio(c, pd, Rd, po, samples=samples), repeat)
+        # each time from scratch (a process answers a repeated level from its memo)
+        t_sample = best_time(lambda: (clear_all(), sampled_n_ratio(c, pd, Rd, po, samples=samples)), repeat)
         print(f"{kc:g}/{ke:g}: region_of_attraction {t_all:.2f} s (target <= 60 s); the proof at the proven level "
               f"{1e3 * t_proof:.1f} ms from scratch ({1e3 * t_level:.2f} ms a further level), one sampled estimate "
               f"({samples} samples) {1e3 * t_sample:.1f} ms: {t_sample / t_proof:.2g}x and {t_sample / t_level:.0f}x")

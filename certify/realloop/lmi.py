@@ -78,9 +78,26 @@ def decay_matrix(K_mat, E_n, rho, tau, n_block=None):
     return out
 
 
+def _decay_matrices(K_mat, E_n, rho, taus, n_block=None, symmetrise=True):
+    """:func:`decay_matrix` at every tau of ``taus`` at once, shape ``(len(taus), 18, 18)``.
+
+    Element for element the same arithmetic as ``decay_matrix(K_mat, E_n, rho, tau, n_block)``
+    (``sym`` of it when ``symmetrise``) for each tau, so the eigenvalues are those of the
+    one-by-one loop, bit for bit.
+    """
+    taus = np.asarray(taus, dtype=float)
+    out = np.zeros((len(taus), 18, 18))
+    out[:, :12, :12] = K_mat - (taus * rho ** 2)[:, None, None] * _pi_e()
+    out[:, :12, 12:] = -0.5 * E_n
+    out[:, 12:, :12] = -0.5 * E_n.T
+    out[:, 12:, 12:] = taus[:, None, None] * np.eye(6) - (0 if n_block is None else n_block)
+    return 0.5 * (out + np.swapaxes(out, 1, 2)) if symmetrise else out
+
+
 def _best_tau(K_mat, E_n, rho, n_block=None):
     """``(tau, lambda_min)`` maximising the decay matrix's least eigenvalue (concave in tau)."""
-    vals = [_lmin(decay_matrix(K_mat, E_n, rho, t, n_block)) for t in _TAUS]
+    # the log grid in one batched eigenvalue call (the same values as one _lmin per tau)
+    vals = [float(v) for v in np.linalg.eigvalsh(_decay_matrices(K_mat, E_n, rho, _TAUS, n_block))[:, 0]]
     k = int(np.argmax(vals))
     lo, hi = math.log(_TAUS[max(k - 1, 0)]), math.log(_TAUS[min(k + 1, len(_TAUS) - 1)])
     lt, v = _golden(lambda x: _lmin(decay_matrix(K_mat, E_n, rho, math.exp(x), n_block)), lo, hi)
@@ -162,6 +179,27 @@ def _gamma_at(K_mat, E0, E_n, rho, tau):
     return math.sqrt(max(0.5 * float(np.linalg.eigvalsh(sym(S))[-1]), 0.0))
 
 
+def _gammas_at(K_mat, E0, E_n, rho, taus):
+    """:func:`_gamma_at` at every tau of ``taus`` (a list), its eigenvalue screens in one batched call.
+
+    The same numbers as ``[_gamma_at(K_mat, E0, E_n, rho, t) for t in taus]``, bit for bit: the
+    matrices are built by the same arithmetic, and LAPACK solves and decomposes each matrix of a
+    stack as it does one alone (``tests/test_roa.py`` holds the two to equality).
+    """
+    A = _decay_matrices(K_mat - 0.5 * np.eye(12), E_n, rho, taus, symmetrise=False)
+    least = np.linalg.eigvalsh(A)[:, 0]
+    scale = np.maximum(1.0, np.abs(A).max(axis=(1, 2)))
+    ok = least > _MARGIN * scale
+    out = [math.inf] * len(A)
+    if ok.any():
+        B = np.vstack([E0, np.zeros((6, 6))])
+        S = B.T @ np.linalg.solve(A[ok], B)
+        top = np.linalg.eigvalsh(0.5 * (S + np.swapaxes(S, 1, 2)))[:, -1]
+        for k, v in zip(np.flatnonzero(ok), top):
+            out[k] = math.sqrt(max(0.5 * float(v), 0.0))
+    return out
+
+
 def local_gamma(K_mat, E0, E_n, rho):
     """The least verified local L2 gain at the sector bound rho, and its multiplier.
 
@@ -185,7 +223,7 @@ def local_gamma(K_mat, E0, E_n, rho):
     ----------
     .. [1] The paper, eqs. (42), (47), (48); docs/theory.rst *The real loop*.
     """
-    gs = [_gamma_at(K_mat, E0, E_n, rho, t) for t in _TAUS]
+    gs = _gammas_at(K_mat, E0, E_n, rho, _TAUS)
     k = int(np.argmin(gs))
     if not math.isfinite(gs[k]):
         return None, None

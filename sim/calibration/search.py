@@ -31,12 +31,37 @@ from scipy.optimize import minimize
 
 from vfcert.errors import InvalidInputError, NotCertifiableError
 from vfcert.lie import log
+from vfcert.memo import Memo, key
 from vfcert.sim.calibration.equilibrium import _spectral_radius, biased_equilibrium, closed_loop_jacobian
 
 __all__ = ["WITNESS_MARGIN", "growth_rate", "search_box", "first_order_directions"]
 
 # A positive growth rate below this is within the finite differences' error (~1e-8 of |A|): not called a witness
 WITNESS_MARGIN = 1e-6
+
+
+_EQUILIBRIA = Memo(4096)
+_GROWTH = Memo(4096)
+_DIRECTIONS = Memo(64)
+
+
+def _equilibrium(p_d, R_d, features, focal_error, layout_error):
+    """:func:`biased_equilibrium` of one calibration error, None when there is none near p_d.
+
+    Memoised on every argument: the equilibrium does not depend on the gains, so the gain sets
+    of a study share it, and a search that comes back to a vertex does not solve it again.
+    """
+    p_d = np.asarray(p_d, dtype=float)
+    R_d = np.eye(3) if R_d is None else np.asarray(R_d, dtype=float)
+    po = np.asarray(features, dtype=float)
+    lay = None if layout_error is None else np.asarray(layout_error, dtype=float).reshape(po.shape)
+
+    def solve():
+        try:
+            return biased_equilibrium(p_d, R_d, po, focal_error, lay)
+        except (NotCertifiableError, InvalidInputError):
+            return None
+    return _EQUILIBRIA.get(key(p_d, R_d, po, float(focal_error), lay), solve)
 
 
 def growth_rate(K_c, K_e, p_d, R_d, features, focal_error, layout_error, frame_rate=None, delay=0):
@@ -59,9 +84,22 @@ def growth_rate(K_c, K_e, p_d, R_d, features, focal_error, layout_error, frame_r
         ``growth_rate``, ``max_real_eigenvalue``, ``spectral_radius`` (with a camera), the
         equilibrium's pose error and residual; None when no equilibrium exists near p_d.
     """
-    try:
-        eq = biased_equilibrium(p_d, R_d, features, focal_error, layout_error)
-    except (NotCertifiableError, InvalidInputError):
+    K_c, K_e = np.asarray(K_c, dtype=float), np.asarray(K_e, dtype=float)
+    p_d = np.asarray(p_d, dtype=float)
+    R_d = np.eye(3) if R_d is None else np.asarray(R_d, dtype=float)
+    po = np.asarray(features, dtype=float)
+    lay = None if layout_error is None else np.asarray(layout_error, dtype=float).reshape(po.shape)
+    fr = None if frame_rate is None else float(frame_rate)
+    # memoised on every argument, the gains included (a search comes back to vertices it has seen)
+    k = key(K_c, K_e, p_d, R_d, po, float(focal_error), lay, fr, int(delay))
+    rec = _GROWTH.get(k, lambda: _growth_rate(K_c, K_e, p_d, R_d, po, float(focal_error), lay, fr, int(delay)))
+    return None if rec is None else dict(rec)
+
+
+def _growth_rate(K_c, K_e, p_d, R_d, features, focal_error, layout_error, frame_rate, delay):
+    """What :func:`growth_rate` memoises."""
+    eq = _equilibrium(p_d, R_d, features, focal_error, layout_error)
+    if eq is None:
         return None
     A, _, _ = closed_loop_jacobian(K_c, K_e, eq, features, focal_error, layout_error)
     if not np.all(np.isfinite(A)):
@@ -89,7 +127,15 @@ def first_order_directions(p_d, R_d, features):
     -------
     list of ndarray, shape (3 n,)
     """
-    po = np.asarray(features, float)
+    p_d = np.asarray(p_d, dtype=float)
+    R_d = np.eye(3) if R_d is None else np.asarray(R_d, dtype=float)
+    po = np.asarray(features, dtype=float)
+    dirs = _DIRECTIONS.get(key(p_d, R_d, po), lambda: _first_order_directions(p_d, R_d, po))
+    return [d.copy() for d in dirs]
+
+
+def _first_order_directions(p_d, R_d, po):
+    """What :func:`first_order_directions` memoises (they depend on the pose and the layout only)."""
     n = po.size
     S = np.zeros((6, n))
     base = biased_equilibrium(p_d, R_d, po)

@@ -41,6 +41,7 @@ from vfcert.certify.noise import E_n
 from vfcert.errors import InvalidInputError, NotCertifiableError, VfcertError
 from vfcert.io import atomic_write, json_safe
 from vfcert.lie import exp, log
+from vfcert.memo import Memo, key
 from vfcert.validate import as_gain, as_pose_position, as_positive
 from vfcert.camera import check_camera, feature_points_camera, grid_features, project
 from vfcert.sim.loop import _outside_image
@@ -328,7 +329,17 @@ def _proven_level(rho_ok, c_vis, p_d, R_d, po, derivs):
     return math.exp(lo), bnd_lo
 
 
+_VISIBLE = Memo(256)
+
+
 def _sampled_visible(c, p_d, R_d, po, lam, image_size, z_min, samples, seed):
+    """Whether the sampled points of ``S_c`` keep every feature in view and deep enough (memoised: no gains in it)."""
+    k = key(float(c), np.asarray(p_d, float), np.asarray(R_d, float), np.asarray(po, float), float(lam),
+            None if image_size is None else tuple(float(v) for v in image_size), float(z_min), int(samples), int(seed))
+    return _VISIBLE.get(k, lambda: _sampled_visible_uncached(c, p_d, R_d, po, lam, image_size, z_min, samples, seed))
+
+
+def _sampled_visible_uncached(c, p_d, R_d, po, lam, image_size, z_min, samples, seed):
     rng = np.random.default_rng(seed + 1)
     p_ec, w_ec, p_ee, w_ee = sample_level_set(c, samples, rng)
     # plus the pure translations along each face of the image pyramid and the optical axis:

@@ -18,6 +18,7 @@ import numpy as np
 
 from vfcert.lie import e_R, exp, phi
 from vfcert.camera import feature_points_camera, measured_estimation_error, project
+from vfcert.memo import Memo, key
 
 __all__ = ["linearisation_error", "sampled_n_ratio", "sample_level_set", "storage", "lengths_to_errors",
            "errors_to_lengths"]
@@ -85,11 +86,15 @@ def sample_level_set(c, N, rng):
     return lengths_to_errors(x)
 
 
+_N_RATIOS = Memo(256)
+
+
 def sampled_n_ratio(c, p_d, R_d, features, samples=4000, seed=0, refine=8):
     """The largest ``|n| / |e_e|`` found on ``S_c``: a sampled supremum, a lower bound (not a proof).
 
     Samples the level set, then climbs from the ``refine`` best points by random local steps
-    that stay in it.
+    that stay in it. It does not depend on the gains: a study's gain sets at one pose share
+    it, once per level (a memo keyed on every argument).
 
     Returns
     -------
@@ -97,6 +102,14 @@ def sampled_n_ratio(c, p_d, R_d, features, samples=4000, seed=0, refine=8):
     point : tuple of four ndarray, shape (3,)
         ``(p_ec, w_ec, p_ee, w_ee)`` where it was found.
     """
+    p_d, R_d, features = (np.asarray(a, dtype=float) for a in (p_d, R_d, features))
+    k = key(float(c), p_d, R_d, features, int(samples), int(seed), int(refine))
+    ratio, point = _N_RATIOS.get(k, lambda: _sampled_n_ratio(float(c), p_d, R_d, features, samples, seed, refine))
+    return ratio, tuple(v.copy() for v in point)
+
+
+def _sampled_n_ratio(c, p_d, R_d, features, samples, seed, refine):
+    """What :func:`sampled_n_ratio` memoises."""
     rng = np.random.default_rng(seed)
     pts = sample_level_set(c, samples, rng)
     n, e = linearisation_error(*pts, p_d, R_d, features)
@@ -115,5 +128,5 @@ def sampled_n_ratio(c, p_d, R_d, features, samples=4000, seed=0, refine=8):
         x[better], val[better] = y[better], ry[better]
         step *= 0.9
     k = int(np.argmax(val))
-    return float(val[k]), (x[k, 0:3], x[k, 3:6], x[k, 6:9], x[k, 9:12])
+    return float(val[k]), tuple(x[k, a:a + 3].copy() for a in (0, 3, 6, 9))
 
