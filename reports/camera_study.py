@@ -14,7 +14,7 @@ from vfcert.certify.sampled.bracket import camera_verdict, gamma_sampled, min_fr
 from vfcert.sim import LoopConfig, PaperScenario, check_l2, simulate_batch, worst_case
 from vfcert.sim.result import storage_kinds
 
-__all__ = ["DEFAULT_CAMERA_RATES", "camera_rows"]
+__all__ = ["DEFAULT_CAMERA_RATES", "camera_rows", "camera_runs", "camera_curve", "camera_record"]
 
 # frame rates [Hz] at which the nonlinear sampled loop's worst-case gain is measured
 DEFAULT_CAMERA_RATES = (30.0, 60.0, 120.0, 240.0)
@@ -32,9 +32,8 @@ def _ratio(run):
     return float(np.sqrt(s["int_e2"] / s["int_w2"])) if s["int_w2"] > 0 else None
 
 
-def camera_rows(certs, p_d, camera, eps, duration, config, progress=False,
-                rates=DEFAULT_CAMERA_RATES):
-    """One camera record per certificate (the certificates carry the study camera's bound)."""
+def camera_runs(certs, p_d, camera, eps, duration, config, progress=False, rates=DEFAULT_CAMERA_RATES):
+    """The simulated part of each certificate's camera record: the paper scenario, the worst case, the rates."""
     Ks = [K(c.K_c, c.K_e, p_d) for c in certs]
     Kc = np.stack([c.K_c for c in certs])
     Ke = np.stack([c.K_e for c in certs])
@@ -45,18 +44,32 @@ def camera_rows(certs, p_d, camera, eps, duration, config, progress=False,
     worst = simulate_batch(Kc, Ke, p_d, worst_sc, cfg, init=init, progress=progress)
     points = {F: simulate_batch(Kc, Ke, p_d, worst_sc, _sampled_config(config, F, camera.delay),
                                 init=init, progress=progress) for F in rates}
-    out = []
-    for i, (c, Km) in enumerate(zip(certs, Ks)):
-        F_min = min_frame_rate(Km, camera.delay)
-        curve_F = [F_min * f for f in _CURVE_FACTORS]
-        curve = [gamma_sampled(Km, F, camera.delay) for F in curve_F]
-        out.append({
-            "verdict": camera_verdict(Km, camera, c.bounds["sampled"]),
-            "paper": {"summary": paper[i].summary, "status": paper[i].status,
-                      "l2": {k: check_l2(paper[i], c, k).to_dict() for k in storage_kinds(c)}},
-            "worst": {"summary": worst[i].summary, "status": worst[i].status, "ratio_final": _ratio(worst[i])},
-            "curve": {"F": curve_F, "upper": [g.upper for g in curve], "lower": [g.lower for g in curve]},
-            "points": {"F": list(rates), "ratio": [_ratio(points[F][i]) if points[F][i].ok else None for F in rates],
-                       "status": [points[F][i].status for F in rates]},
-        })
-    return out
+    return [{"paper": {"summary": paper[i].summary, "status": paper[i].status,
+                       "l2": {k: check_l2(paper[i], c, k).to_dict() for k in storage_kinds(c)}},
+             "worst": {"summary": worst[i].summary, "status": worst[i].status, "ratio_final": _ratio(worst[i])},
+             "points": {"F": list(rates), "ratio": [_ratio(points[F][i]) if points[F][i].ok else None for F in rates],
+                        "status": [points[F][i].status for F in rates]}}
+            for i, c in enumerate(certs)]
+
+
+def camera_curve(cert, p_d, camera):
+    """The proven part of one certificate's camera record: its verdict, and gamma_sampled over frame rates."""
+    Km = K(cert.K_c, cert.K_e, p_d)
+    F_min = min_frame_rate(Km, camera.delay)
+    curve_F = [F_min * f for f in _CURVE_FACTORS]
+    curve = [gamma_sampled(Km, F, camera.delay) for F in curve_F]
+    return {"verdict": camera_verdict(Km, camera, cert.bounds["sampled"]),
+            "curve": {"F": curve_F, "upper": [g.upper for g in curve], "lower": [g.lower for g in curve]}}
+
+
+def camera_record(curve, runs):
+    """One camera record from :func:`camera_curve` and its item of :func:`camera_runs`."""
+    return {"verdict": curve["verdict"], "paper": runs["paper"], "worst": runs["worst"], "curve": curve["curve"],
+            "points": runs["points"]}
+
+
+def camera_rows(certs, p_d, camera, eps, duration, config, progress=False,
+                rates=DEFAULT_CAMERA_RATES):
+    """One camera record per certificate (the certificates carry the study camera's bound)."""
+    runs = camera_runs(certs, p_d, camera, eps, duration, config, progress, rates)
+    return [camera_record(camera_curve(c, p_d, camera), r) for c, r in zip(certs, runs)]

@@ -18,7 +18,7 @@ from vfcert.reports.fmt import (SUMMARY_GROUPS, calibration_note, calibration_ta
 if TYPE_CHECKING:
     from vfcert.reports.study import Study
 
-__all__ = ["render_html", "render_pdf", "render_terminal"]
+__all__ = ["render_html", "render_pdf", "render_both", "html_text", "pdf_bytes", "render_terminal"]
 
 
 def _svg(fig):
@@ -68,6 +68,16 @@ def _context(study, figures):
     }
 
 
+def html_text(study: Study) -> str:
+    """The HTML report's text (:func:`render_html` writes it)."""
+    import jinja2
+    from markupsafe import Markup
+    figures = [(k, cap, Markup(_svg(f))) for k, cap, f in all_figures(study)]  # our own SVG
+    env = jinja2.Environment(loader=jinja2.PackageLoader("vfcert.reports", "templates"),
+                             autoescape=jinja2.select_autoescape(["html"]))
+    return env.get_template("report.html").render(**_context(study, figures))
+
+
 def render_html(study: Study, path: str | os.PathLike) -> str | os.PathLike:
     """One self-contained HTML file: inline SVG figures, no network access.
 
@@ -77,13 +87,7 @@ def render_html(study: Study, path: str | os.PathLike) -> str | os.PathLike:
     path : str or path-like
         Written atomically.
     """
-    import jinja2
-    from markupsafe import Markup
-    figures = [(k, cap, Markup(_svg(f))) for k, cap, f in all_figures(study)]  # our own SVG
-    env = jinja2.Environment(loader=jinja2.PackageLoader("vfcert.reports", "templates"),
-                             autoescape=jinja2.select_autoescape(["html"]))
-    html = env.get_template("report.html").render(**_context(study, figures))
-    atomic_write(path, html)
+    atomic_write(path, html_text(study))
     return path
 
 
@@ -182,6 +186,23 @@ def render_pdf(study: Study, path: str | os.PathLike) -> str | os.PathLike:
     path : str or path-like
         Written atomically.
     """
+    atomic_write(path, pdf_bytes(study), mode="wb")
+    return path
+
+
+def render_both(study: Study, formats=("html", "pdf"), workers: int | None = None) -> dict:
+    """``{"html": text, "pdf": bytes}`` for the formats asked, drawn side by side on two processes.
+
+    The two are independent drawings of the same study (:func:`vfcert.parallel.run_tasks`: the PDF in a
+    forked helper while this process draws the HTML; one after the other where there is one core).
+    """
+    from vfcert.parallel import Task, run_tasks
+    makers = {"pdf": pdf_bytes, "html": html_text}  # the longer first
+    return run_tasks([Task(f, makers[f], (study,)) for f in makers if f in formats], workers)
+
+
+def pdf_bytes(study: Study) -> bytes:
+    """The PDF report's bytes (:func:`render_pdf` writes them)."""
     import matplotlib
     from matplotlib.backends.backend_pdf import PdfPages
     from matplotlib.figure import Figure
@@ -214,8 +235,7 @@ def render_pdf(study: Study, path: str | os.PathLike) -> str | os.PathLike:
             fig.text(0.04, y, line, fontsize=12 if i == 0 else 8.5, weight="bold" if i == 0 else None, wrap=True)
             y -= 0.06
         pdf.savefig(fig)
-    atomic_write(path, buf.getvalue(), mode="wb")
-    return path
+    return buf.getvalue()
 
 
 def render_terminal(study):

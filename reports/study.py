@@ -29,7 +29,8 @@ from vfcert.io import atomic_write, json_safe, package_versions, validate_schema
 from vfcert.progress import log
 from vfcert.sim import LoopConfig, PaperScenario, check_l2, simulate_batch, worst_case
 from vfcert.sim.result import storage_kinds
-from vfcert.reports.camera_study import camera_rows
+from vfcert.parallel import Task, default_workers, run_tasks
+from vfcert.reports.camera_study import camera_curve, camera_record, camera_runs
 
 __all__ = ["Study", "run_study", "DEFAULT_LIMITS", "DEFAULT_CAMERA", "PAPER_SETS"]
 
@@ -149,22 +150,41 @@ def _region_record(cert):
         return {"region": {"box": box}, "gamma_theorem2_region": None, "reason": str(exc)}
 
 
-def _real_loop_record(cert):
-    """vfcert roa for the gain set on the default camera (640 x 480 px, 800 px), with a few runs from its boundary."""
+def _region_of_attraction(cert):
+    """``("done", record)``, or ``("boundary", region)`` when the region's boundary is to be simulated."""
     from vfcert.errors import VfcertError
     from vfcert.sim.roa.analysis import region_of_attraction
-    from vfcert.sim.roa.boundary import simulate_boundary
-    import dataclasses
     try:
         res = region_of_attraction(cert.K_c, cert.K_e, cert.p_d, R_d=cert.R_d, samples=1500)
-        if res.level_proven > 0:
-            res = dataclasses.replace(res, simulation=simulate_boundary(res, N=4, directions=1, slice_points=6))
-        return res.to_dict()
+    except VfcertError as exc:
+        return "done", {"reason": str(exc)}
+    return ("boundary", res) if res.level_proven > 0 else ("done", res.to_dict())
+
+
+def _regions_of_attraction(certs):
+    """:func:`_region_of_attraction` of every gain set, in one process: they share the pose's proofs and samples."""
+    return [_region_of_attraction(c) for c in certs]
+
+
+def _boundary_record(res):
+    """The region's record with a few runs from its boundary."""
+    import dataclasses
+    from vfcert.errors import VfcertError
+    from vfcert.sim.roa.boundary import simulate_boundary
+    try:
+        return dataclasses.replace(res, simulation=simulate_boundary(res, N=4, directions=1, slice_points=6)).to_dict()
     except VfcertError as exc:
         return {"reason": str(exc)}
 
 
-def _row(name, cert, origin, paper_run, worst_run, eps, camera_record, camera):
+def _real_loop_record(cert):
+    """vfcert roa for the gain set on the default camera (640 x 480 px, 800 px), with a few runs from its boundary."""
+    what, value = _region_of_attraction(cert)
+    return _boundary_record(value) if what == "boundary" else value
+
+
+def _run_parts(cert, paper_run, worst_run, eps):
+    """A row's simulated part in continuous time: the check of (52) on both runs and the figures' series."""
     kinds = storage_kinds(cert)
     l2 = {k: check_l2(paper_run, cert, k).to_dict() for k in kinds}
     lw = {k: check_l2(worst_run, cert, k).to_dict() for k in kinds}
@@ -177,27 +197,82 @@ def _row(name, cert, origin, paper_run, worst_run, eps, camera_record, camera):
     t, e_r, en, ie, me, fx, *bs = _thin(paper_run.t, s["e_r"], e_norm, s["integrals"][:, 0],
                                         meas_err, s["f"], *budgets.values())
     tw, rw = _thin(worst_run.t, ratio)
+    return {"paper": {"summary": paper_run.summary, "status": paper_run.status, "l2": l2},
+            "worst": {"summary": worst_run.summary, "status": worst_run.status, "l2": lw, "eps": eps,
+                      "ratio_final": float(ratio[-1])},
+            "series": {"t": t, "e_r": e_r, "e_norm": en, "int_e2": ie,
+                       **{f"budget_{k}": b for k, b in zip(budgets, bs)}, "measurement_error": me, "f": fx,
+                       "t_worst": tw, "ratio_worst": rw}}
+
+
+def _sigma_series(cert):
+    """The singular values of the linearised loop over frequency (the figure's)."""
     omegas = np.logspace(-1, 3, 120)
     sig = sigma_response(K(cert.K_c, cert.K_e_certified, cert.p_d), omegas)
+    return {"omega": omegas.tolist(), "sigma": sig[:, :6].tolist()}
+
+
+def _row(name, cert, origin, extras, runs, camera_record, sigma):
+    """One gain set's record, its keys in the order results.json has always had them."""
     return {
         "name": name, "origin": origin, "certificate": cert.to_dict(),
-        "noise": _noise_record(cert), "region": _region_record(cert),
-        "calibration": _calibration_record(cert, camera),
-        "real_loop": _real_loop_record(cert),
-        "paper": {"summary": paper_run.summary, "status": paper_run.status, "l2": l2},
-        "worst": {"summary": worst_run.summary, "status": worst_run.status, "l2": lw, "eps": eps,
-                  "ratio_final": float(ratio[-1])},
-        "camera": camera_record,
-        "series": {"t": t, "e_r": e_r, "e_norm": en, "int_e2": ie,
-                   **{f"budget_{k}": b for k, b in zip(budgets, bs)}, "measurement_error": me, "f": fx,
-                   "t_worst": tw, "ratio_worst": rw,
-                   "omega": omegas.tolist(), "sigma": sig[:, :6].tolist()},
+        "noise": extras["noise"], "region": extras["region"], "calibration": extras["calibration"],
+        "real_loop": extras["real_loop"],
+        "paper": runs["paper"], "worst": runs["worst"], "camera": camera_record,
+        "series": {**runs["series"], **sigma},
     }
+
+
+def _continuous_runs(certs, p_d, duration, config, eps, progress):
+    """The paper scenario and the worst case in continuous time, as each row's simulated part."""
+    Kc = np.stack([c.K_c for c in certs])
+    Ke = np.stack([c.K_e for c in certs])
+    paper_runs = simulate_batch(Kc, Ke, p_d, PaperScenario(duration=duration), config, progress=progress)
+    Ks = np.stack([K(c.K_c, c.K_e, p_d) for c in certs])
+    worst_runs = simulate_batch(Kc, Ke, p_d, worst_case(Ks, eps=eps, duration=duration), config,
+                                init={"p_wc": np.zeros(3), "R_wc": np.eye(3), "p_bar": p_d, "R_bar": np.eye(3)},
+                                progress=progress)
+    return [_run_parts(c, pr, wr, eps) for c, pr, wr in zip(certs, paper_runs, worst_runs)]
+
+
+def _sweep_record(xs, zs):
+    sw = sweep(xs, [0.0], zs, "scalar", Limits(kc_max=24.0, ke_max=2.4))
+    return {"x": sw.positions[:, 0].tolist(), "z": sw.positions[:, 2].tolist(),
+            "gamma": [g if math.isfinite(g) else None for g in sw.gamma_theorem2.tolist()]}
+
+
+def _sigma_all(certs):
+    return [_sigma_series(c) for c in certs]
+
+
+def _small_record(cert):
+    return {"noise": _noise_record(cert), "region": _region_record(cert)}
+
+
+def _then_boundaries(found):
+    """The boundary runs of each region that has one, as tasks of their own (the longest pieces of the study)."""
+    return [Task(("real_loop", i), _boundary_record, (v,)) for i, (what, v) in enumerate(found) if what == "boundary"]
+
+
+def _compile_first(config, camera, progress):
+    """On an install's first run, compile the simulator's kernels here once, before the helpers fork."""
+    from vfcert.sim.kernel import needs_compiling
+    from vfcert.sim.scenarios import StaticScenario
+    from vfcert.reports.camera_study import _sampled_config
+    if not (config.uses_kernel and needs_compiling()):
+        return
+    if progress:
+        log.info("preparing the compiled simulator (compiled once per install)...")
+    K1 = np.eye(6)[None]
+    for cfg in (config, _sampled_config(config, camera.frame_rate, camera.delay)):
+        simulate_batch(K1, K1, (0.0, 0.0, 1.0), StaticScenario(duration=4 * cfg.step if cfg.frame_rate is None
+                                                                     else 2.0 / cfg.frame_rate), cfg)
 
 
 def run_study(gain_files: Sequence[str] = (), p_d: ArrayLike = (0.0, 0.0, 1.0), limits: Limits = DEFAULT_LIMITS,
               config: LoopConfig | None = None, eps: float = 0.02, duration: float = 8.0, progress: bool = True,
-              sweep_grid: tuple[int, int] = (7, 6), camera: Camera = DEFAULT_CAMERA) -> Study:
+              sweep_grid: tuple[int, int] = (7, 6), camera: Camera = DEFAULT_CAMERA,
+              workers: int | None = None) -> Study:
     """Certify, design and simulate the report's gain sets.
 
     Parameters
@@ -221,14 +296,19 @@ def run_study(gain_files: Sequence[str] = (), p_d: ArrayLike = (0.0, 0.0, 1.0), 
         The study's camera (default 30 Hz, one frame of latency): every gain set gets
         its verdict on it, a set designed for it joins the study, and the paper
         scenario and the worst case are simulated with it too.
+    workers : int | None
+        Processes the study runs on (:func:`vfcert.parallel.run_tasks`: this one and forked
+        helpers, the same numbers as one process); default 2 on a machine of 2 cores or more.
     """
     config = config or LoopConfig(step=4e-3)
     p_d = np.asarray(p_d, dtype=float)  # type: ignore[assignment]  # ArrayLike in, an array from here
-    steps = ["certify", "design", "paper scenario", "worst case", "camera", "sweep", "calibration, region, frontier, real loop"]
+    steps = ["certify", "design", "simulate and certify: paper scenario, worst case, camera, sweep, calibration, "
+             "region, frontier, real loop"]
 
-    def say(i):
+    def say(i, processes=1):
         if progress:
-            log.info("[%d/%d] %s...", i + 1, len(steps), steps[i])
+            log.info("[%d/%d] %s%s...", i + 1, len(steps), steps[i],
+                     f" (on {processes} processes)" if processes > 1 else "")
 
     say(0)
     sets = []
@@ -255,23 +335,29 @@ def run_study(gain_files: Sequence[str] = (), p_d: ArrayLike = (0.0, 0.0, 1.0), 
                  f"of latency (lambda_max(K) <= {record['rate_bound']:.4g} 1/s, mu = "
                  f"{record['stability_margin']:g})"))
     sets = [(n, c if "sampled" in c.bounds else with_camera(c, camera), o) for n, c, o in sets]
-    Kc = np.stack([c.K_c for _, c, _ in sets])
-    Ke = np.stack([c.K_e for _, c, _ in sets])
-    say(2)
-    paper_runs = simulate_batch(Kc, Ke, p_d, PaperScenario(duration=duration), config, progress=progress)
-    say(3)
-    Ks = np.stack([K(c.K_c, c.K_e, p_d) for _, c, _ in sets])
-    worst_runs = simulate_batch(Kc, Ke, p_d, worst_case(Ks, eps=eps, duration=duration), config,
-                                init={"p_wc": np.zeros(3), "R_wc": np.eye(3), "p_bar": p_d, "R_bar": np.eye(3)},
-                                progress=progress)
-    say(4)
-    cams = camera_rows([c for _, c, _ in sets], p_d, camera, eps, duration, config, progress)
-    say(5)
+    certs = [c for _, c, _ in sets]
     xs = np.linspace(-0.6, 0.6, sweep_grid[0])
     zs = np.linspace(0.4, 2.0, sweep_grid[1])
-    sw = sweep(xs, [0.0], zs, "scalar", Limits(kc_max=24.0, ke_max=2.4))
-    say(6)
-    rows = [_row(n, c, o, pr, wr, eps, cr, camera) for (n, c, o), pr, wr, cr in zip(sets, paper_runs, worst_runs, cams)]
+    n_proc = default_workers(workers)
+    bars = progress and n_proc == 1  # progress bars from one process only
+    if n_proc > 1:
+        _compile_first(config, camera, progress)
+    say(2, n_proc)
+    # independent pieces, the longest first (run_tasks hands them out in this order); each returns
+    # what its rows need, so the numbers are the same on one process or several
+    tasks = [Task("regions", _regions_of_attraction, (certs,), _then_boundaries)]
+    tasks += [Task(("calibration", i), _calibration_record, (c, camera)) for i, c in enumerate(certs)]
+    tasks += [Task(("curve", i), camera_curve, (c, p_d, camera)) for i, c in enumerate(certs)]
+    tasks += [Task("camera runs", camera_runs, (certs, p_d, camera, eps, duration, config, bars)),
+              Task("runs", _continuous_runs, (certs, p_d, duration, config, eps, bars)),
+              Task("sigma", _sigma_all, (certs,))]
+    tasks += [Task(("small", i), _small_record, (c,)) for i, c in enumerate(certs)]
+    tasks += [Task("sweep", _sweep_record, (xs, zs))]
+    done = run_tasks(tasks, n_proc)
+    real_loop = [done[("real_loop", i)] if what == "boundary" else v for i, (what, v) in enumerate(done["regions"])]
+    rows = [_row(n, c, o, {**done[("small", i)], "calibration": done[("calibration", i)], "real_loop": real_loop[i]},
+                 done["runs"][i], camera_record(done[("curve", i)], done["camera runs"][i]), done["sigma"][i])
+            for i, (n, c, o) in enumerate(sets)]
     params = {"p_d": p_d.tolist(), "R_d": np.eye(3).tolist(), "limits": limits.to_dict(),
               "config": config.params(), "eps": eps, "duration": duration,
               "camera": {"frame_rate": camera.frame_rate, "delay": camera.delay},
@@ -295,6 +381,4 @@ def run_study(gain_files: Sequence[str] = (), p_d: ArrayLike = (0.0, 0.0, 1.0), 
                 "the nonlinear sampled loop, not a certificate of it.",
                 "The worst-case target moves with the constant body twist eps*v1, v1 the top right "
                 "singular vector of K^-1 E0, from e(0) = 0."]}
-    return Study(rows=rows, sweep={"x": sw.positions[:, 0].tolist(), "z": sw.positions[:, 2].tolist(),
-                                   "gamma": [g if math.isfinite(g) else None for g in sw.gamma_theorem2.tolist()]},
-                 params=params, provenance=prov)
+    return Study(rows=rows, sweep=done["sweep"], params=params, provenance=prov)

@@ -45,6 +45,20 @@ def test_numbers_come_from_the_library(built):
     assert rows[0][1] == fmt(certify_gains(24 * np.eye(6), 2.4 * np.eye(6), PAPER_PD).gamma_theorem2)
 
 
+@pytest.mark.slow
+def test_the_study_is_the_same_on_one_process_and_on_two(built):
+    """run_study splits its work over forked helpers (vfcert.parallel): every number as on one process."""
+    from vfcert.parallel import default_workers
+    one = run_study(progress=False, workers=1).to_dict()
+    two = (built[0] if default_workers() == 2 else run_study(progress=False, workers=2)).to_dict()
+
+    def results(d):  # a solver's wall time and the provenance are the run's, not results
+        if isinstance(d, dict):
+            return {k: results(v) for k, v in d.items() if k != "provenance" and "time" not in k}
+        return [results(v) for v in d] if isinstance(d, list) else d
+    assert json.dumps(results(one), sort_keys=True) == json.dumps(results(two), sort_keys=True)  # floats by repr
+
+
 def test_html_is_self_contained_with_every_figure_and_the_table(built):
     study, out, html_path, _ = built
     html = open(html_path, encoding="utf-8").read()

@@ -6,8 +6,8 @@ import os
 from vfcert.certify.sampled.bracket import Camera
 from vfcert.commands.options import finite, positive, whole_frames
 from vfcert.errors import InvalidInputError, VfcertError
-from vfcert.io import check_set_folder, write_set
-from vfcert.reports.render import render_html, render_pdf, render_terminal
+from vfcert.io import atomic_write, check_set_folder, write_set
+from vfcert.reports.render import render_both, render_terminal
 from vfcert.reports.study import Study, run_study
 
 __all__ = ["add_parser", "run", "REPORT_SET", "montecarlo_record", "schedule_record"]
@@ -74,7 +74,7 @@ def run(args):
     else:
         camera = Camera(args.frame_rate, args.delay)
         study = run_study(args.gains or (), p_d=args.pd or (0.0, 0.0, 1.0), progress=not args.quiet,
-                          camera=camera)
+                          camera=camera, workers=args.workers)
     if args.montecarlo:
         study = Study(rows=study.rows, sweep=study.sweep, provenance=study.provenance,
                       params={**study.params, "montecarlo": montecarlo_record(args.montecarlo)})
@@ -83,11 +83,12 @@ def run(args):
                       params={**study.params, "schedule": schedule_record(args.schedule)})
     # the folder's files are written as one set: a kill leaves the old set or the new one
     writers = {"results.json": study.save}
-    if "html" in formats:
-        writers["report.html"] = lambda p: render_html(study, p)
-    if "pdf" in formats:
-        writers["report.pdf"] = lambda p: render_pdf(study, p)
     try:
+        drawn = render_both(study, formats, args.workers)  # HTML and PDF drawn side by side
+        if "html" in formats:
+            writers["report.html"] = lambda p: atomic_write(p, drawn["html"])
+        if "pdf" in formats:
+            writers["report.pdf"] = lambda p: atomic_write(p, drawn["pdf"], mode="wb")
         written = write_set(args.out, writers, drop=REPORT_SET, owned=_ours)
     except VfcertError:  # the output folder's own refusal (a file in its place, no permission): not the input's
         raise
@@ -112,6 +113,16 @@ def run(args):
     return 0
 
 
+def _workers(text):
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if not 1 <= n <= 64:
+        raise argparse.ArgumentTypeError(f"--workers takes a whole number of processes from 1 to 64, got {text!r}")
+    return n
+
+
 def add_parser(sub):
     """Register ``report``."""
     help_ = "certified against simulated: the study of the paper's gain sets as HTML and PDF"
@@ -134,6 +145,9 @@ def add_parser(sub):
                    help="re-render a saved results.json without recomputing")
     p.add_argument("--montecarlo", metavar="DIR", help="add a Monte-Carlo dataset (vfcert montecarlo) to the report")
     p.add_argument("--schedule", metavar="DIR", help="add a gain schedule (vfcert schedule): its leaves as a figure")
+    p.add_argument("--workers", type=_workers, metavar="N",
+                   help="processes the study and the drawing run on (default 2 on a machine of 2 cores or more; "
+                        "1: all in this process; the numbers are the same)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--json", action="store_true", help="print the gain sets' gammas and the files written as JSON")
     p.set_defaults(func=run)
