@@ -2,8 +2,9 @@
 
 Run: ``python bench/bench_report.py``.  Times ``vfcert report`` with no arguments
 in a fresh process (the compiled kernel loaded from its cache), split into the
-study and the rendering, and compares the study against the same study with
-the numpy reference simulator, measured in this run.
+study (on the default processes, and on one) and the rendering (HTML and PDF one after the
+other, and side by side as the command draws them), and compares the study against the same
+study with the numpy reference simulator, measured in this run.
 """
 
 import os
@@ -25,7 +26,8 @@ def main():
                            check=True, stdout=subprocess.DEVNULL)
             print(f"vfcert report --format html (fresh process): {time.perf_counter() - t:.1f} s")
         return
-    from vfcert.reports.render import render_html, render_pdf
+    from vfcert.parallel import default_workers
+    from vfcert.reports.render import render_both, render_html, render_pdf
     from vfcert.reports.study import run_study
     from vfcert.sim import LoopConfig
 
@@ -44,10 +46,18 @@ def main():
         render_pdf(study, os.path.join(out, "r.pdf"))
         t_pdf = time.perf_counter() - t
         t = time.perf_counter()
+        render_both(study)
+        t_both = time.perf_counter() - t
+        t = time.perf_counter()
+        run_study(progress=False, workers=1)
+        t_one = time.perf_counter() - t
+        t = time.perf_counter()
         run_study(progress=False, config=LoopConfig(step=4e-3, compiled=False))
         t_numpy = time.perf_counter() - t
-    print(f"vfcert report (fresh process, no arguments): {t_cli:.1f} s (target: well under 120 s on 2 cores)")
-    print(f"  study {t_study:.1f} s, HTML {t_html:.1f} s, PDF {t_pdf:.1f} s")
+    n = default_workers()
+    print(f"vfcert report (fresh process, no arguments): {t_cli:.1f} s (target: <= 20 s on a quiet 2-core machine)")
+    print(f"  study {t_study:.1f} s on {n} process(es) ({t_one:.1f} s on one), HTML {t_html:.1f} s, PDF {t_pdf:.1f} s "
+          f"(both side by side: {t_both:.1f} s)")
     print(f"  study with the numpy reference simulator {t_numpy:.1f} s: ratio {t_numpy / t_study:.1f}x")
     print("  (the first run on a new install also compiles the simulation kernel once, about 15 s)")
 

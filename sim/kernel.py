@@ -277,6 +277,246 @@ def _stop_code(r, e2, pb, Rb, pm, cond_max, err_max):
     return 0
 
 
+# The continuous-time kernel below computes what _evaluate, _exp, _dexp_inv and the RKMK4 step compute,
+# operation for operation and in the same order (a sum starts from 0.0 and adds term by term, as _mm
+# and _mv do; an element of exp is (I + a W) + b W^2, as np.eye(3) + a * W + b * _mm(W, W) adds), but
+# into arrays allocated once a call: the numbers are the same to the last bit (tests/test_sim.py holds
+# it to the readable _evaluate), and a step allocates nothing.
+
+@cached_njit
+def _exp_into(w, W, WW, out):
+    """``out = _exp(w)``; W and WW are 3 x 3 scratch."""
+    t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    th = np.sqrt(t2)
+    if th < 1e-4:
+        a = 1 - t2 / 6 + t2 * t2 / 120
+        b = 0.5 - t2 / 24 + t2 * t2 / 720
+    else:
+        a = np.sin(th) / th
+        b = (1 - np.cos(th)) / t2
+    W[0, 0], W[1, 1], W[2, 2] = 0.0, 0.0, 0.0
+    W[0, 1], W[0, 2], W[1, 0] = -w[2], w[1], w[2]
+    W[1, 2], W[2, 0], W[2, 1] = -w[0], -w[1], w[0]
+    for i in range(3):
+        for j in range(3):
+            acc = 0.0
+            for l in range(3):
+                acc += W[i, l] * W[l, j]
+            WW[i, j] = acc
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = ((1.0 if i == j else 0.0) + a * W[i, j]) + b * WW[i, j]
+
+
+@cached_njit
+def _mm_into(A, B, out):
+    """``out = A @ B`` for 3 x 3, as :func:`_mm` sums."""
+    for i in range(3):
+        for j in range(3):
+            acc = 0.0
+            for l in range(3):
+                acc += A[i, l] * B[l, j]
+            out[i, j] = acc
+
+
+@cached_njit
+def _dexp_inv_into(u, w, out):
+    """``out = _dexp_inv(u, w)``."""
+    t2 = u[0] * u[0] + u[1] * u[1] + u[2] * u[2]
+    th = np.sqrt(t2)
+    if th < 1e-4:
+        d = 1.0 / 12 + t2 / 720
+    else:
+        d = (1 - 0.5 * th / np.tan(0.5 * th)) / t2
+    x0 = u[1] * w[2] - u[2] * w[1]
+    x1 = u[2] * w[0] - u[0] * w[2]
+    x2 = u[0] * w[1] - u[1] * w[0]
+    c0 = u[1] * x2 - u[2] * x1
+    c1 = u[2] * x0 - u[0] * x2
+    c2 = u[0] * x1 - u[1] * x0
+    out[0] = (w[0] - 0.5 * x0) + d * c0
+    out[1] = (w[1] - 0.5 * x1) + d * c1
+    out[2] = (w[2] - 0.5 * x2) + d * c2
+
+
+@cached_njit
+def _evaluate_into(pwo, Rwo, V, Rc, pc, Rb, pb, KcB, Ke, pd, Rd, po, lam, pm, lam_m, noise, rec, ws, Ls, rates):
+    """:func:`_evaluate` into ``rates`` (rows dpc, wRc, dpb, wRb; row 4 holds dq), scratch ``ws`` (12, 6), ``Ls`` (3, 6, 6).
+
+    Returns |e|^2 (dq[0]).
+    """
+    n = po.shape[0]
+    p, e_d, ec, ee, uc, ue = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5]
+    Jtr, row, y, x, r1t, dm = ws[6], ws[7], ws[8], ws[9], ws[10], ws[11]
+    JtJ, L, M3 = Ls[0], Ls[1], Ls[2]
+    R, Rec, Ree, Rrd = M3[0:3, 0:3], M3[0:3, 3:6], M3[3:6, 0:3], M3[3:6, 3:6]
+    for a in range(3):
+        e_d[a] = pwo[a] - pc[a]
+    for j in range(3):  # p = Rc^T (pwo - pc)
+        acc = 0.0
+        for i in range(3):
+            acc += Rc[i, j] * e_d[i]
+        p[j] = acc
+    for i in range(3):  # R = Rc^T Rwo
+        for j in range(3):
+            acc = 0.0
+            for l in range(3):
+                acc += Rc[l, i] * Rwo[l, j]
+            R[i, j] = acc
+    for a in range(6):
+        Jtr[a] = 0.0
+        for b in range(6):
+            JtJ[a, b] = 0.0
+    zmin, zarg = 1e300, 0
+    for i in range(n):
+        ox, oy, oz = po[i, 0], po[i, 1], po[i, 2]
+        cx = p[0] + R[0, 0] * ox + R[0, 1] * oy + R[0, 2] * oz      # p_ci = p + R p_oi (22)
+        cy = p[1] + R[1, 0] * ox + R[1, 1] * oy + R[1, 2] * oz
+        cz = p[2] + R[2, 0] * ox + R[2, 1] * oy + R[2, 2] * oz
+        ox, oy, oz = pm[i, 0], pm[i, 1], pm[i, 2]                    # the observer's model
+        bx = pb[0] + Rb[0, 0] * ox + Rb[0, 1] * oy + Rb[0, 2] * oz  # p_bar_ci
+        by = pb[1] + Rb[1, 0] * ox + Rb[1, 1] * oy + Rb[1, 2] * oz
+        bz = pb[2] + Rb[2, 0] * ox + Rb[2, 1] * oy + Rb[2, 2] * oz
+        if cz < zmin:
+            zmin, zarg = cz, i
+        f0 = lam * cx / cz + noise[2 * i]                           # (23)
+        f1 = lam * cy / cz + noise[2 * i + 1]
+        for k in range(2):
+            d0 = lam_m / bz if k == 0 else 0.0
+            d1 = lam_m / bz if k == 1 else 0.0
+            d2 = -lam_m * (bx if k == 0 else by) / (bz * bz)
+            g0 = Rb[0, 0] * d0 + Rb[1, 0] * d1 + Rb[2, 0] * d2
+            g1 = Rb[0, 1] * d0 + Rb[1, 1] * d1 + Rb[2, 1] * d2
+            g2 = Rb[0, 2] * d0 + Rb[1, 2] * d1 + Rb[2, 2] * d2
+            row[0], row[1], row[2] = d0, d1, d2
+            row[3], row[4], row[5] = oy * g2 - oz * g1, oz * g0 - ox * g2, ox * g1 - oy * g0
+            rk = (f0 - lam_m * bx / bz) if k == 0 else (f1 - lam_m * by / bz)
+            for a in range(6):
+                Jtr[a] += row[a] * rk
+                for b in range(a, 6):
+                    JtJ[a, b] += row[a] * row[b]
+        if rec.shape[0] > 0:
+            rec[N_REC + 2 * i] = f0
+            rec[N_REC + 2 * i + 1] = f1
+    for a in range(6):
+        for b in range(a):
+            JtJ[a, b] = JtJ[b, a]
+    # ee_meas = _solve_spd6(JtJ, Jtr), into x (L, y scratch)
+    for i in range(6):
+        for j in range(i + 1):
+            acc = JtJ[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            if i == j:
+                L[i, i] = np.sqrt(acc) if acc > 0 else np.nan
+            else:
+                L[i, j] = acc / L[j, j]
+    for i in range(6):
+        acc = Jtr[i]
+        for k in range(i):
+            acc -= L[i, k] * y[k]
+        y[i] = acc / L[i, i]
+    for i in range(5, -1, -1):
+        acc = y[i]
+        for k in range(i + 1, 6):
+            acc -= L[k, i] * x[k]
+        x[i] = acc / L[i, i]
+    ee_meas = x
+    for i in range(3):  # Rec = Rb Rd^T
+        for j in range(3):
+            acc = 0.0
+            for l in range(3):
+                acc += Rb[i, l] * Rd[j, l]
+            Rec[i, j] = acc
+    for a in range(3):
+        ec[a] = pb[a] - pd[a]
+    ec[3] = 0.5 * (Rec[2, 1] - Rec[1, 2])
+    ec[4] = 0.5 * (Rec[0, 2] - Rec[2, 0])
+    ec[5] = 0.5 * (Rec[1, 0] - Rec[0, 1])
+    for i in range(3):  # Ree = Rb^T R
+        for j in range(3):
+            acc = 0.0
+            for l in range(3):
+                acc += Rb[l, i] * R[l, j]
+            Ree[i, j] = acc
+    for a in range(3):
+        ee[a] = p[a] - pb[a]
+    ee[3] = 0.5 * (Ree[2, 1] - Ree[1, 2])
+    ee[4] = 0.5 * (Ree[0, 2] - Ree[2, 0])
+    ee[5] = 0.5 * (Ree[1, 0] - Ree[0, 1])
+    for i in range(6):  # uc = KcB ec
+        acc = 0.0
+        for j in range(6):
+            acc += KcB[i, j] * ec[j]
+        uc[i] = acc
+    for a in range(3):
+        r1t[a] = ec[a]
+    for j in range(3):  # r1t[3:] = Rb^T ec[3:]
+        acc = 0.0
+        for i in range(3):
+            acc += Rb[i, j] * ec[3 + i]
+        r1t[3 + j] = acc
+    for a in range(6):
+        dm[a] = ee_meas[a] - r1t[a]
+    for i in range(6):  # ue = Ke (ee_meas - r1t)
+        acc = 0.0
+        for j in range(6):
+            acc += Ke[i, j] * dm[j]
+        ue[i] = acc
+    for i in range(3):
+        acc = 0.0
+        for j in range(3):
+            acc += Rc[i, j] * uc[j]
+        rates[0, i] = acc                                            # dpc = Rc vc
+        acc = 0.0
+        for j in range(3):
+            acc += Rc[i, j] * uc[3 + j]
+        rates[1, i] = acc                                            # wRc = Rc wc
+    # dpb = -vc + pb x wc + ue[:3]
+    rates[2, 0] = (-uc[0] + (pb[1] * uc[5] - pb[2] * uc[4])) + ue[0]
+    rates[2, 1] = (-uc[1] + (pb[2] * uc[3] - pb[0] * uc[5])) + ue[1]
+    rates[2, 2] = (-uc[2] + (pb[0] * uc[4] - pb[1] * uc[3])) + ue[2]
+    for i in range(3):  # wRb = -wc + Rb ue[3:]
+        acc = 0.0
+        for j in range(3):
+            acc += Rb[i, j] * ue[3 + j]
+        rates[3, i] = -uc[3 + i] + acc
+    e2 = 0.0
+    for a in range(6):
+        e2 += ec[a] * ec[a] + ee[a] * ee[a]
+    rates[4, 0] = e2
+    rates[4, 1] = V[0] ** 2 + V[1] ** 2 + V[2] ** 2 + V[3] ** 2 + V[4] ** 2 + V[5] ** 2
+    if rec.shape[0] > 0:
+        for a in range(6):
+            rec[R_EC + a], rec[R_EE + a], rec[R_EEM + a] = ec[a], ee[a], ee_meas[a]
+        for a in range(3):
+            rec[R_ER + a] = p[a] - pd[a]
+        for i in range(3):  # R Rd^T
+            for j in range(3):
+                acc = 0.0
+                for l in range(3):
+                    acc += R[i, l] * Rd[j, l]
+                Rrd[i, j] = acc
+        rec[R_ER + 3] = 0.5 * (Rrd[2, 1] - Rrd[1, 2])
+        rec[R_ER + 4] = 0.5 * (Rrd[0, 2] - Rrd[2, 0])
+        rec[R_ER + 5] = 0.5 * (Rrd[1, 0] - Rrd[0, 1])
+        for a in range(6):
+            rec[R_UC + a], rec[R_UE + a], rec[R_V + a] = uc[a], ue[a], V[a]
+        rec[R_STORE] = 0.5 * (ec[0] ** 2 + ec[1] ** 2 + ec[2] ** 2)
+        rec[R_STORE + 1] = 0.5 * (3.0 - Rec[0, 0] - Rec[1, 1] - Rec[2, 2])
+        rec[R_STORE + 2] = 0.5 * (ee[0] ** 2 + ee[1] ** 2 + ee[2] ** 2)
+        rec[R_STORE + 3] = 0.5 * (3.0 - Ree[0, 0] - Ree[1, 1] - Ree[2, 2])
+        if np.all(np.isfinite(JtJ)):
+            w = np.linalg.eigvalsh(JtJ)
+            rec[R_COND] = np.sqrt(w[5] / max(w[0], 1e-300))
+        else:  # the loop has left the numbers behind: report J as lost, the run stops there
+            rec[R_COND] = np.inf
+        rec[R_ZMIN] = zmin
+        rec[R_ZARG] = zarg
+        rec[R_ORTH] = max(_orth_err(Rc), _orth_err(Rb))
+    return e2
+
+
 @cached_njit
 def run_rkmk4(t, k_begin, k_end, P0, R0, V0, Pm, Rm, Vm, P1, R1, V1, Rc, pc, Rb, pb, q_all,
               KcB, Ke, pd, Rd, po, lam, pm, lam_m, cond_max, err_max, rec, integ, stop, code):
@@ -288,21 +528,32 @@ def run_rkmk4(t, k_begin, k_end, P0, R0, V0, Pm, Rm, Vm, P1, R1, V1, Rc, pc, Rb,
     t_k (right limits), ``*m`` at t_k + h/2, ``*1`` at t_{k+1} (left limits).
     ``stop[i]`` is the index at which item i stopped (a feature at or behind the
     camera, J above ``cond_max``, |e| above ``err_max`` or non-finite), else -1.
+    The arithmetic of RKMK4 with :func:`_evaluate`, step for step (see the note above).
     """
     N, T = Rc.shape[0], t.shape[0]
     empty = np.zeros(0)
     quiet = np.zeros(2 * po.shape[0])  # no pixel noise in continuous time
+    ws = np.zeros((12, 6))
+    Ls = np.zeros((3, 6, 6))
+    ks = np.zeros((4, 5, 3))  # the stages: dpc, dexp^-1 wRc, dpb, dexp^-1 wRb, dq (first two)
+    rates = np.zeros((5, 3))
+    Rci, Rbi = np.zeros((3, 3)), np.zeros((3, 3))
+    pci, pbi, q = np.zeros(3), np.zeros(3), np.zeros(2)
+    Rcs, Rbs, E, W, WW = np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3))
+    pcs, pbs, uc, ub, dx = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
     for i in range(N):
         if stop[i] >= 0:
             continue
-        Rci, pci, Rbi, pbi = Rc[i].copy(), pc[i].copy(), Rb[i].copy(), pb[i].copy()
-        q = q_all[i].copy()
+        Rci[:, :], pci[:], Rbi[:, :], pbi[:] = Rc[i], pc[i], Rb[i], pb[i]
+        q[:] = q_all[i]
         for k in range(k_begin, k_end):
             r = rec[i, k]
-            k1 = _evaluate(P0[k, i], R0[k, i], V0[k, i], Rci, pci, Rbi, pbi, KcB[i], Ke[i], pd[i],
-                           Rd[i], po, lam, pm, lam_m, quiet, r)
+            e2 = _evaluate_into(P0[k, i], R0[k, i], V0[k, i], Rci, pci, Rbi, pbi, KcB[i], Ke[i], pd[i],
+                                Rd[i], po, lam, pm, lam_m, quiet, r, ws, Ls, rates)
+            for a in range(3):
+                ks[0, 0, a], ks[0, 1, a], ks[0, 2, a], ks[0, 3, a] = rates[0, a], rates[1, a], rates[2, a], rates[3, a]
+            ks[0, 4, 0], ks[0, 4, 1] = rates[4, 0], rates[4, 1]
             integ[i, k, 0], integ[i, k, 1] = q[0], q[1]
-            e2 = k1[4][0]
             code[i] = _stop_code(r, e2, pbi, Rbi, pm, cond_max, err_max)
             if code[i] != 0:
                 stop[i] = k
@@ -310,28 +561,47 @@ def run_rkmk4(t, k_begin, k_end, P0, R0, V0, Pm, Rm, Vm, P1, R1, V1, Rc, pc, Rb,
             if k == T - 1:
                 break
             h = t[k + 1] - t[k]
-            ks = [k1]
             for s in range(3):
                 c = 0.5 if s < 2 else 1.0
-                prev = ks[s]
-                uc, ub = c * h * prev[1], c * h * prev[3]
-                Rcs, Rbs = _mm(_exp(uc), Rci), _mm(_exp(ub), Rbi)
-                pcs, pbs = pci + c * h * prev[0], pbi + c * h * prev[2]
+                ch = c * h
+                for a in range(3):
+                    uc[a], ub[a] = ch * ks[s, 1, a], ch * ks[s, 3, a]
+                _exp_into(uc, W, WW, E)
+                _mm_into(E, Rci, Rcs)
+                _exp_into(ub, W, WW, E)
+                _mm_into(E, Rbi, Rbs)
+                for a in range(3):
+                    pcs[a], pbs[a] = pci[a] + ch * ks[s, 0, a], pbi[a] + ch * ks[s, 2, a]
                 if s < 2:
-                    ev = _evaluate(Pm[k, i], Rm[k, i], Vm[k, i], Rcs, pcs, Rbs, pbs, KcB[i], Ke[i],
-                                   pd[i], Rd[i], po, lam, pm, lam_m, quiet, empty)
+                    _evaluate_into(Pm[k, i], Rm[k, i], Vm[k, i], Rcs, pcs, Rbs, pbs, KcB[i], Ke[i],
+                                   pd[i], Rd[i], po, lam, pm, lam_m, quiet, empty, ws, Ls, rates)
                 else:
-                    ev = _evaluate(P1[k, i], R1[k, i], V1[k, i], Rcs, pcs, Rbs, pbs, KcB[i], Ke[i],
-                                   pd[i], Rd[i], po, lam, pm, lam_m, quiet, empty)
-                ks.append((ev[0], _dexp_inv(uc, ev[1]), ev[2], _dexp_inv(ub, ev[3]), ev[4]))
+                    _evaluate_into(P1[k, i], R1[k, i], V1[k, i], Rcs, pcs, Rbs, pbs, KcB[i], Ke[i],
+                                   pd[i], Rd[i], po, lam, pm, lam_m, quiet, empty, ws, Ls, rates)
+                for a in range(3):
+                    ks[s + 1, 0, a], ks[s + 1, 2, a] = rates[0, a], rates[2, a]
+                _dexp_inv_into(uc, rates[1], dx)
+                for a in range(3):
+                    ks[s + 1, 1, a] = dx[a]
+                _dexp_inv_into(ub, rates[3], dx)
+                for a in range(3):
+                    ks[s + 1, 3, a] = dx[a]
+                ks[s + 1, 4, 0], ks[s + 1, 4, 1] = rates[4, 0], rates[4, 1]
             w6 = h / 6.0
-            dpc = w6 * (ks[0][0] + 2 * ks[1][0] + 2 * ks[2][0] + ks[3][0])
-            uRc = w6 * (ks[0][1] + 2 * ks[1][1] + 2 * ks[2][1] + ks[3][1])
-            dpb = w6 * (ks[0][2] + 2 * ks[1][2] + 2 * ks[2][2] + ks[3][2])
-            uRb = w6 * (ks[0][3] + 2 * ks[1][3] + 2 * ks[2][3] + ks[3][3])
-            q = q + w6 * (ks[0][4] + 2 * ks[1][4] + 2 * ks[2][4] + ks[3][4])
-            Rci, Rbi = _mm(_exp(uRc), Rci), _mm(_exp(uRb), Rbi)
-            pci, pbi = pci + dpc, pbi + dpb
+            for a in range(3):  # w6 * (k0 + 2 k1 + 2 k2 + k3), element for element
+                uc[a] = w6 * (ks[0, 1, a] + 2 * ks[1, 1, a] + 2 * ks[2, 1, a] + ks[3, 1, a])  # uRc
+                ub[a] = w6 * (ks[0, 3, a] + 2 * ks[1, 3, a] + 2 * ks[2, 3, a] + ks[3, 3, a])  # uRb
+                pcs[a] = w6 * (ks[0, 0, a] + 2 * ks[1, 0, a] + 2 * ks[2, 0, a] + ks[3, 0, a])  # dpc
+                pbs[a] = w6 * (ks[0, 2, a] + 2 * ks[1, 2, a] + 2 * ks[2, 2, a] + ks[3, 2, a])  # dpb
+            for a in range(2):
+                q[a] = q[a] + w6 * (ks[0, 4, a] + 2 * ks[1, 4, a] + 2 * ks[2, 4, a] + ks[3, 4, a])
+            _exp_into(uc, W, WW, E)
+            _mm_into(E, Rci, Rcs)
+            _exp_into(ub, W, WW, E)
+            _mm_into(E, Rbi, Rbs)
+            Rci[:, :], Rbi[:, :] = Rcs, Rbs
+            for a in range(3):
+                pci[a], pbi[a] = pci[a] + pcs[a], pbi[a] + pbs[a]
         Rc[i], pc[i], Rb[i], pb[i], q_all[i] = Rci, pci, Rbi, pbi, q
 
 

@@ -164,6 +164,77 @@ def test_compiled_kernel_matches_numpy_reference():
         np.testing.assert_allclose(rec1[name], rec2[name], rtol=1e-10, atol=1e-12, err_msg=name)
 
 
+def _rkmk4_reference(k, t, S0, Sm, S1, state, fixed, rec, integ):
+    """The continuous kernel's RKMK4, written with the kernel's readable parts (_evaluate, _exp, _mm, _dexp_inv)."""
+    Rc, pc, Rb, pb, q_all = state
+    KcB, Ke, pd, Rd, po, lam, pm, lam_m = fixed
+    N = Rc.shape[0]
+    quiet, empty = np.zeros(2 * po.shape[0]), np.zeros(0)
+    for j in range(len(t) - 1):
+        for i in range(N):
+            Rci, pci, Rbi, pbi, q = Rc[i].copy(), pc[i].copy(), Rb[i].copy(), pb[i].copy(), q_all[i].copy()
+            k1 = k._evaluate(S0[0][j, i], S0[1][j, i], S0[2][j, i], Rci, pci, Rbi, pbi, KcB[i], Ke[i], pd[i], Rd[i],
+                             po, lam, pm, lam_m, quiet, rec[i, j])
+            integ[i, j] = q
+            h = t[j + 1] - t[j]
+            ks = [k1]
+            for s in range(3):
+                c = 0.5 if s < 2 else 1.0
+                prev = ks[s]
+                uc, ub = c * h * prev[1], c * h * prev[3]
+                Rcs, Rbs = k._mm(k._exp(uc), Rci), k._mm(k._exp(ub), Rbi)
+                pcs, pbs = pci + c * h * prev[0], pbi + c * h * prev[2]
+                S = Sm if s < 2 else S1
+                ev = k._evaluate(S[0][j, i], S[1][j, i], S[2][j, i], Rcs, pcs, Rbs, pbs, KcB[i], Ke[i], pd[i], Rd[i],
+                                 po, lam, pm, lam_m, quiet, empty)
+                ks.append((ev[0], k._dexp_inv(uc, ev[1]), ev[2], k._dexp_inv(ub, ev[3]), ev[4]))
+            w6 = h / 6.0
+            comb = [w6 * (ks[0][m] + 2 * ks[1][m] + 2 * ks[2][m] + ks[3][m]) for m in range(5)]
+            Rc[i], Rb[i] = k._mm(k._exp(comb[1]), Rci), k._mm(k._exp(comb[3]), Rbi)
+            pc[i], pb[i], q_all[i] = pci + comb[0], pbi + comb[2], q + comb[4]
+
+
+def test_the_allocation_free_kernel_is_the_readable_one_bit_for_bit():
+    """run_rkmk4 evaluates the loop into preallocated arrays: the same numbers, to the last bit, as _evaluate's."""
+    from vfcert.sim import kernel as k
+    from vfcert.sim.loop import _Loop
+    rng = np.random.default_rng(11)
+    N, T = 3, 25
+    Kc = np.stack([24 * I6, np.diag([30, 40, 50, 20, 25, 35.0]), 72 * I6])
+    Ke = np.stack([2.4 * I6, np.diag([5, 6, 7, 8, 8, 8.0]), 24 * I6])
+    cfg = LoopConfig(step=4e-3)
+    sc = PaperScenario(duration=(T - 1) * 4e-3)
+    pd = np.broadcast_to([0.05, 0.0, 0.9], (N, 3)).copy()
+    loop = _Loop(Kc, Ke, pd, np.broadcast_to(np.eye(3), (N, 3, 3)).copy(), sc, cfg)
+    t = np.arange(T) * 4e-3
+    full = lambda a: np.array(np.broadcast_to(a, a.shape[:1] + (N,) + a.shape[2:]), dtype=float, order="C")  # noqa: E731
+    S0 = [full(a) for a in sc.states(t, left=False)]
+    Sm = [full(a) for a in sc.states(0.5 * (t[:-1] + t[1:]), left=False)]
+    S1 = [full(a) for a in sc.states(t[1:], left=True)]
+    Rc = np.stack([exp(rng.normal(size=3) * 0.05) for _ in range(N)])
+    Rb = np.stack([exp(rng.normal(size=3) * 0.05) for _ in range(N)])
+    pc = rng.normal(size=(N, 3)) * 0.02
+    pb = pd + rng.normal(size=(N, 3)) * 0.02
+    fixed = [np.ascontiguousarray(loop.KcB), np.ascontiguousarray(Ke), pd, np.ascontiguousarray(loop.Rd),
+             np.ascontiguousarray(loop.po), float(cfg.focal_length), np.ascontiguousarray(loop.pm),
+             float(cfg.observer_focal_length)]
+    n = loop.po.shape[0]
+    runs = []
+    for kernel in ("new", "reference"):
+        state = [Rc.copy(), pc.copy(), Rb.copy(), pb.copy(), np.zeros((N, 2))]
+        rec, integ = np.zeros((N, T, k.N_REC + 2 * n)), np.zeros((N, T, 2))
+        if kernel == "new":
+            stop, code = np.full(N, -1, dtype=np.int64), np.zeros(N, dtype=np.int64)
+            k.run_rkmk4(t, 0, T - 1, *S0, *Sm, *S1, *state, *fixed, 1e8, 1e3, rec, integ, stop, code)
+            assert list(stop) == [-1] * N
+        else:
+            _rkmk4_reference(k, t, S0, Sm, S1, state, fixed, rec, integ)
+        runs.append((state, rec[:, :T - 1], integ[:, :T - 1]))
+    (s1, r1, i1), (s2, r2, i2) = runs
+    assert all(np.array_equal(a, b) for a, b in zip(s1, s2))
+    assert np.array_equal(r1, r2) and np.array_equal(i1, i2)
+
+
 def test_compiled_and_reference_agree_on_a_stop():
     from vfcert.sim.loop import simulate_arrays
     from vfcert.sim import ConstantTwistScenario
