@@ -13,6 +13,7 @@ import json
 import math
 import os
 import sys
+import threading
 
 from typing import Sequence
 
@@ -254,6 +255,35 @@ def _then_boundaries(found):
     return [Task(("real_loop", i), _boundary_record, (v,)) for i, (what, v) in enumerate(found) if what == "boundary"]
 
 
+def _certify_paper(kc, ke, p_d):
+    return certify_gains(kc * np.eye(6), ke * np.eye(6), p_d)
+
+
+def _design_rate_limited(p_d, limits):
+    return design(p_d, "diagonal", limits, certificate="tight").certificate
+
+
+def _design_for_camera(p_d, limits, camera):
+    """The set designed for the study's camera, and its camera record (a design for a camera always has one)."""
+    dc = design(p_d, "diagonal", Limits(kc_max=limits.kc_max, ke_max=limits.ke_max), certificate="tight",
+                camera=camera)
+    return dc.certificate, dc.camera or {}
+
+
+def _study_tasks(certs, p_d, camera, eps, duration, config, bars, xs, zs):
+    """The study's independent pieces, the longest first (run_tasks hands them out in this order); each returns
+    what its rows need, so the numbers are the same on one process or several."""
+    tasks = [Task("regions", _regions_of_attraction, (certs,), _then_boundaries)]  # the sets share the pose's proofs
+    tasks += [Task(("calibration", i), _calibration_record, (c, camera)) for i, c in enumerate(certs)]
+    tasks += [Task(("curve", i), camera_curve, (c, p_d, camera)) for i, c in enumerate(certs)]
+    tasks += [Task("camera runs", camera_runs, (certs, p_d, camera, eps, duration, config, bars)),
+              Task("runs", _continuous_runs, (certs, p_d, duration, config, eps, bars)),
+              Task("sigma", _sigma_all, (certs,))]
+    tasks += [Task(("small", i), _small_record, (c,)) for i, c in enumerate(certs)]
+    tasks += [Task("sweep", _sweep_record, (xs, zs))]
+    return tasks
+
+
 def _compile_first(config, camera, progress):
     """On an install's first run, compile the simulator's kernels here once, before the helpers fork."""
     from vfcert.sim.kernel import needs_compiling
@@ -302,7 +332,7 @@ def run_study(gain_files: Sequence[str] = (), p_d: ArrayLike = (0.0, 0.0, 1.0), 
     """
     config = config or LoopConfig(step=4e-3)
     p_d = np.asarray(p_d, dtype=float)  # type: ignore[assignment]  # ArrayLike in, an array from here
-    steps = ["certify", "design", "simulate and certify: paper scenario, worst case, camera, sweep, calibration, "
+    steps = ["certify and design", "simulate and certify: paper scenario, worst case, camera, sweep, calibration, "
              "region, frontier, real loop"]
 
     def say(i, processes=1):
@@ -310,50 +340,54 @@ def run_study(gain_files: Sequence[str] = (), p_d: ArrayLike = (0.0, 0.0, 1.0), 
             log.info("[%d/%d] %s%s...", i + 1, len(steps), steps[i],
                      f" (on {processes} processes)" if processes > 1 else "")
 
-    say(0)
-    sets = []
-    for name, kc, ke in PAPER_SETS:
-        sets.append((name, certify_gains(kc * np.eye(6), ke * np.eye(6), p_d), f"K_c = {kc:g} I, K_e = {ke:g} I (Section 6)"))
-    say(1)
-    if gain_files:
-        for path in gain_files:
-            content, cert = load_gainset(path)
-            if not np.allclose(cert.p_d, p_d):
-                raise InvalidInputError(f"{path} is certified at p_d = {cert.p_d.tolist()}, the report uses {p_d.tolist()}")
-            sets.append((f"file {path}", cert, f"gain set from {path}"))
-    else:
-        d = design(p_d, "diagonal", limits, certificate="tight")
-        sets.append(("designed (rate ≤ 60 1/s)", d.certificate,
-                     f"vfcert design: diagonal, tight certificate, kc_max = {limits.kc_max:g}, "
-                     f"ke_max = {limits.ke_max:g}, rate_max = {limits.rate_max:g} 1/s"))
-    dc = design(p_d, "diagonal", Limits(kc_max=limits.kc_max, ke_max=limits.ke_max), certificate="tight",
-                camera=camera)
-    record = dc.camera or {}  # a design for a camera always has its record
-    sets.append((f"designed for {camera.frame_rate:g} Hz, d = {camera.delay}", dc.certificate,
-                 f"vfcert design: diagonal, tight certificate, kc_max = {limits.kc_max:g}, "
-                 f"ke_max = {limits.ke_max:g}, camera {camera.frame_rate:g} Hz with {camera.delay} frame(s) "
-                 f"of latency (lambda_max(K) <= {record['rate_bound']:.4g} 1/s, mu = "
-                 f"{record['stability_margin']:g})"))
-    sets = [(n, c if "sampled" in c.bounds else with_camera(c, camera), o) for n, c, o in sets]
-    certs = [c for _, c, _ in sets]
-    xs = np.linspace(-0.6, 0.6, sweep_grid[0])
-    zs = np.linspace(0.4, 2.0, sweep_grid[1])
     n_proc = default_workers(workers)
     bars = progress and n_proc == 1  # progress bars from one process only
+    say(0, n_proc)
+    file_sets = []
+    for path in gain_files:
+        content, cert = load_gainset(path)
+        if not np.allclose(cert.p_d, p_d):
+            raise InvalidInputError(f"{path} is certified at p_d = {cert.p_d.tolist()}, the report uses {p_d.tolist()}")
+        file_sets.append((f"file {path}", cert, f"gain set from {path}"))
+    xs = np.linspace(-0.6, 0.6, sweep_grid[0])
+    zs = np.linspace(0.4, 2.0, sweep_grid[1])
+    first = [Task(("paper", i), _certify_paper, (kc, ke, p_d)) for i, (_, kc, ke) in enumerate(PAPER_SETS)]
+    if not gain_files:
+        first.append(Task("designed", _design_rate_limited, (p_d, limits)))
+    first.append(Task("designed for the camera", _design_for_camera, (p_d, limits, camera)))
+    # the certificates and designs first, side by side; once the last is in, the rest of the study
+    joined: dict = {}
+    lock = threading.Lock()
+
+    def then(key):
+        def add(value):
+            with lock:
+                joined[key] = value
+                if len(joined) < len(first):
+                    return []
+            sets = [(name, joined[("paper", i)], f"K_c = {kc:g} I, K_e = {ke:g} I (Section 6)")
+                    for i, (name, kc, ke) in enumerate(PAPER_SETS)]
+            if gain_files:
+                sets += file_sets
+            else:
+                sets.append(("designed (rate ≤ 60 1/s)", joined["designed"],
+                             f"vfcert design: diagonal, tight certificate, kc_max = {limits.kc_max:g}, "
+                             f"ke_max = {limits.ke_max:g}, rate_max = {limits.rate_max:g} 1/s"))
+            cert, record = joined["designed for the camera"]
+            sets.append((f"designed for {camera.frame_rate:g} Hz, d = {camera.delay}", cert,
+                         f"vfcert design: diagonal, tight certificate, kc_max = {limits.kc_max:g}, "
+                         f"ke_max = {limits.ke_max:g}, camera {camera.frame_rate:g} Hz with {camera.delay} frame(s) "
+                         f"of latency (lambda_max(K) <= {record['rate_bound']:.4g} 1/s, mu = "
+                         f"{record['stability_margin']:g})"))
+            joined["sets"] = [(n, c if "sampled" in c.bounds else with_camera(c, camera), o) for n, c, o in sets]
+            say(1, n_proc)
+            return _study_tasks([c for _, c, _ in joined["sets"]], p_d, camera, eps, duration, config, bars, xs, zs)
+        return add
+    first = [Task(t.key, t.fn, t.args, then(t.key)) for t in first]
     if n_proc > 1:
         _compile_first(config, camera, progress)
-    say(2, n_proc)
-    # independent pieces, the longest first (run_tasks hands them out in this order); each returns
-    # what its rows need, so the numbers are the same on one process or several
-    tasks = [Task("regions", _regions_of_attraction, (certs,), _then_boundaries)]
-    tasks += [Task(("calibration", i), _calibration_record, (c, camera)) for i, c in enumerate(certs)]
-    tasks += [Task(("curve", i), camera_curve, (c, p_d, camera)) for i, c in enumerate(certs)]
-    tasks += [Task("camera runs", camera_runs, (certs, p_d, camera, eps, duration, config, bars)),
-              Task("runs", _continuous_runs, (certs, p_d, duration, config, eps, bars)),
-              Task("sigma", _sigma_all, (certs,))]
-    tasks += [Task(("small", i), _small_record, (c,)) for i, c in enumerate(certs)]
-    tasks += [Task("sweep", _sweep_record, (xs, zs))]
-    done = run_tasks(tasks, n_proc)
+    done = run_tasks(first, n_proc)
+    sets = joined["sets"]
     real_loop = [done[("real_loop", i)] if what == "boundary" else v for i, (what, v) in enumerate(done["regions"])]
     rows = [_row(n, c, o, {**done[("small", i)], "calibration": done[("calibration", i)], "real_loop": real_loop[i]},
                  done["runs"][i], camera_record(done[("curve", i)], done["camera runs"][i]), done["sigma"][i])

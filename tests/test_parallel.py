@@ -95,6 +95,24 @@ def test_the_tasks_of_a_helper_that_dies_are_done_here():
     assert (got[1], got[2][0], got[3][0]) == (4, 9, 16)
 
 
+def unpicklable_value(x):
+    return (lambda: x) if os.getpid() != MAIN else x
+
+
+def then_fails(v):
+    raise KeyError("a broken then")
+
+
+@needs_fork
+def test_what_cannot_go_through_the_pipe_is_done_here():
+    # a task function that does not pickle (a lambda), and a value that does not (a lambda from a helper)
+    tasks = [Task(0, sleeps, (0.3,)), Task(1, lambda: 11), Task(2, unpicklable_value, (12,)), Task(3, square, (2,))]
+    got = run_tasks(tasks, 2)
+    assert (got[1], got[2], got[3][0]) == (11, 12, 4)
+    with pytest.raises(KeyError, match="a broken then"):
+        run_tasks([Task(0, sleeps, (0.2,)), Task(1, square, (3,), then=then_fails), Task(2, square, (1,))], 2)
+
+
 def test_one_worker_is_a_loop_in_this_process():
     got = run_tasks([Task(i, square, (i,)) for i in range(3)], 1)
     assert all(got[i] == (i * i, os.getpid()) for i in range(3))

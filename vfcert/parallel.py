@@ -27,6 +27,7 @@ import ctypes
 from dataclasses import dataclass
 import multiprocessing
 import os
+import pickle
 import signal
 import sys
 import threading
@@ -119,8 +120,11 @@ class Task:
     then: Callable | None = None
 
 
-def _helper(conn, parent):
+def _helper(conn, parent, others):
     """A helper process: ask for a task, run it, send its value back; until there is none."""
+    for other in others:  # the parent's ends of the pipes, inherited through the fork: so that the
+        with contextlib.suppress(OSError):  # parent closing its end reaches this process as the end of the pipe
+            other.close()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the command's handler: a helper told to stop just stops
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
@@ -135,10 +139,11 @@ def _helper(conn, parent):
                 fn, args = job
                 try:
                     value = fn(*args)
+                    reply = pickle.dumps(("done", value), protocol=pickle.HIGHEST_PROTOCOL)
                 except BaseException:  # noqa: BLE001 - run again by the parent, which raises it
                     conn.send(("failed", traceback.format_exc()))
                     continue
-                conn.send(("done", value))
+                conn.send_bytes(reply)
     except (EOFError, OSError):
         pass  # the parent stopped us
     finally:
@@ -220,29 +225,31 @@ def run_tasks(tasks: Sequence[Task], workers: int | None = None) -> dict:
 
     def serve(conn):
         """This process's side of one helper (a thread, so the helper never waits for this process's own task)."""
-        task = None
+        task = None  # the task the helper has, until it is finished or handed back
         try:
             while True:
                 msg = conn.recv()
                 if msg[0] == "done":
-                    done, task = task, None
-                    queue.finish(done, msg[1])
+                    queue.finish(task, msg[1])
+                    task = None
                     continue
                 if msg[0] == "failed":
                     failed, task = task, None
                     queue.give_back(failed)
                     continue
                 task = queue.take(False)
-                conn.send(None if task is None else (task.fn, task.args))
                 if task is None:
+                    conn.send(None)
                     return
+                conn.send((task.fn, task.args))
         except (EOFError, OSError):  # the helper is gone: this process does what it had
             if task is not None:
                 queue.give_back(task)
-        except BaseException:  # a value that does not unpickle, a broken then: this process redoes the task
-            if task is not None:
+        except BaseException:  # noqa: BLE001 - a task that does not pickle, a value that does not unpickle,
+            if task is not None:  # a then that fails: this process does the task itself (and raises its error)
                 queue.give_back(task)
-            raise
+            with contextlib.suppress(OSError):
+                conn.close()  # the helper reads the end of the pipe and stops
 
     helpers: list = []
     for stream in (sys.stdout, sys.stderr):
@@ -255,7 +262,9 @@ def run_tasks(tasks: Sequence[Task], workers: int | None = None) -> dict:
         try:
             for _ in range(n - 1):
                 mine, theirs = ctx.Pipe(duplex=True)
-                p = ctx.Process(target=_helper, args=(theirs, os.getpid()), daemon=True, name="vfcert-helper")
+                others = [mine] + [h[1] for h in helpers]
+                p = ctx.Process(target=_helper, args=(theirs, os.getpid(), others), daemon=True,
+                                name="vfcert-helper")
                 helpers.append([p, mine, None])
                 p.start()
                 theirs.close()
