@@ -79,7 +79,7 @@ def _openblas_libraries():
 def blas_threads(n: int):
     """Within this block every loaded OpenBLAS uses ``n`` threads (restored afterwards; other BLAS: unchanged)."""
     libs = _openblas_libraries()
-    before = []
+    before: list[int | None] = []
     for set_, get in libs:
         try:
             before.append(int(get()))
