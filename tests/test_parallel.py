@@ -113,6 +113,23 @@ def test_what_cannot_go_through_the_pipe_is_done_here():
         run_tasks([Task(0, sleeps, (0.2,)), Task(1, square, (3,), then=then_fails), Task(2, square, (1,))], 2)
 
 
+def _nested(conn):
+    got = run_tasks([Task(i, square, (i,)) for i in range(3)], 2)
+    conn.send((default_workers(2), {pid for _, pid in got.values()} == {os.getpid()}, [got[i][0] for i in range(3)]))
+
+
+@needs_fork
+def test_in_a_daemonic_process_run_tasks_is_a_loop():
+    # a helper (or a pool's worker) is daemonic and may have no children: run_tasks inside it is a loop
+    import multiprocessing
+    ctx = multiprocessing.get_context("fork")
+    mine, theirs = ctx.Pipe()
+    p = ctx.Process(target=_nested, args=(theirs,), daemon=True)
+    p.start()
+    assert mine.recv() == (1, True, [0, 1, 4])
+    p.join(10)
+
+
 def test_one_worker_is_a_loop_in_this_process():
     got = run_tasks([Task(i, square, (i,)) for i in range(3)], 1)
     assert all(got[i] == (i * i, os.getpid()) for i in range(3))

@@ -40,9 +40,10 @@ __all__ = ["Task", "default_workers", "run_tasks", "blas_threads"]
 def default_workers(requested: int | None = None) -> int:
     """The processes :func:`run_tasks` uses: ``requested``, else 2 on a machine of 2 cores or more, else 1.
 
-    1 where ``fork`` is not available, whatever was asked.
+    1 where ``fork`` is not available, or in a daemonic process (a helper, a pool's worker: it may have
+    no children), whatever was asked.
     """
-    if "fork" not in multiprocessing.get_all_start_methods():
+    if "fork" not in multiprocessing.get_all_start_methods() or multiprocessing.current_process().daemon:
         return 1
     if requested is not None:
         return max(1, int(requested))
