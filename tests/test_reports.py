@@ -400,15 +400,18 @@ def test_sigterm_cleans_up_like_ctrl_c(built, tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "vfcert", "report", "--load", str(built[1] / "results.json"),
                              "--out", str(folder), "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             text=True)
-    deadline = time.time() + 60
-    while time.time() < deadline and not (folder.exists() and any(p.name.endswith(".tmp") for p in folder.iterdir())):
-        time.sleep(0.02)  # until it is staging
+    # until it is staging, or mid-drawing (the HTML and the PDF are drawn before the set is staged, which takes
+    # seconds): the signal comes while it works, not after it finished
+    deadline = time.time() + 4
+    while time.time() < deadline and proc.poll() is None and not (
+            folder.exists() and any(p.name.endswith(".tmp") for p in folder.iterdir())):
+        time.sleep(0.02)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode in (143, 0), err  # 0: it finished before the signal came
     if proc.returncode == 143:
         assert err.strip() == "vfcert report: terminated; what it was writing was removed"
-    assert not [p for p in folder.iterdir() if p.name.endswith(".tmp")]
+    assert not folder.exists() or not [p for p in folder.iterdir() if p.name.endswith(".tmp")]
 
 
 @pytest.mark.parametrize("key,value", [("region", [1, 2]), ("noise", {"a": 1}), ("region", {"region": []})])
