@@ -11,11 +11,7 @@ topic) is importable from here too.
 
 from vfcert.certify.region.polytope import *  # noqa: F401,F403  (the room's entry point)
 from vfcert.certify.region.polytope import __all__  # noqa: F401
+from vfcert._reexport import names_of
 
 
-def __getattr__(name):  # every name the module of this package's name had, public or not, still resolves
-    import importlib
-    try:
-        return getattr(importlib.import_module("vfcert.certify.region.polytope"), name)
-    except AttributeError:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+__getattr__ = names_of("vfcert.certify.region.polytope", __name__)  # every name the module of this package's name had
