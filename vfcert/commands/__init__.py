@@ -77,10 +77,16 @@ def _subparser(parser, name):
     return sub.choices.get(name)
 
 
-def _numbers_with_commas(parser, argv):
-    """``--pd 0,0,1`` as ``--pd 0 0 1``: every option that takes a fixed count of numbers takes either spelling."""
+def _command_of(parser, argv):
+    """``(name, subparser)`` of the subcommand in ``argv`` before argparse has read it (``(None, None)``: none)."""
     command = next((a for a in argv if not a.startswith("-")), None)
     sp = _subparser(parser, command) if command else None
+    return command, sp
+
+
+def _numbers_with_commas(parser, argv):
+    """``--pd 0,0,1`` as ``--pd 0 0 1``: every option that takes a fixed count of numbers takes either spelling."""
+    command, sp = _command_of(parser, argv)
     if sp is None:
         return argv
     counts = {o: a.nargs for a in sp._actions for o in a.option_strings if isinstance(a.nargs, int) and a.nargs > 1}
@@ -114,8 +120,7 @@ def _note_given(parser, args):
 
 def _refuse_unknown_options(parser, argv):
     """Options the subcommand does not have (nor abbreviates) are refused with the nearest one it has."""
-    command = next((a for a in argv if not a.startswith("-")), None)
-    sp = _subparser(parser, command) if command else None
+    command, sp = _command_of(parser, argv)
     if sp is None:
         return
     known = [o for a in sp._actions for o in a.option_strings]
