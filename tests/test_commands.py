@@ -272,3 +272,35 @@ def test_a_points_file_that_is_not_rows_of_three_numbers_is_one_line(option, tex
     assert main([command, "--kc", "24", "--ke", "2.4", option, str(f)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "every row must be three numbers" in err, err
+
+
+@pytest.mark.parametrize("argv,says", [
+    (["simulate", "--kc", "24", "--ke", "2.4", "--waypoint", "0", "0", "1.1"], "--waypoint and --segment-duration"),
+    (["simulate", "--kc", "24", "--ke", "2.4", "--segment-duration", "2"], "--waypoint and --segment-duration"),
+    (["simulate", "--kc", "24", "--ke", "2.4", "--eps", "0.03"], "--eps is the worst-case twist size"),
+    (["gamma", "--region", "-0.1", "0.1", "-0.1", "0.1", "0.9", "1.1", "--kc", "24", "--ke", "2.4",
+      "--frame-rate", "60"], "not a verdict at one frame rate"),
+    (["sweep", "--kc-max", "24", "--ke-max", "2.4", "--out", "g.csv", "--chunk-size", "3"], "--chunk-size write a"),
+    (["sweep", "--kc-max", "24", "--ke-max", "2.4", "--out", "g.csv", "--cluster-timeout", "3"], "--cluster-timeout"),
+], ids=["waypoint-alone", "segment-duration-alone", "eps-not-worst-case", "region-frame-rate", "csv-chunk-size",
+        "csv-cluster-timeout"])
+def test_an_option_the_mode_does_not_use_is_refused(argv, says, tmp_path, monkeypatch, capsys):
+    # found by the pairs test (test_option_pairs): these were dropped without a word
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and says in err, err
+    assert not list(tmp_path.iterdir())  # nothing written
+
+
+def test_the_options_beside_a_trajectory_are_refused_and_it_runs_alone(tmp_path, capsys):
+    traj = tmp_path / "t.csv"
+    traj.write_text("t,x,y,z,rx,ry,rz\n0,0,0,1,0,0,0\n0.05,0.001,0,1,0,0,0\n")
+    base = ["simulate", "--kc", "24", "--ke", "2.4", "--trajectory", str(traj)]
+    for extra in (["--duration", "1"], ["--scenario", "static"], ["--eps", "0.1"]):
+        assert main(base + extra) == 2
+        assert "--trajectory is the target's motion and its length" in capsys.readouterr().err
+    assert main(base + ["--json"]) == 0
+    capsys.readouterr()
+    assert main(["simulate", "--kc", "24", "--ke", "2.4", "--scenario", "worst-case", "--eps", "0.03",
+                 "--duration", "0.05", "--json"]) == 0  # the other side: --eps with its scenario is used

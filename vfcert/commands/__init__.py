@@ -222,11 +222,17 @@ def main(argv=None):
         parser.print_help(sys.stderr)
         return 2
     _note_given(parser, args)
+    from vfcert.commands.options import ReadOptions
+    args = ReadOptions(**vars(args))
     _install_log_handler(args.debug, getattr(args, "quiet", False))
     previous = _terminate_like_interrupt()
     try:
         code = args.func(args) or 0
         sys.stdout.flush()  # a reader that went away shows here, not at interpreter exit
+        if code == 0 and os.environ.get("VFCERT_CHECK_OPTIONS") and args.ignored():
+            sys.stderr.write(f"vfcert: internal error (given but never used: {', '.join(args.ignored())}); "
+                             "please report it with the command line\n")
+            return 1
         return code
     except BrokenPipeError:  # e.g. piped into head: stop quietly, as a killed-by-SIGPIPE tool does
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -67,6 +67,10 @@ def run(args):
         if args.gamma_w is not None or args.frontier:
             raise InvalidInputError("--gamma-w and --frontier certify the measurement channel at one reference (--pd); "
                                     "over a region there is no vertex theorem for it: drop them or give --pd")
+        if args.frame_rate is not None or args.jitter is not None or args.require_stable:
+            raise InvalidInputError("over a region gamma gives F_min at every vertex (for d = 0, 1 and --delay D), "
+                                    "not a verdict at one frame rate: drop --frame-rate/--jitter/--require-stable, "
+                                    "or give --pd for one camera's verdict")
         return _gamma_region(args, region)
     camera = None
     if args.frame_rate is not None:

@@ -15,7 +15,7 @@ import numpy as np
 from vfcert.errors import EXIT_STOPPED, InvalidInputError
 from vfcert.table import format_table
 
-__all__ = ["refuse_beside", "refuse_pd_with_gains", "finite", "positive", "whole_frames", "parse_gain_spec", "format_table", "emit",
+__all__ = ["ReadOptions", "refuse_beside", "refuse_pd_with_gains", "finite", "positive", "whole_frames", "parse_gain_spec", "format_table", "emit",
            "add_gain_options", "add_camera_options", "add_workers_options", "incomplete_exit", "CLUSTER_TIMEOUT",
            "add_command", "add_limits_options", "add_region_options", "limits_from_args", "region_from_args",
            "camera_from_args", "camera_rows", "gains_from_args", "dataset_row", "PD_HELP", "GAIN_HELP", "PD_DEFAULT",
@@ -269,6 +269,28 @@ def file_from_args(args):
         raise InvalidInputError("give the file: as the argument or as --gains FILE")
     args.file = args.file if args.file is not None else args.gains_file
     return args.file
+
+
+class ReadOptions(argparse.Namespace):
+    """The parsed command line, noting which options the command read.
+
+    An option that was given but never read was ignored: that is a defect of the command (an option is honoured
+    or refused, never dropped). :func:`vfcert.commands.main` checks it after every completed run when
+    ``VFCERT_CHECK_OPTIONS`` is set (the test of every pair of options in every command sets it).
+    """
+
+    def __init__(self, **values):
+        super().__init__(**values)
+        object.__setattr__(self, "_read", set())
+
+    def __getattribute__(self, name):
+        if name[:1] != "_":
+            object.__getattribute__(self, "_read").add(name)
+        return object.__getattribute__(self, name)
+
+    def ignored(self):
+        """The options given (``_given``) that the command never read, as the user spelled them."""
+        return sorted(opt for dest, opt in self._given.items() if dest not in self._read)
 
 
 def refuse_beside(args, mode, honoured):

@@ -55,6 +55,16 @@ def _run_paths(out):
 def run(args):
     if args.schedule:
         return _cmd_simulate_schedule(args)
+    given = getattr(args, "_given", {})
+    if "waypoint" in given or "segment_duration" in given:
+        raise InvalidInputError("--waypoint and --segment-duration are the segments of a --schedule run: give "
+                                "--schedule DIR, or drop them")
+    if args.trajectory and ("duration" in given or "scenario" in given or "eps" in given):
+        raise InvalidInputError("--trajectory is the target's motion and its length: drop --scenario, --duration "
+                                "and --eps (or drop --trajectory)")
+    if "eps" in given and args.scenario != "worst-case":
+        raise InvalidInputError(f"--eps is the worst-case twist size: it goes with --scenario worst-case, not "
+                                f"{args.scenario}")
     if args.out:
         _run_paths(args.out)  # a path it cannot write is refused now, not after the run
     if args.gains:

@@ -30,8 +30,12 @@ def _sweep_dataset(args):
 def run(args):
     if not args.out.lower().endswith(".csv"):
         return _sweep_dataset(args)
-    if args.workers is not None or args.scheduler is not None:
-        raise InvalidInputError("--workers and --scheduler write a dataset folder: give --out DIR/, not a CSV")
+    given = getattr(args, "_given", {})
+    dataset_only = [opt for dest, opt in given.items() if dest in ("workers", "scheduler", "chunk_size",
+                                                                   "cluster_timeout")]
+    if dataset_only:
+        raise InvalidInputError(f"{', '.join(sorted(dataset_only))} write a dataset folder: give --out DIR/, "
+                                "not a CSV")
     from vfcert.io import check_output_file
     check_output_file(args.out)  # refused now, not after the sweep
     max_points = MAX_POINTS if args.max_points is None else args.max_points
