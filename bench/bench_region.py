@@ -16,6 +16,7 @@ Run: ``python bench/bench_region.py [--quick]`` (``--quick``: depth 1).
 """
 
 import argparse
+import contextlib
 import os
 import tempfile
 import time
@@ -52,16 +53,51 @@ def main():
           f"{t_rd / t_pd:.2f}x (target <= 5x)")
     spec = schedule_spec([-0.5, 0.5, -0.5, 0.5, 0.5, 2.0], 2.0, "diagonal", vfcert.Limits(kc_max=100, ke_max=100),
                          30.0, 1, max_depth=1 if args.quick else 3)
-    times = {}
+    times, profiles = {}, {}
     for workers in (1, 2):
-        with tempfile.TemporaryDirectory() as tmp:
+        with tempfile.TemporaryDirectory() as tmp, _profiled() as profile:
             t0 = time.perf_counter()
             _, summary = run_schedule(os.path.join(tmp, "s"), spec, workers=workers, progress=False)
             times[workers] = time.perf_counter() - t0
+        profiles[workers] = profile
     print(f"schedule (30 Hz, d = 1, gains <= 100, gamma <= 2, depth {spec['max_depth']}): {summary['boxes']} boxes "
           f"designed, {summary['leaves']} leaves ({summary['certified']} certified, {summary['uncertifiable']} "
           f"uncertifiable); 1 worker {times[1]:.1f} s, 2 workers {times[2]:.1f} s: {times[1] / times[2]:.2f}x "
           "(target >= 1.6x)")
+    # where the time goes: the cluster's start, then each octree level (a level waits for the one before)
+    p1, p2 = profiles[1], profiles[2]
+    print(f"  profile: 2 workers start their cluster and compile in {p2['start']:.1f} s (1 worker: "
+          f"{p1['start']:.1f} s); per level, boxes / 1 worker / 2 workers [s]: " + "; ".join(
+              f"{b} / {t1:.1f} / {t2:.1f}" for (b, t1), (_, t2) in zip(p1["levels"], p2["levels"])))
+    rest = times[2] - p2["start"] - sum(t for _, t in p2["levels"])
+    print(f"  without the start-up: {sum(t for _, t in p1['levels']) / sum(t for _, t in p2['levels']):.2f}x; the "
+          f"client's own work between levels (leaves, the final dataset) {max(rest, 0.0):.1f} s")
+
+
+@contextlib.contextmanager
+def _profiled():
+    """Time the schedule's cluster start and each level's fill (the two things run_schedule waits on)."""
+    import vfcert.certify.region.schedule as schedule
+    profile = {"start": 0.0, "levels": []}
+    fill, shared = schedule.fill, schedule.shared_cluster
+
+    def timed_fill(folder, kind, spec, n, *args, **kwargs):
+        t0 = time.perf_counter()
+        out = fill(folder, kind, spec, n, *args, **kwargs)
+        profile["levels"].append((n, time.perf_counter() - t0))
+        return out
+
+    @contextlib.contextmanager
+    def timed_cluster(*args, **kwargs):
+        t0 = time.perf_counter()
+        with shared(*args, **kwargs) as got:
+            profile["start"] = time.perf_counter() - t0
+            yield got
+    schedule.fill, schedule.shared_cluster = timed_fill, timed_cluster
+    try:
+        yield profile
+    finally:
+        schedule.fill, schedule.shared_cluster = fill, shared
 
 
 if __name__ == "__main__":

@@ -62,6 +62,21 @@ def pool_time(n, chunk_size=250):
     return time.perf_counter() - t0, t_start, rows
 
 
+def dask_split(n, chunk_size=250):
+    """``(start-up, run)`` of a 2-worker Dask sweep: the cluster started and warmed once, then the sweep on it."""
+    from vfcert.execute import shared_cluster
+    t0 = time.perf_counter()
+    with shared_cluster(2, progress=False, warmup=_warm_worker) as (_, address), tempfile.TemporaryDirectory() as d:
+        t_start = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        run_sweep(os.path.join(d, "ds"), _spec(n), chunk_size, scheduler=address, progress=False)
+        return t_start, time.perf_counter() - t1
+
+
+def _warm_worker():
+    return _warm(None)
+
+
 def client_memory(n):
     """Peak RSS [MB] of a client process running an n-pose sweep on 2 workers."""
     code = (f"import resource, tempfile, os, sys; sys.path.insert(0, {os.path.dirname(__file__)!r}); "
@@ -88,13 +103,18 @@ def main():
     t0 = time.perf_counter()
     _, s = throughput(2, n)
     t_dask = time.perf_counter() - t0
+    t_dask_start, t_dask_run = dask_split(n)
     print(f"Dask against multiprocessing.Pool(2), {n} poses in chunks of 250: Dask {t_dask:.1f} s, Pool "
-          f"{t_pool:.1f} s: {t_dask / t_pool:.2f}x (target <= 1.15x); Pool's start-up {t_pool_start:.1f} s")
+          f"{t_pool:.1f} s: {t_dask / t_pool:.2f}x (target <= 1.15x)")
+    print(f"  profile: start-up (processes, imports, the solver's first compile) Dask {t_dask_start:.1f} s, Pool "
+          f"{t_pool_start:.1f} s; the chunks alone Dask {t_dask_run:.1f} s, Pool {t_pool - t_pool_start:.1f} s: "
+          f"{t_dask_run / (t_pool - t_pool_start):.2f}x")
     sizes = [2_000] if args.quick else [20_000, 100_000] + ([1_000_000] if args.full else [])
     mem = {m: client_memory(m) for m in sizes}
     print("client peak memory: " + ", ".join(f"{m:,} poses {mb:.0f} MB" for m, mb in mem.items())
           + " (target: flat in the grid size, well under 1 GB)")
     print(json.dumps({"throughput_1": r1, "throughput_2": r2, "dask_over_pool": t_dask / t_pool,
+                      "dask_over_pool_without_start_up": t_dask_run / (t_pool - t_pool_start),
                       "client_peak_mb": mem}))
 
 

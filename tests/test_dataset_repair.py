@@ -114,3 +114,33 @@ def test_a_forged_orphan_chunk_is_not_adopted(tmp_path):
     _sweep(folder)
     assert (folder / ".rejected-chunk-000002.parquet").exists()
     assert np.allclose(vfcert.read_dataset(folder)["K_e"][8], 2.4 * np.eye(6))
+
+
+def test_the_values_hash_is_the_canonical_json_of_the_cleaned_rows():
+    # the fast path (no NaN, no infinity: dumped as they are) gives the hash every dataset on disk was written with
+    import hashlib
+
+    from vfcert.dataset import values_hash
+
+    def by_definition(rows):  # NaN as null at any depth of lists, everything else as json writes it
+        def clean(v):
+            if isinstance(v, float) and v != v:
+                return None
+            return [clean(x) for x in v] if isinstance(v, list) else v
+        text = json.dumps([{k: clean(v) for k, v in r.items()} for r in rows], sort_keys=True,
+                          separators=(",", ":"), allow_nan=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        rows = [{"row": i, "x": float(rng.normal()), "K_c": rng.normal(size=(6, 6)).tolist(), "status": "certified",
+                 "note": None} for i in range(4)]
+        for r in rows:
+            u = rng.random()
+            if u < 0.2:
+                r["x"] = float("nan")
+            elif u < 0.3:
+                r["K_c"][1][4] = float("nan")
+            elif u < 0.4:
+                r["x"] = float("-inf")
+        assert values_hash(rows) == by_definition(rows)
+    assert values_hash([{"a": 1.0}]) == hashlib.sha256(b'[{"a":1.0}]').hexdigest()  # pinned: the format itself

@@ -58,8 +58,11 @@ def values_hash(rows):
         if isinstance(v, list):
             return [clean(x) for x in v]
         return v
-    text = json.dumps([{k: clean(v) for k, v in r.items()} for r in rows], sort_keys=True,
-                      separators=(",", ":"), allow_nan=True, default=str)
+    try:  # no NaN or infinity: cleaning changes nothing, and the rows are dumped as they are (the client's hot path)
+        text = json.dumps(rows, sort_keys=True, separators=(",", ":"), allow_nan=False, default=str)
+    except ValueError:
+        text = json.dumps([{k: clean(v) for k, v in r.items()} for r in rows], sort_keys=True,
+                          separators=(",", ":"), allow_nan=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()
 
 
