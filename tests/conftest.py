@@ -4,6 +4,9 @@ import numpy as np
 import pytest
 from hypothesis import settings
 
+# every command the suite runs (in process or not) fails if it drops an option it was given (ReadOptions)
+os.environ.setdefault("VFCERT_CHECK_OPTIONS", "1")
+
 # CI runs the same examples every time; locally hypothesis explores
 settings.register_profile("ci", derandomize=True, deadline=None)
 if os.environ.get("CI"):
