@@ -39,7 +39,7 @@ CERTIFICATES = ("theorem2", "tight")
 def design(p_d: ArrayLike, structure: str = "scalar", limits: Limits | None = None, objective: str = "gamma",
            target_gamma: float | None = None, certificate: str = "theorem2", R_d: ArrayLike | None = None,
            camera: Camera | None = None, stability_margin: float = 0.8,
-           constraints: Callable[[dict], Any] | None = None) -> Design:
+           constraints: Callable[[dict], Any] | None = None, real_loop: Any = None) -> Design:
     """Design gains that certify the smallest gamma, or the least effort for a target gamma.
 
     Parameters
@@ -69,6 +69,13 @@ def design(p_d: ArrayLike, structure: str = "scalar", limits: Limits | None = No
         The user's own cvxpy constraints: called with ``{"K_c", "K_e", "K"}`` (cvxpy
         expressions of the gains and of K (47)), it returns a list of constraints that
         every design SDP adds.  The result is re-verified like every design.
+    real_loop : vfcert.certify.design.realloop_design.RealLoop or dict, optional
+        Design for the real loop instead (:mod:`vfcert.certify.design.realloop_design`): the
+        gains with the least proven local L2 gain on a required level (``level`` or ``radius``
+        = (mm, deg)), or with the largest proven level on which it is <= ``target_gamma``; the
+        camera (``focal_length``, ``image_size``, ``min_depth``, ``features``) is that of
+        ``vfcert roa``. Goes with objective ``gamma`` and certificate ``theorem2`` only; the
+        result's ``real_loop`` is re-derived from the gains.
 
     Examples
     --------
@@ -109,15 +116,23 @@ def design(p_d: ArrayLike, structure: str = "scalar", limits: Limits | None = No
         target_gamma = float(target_gamma)
     elif target_gamma is not None:
         raise InvalidInputError("a target gamma goes with objective 'effort'")
+    if real_loop is not None:
+        if objective != "gamma" or certificate != "theorem2" or constraints is not None:
+            raise InvalidInputError("a real-loop design minimises the local gamma of the real loop: it goes with "
+                                    "objective 'gamma', certificate 'theorem2' and no extra constraints")
     if camera is not None:
         return _camera_design(p_d, structure, limits, objective, target_gamma, certificate, R_d,
-                              camera, stability_margin, constraints)
+                              camera, stability_margin, constraints, real_loop)
+    if real_loop is not None:
+        from vfcert.certify.design.realloop_design import realloop_design
+        return realloop_design(p_d, R_d, structure, limits, real_loop)
     if certificate == "tight":
         return tight_design(p_d, R_d, structure, limits, objective, target_gamma, constraints=constraints)
     return theorem2_design(p_d, R_d, structure, limits, objective, target_gamma, constraints)
 
 
-def _camera_design(p_d, structure, limits, objective, target_gamma, certificate, R_d, camera, mu, constraints=None):
+def _camera_design(p_d, structure, limits, objective, target_gamma, certificate, R_d, camera, mu, constraints=None,
+                   real_loop=None):
     from vfcert.certify.certificate import with_camera
     from vfcert.certify.sampled.bracket import Camera
     if not isinstance(camera, Camera):
@@ -129,6 +144,6 @@ def _camera_design(p_d, structure, limits, objective, target_gamma, certificate,
                                 "design without --jitter, or with delay 0")
     record = camera.design_record(mu)
     d = design(p_d, structure, limits.capped_rate(record["rate_bound"]), objective, target_gamma, certificate, R_d,
-               constraints=constraints)
+               constraints=constraints, real_loop=real_loop)
     cert = with_camera(d.certificate, camera)
     return Design(**{**d.__dict__, "certificate": cert, "camera": record})

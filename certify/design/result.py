@@ -45,6 +45,9 @@ class Design:
         For a design over a region: Theorem 2's γ over it, verified at every vertex.
     noise : dict | None
         For a noise-aware design: the bound G on gamma_n and the certified pair.
+    real_loop : dict | None
+        For a real-loop design: the level, the proven bound rho(c) there and the local gamma,
+        re-derived from the gains (:func:`vfcert.certify.design.realloop_design.verify_real_loop`).
     """
 
     certificate: Certificate
@@ -62,17 +65,22 @@ class Design:
     camera: dict | None = None
     region: Any = None  # a vfcert.certify.region.polytope.RegionCertificate for a region design
     noise: dict | None = None  # the measurement channel's record of a noise-aware design
+    real_loop: dict | None = None  # the real loop's record of a real-loop design
 
     @property
     def gamma(self) -> float | None:
         """The verified gamma of the certificate kind the design optimised (over the region, for one)."""
         if self.region is not None:
             return self.region.gamma_theorem2
+        if self.real_loop is not None:
+            return self.real_loop["local_gamma"]
         return self.certificate.gamma(self.certificate_kind)
 
     def record(self) -> dict:
         """The ``design`` record a gain-set file keeps."""
         extra = {"noise": self.noise} if self.noise is not None else {}
+        if self.real_loop is not None:
+            extra["real_loop"] = self.real_loop
         return {**extra, "objective": self.objective, "certificate": self.certificate_kind,
                 "target_gamma": self.target_gamma, "effort": self.effort, "rate": self.rate,
                 "iterations": self.iterations, "limit_slacks": self.limit_slacks}

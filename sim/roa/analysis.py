@@ -48,20 +48,12 @@ from vfcert.sim.loop import _outside_image
 from vfcert.certify.realloop.proof import _jacobian_derivatives, binding_above, n_ratio_bound, visibility_level
 from vfcert.sim.roa.sampled import sample_level_set, sampled_n_ratio, storage
 from vfcert.certify.realloop.lmi import decay_matrix, local_gamma, rho_max, rho_max_frame
+from vfcert.certify.design.realloop_design import DEFAULT_IMAGE_SIZE, DEFAULT_MIN_DEPTH, level_radii  # one default
 
 __all__ = ["RegionOfAttraction", "region_of_attraction", "paper_start_error", "DEFAULT_IMAGE_SIZE",
            "DEFAULT_MIN_DEPTH", "level_radii"]
 
-DEFAULT_IMAGE_SIZE = (640.0, 480.0)
-"""The image the region is certified for when none is given [px] (VGA, principal point at its centre)."""
-DEFAULT_MIN_DEPTH = 0.1
-"""Least depth of a feature point [m]."""
 _CURVE_POINTS = 12
-
-
-def level_radii(c):
-    """The largest pure translation [mm] and pure rotation [deg] error of one pose inside ``S_c``."""
-    return 1000 * math.sqrt(2 * c), math.degrees(math.acos(max(1 - c, -1.0)))
 
 
 def paper_start_error(p_d=(0.0, 0.0, 1.0), R_d=None):

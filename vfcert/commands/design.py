@@ -24,11 +24,62 @@ def _region_text(region):
     return f"polytope of {len(region['vertices'])} vertices [m]"
 
 
+_REAL_LOOP_ONLY = ("level", "radius", "focal_length", "image_size", "no_image", "min_depth", "features")
+
+
+def _real_loop_spec(args):
+    """The :class:`~vfcert.certify.design.realloop_design.RealLoop` of ``--real-loop`` and its options, or None."""
+    given = [n for n in _REAL_LOOP_ONLY if getattr(args, n) not in (None, False)]
+    if not args.real_loop:
+        if given:
+            raise InvalidInputError(f"--{given[0].replace('_', '-')} goes with --real-loop")
+        return None
+    from vfcert.camera import read_features
+    from vfcert.certify.design.realloop_design import DEFAULT_IMAGE_SIZE, DEFAULT_MIN_DEPTH, RealLoop
+    if args.noise_gain_max is not None or args.region is not None or args.region_file is not None:
+        raise InvalidInputError("--real-loop designs at one reference position: not with --noise-gain-max, --region "
+                                "or --region-file")
+    if args.certificate != "theorem2":
+        raise InvalidInputError("--real-loop proves the real loop with Theorem 2's storage: drop --certificate tight")
+    asked = [o for o, v in (("--level", args.level), ("--radius", args.radius), ("--target-gamma", args.target_gamma))
+             if v is not None]
+    if len(asked) != 1:
+        raise InvalidInputError("--real-loop takes exactly one of --level C, --radius MM DEG or --target-gamma G"
+                                + (f" (given: {', '.join(asked)})" if asked else ""))
+    if args.no_image and args.image_size:
+        raise InvalidInputError("give either --image-size or --no-image, not both")
+    size = None if args.no_image else tuple(args.image_size or DEFAULT_IMAGE_SIZE)
+    return RealLoop(level=args.level, radius=None if args.radius is None else tuple(args.radius),
+                    target_gamma=args.target_gamma, focal_length=args.focal_length or 800.0, image_size=size,
+                    min_depth=DEFAULT_MIN_DEPTH if args.min_depth is None else args.min_depth,
+                    features=read_features(args.features) if args.features else None)
+
+
+def _real_loop_rows(r):
+    """The table rows of a real-loop design's record."""
+    nb = r["n_bound"]
+    what = {"level": "the level", "radius": "the radius", "target_gamma": "the target"}[r["mode"]]
+    req = r["required"]
+    asked = (f"{req['radius_mm']:g} mm and {req['radius_deg']:g} deg: level {req['level']:.6g}" if r["mode"] == "radius"
+             else f"level {req['level']:.6g}" if r["mode"] == "level" else f"local gamma <= {req['target_gamma']:g}")
+    return [("real loop: asked", f"{what}, {asked}"),
+            ("  proven level c (V <= c)", f"{r['level']:.6g}: {r['radius_translation_mm']:.4g} mm or "
+                                          f"{r['radius_rotation_deg']:.4g} deg; binds: {r['binding']}"),
+            ("  |n|/|e_e| on it", f"proven <= {r['rho']:.6g} (rho(c); |J0^+ (J - J0)| <= {nb['e_bound']:.3g} < 1)"),
+            ("  decay (V decreases)", f"rho* {r['rho_star']:.6g} >= rho; least eigenvalue {r['decay_min_eigenvalue']:.3g} "
+                                      f"at tau {r['decay_tau']:.4g}"),
+            ("  local gamma of the real loop", f"{r['local_gamma']:.10g} (eigenvalues checked at tau "
+                                               f"{r['local_gamma_tau']:.4g}; the SDP's {r['solver_gamma']:.10g})"),
+            ("  features in view, deep enough", f"up to level {r['visibility_level']:.6g} (proven; binds: "
+                                                f"{r['visibility_binding']})")]
+
+
 def run(args):
     if args.out is not None:
         check_gainset_path(args.out)  # before the solve, not after
     limits = limits_from_args(args)
-    objective = "effort" if args.target_gamma is not None else "gamma"
+    real_loop = _real_loop_spec(args)
+    objective = "effort" if args.target_gamma is not None and real_loop is None else "gamma"
     camera = None
     if args.frame_rate is not None:
         camera = camera_from_args(args)
@@ -54,8 +105,8 @@ def run(args):
                                     "has no vertex theorem): drop --certificate tight")
         d = region_design(region, args.structure, limits, objective, args.target_gamma, camera, mu)
     else:
-        d = design(p_d, args.structure, limits, objective, args.target_gamma, args.certificate,
-                   camera=camera, stability_margin=mu)
+        d = design(p_d, args.structure, limits, objective, None if real_loop else args.target_gamma,
+                   args.certificate, camera=camera, stability_margin=mu, real_loop=real_loop)
     if args.out is not None:
         GainSet.from_design(d).save(args.out)
     out = {**d.certificate.to_dict(), "structure": d.structure, "objective": d.objective,
@@ -84,6 +135,9 @@ def run(args):
         rows[-1:-1] = [("noise_gain_max G", f"{d.noise['noise_gain_max']:g}"),
                        ("certified (gamma_w, gamma_n)", f"({d.noise['gamma_w']:.10g}, {d.noise['gamma_n']:.10g}) "
                                                         f"with {d.noise['storage']}'s storage")]
+    if d.real_loop is not None:
+        out["real_loop"] = d.real_loop
+        rows[3:3] = _real_loop_rows(d.real_loop)
     if d.region is not None:
         r = d.region.to_dict()
         out.update(r)
@@ -107,11 +161,13 @@ def add_parser(sub):
     add_region_options(p)
     add_limits_options(p)
     p.add_argument("--target-gamma", type=positive, metavar="G",
-                   help="minimise the effort subject to gamma <= G (instead of minimising gamma)")
+                   help="minimise the effort subject to gamma <= G (instead of minimising gamma); with --real-loop: "
+                        "the gains with the largest proven level on which the local gamma is <= G")
     p.add_argument("--certificate", choices=CERTIFICATES, default="theorem2",
                    help="the certificate the design optimises: theorem2 (one SDP) or tight "
                         "(weighted storage, alternating SDPs) (default theorem2)")
     add_camera_options(p)
+    _add_real_loop_options(p)
     p.add_argument("--noise-gain-max", type=positive, metavar="G",
                    help="minimise gamma_w subject to gamma_n <= G (the measurement channel, (52')); G >= 1")
     p.add_argument("--stability-margin", type=positive, metavar="MU",
@@ -121,3 +177,22 @@ def add_parser(sub):
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--quiet", action="store_true", help="no messages on stderr but errors")
     p.set_defaults(func=run)
+
+
+def _add_real_loop_options(p):
+    """``--real-loop`` and its region and camera (those of ``vfcert roa``)."""
+    g = p.add_argument_group("real loop (the image's linearisation error n as part of the state, as vfcert roa)")
+    g.add_argument("--real-loop", action="store_true",
+                   help="minimise the proven local L2 gain of the real loop on a level (--level or --radius), or "
+                        "find the largest proven level with local gamma <= G (--target-gamma); re-verified from the "
+                        "gains by vfcert roa's proof")
+    g.add_argument("--level", type=positive, metavar="C", help="the required level c of Theorem 2's storage, 0 < c < 1")
+    g.add_argument("--radius", nargs=2, type=finite, metavar=("MM", "DEG"),
+                   help="the required region as the pure translation [mm] and rotation [deg] it must contain")
+    g.add_argument("--focal-length", type=positive, metavar="PX", help="focal length lambda [px] (default 800)")
+    g.add_argument("--image-size", nargs=2, type=positive, metavar=("W", "H"),
+                   help="the image [px], centred on the principal point (default 640 480)")
+    g.add_argument("--no-image", action="store_true", help="an unbounded image (only the depth limits the region)")
+    g.add_argument("--min-depth", type=positive, metavar="Z", help="least depth of a feature point [m] (default 0.1)")
+    g.add_argument("--features", metavar="CSV",
+                   help="the target's points: rows x,y,z [m] in its frame (default the 3x3 grid of pitch 0.1 m)")

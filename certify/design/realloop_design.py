@@ -1,0 +1,470 @@
+"""Design for the real loop: the least proven local L2 gain on a required level, or the largest level for a gain.
+
+Theorem 2's storage V does not depend on the gains, so neither does the proven bound ``rho(c)``
+of ``|n| / |e_e|`` on ``S_c = {V <= c}`` (:func:`vfcert.certify.realloop.proof.n_ratio_bound`; its
+level-independent constants are cached per pose and layout). At a given level the local-gain
+condition is one LMI in the gains, the multiplier and ``gamma^2``
+(:func:`vfcert.certify.design.realloop.realloop_lmi`), so
+
+- **at a required level** (``level`` or the pure translation and rotation it must contain,
+  ``radius``): one SDP minimises the local gamma;
+- **for a target** ``G``: the least local gamma grows with the level (``rho(c)`` grows with c, and
+  a larger rho only tightens the LMI), so the largest level with a local gamma <= G is a bisection
+  over c, each step one SDP and its re-verification.
+
+The answer is never the solver's: the gains are tidied, their limits checked, and the record is
+re-derived from them by :func:`verify_real_loop` with the proof of ``vfcert roa``: the visibility
+and depth level, the rank of J and the bound rho(c) at the level, the decay condition and the
+local-gain condition checked by eigenvalues at that rho. A level outside the image-limited level,
+a G below what any gains reach, and an infeasible SDP are refused in one line with the reason
+and the nearest feasible value.
+
+References
+----------
+.. [1] The paper, eqs. (32), (42), (46)-(48); docs/theory.rst *The real loop*.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from vfcert.errors import InfeasibleLimitsError, InvalidInputError, SolverError
+from vfcert.certify.limits import check_limits, effort
+from vfcert.certify.model import B, E0, K
+from vfcert.certify.noise import E_n
+
+__all__ = ["RealLoop", "realloop_design", "verify_real_loop", "level_of_radius", "level_radii",
+           "DEFAULT_IMAGE_SIZE", "DEFAULT_MIN_DEPTH", "DEFAULT_FOCAL_LENGTH", "REAL_LOOP_STATUS",
+           "largest_level", "least_gamma"]
+
+DEFAULT_IMAGE_SIZE = (640.0, 480.0)
+"""The image [px] of the default camera (VGA, principal point at its centre), as ``vfcert roa``'s."""
+DEFAULT_MIN_DEPTH = 0.1
+"""Least depth of a feature point [m]."""
+DEFAULT_FOCAL_LENGTH = 800.0
+"""lambda [px]."""
+REAL_LOOP_STATUS = ("proven: on {V <= level} V decreases, the features stay in view and J keeps its rank, and "
+                    "int |e|^2 <= local_gamma^2 int |w|^2 + 2 V(0) while the state stays in it")
+_BISECTION_RTOL = 1e-5  # relative width of the level bracket of a --target-gamma design
+_LEVEL_FLOOR = 1e-12  # the least level a bisection tries
+
+
+def level_radii(c):
+    """The largest pure translation [mm] and pure rotation [deg] error of one pose inside ``S_c``.
+
+    ``V = |p|^2 / 2`` for a translation and ``1 - cos(theta)`` for a rotation (42).
+    """
+    return 1000 * math.sqrt(2 * c), math.degrees(math.acos(max(1 - c, -1.0)))
+
+
+def level_of_radius(mm, deg):
+    """The least level ``c`` whose ``S_c`` holds the pure translation ``mm`` [mm] and the pure rotation ``deg`` [deg].
+
+    The inverse of :func:`level_radii`: ``c = max((mm / 1000)^2 / 2, 1 - cos(deg))``.
+    """
+    for v, what in ((mm, "translation [mm]"), (deg, "rotation [deg]")):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v) \
+                or v < 0:
+            raise InvalidInputError(f"the required {what} must be a finite number >= 0, got {v!r}")
+    if not mm > 0 and not deg > 0:
+        raise InvalidInputError("the required region is empty: give a translation [mm] or a rotation [deg] > 0")
+    if deg >= 90:
+        raise InvalidInputError(f"a rotation of {deg:g} deg is beyond every level below 1 (90 deg): the proof holds "
+                                "for rotations below 90 deg only")
+    return max((mm / 1000.0) ** 2 / 2, 1 - math.cos(math.radians(deg)))
+
+
+@dataclass(frozen=True)
+class RealLoop:
+    """What a real-loop design is asked for, and the camera it is proven for.
+
+    Exactly one of ``level``, ``radius`` and ``target_gamma``.
+
+    Attributes
+    ----------
+    level : float, optional
+        The required level c of Theorem 2's storage, ``0 < c < 1``.
+    radius : (float, float), optional
+        The pure translation [mm] and rotation [deg] the required level must contain.
+    target_gamma : float, optional
+        G: the gains with the largest proven level on which the local gamma is <= G.
+    focal_length : float
+        lambda [px].
+    image_size : (float, float) or None
+        The image [px], centred on the principal point; None: unbounded.
+    min_depth : float
+        Least depth of a feature point [m].
+    features : array_like (n, 3), optional
+        The target's points in its frame (default the 3 x 3 grid of pitch 0.1 m).
+    """
+
+    level: float | None = None
+    radius: tuple | None = None
+    target_gamma: float | None = None
+    focal_length: float = DEFAULT_FOCAL_LENGTH
+    image_size: tuple | None = DEFAULT_IMAGE_SIZE
+    min_depth: float = DEFAULT_MIN_DEPTH
+    features: Any = None
+
+    @classmethod
+    def coerce(cls, spec) -> "RealLoop":
+        """A :class:`RealLoop` from itself or a dict of its fields (unknown keys refused)."""
+        if isinstance(spec, cls):
+            return spec
+        if isinstance(spec, dict):
+            unknown = set(spec) - set(cls.__dataclass_fields__)
+            if unknown:
+                raise InvalidInputError(f"real_loop: unknown keys {', '.join(sorted(unknown))}; known: "
+                                        f"{', '.join(cls.__dataclass_fields__)}")
+            return cls(**spec)
+        raise InvalidInputError(f"real_loop must be a vfcert RealLoop or a dict of its fields, got "
+                                f"{type(spec).__name__}")
+
+    def mode(self):
+        """``"level"``, ``"radius"`` or ``"target_gamma"``: the one that is given."""
+        given = [n for n in ("level", "radius", "target_gamma") if getattr(self, n) is not None]
+        if len(given) != 1:
+            raise InvalidInputError("a real-loop design takes exactly one of a level (--level C), a radius "
+                                    "(--radius MM DEG) or a target (--target-gamma G)")
+        return given[0]
+
+
+@dataclass(frozen=True)
+class _Camera:
+    lam: float
+    size: tuple | None
+    z_min: float
+    po: np.ndarray
+
+    def record(self):
+        return {"focal_length": self.lam, "image_size": list(self.size) if self.size else None,
+                "min_depth": self.z_min, "features": self.po.tolist()}
+
+
+def _camera(spec, p_d, R_d):
+    from vfcert.camera import check_camera, grid_features
+    from vfcert.validate import as_positive
+    lam, size = check_camera(spec.focal_length, spec.image_size)
+    z_min = as_positive(spec.min_depth, "least depth [m]")
+    po = grid_features() if spec.features is None else np.asarray(spec.features, dtype=float)
+    if po.ndim != 2 or po.shape[1] != 3 or po.shape[0] < 4 or not np.all(np.isfinite(po)):
+        raise InvalidInputError(f"features must be a finite (n, 3) array of the target's points with n >= 4, "
+                                f"got shape {po.shape}")
+    check_camera(lam, size, po, p_d, R_d)
+    return _Camera(lam, size, z_min, po)
+
+
+@lru_cache(maxsize=16)
+def _problem(structure, limits):
+    """The real-loop SDP for (structure, limits), compiled once: ``B(p_d)`` and ``rho^2`` are parameters."""
+    import cvxpy as cp
+    from vfcert.certify.design.realloop import realloop_lmi
+    B_param = cp.Parameter((6, 6), name="B_pd", value=np.eye(6))
+    rho2 = cp.Parameter(name="rho2", nonneg=True, value=0.0)
+    variables, cons = realloop_lmi(B_param, rho2, structure, limits)
+    prob = cp.Problem(cp.Minimize(variables["gamma2"]), cons)
+    assert prob.is_dcp(dpp=True)
+    return prob, B_param, rho2, variables
+
+
+def _solve(p_d, rho, structure, limits):
+    """The least gamma^2 at this rho: ``(K_c, K_e, gamma_solver, info)``; ``(None,) * 3 + (info,)`` if not OPTIMAL."""
+    import cvxpy as cp
+    from vfcert.certify.solver import solve_clarabel
+    prob, B_param, rho2, v = _problem(structure, limits)
+    B_param.value, rho2.value = B(p_d), float(rho) ** 2
+    info = solve_clarabel(prob, "real-loop design")
+    if info["status"] != cp.OPTIMAL or v["gamma2"].value is None:
+        return None, None, None, info
+    info["tau"] = float(v["tau"].value)
+    return (np.asarray(v["K_c"].value, dtype=float), np.asarray(v["K_e"].value, dtype=float),
+            math.sqrt(max(float(v["gamma2"].value), 0.0)), info)
+
+
+class _Rho:
+    """``rho(c)`` per level for one pose and layout, each computed once (the bound's constants are cached in proof)."""
+
+    def __init__(self, p_d, R_d, po):
+        from vfcert.certify.realloop.proof import _jacobian_derivatives
+        self.p_d, self.R_d, self.po = p_d, R_d, po
+        self.derivs = _jacobian_derivatives(p_d, R_d, po)
+        self._memo: dict = {}
+
+    def __call__(self, c):
+        from vfcert.certify.realloop.proof import n_ratio_bound
+        c = float(c)
+        if c not in self._memo:
+            self._memo[c] = n_ratio_bound(c, self.p_d, self.R_d, self.po, self.derivs)
+        return self._memo[c]
+
+
+def verify_real_loop(K_c, K_e, p_d, R_d, camera, level, tau_hint=None):
+    """The real-loop record of gains on a level, re-derived from the gains by the proof of ``vfcert roa``.
+
+    Parameters
+    ----------
+    K_c, K_e : ndarray, shape (6, 6)
+        ``K_e = diag(K_ep, k I3)``.
+    p_d : ndarray, shape (3,)
+    R_d : ndarray, shape (3, 3)
+    camera : dict
+        ``focal_length``, ``image_size``, ``min_depth``, ``features``.
+    level : float
+    tau_hint : float, optional
+        A multiplier to try beside the log grid of :func:`vfcert.certify.realloop.lmi.local_gamma`
+        (the SDP's: near the edge of feasibility gamma(tau) is finite on a narrow interval only);
+        whichever gives the smaller gamma is checked by eigenvalues like the other.
+
+    Returns
+    -------
+    dict
+        ``level``, the radii, ``rho`` (the proven bound at the level) with ``n_bound``, ``rho_star``,
+        the decay condition's multiplier and least eigenvalue at rho, the local gamma with its
+        multiplier and the local-gain matrix's least eigenvalue there, the visibility level and
+        what binds it, the camera and the status.
+
+    Raises
+    ------
+    InvalidInputError
+        When the level is outside the visibility level or the bound is not finite there.
+    SolverError
+        When the gains fail the decay or the local-gain condition at the level (nothing certified).
+    """
+    from vfcert.certify.checks import classify_invariance
+    from vfcert.certify.realloop.lmi import (_best_tau, _gamma_at, decay_matrix, local_gain_matrix, local_gamma,
+                                             rho_max)
+    from vfcert.certify.realloop.proof import n_ratio_bound, visibility_level
+    if classify_invariance(K_e)[0] != "exact":
+        raise InvalidInputError("the real loop is proven for K_e = diag(K_ep, k I3) only")
+    po = np.asarray(camera["features"], dtype=float)
+    size = None if camera["image_size"] is None else tuple(camera["image_size"])
+    c_vis, vis_binding = visibility_level(p_d, R_d, po, camera["min_depth"], camera["focal_length"], size)
+    if not 0 < level <= c_vis:
+        raise InvalidInputError(f"level {level:.6g} is outside the visibility level {c_vis:.6g} of this camera")
+    b = n_ratio_bound(level, p_d, R_d, po)
+    if not (math.isfinite(b.ratio) and b.e_bound < 1):
+        raise InvalidInputError(f"the bound of |n|/|e_e| is not finite at level {level:.6g}")
+    K_mat, En = K(K_c, K_e, p_d, R_d), E_n(K_e)
+    rho_star, _ = rho_max(K_mat, En)
+    tau, _ = _best_tau(K_mat, En, b.ratio)
+    decay_min = float(np.linalg.eigvalsh(decay_matrix(K_mat, En, b.ratio, tau))[0])
+    if not decay_min > 0:
+        raise SolverError(f"the gains fail the decay condition at rho = {b.ratio:.6g} (least eigenvalue "
+                          f"{decay_min:.3g}): nothing certified")
+    with np.errstate(invalid="ignore"):  # the bounded search meets inf where no tau gives a finite gamma
+        g, g_tau = local_gamma(K_mat, E0(), En, b.ratio)
+    if tau_hint is not None and tau_hint > 0:
+        g_h = _gamma_at(K_mat, E0(), En, b.ratio, float(tau_hint))
+        if math.isfinite(g_h) and (g is None or g_h < g):
+            g, g_tau = g_h, float(tau_hint)
+            for _ in range(60):  # rounded up until the full matrix passes its eigenvalue check
+                if np.linalg.eigvalsh(local_gain_matrix(K_mat, E0(), En, b.ratio, g_tau, g))[0] >= 0:
+                    break
+                g = g * (1 + 1e-9) + 1e-12
+    if g is None:
+        raise SolverError(f"the gains have no finite local gamma at rho = {b.ratio:.6g}: nothing certified")
+    g_min = float(np.linalg.eigvalsh(local_gain_matrix(K_mat, E0(), En, b.ratio, g_tau, g))[0])
+    if not g_min >= 0:
+        raise SolverError("the local-gain condition fails its eigenvalue check: nothing certified")
+    mm, deg = level_radii(level)
+    return {"level": float(level), "radius_translation_mm": mm, "radius_rotation_deg": deg, "rho": b.ratio,
+            "n_bound": b.to_dict(), "rho_star": rho_star, "decay_tau": tau, "decay_min_eigenvalue": decay_min,
+            "local_gamma": g, "local_gamma_tau": g_tau, "local_gain_min_eigenvalue": g_min,
+            "visibility_level": c_vis, "visibility_binding": vis_binding,
+            "camera": {k: camera[k] for k in ("focal_length", "image_size", "min_depth", "features")},
+            "status": REAL_LOOP_STATUS}
+
+
+def least_gamma(p_d, rho, structure, limits):
+    """The least local gamma of any gains within the limits at the bound rho (unverified); inf: none."""
+    _, _, g, _ = _solve(p_d, rho, structure, limits)
+    return math.inf if g is None else g
+
+
+def largest_level(ok, lo, hi, rtol=_BISECTION_RTOL):
+    """Bisection on log c: the largest level in ``[lo, hi]`` where the monotone predicate ``ok`` holds (it holds at lo).
+
+    Returns ``(level, value)`` with ``value = ok(level)``'s truthy result.
+    """
+    val_hi = ok(hi)
+    if val_hi:
+        return hi, val_hi
+    val_lo = ok(lo)
+    a, b = math.log(lo), math.log(hi)
+    while b - a > rtol:
+        mid = 0.5 * (a + b)
+        v = ok(math.exp(mid))
+        if v:
+            a, val_lo = mid, v
+        else:
+            b = mid
+    return math.exp(a), val_lo
+
+
+def _binding_limits(p_d, rho, structure, limits):
+    """The limits without which some gains have a finite local gamma at rho, named."""
+    names = []
+    for n in limits.active():
+        relaxed = limits.without(n)
+        try:
+            if math.isfinite(least_gamma(p_d, rho, structure, relaxed)):
+                names.append(f"{n} = {getattr(limits, n):g}")
+        except SolverError:
+            continue
+    return ", ".join(names) or "the limits together"
+
+
+def _finite_limit(p_d, R_d, cam, rho_of, structure, limits, hi):
+    """The largest level below hi at which a design within the limits has a verified finite local gamma (0 if none)."""
+    def ok(c):
+        r = rho_of(c)
+        if not (math.isfinite(r.ratio) and r.e_bound < 1):
+            return False
+        try:
+            return _design_at(p_d, R_d, cam, c, rho_of, structure, limits)[0] is not None
+        except SolverError:
+            return False
+    if not ok(_LEVEL_FLOOR):
+        return 0.0
+    return largest_level(ok, _LEVEL_FLOOR, hi, 1e-4)[0]
+
+
+def _where(c):
+    mm, deg = level_radii(c)
+    return f"{c:.6g} ({mm:.3g} mm or {deg:.3g} deg)"
+
+
+def _design_at(p_d, R_d, cam, c, rho_of, structure, limits):
+    """The min-gamma gains at level c, tidied, checked, re-verified: ``((K_c, K_e, record, info, slacks), info)``.
+
+    ``(None, info)`` when the SDP is not OPTIMAL.
+    """
+    from vfcert.certify.design.verify import tidy_gains
+    r = rho_of(c)
+    Kc, Ke, g_solver, info = _solve(p_d, r.ratio, structure, limits)
+    if Kc is None:
+        return None, info
+    Kc, Ke = tidy_gains(Kc, Ke, structure, limits)
+    slacks = check_limits(Kc, Ke, p_d, limits)
+    rec = verify_real_loop(Kc, Ke, p_d, R_d, cam.record(), c, info.get("tau"))
+    rec["solver_gamma"] = g_solver
+    return (Kc, Ke, rec, info, slacks), info
+
+
+def realloop_design(p_d, R_d, structure, limits, spec):
+    """Gains for the real loop (module docstring), re-verified from the gains: a Design.
+
+    Parameters
+    ----------
+    p_d : ndarray, shape (3,)
+    R_d : ndarray (3, 3) or None
+    structure : str
+    limits : vfcert.certify.limits.Limits
+    spec : RealLoop or dict
+
+    Returns
+    -------
+    Design
+        ``real_loop`` holds the record of :func:`verify_real_loop` with ``mode``, ``required``,
+        ``binding`` (what stops the level: the required level itself, ``"gamma"`` or the
+        visibility's binding) and ``solver_gamma`` (the SDP's value, beside the verified one).
+
+    Raises
+    ------
+    InvalidInputError
+        A level outside the image-limited level or where the bound is not finite; a G below reach.
+    InfeasibleLimitsError
+        No gains within the limits have a finite local gamma on the required level.
+    """
+    from vfcert.certify.certificate import certify_gains
+    from vfcert.certify.design.result import Design
+    from vfcert.certify.realloop.proof import visibility_level
+    spec = RealLoop.coerce(spec)
+    mode = spec.mode()
+    R_d = np.eye(3) if R_d is None else np.asarray(R_d, dtype=float)
+    cam = _camera(spec, p_d, R_d)
+    c_vis, vis_binding = visibility_level(p_d, R_d, cam.po, cam.z_min, cam.lam, cam.size)
+    if not c_vis > 0:
+        raise InvalidInputError(f"the target does not fit in the image at p_d = {np.asarray(p_d).tolist()}: move p_d, "
+                                "or give a larger image or a smaller focal length")
+    rho_of = _Rho(p_d, R_d, cam.po)
+    if mode in ("level", "radius"):
+        if mode == "radius":
+            mm, deg = (spec.radius if isinstance(spec.radius, (tuple, list)) and len(spec.radius) == 2
+                       else (None, None))
+            if mm is None:
+                raise InvalidInputError("radius must be two numbers: a translation [mm] and a rotation [deg]")
+            c = level_of_radius(mm, deg)
+            required: Any = {"radius_mm": float(mm), "radius_deg": float(deg), "level": c}
+        else:
+            c = spec.level
+            if isinstance(c, bool) or not isinstance(c, (int, float, np.integer, np.floating)) \
+                    or not math.isfinite(c) or not 0 < c < 1:
+                raise InvalidInputError(f"the required level must be a number in (0, 1), got {c!r}")
+            c = float(c)
+            required = {"level": c}
+        if c > c_vis:
+            top = _finite_limit(p_d, R_d, cam, rho_of, structure, limits, c_vis)
+            raise InvalidInputError(f"the required level {_where(c)} is outside the image-limited level "
+                                    f"{_where(c_vis)}: "
+                                    f"beyond it a feature may leave the image or come nearer than {cam.z_min:g} m "
+                                    f"({vis_binding} binds); the largest level with a finite local gamma within the "
+                                    f"limits is {_where(top)}")
+        r = rho_of(c)
+        if not (math.isfinite(r.ratio) and r.e_bound < 1):
+            top = _finite_limit(p_d, R_d, cam, rho_of, structure, limits, c)
+            raise InvalidInputError(f"the proven bound of |n|/|e_e| is not finite at the level {_where(c)} (J may lose "
+                                    f"its rank: |J0^+ (J - J0)| <= {r.e_bound:.3g}); the largest level with a finite "
+                                    f"local gamma within the limits is {_where(top)}")
+        out, info = _design_at(p_d, R_d, cam, c, rho_of, structure, limits)
+        if out is None:
+            if info["status"] not in ("infeasible", "infeasible_inaccurate"):
+                from vfcert.certify.solver import status_error
+                raise status_error(info["status"], "real-loop design")
+            top = _finite_limit(p_d, R_d, cam, rho_of, structure, limits, c)
+            raise InfeasibleLimitsError(
+                f"real-loop design: no gains within the limits have a finite local gamma on the level {_where(c)} "
+                f"(proven rho = {r.ratio:.4g} there); binds: {_binding_limits(p_d, r.ratio, structure, limits)}; the "
+                f"largest level with one is {_where(top)}")
+        binding = "required level"
+    else:
+        G = spec.target_gamma
+        if isinstance(G, bool) or not isinstance(G, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(G) or not G > 0:
+            raise InvalidInputError(f"the target gamma must be a finite positive number, got {G!r}")
+        G = float(G)
+        required = {"target_gamma": G}
+        floor = least_gamma(p_d, 0.0, structure, limits)
+        if not math.isfinite(floor):
+            raise InfeasibleLimitsError(f"real-loop design: no gains within the limits have a finite local gamma at "
+                                        f"any level; binds: {_binding_limits(p_d, 0.0, structure, limits)}")
+
+        def ok(c):
+            r = rho_of(c)
+            if not (math.isfinite(r.ratio) and r.e_bound < 1):
+                return None
+            try:
+                got, _ = _design_at(p_d, R_d, cam, c, rho_of, structure, limits)
+            except SolverError:
+                return None
+            return got if got is not None and got[2]["local_gamma"] <= G else None
+        if not ok(_LEVEL_FLOOR):
+            raise InvalidInputError(f"--target-gamma {G:g} is below what any gains within the limits reach: the least "
+                                    f"local gamma is {floor:.6g} (as the level shrinks to 0, Theorem 2's best gamma); "
+                                    f"give G >= {floor * (1 + 1e-6):.6g}")
+        c, out = largest_level(ok, _LEVEL_FLOOR, c_vis)
+        binding = vis_binding if c >= c_vis else "gamma"
+        info = out[3]
+    Kc, Ke, rec, info, slacks = out
+    rec = {"mode": mode, "required": required, "binding": binding, **rec}
+    cert = certify_gains(Kc, Ke, p_d, R_d)
+    return Design(certificate=cert, structure=structure, limits=limits, objective="local gamma of the real loop",
+                  certificate_kind="theorem2", target_gamma=None, effort=effort(Kc, Ke, limits),
+                  rate=float(np.linalg.eigvalsh(K(Kc, Ke, p_d))[-1]), limit_slacks=slacks, solver=info,
+                  real_loop=rec)
+
