@@ -213,3 +213,62 @@ def test_cli_refusals_are_one_line_exit_2(capsys, argv, says, tmp_path):
     rc, out, err = _cli(capsys, *argv, "--out", str(out_file))
     assert rc == 2 and err.count("\n") == 1 and says in err and "Traceback" not in err, err
     assert not out_file.exists()
+
+
+@pytest.fixture(scope="module")
+def real_loop_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("rl") / "g.json"
+    d = vfcert.design(PD, "diagonal", LIM, real_loop={"level": 0.002})
+    d.save(path)
+    return path, d
+
+
+@pytest.mark.parametrize("ext", ["json", "yaml", "csv", "npz", "mat"])
+def test_the_gain_file_carries_the_record_and_check_rederives_it(real_loop_file, tmp_path, ext, capsys):
+    from vfcert.certify.files.gainset import GainSet
+    src, d = real_loop_file
+    gs = GainSet.load(src)
+    assert gs.design["real_loop"]["local_gamma"] == d.real_loop["local_gamma"]
+    assert "solver_gamma" not in gs.design["real_loop"]
+    path = gs.save(tmp_path / f"g.{ext}")
+    assert main(["check", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "designed for the real loop" in out and "re-verified from the gains" in out
+    assert GainSet.load(path).design["real_loop"] == gs.design["real_loop"]
+
+
+def _forge_design(content, edit):
+    import copy
+    from vfcert.certify.files.gainset import canonical_sha256
+    c = copy.deepcopy(content)
+    edit(c["design"]["real_loop"])
+    c["sha256"] = canonical_sha256(c)
+    return c
+
+
+DESIGN_FORGERIES = {
+    "gamma lowered": lambda r: r.update(local_gamma=0.9 * r["local_gamma"]),
+    "rho lowered": lambda r: r.update(rho=0.5 * r["rho"]),
+    "level doubled": lambda r: r.update(level=2 * r["level"]),
+    "radius edited": lambda r: r.update(radius_translation_mm=2 * r["radius_translation_mm"]),
+    "required level edited": lambda r: r["required"].update(level=0.001),
+    "mode": lambda r: r.update(mode="target_gamma"),
+    "binding": lambda r: r.update(binding="gamma"),
+    "larger image": lambda r: r["camera"].update(image_size=[1280, 960]),
+    "other features": lambda r: r["camera"]["features"][0].__setitem__(0, -0.2),
+    "status": lambda r: r.update(status="proven for every camera"),
+    "extra key": lambda r: r.update(solver_gamma=0.1),
+    "tau that fails": lambda r: r.update(local_gamma_tau=1e-6),
+    "n_bound edited": lambda r: r["n_bound"].update(e_bound=0.01),
+}
+
+
+@pytest.mark.parametrize("name", sorted(DESIGN_FORGERIES))
+def test_a_forged_real_loop_record_is_refused(real_loop_file, tmp_path, name, capsys):
+    src, _ = real_loop_file
+    content = json.loads(src.read_text())
+    forged = tmp_path / "forged.json"
+    forged.write_text(json.dumps(_forge_design(content, DESIGN_FORGERIES[name])))
+    assert main(["check", str(forged)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "design.real_loop" in err, (name, err)

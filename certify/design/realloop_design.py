@@ -40,7 +40,7 @@ from vfcert.certify.noise import E_n
 
 __all__ = ["RealLoop", "realloop_design", "verify_real_loop", "level_of_radius", "level_radii",
            "DEFAULT_IMAGE_SIZE", "DEFAULT_MIN_DEPTH", "DEFAULT_FOCAL_LENGTH", "REAL_LOOP_STATUS",
-           "largest_level", "least_gamma"]
+           "largest_level", "least_gamma", "FILE_KEYS", "file_record", "verify_real_loop_record"]
 
 DEFAULT_IMAGE_SIZE = (640.0, 480.0)
 """The image [px] of the default camera (VGA, principal point at its centre), as ``vfcert roa``'s."""
@@ -468,3 +468,98 @@ def realloop_design(p_d, R_d, structure, limits, spec):
                   rate=float(np.linalg.eigvalsh(K(Kc, Ke, p_d))[-1]), limit_slacks=slacks, solver=info,
                   real_loop=rec)
 
+
+
+FILE_KEYS = ("mode", "required", "binding", "level", "radius_translation_mm", "radius_rotation_deg", "rho", "n_bound",
+             "rho_star", "decay_tau", "decay_min_eigenvalue", "local_gamma", "local_gamma_tau",
+             "local_gain_min_eigenvalue", "visibility_level", "visibility_binding", "camera", "status")
+"""The keys of the real-loop record a gain file's ``design`` carries (the SDP's own gamma is not among them)."""
+
+
+def file_record(record):
+    """The record a gain file keeps: every key of :data:`FILE_KEYS`, each re-derived by :func:`verify_real_loop_record`."""
+    return {k: record[k] for k in FILE_KEYS}
+
+
+def _same(a, b):
+    return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-15)
+
+
+def verify_real_loop_record(record, K_c, K_e, p_d, R_d, where):
+    """Re-derive a gain file's real-loop design record from the gains, or refuse it (GainFileError).
+
+    The camera is closed (the keys of ``vfcert roa``'s); every number is recomputed by
+    :func:`verify_real_loop` at the recorded level (with the recorded multiplier tried beside the
+    grid, as when it was written) and must agree to 1e-9; the asked region must be the level
+    (or lie inside it), a target must be met, and the binding must be what binds.
+
+    Parameters
+    ----------
+    record : dict
+    K_c, K_e : ndarray, shape (6, 6)
+    p_d : ndarray, shape (3,)
+    R_d : ndarray (3, 3) or None
+    where : str
+        Named in the error.
+    """
+    from vfcert.certify.realloop.proof import _number  # the files' one number check
+    from vfcert.errors import GainFileError, VfcertError
+    if not isinstance(record, dict) or set(record) != set(FILE_KEYS):
+        raise GainFileError(f"{where}: the real-loop record must have exactly the keys {', '.join(FILE_KEYS)}")
+    if record["status"] != REAL_LOOP_STATUS:
+        raise GainFileError(f"{where}: status {record['status']!r} is not the one vfcert writes")
+    cam = record["camera"]
+    keys = ("focal_length", "image_size", "min_depth", "features")
+    if not isinstance(cam, dict) or set(cam) != set(keys):
+        raise GainFileError(f"{where}: camera must have exactly the keys {', '.join(keys)}")
+    size = cam["image_size"]
+    if size is not None and not (isinstance(size, list) and len(size) == 2):
+        raise GainFileError(f"{where}: camera.image_size must be [width, height] or null")
+    feats = cam["features"]
+    if not (isinstance(feats, list) and 4 <= len(feats) <= 1000 and all(isinstance(f, list) and len(f) == 3
+                                                                         for f in feats)):
+        raise GainFileError(f"{where}: camera.features must be 4 to 1000 points [x, y, z]")
+    spec = {"focal_length": _number(cam["focal_length"], f"{where}: camera.focal_length"),
+            "min_depth": _number(cam["min_depth"], f"{where}: camera.min_depth"),
+            "image_size": None if size is None else [_number(v, f"{where}: camera.image_size") for v in size],
+            "features": [[_number(v, f"{where}: camera.features", positive=False) for v in f] for f in feats]}
+    level = _number(record["level"], f"{where}: level")
+    R_d = np.eye(3) if R_d is None else np.asarray(R_d, dtype=float)
+    tau_hint = _number(record["local_gamma_tau"], f"{where}: local_gamma_tau")
+    try:
+        _camera(RealLoop(level=level, focal_length=spec["focal_length"], min_depth=spec["min_depth"],
+                         image_size=None if size is None else tuple(spec["image_size"]),
+                         features=np.array(spec["features"])), p_d, R_d)
+        fresh = verify_real_loop(K_c, K_e, p_d, R_d, spec, level, tau_hint)
+    except VfcertError as exc:
+        raise GainFileError(f"{where}: the real loop does not re-verify: {exc}") from None
+    for k in ("radius_translation_mm", "radius_rotation_deg", "rho", "rho_star", "decay_tau", "decay_min_eigenvalue",
+              "local_gamma", "local_gamma_tau", "local_gain_min_eigenvalue", "visibility_level"):
+        v = record[k]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not _same(float(v), fresh[k]):
+            raise GainFileError(f"{where}: {k} {v!r} is not that of the gains at this level ({fresh[k]:.10g})")
+    nb = record["n_bound"]
+    if not isinstance(nb, dict) or set(nb) != set(fresh["n_bound"]) or any(
+            isinstance(nb[k], bool) or not isinstance(nb[k], (int, float)) or not _same(float(nb[k]), v)
+            for k, v in fresh["n_bound"].items()):
+        raise GainFileError(f"{where}: n_bound is not the proven bound at this level")
+    if record["visibility_binding"] != fresh["visibility_binding"]:
+        raise GainFileError(f"{where}: visibility_binding {record['visibility_binding']!r} is not what binds the "
+                            f"camera's level ({fresh['visibility_binding']!r})")
+    mode, req = record["mode"], record["required"]
+    if mode not in ("level", "radius", "target_gamma") or not isinstance(req, dict):
+        raise GainFileError(f"{where}: mode must be level, radius or target_gamma, with its required region")
+    if mode == "level":
+        ok = set(req) == {"level"} and req["level"] == level and record["binding"] == "required level"
+    elif mode == "radius":
+        ok = (set(req) == {"radius_mm", "radius_deg", "level"} and record["binding"] == "required level"
+              and all(isinstance(req[k], (int, float)) and not isinstance(req[k], bool) for k in req)
+              and req["level"] == level and _same(level_of_radius(req["radius_mm"], req["radius_deg"]), level))
+    else:
+        G = req.get("target_gamma") if set(req) == {"target_gamma"} else None
+        at_vis = _same(level, fresh["visibility_level"])
+        ok = (isinstance(G, (int, float)) and not isinstance(G, bool) and fresh["local_gamma"] <= G
+              and record["binding"] == (fresh["visibility_binding"] if at_vis else "gamma"))
+    if not ok:
+        raise GainFileError(f"{where}: the required region, the target or the binding ({record['binding']!r}) is not "
+                            f"that of the level {level!r}")

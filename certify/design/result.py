@@ -80,7 +80,8 @@ class Design:
         """The ``design`` record a gain-set file keeps."""
         extra = {"noise": self.noise} if self.noise is not None else {}
         if self.real_loop is not None:
-            extra["real_loop"] = self.real_loop
+            from vfcert.certify.design.realloop_design import file_record
+            extra["real_loop"] = file_record(self.real_loop)  # the SDP's own gamma stays in the solver's record
         return {**extra, "objective": self.objective, "certificate": self.certificate_kind,
                 "target_gamma": self.target_gamma, "effort": self.effort, "rate": self.rate,
                 "iterations": self.iterations, "limit_slacks": self.limit_slacks}

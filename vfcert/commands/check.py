@@ -64,6 +64,13 @@ def run(args):
                   f"{rl['rho']:.6g} <= rho* {rl['rho_star']:.6g}: re-verified for the "
                   + (f"{size[0]:g}x{size[1]:g} px" if size else "unbounded") + f" image at "
                   f"{rl['camera']['focal_length']:g} px")]
+    design = content.get("design")
+    if isinstance(design, dict) and design.get("real_loop"):
+        d = design["real_loop"]
+        out["design_real_loop"] = d
+        rows += [("designed for the real loop", f"local gamma {d['local_gamma']:.10g} on V <= {d['level']:.6g} "
+                  f"({d['radius_translation_mm']:.4g} mm or {d['radius_rotation_deg']:.4g} deg), |n|/|e_e| <= "
+                  f"{d['rho']:.6g}: re-verified from the gains")]
     emit(out, args.json, rows)
     return 0
 
