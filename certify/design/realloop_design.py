@@ -477,7 +477,7 @@ FILE_KEYS = ("mode", "required", "binding", "level", "radius_translation_mm", "r
 
 
 def file_record(record):
-    """The record a gain file keeps: every key of :data:`FILE_KEYS`, each re-derived by :func:`verify_real_loop_record`."""
+    """The record a gain file keeps: the keys of :data:`FILE_KEYS`; re-derived by :func:`verify_real_loop_record`."""
     return {k: record[k] for k in FILE_KEYS}
 
 
