@@ -10,7 +10,7 @@ import pytest
 import vfcert
 from vfcert.commands import main
 from vfcert.camera import grid_features
-from vfcert.certify.design.realloop_design import RealLoop, level_of_radius, level_radii
+from vfcert.certify.design.realloop.design import RealLoop, level_of_radius, level_radii
 from vfcert.certify.limits import Limits
 from vfcert.certify.model import M as M_of
 from vfcert.certify.realloop.proof import n_ratio_bound, visibility_level
@@ -97,7 +97,7 @@ def test_the_design_is_optimal_against_an_independent_sdp_and_reverifies(level, 
 def test_the_issue_prototype_values():
     # the issue's prototype SDP (diagonal <= 100, lambda_max(K) <= 60, p_d = [0, 0, 1]): about 0.60 at rho = 0.5,
     # 1.361 at rho = 0.7, none at rho >= 0.8
-    from vfcert.certify.design.realloop_design import least_gamma
+    from vfcert.certify.design.realloop.design import least_gamma
     assert least_gamma(PD, 0.5, "diagonal", LIM) == pytest.approx(0.60, abs=0.01)
     assert least_gamma(PD, 0.7, "diagonal", LIM) == pytest.approx(1.361, abs=1e-3)
     assert least_gamma(PD, 0.8, "diagonal", LIM) == math.inf
@@ -119,7 +119,7 @@ def test_target_gamma_finds_the_largest_level_and_no_larger_one_exists():
 
 
 def test_target_gamma_below_reach_and_just_above_it():
-    from vfcert.certify.design.realloop_design import least_gamma
+    from vfcert.certify.design.realloop.design import least_gamma
     floor = least_gamma(PD, 0.0, "diagonal", LIM)
     with pytest.raises(InvalidInputError, match="below what any gains"):
         vfcert.design(PD, "diagonal", LIM, real_loop={"target_gamma": floor * (1 - 1e-3)})

@@ -5,6 +5,9 @@
   at many poses at the solver's speed; :mod:`~vfcert.certify.design.codesign`: gains with storage weights;
 - :mod:`~vfcert.certify.design.noise`: noise-aware design; :mod:`~vfcert.certify.design.region`: one gain
   set for a region of reference positions;
+- :mod:`~vfcert.certify.design.realloop.design`: design for the real loop (the local L2 gain on a proven
+  level), its SDP built by :mod:`~vfcert.certify.design.realloop.builder` and its record re-derived by
+  :mod:`~vfcert.certify.design.realloop.record`;
 - :mod:`~vfcert.certify.design.verify`: from a solver's gains to a verified design, whose result is
   :mod:`~vfcert.certify.design.result`.
 

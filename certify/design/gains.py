@@ -69,8 +69,8 @@ def design(p_d: ArrayLike, structure: str = "scalar", limits: Limits | None = No
         The user's own cvxpy constraints: called with ``{"K_c", "K_e", "K"}`` (cvxpy
         expressions of the gains and of K (47)), it returns a list of constraints that
         every design SDP adds.  The result is re-verified like every design.
-    real_loop : vfcert.certify.design.realloop_design.RealLoop or dict, optional
-        Design for the real loop instead (:mod:`vfcert.certify.design.realloop_design`): the
+    real_loop : vfcert.certify.design.realloop.record.RealLoop or dict, optional
+        Design for the real loop instead (:mod:`vfcert.certify.design.realloop.design`): the
         gains with the least proven local L2 gain on a required level (``level`` or ``radius``
         = (mm, deg)), or with the largest proven level on which it is <= ``target_gamma``; the
         camera (``focal_length``, ``image_size``, ``min_depth``, ``features``) is that of
@@ -124,7 +124,7 @@ def design(p_d: ArrayLike, structure: str = "scalar", limits: Limits | None = No
         return _camera_design(p_d, structure, limits, objective, target_gamma, certificate, R_d,
                               camera, stability_margin, constraints, real_loop)
     if real_loop is not None:
-        from vfcert.certify.design.realloop_design import realloop_design
+        from vfcert.certify.design.realloop.design import realloop_design
         return realloop_design(p_d, R_d, structure, limits, real_loop)
     if certificate == "tight":
         return tight_design(p_d, R_d, structure, limits, objective, target_gamma, constraints=constraints)

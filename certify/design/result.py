@@ -47,7 +47,7 @@ class Design:
         For a noise-aware design: the bound G on gamma_n and the certified pair.
     real_loop : dict | None
         For a real-loop design: the level, the proven bound rho(c) there and the local gamma,
-        re-derived from the gains (:func:`vfcert.certify.design.realloop_design.verify_real_loop`).
+        re-derived from the gains (:func:`vfcert.certify.design.realloop.record.verify_real_loop`).
     """
 
     certificate: Certificate
@@ -80,7 +80,7 @@ class Design:
         """The ``design`` record a gain-set file keeps."""
         extra = {"noise": self.noise} if self.noise is not None else {}
         if self.real_loop is not None:
-            from vfcert.certify.design.realloop_design import file_record
+            from vfcert.certify.design.realloop.record import file_record
             extra["real_loop"] = file_record(self.real_loop)  # the SDP's own gamma stays in the solver's record
         return {**extra, "objective": self.objective, "certificate": self.certificate_kind,
                 "target_gamma": self.target_gamma, "effort": self.effort, "rate": self.rate,

@@ -338,7 +338,7 @@ def _verify(content, path):
         from vfcert.certify.noise import verify_noise_record
         verify_noise_record(design["noise"], ctx.K_c, ctx.K_e, ctx.p_d, f"{path}: field 'design.noise'")
     if isinstance(design, dict) and design.get("real_loop") is not None:
-        from vfcert.certify.design.realloop_design import verify_real_loop_record
+        from vfcert.certify.design.realloop.record import verify_real_loop_record
         verify_real_loop_record(design["real_loop"], ctx.K_c, ctx.K_e, ctx.p_d, ctx.R_d,
                                 f"{path}: field 'design.real_loop'")
     if content.get("real_loop") is not None:

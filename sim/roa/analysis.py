@@ -48,7 +48,7 @@ from vfcert.sim.loop import _outside_image
 from vfcert.certify.realloop.proof import _jacobian_derivatives, binding_above, n_ratio_bound, visibility_level
 from vfcert.sim.roa.sampled import sample_level_set, sampled_n_ratio, storage
 from vfcert.certify.realloop.lmi import decay_matrix, local_gamma, rho_max, rho_max_frame
-from vfcert.certify.design.realloop_design import DEFAULT_IMAGE_SIZE, DEFAULT_MIN_DEPTH, level_radii  # one default
+from vfcert.certify.design.realloop.record import DEFAULT_IMAGE_SIZE, DEFAULT_MIN_DEPTH, level_radii  # one default
 
 __all__ = ["RegionOfAttraction", "region_of_attraction", "paper_start_error", "DEFAULT_IMAGE_SIZE",
            "DEFAULT_MIN_DEPTH", "level_radii"]
@@ -137,6 +137,9 @@ class RegionOfAttraction:
         The practical-stability estimate under a focal error (not a proof).
     simulation : dict or None
         Runs from the boundary (:func:`vfcert.sim.roa.boundary.simulate_boundary`).
+    curve : dict or None
+        The proven local gamma against the radius, of these gains and of the real-loop design at each
+        radius (:func:`vfcert.sim.roa.curve.gamma_curve`).
     kind : str
         ``"vfcert-roa"``, the file's kind.
     """
@@ -173,6 +176,7 @@ class RegionOfAttraction:
     frame: dict | None = None
     focal: dict | None = None
     simulation: dict | None = None
+    curve: dict | None = None
     kind: str = field(default="vfcert-roa")
 
     def to_dict(self) -> dict:
@@ -260,6 +264,13 @@ class RegionOfAttraction:
                 rows.append(("  true basin / proven (distance, per direction)",
                              ", ".join(f"{f:.3g}" + ("+" if not ok else "") for f, ok in
                                        zip(s["factors"], s["factor_bounded"]))))
+        if self.curve:
+            rows.append(("proven local gamma against the radius", "these gains | the real-loop design at each radius "
+                         f"({self.curve['structure']}, gains <= {self.curve['limits']['kc_max']:g}, rate <= "
+                         f"{self.curve['limits']['rate_max']:.4g} 1/s as these gains)"))
+            for p in self.curve["points"]:
+                rows.append((f"  {p['radius_mm']:.3g} mm or {p['radius_deg']:.3g} deg (c = {p['level']:.3g})",
+                             f"{_g(p['gamma_gains'])} | {_g(p['gamma_design'])} (rho(c) {p['rho']:.3g})"))
         return rows
 
     def plot(self, ax: Any = None) -> Any:
@@ -272,6 +283,10 @@ class RegionOfAttraction:
         """
         from vfcert.sim.roa.plot import plot_region
         return plot_region(self, ax)
+
+
+def _g(gamma):
+    return "none" if gamma is None else f"{gamma:.4g}"
 
 
 def _route(n_bound):

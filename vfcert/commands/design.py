@@ -28,14 +28,14 @@ _REAL_LOOP_ONLY = ("level", "radius", "focal_length", "image_size", "no_image", 
 
 
 def _real_loop_spec(args):
-    """The :class:`~vfcert.certify.design.realloop_design.RealLoop` of ``--real-loop`` and its options, or None."""
+    """The :class:`~vfcert.certify.design.realloop.design.RealLoop` of ``--real-loop`` and its options, or None."""
     given = [n for n in _REAL_LOOP_ONLY if getattr(args, n) not in (None, False)]
     if not args.real_loop:
         if given:
             raise InvalidInputError(f"--{given[0].replace('_', '-')} goes with --real-loop")
         return None
     from vfcert.camera import read_features
-    from vfcert.certify.design.realloop_design import DEFAULT_IMAGE_SIZE, DEFAULT_MIN_DEPTH, RealLoop
+    from vfcert.certify.design.realloop.record import DEFAULT_IMAGE_SIZE, DEFAULT_MIN_DEPTH, RealLoop
     if args.noise_gain_max is not None or args.region is not None or args.region_file is not None:
         raise InvalidInputError("--real-loop designs at one reference position: not with --noise-gain-max, --region "
                                 "or --region-file")

@@ -15,7 +15,7 @@ from vfcert.sim.roa.analysis import DEFAULT_IMAGE_SIZE, DEFAULT_MIN_DEPTH, Regio
 
 __all__ = ["add_parser", "run", "read_init", "LOAD_OPTIONS"]
 
-LOAD_OPTIONS = ("load", "out", "plot", "json", "quiet")
+LOAD_OPTIONS = ("load", "out", "plot", "curve", "json", "quiet")
 """What ``roa --load`` uses; any other option beside it is refused."""
 
 
@@ -58,9 +58,29 @@ def _write_gains(args, res):
     dataclasses.replace(gs, real_loop=roa_record(res)).save(args.write_gains)
 
 
+def _draw_curve(path, res):
+    """The curve of ``--curve PNG``: proven local gamma against the radius (mm and degrees)."""
+    import io
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from vfcert.io import atomic_write
+    from vfcert.sim.roa.curve import plot_curve
+    if not res.curve:
+        raise InvalidInputError("this result has no curve: compute one with vfcert roa --curve")
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    plot_curve(res.curve, ax)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    atomic_write(path, buf.getvalue(), mode="wb")
+
+
 def run(args):
     from vfcert.io import check_output_file
-    for path in (args.out, args.plot):  # refused now, not after the proof and the runs
+    for path in (args.out, args.plot, args.curve):  # refused now, not after the proof and the runs
         if path:
             check_output_file(path)
     if args.load:  # a saved result, printed, saved or drawn again: nothing is computed, so nothing else is used
@@ -92,6 +112,14 @@ def run(args):
                 log.info("running the real loop from the proven level's boundary and outwards...")
             res = dataclasses.replace(res, simulation=simulate_boundary(res, args.simulate, args.seed,
                                                                          progress=not args.quiet))
+    if args.curve is not None and not args.load:
+        from vfcert.sim.roa.curve import gamma_curve
+        if not args.quiet:
+            from vfcert.progress import log
+            log.info("the proven local gamma against the radius: these gains and a real-loop design at each radius...")
+        R = np.eye(3) if R_d is None else np.asarray(R_d, float)
+        res = dataclasses.replace(res, curve=gamma_curve(np.asarray(res.K_c), np.asarray(res.K_e), np.asarray(res.p_d),
+                                                         R, res.camera, args.curve_structure))
     if args.write_gains:
         _write_gains(args, res)
     if args.out:
@@ -108,6 +136,8 @@ def run(args):
         fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
         plt.close(fig)
         atomic_write(args.plot, buf.getvalue(), mode="wb")
+    if args.curve:
+        _draw_curve(args.curve, res)
     out = json_safe(res.to_dict())
     if args.json:
         print(json.dumps(out, indent=2, sort_keys=True, allow_nan=False))
@@ -152,6 +182,13 @@ def add_parser(sub):
     p.add_argument("--write-gains", metavar="FILE",
                    help="write the gain set with its region-of-attraction record (.json, .yaml, .csv, .npz, .mat); "
                         "vfcert check re-derives the record from the gains")
+    p.add_argument("--curve", nargs="?", const="", metavar="PNG",
+                   help="also the proven local gamma against the radius (mm and degrees): of these gains and of the "
+                        "real-loop design at each radius (gains <= 100 1/s, the closed-loop rate of these gains); with PNG, "
+                        "drawn there (with "
+                        "--load: a saved curve drawn again)")
+    p.add_argument("--curve-structure", choices=("scalar", "diagonal", "block", "full"), default="diagonal",
+                   help="the gain structure of --curve's designs (default diagonal)")
     p.add_argument("--load", metavar="FILE", help="print a saved result instead of computing one")
     p.add_argument("--plot", metavar="PNG", help="draw the slice of the levels with the runs of --simulate")
     p.add_argument("--quiet", action="store_true", help="no progress")

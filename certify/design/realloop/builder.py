@@ -14,7 +14,7 @@ at one level is one SDP; ``rho^2`` and ``B(p_d)`` are :class:`cvxpy.Parameter` o
 problem is compiled once per (structure, limits) and stays DPP (``B^T K_c B`` is written ``B^T Y``
 with ``Y = K_c B``, as in :mod:`vfcert.certify.design.theorem2`).
 
-Nothing here solves; :mod:`vfcert.certify.design.realloop_design` solves and re-verifies.
+Nothing here solves; :mod:`vfcert.certify.design.realloop.design` solves and re-verifies.
 
 References
 ----------
