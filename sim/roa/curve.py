@@ -8,8 +8,8 @@ of ``|n| / |e_e|`` (gain-free) gives two numbers, both proven:
   eigenvalues checked), None where it is not finite;
 - the local gamma of the **real-loop design** at that level
   (:func:`vfcert.certify.design.realloop.design.realloop_design`, re-verified from its gains) under the
-  given limits; by default (:func:`rate_limits`) every gain eigenvalue <= 100 1/s and the closed-loop rate ``lambda_max(K)`` of the given gains: what the best
-  gains as fast as these could do. None where no gains have one.
+  given limits; by default (:func:`rate_limits`) every gain eigenvalue <= 100 1/s and the closed-loop
+  rate ``lambda_max(K)`` of the given gains: what the best gains as fast as these could do. None where no gains have one.
 
 References
 ----------
