@@ -9,7 +9,7 @@ of ``|n| / |e_e|`` (gain-free) gives two numbers, both proven:
 - the local gamma of the **real-loop design** at that level
   (:func:`vfcert.certify.design.realloop.design.realloop_design`, re-verified from its gains) under the
   given limits; by default (:func:`rate_limits`) every gain eigenvalue <= 100 1/s and the closed-loop
-  rate ``lambda_max(K)`` of the given gains: what the best gains as fast as these could do. None where no gains have one.
+  rate ``lambda_max(K)`` of the given gains: the best gains as fast as these could do. None where no gains have one.
 
 References
 ----------
