@@ -1,6 +1,7 @@
 """The proven local L2 gain of the real loop against the radius: given gains beside the real-loop design at each radius.
 
-For each level c (as the pure translation [mm] and rotation [deg] it holds, :func:`level_radii`)
+For each level c (as the pure translation [mm] and rotation [deg] it holds,
+:func:`vfcert.certify.design.realloop.record.level_radii`)
 up to the largest level with a finite proven bound inside the image, the proven bound ``rho(c)``
 of ``|n| / |e_e|`` (gain-free) gives two numbers, both proven:
 

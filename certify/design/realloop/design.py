@@ -4,7 +4,7 @@ Theorem 2's storage V does not depend on the gains, so neither does the proven b
 of ``|n| / |e_e|`` on ``S_c = {V <= c}`` (:func:`vfcert.certify.realloop.proof.n_ratio_bound`; its
 level-independent constants are cached per pose and layout). At a given level the local-gain
 condition is one LMI in the gains, the multiplier and ``gamma^2``
-(:func:`vfcert.certify.design.realloop.realloop_lmi`), so
+(:func:`vfcert.certify.design.realloop.builder.realloop_lmi`), so
 
 - **at a required level** (``level`` or the pure translation and rotation it must contain,
   ``radius``): one SDP minimises the local gamma;
