@@ -272,3 +272,24 @@ def test_a_forged_real_loop_record_is_refused(real_loop_file, tmp_path, name, ca
     assert main(["check", str(forged)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "design.real_loop" in err, (name, err)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_at_random_levels_the_design_matches_the_independent_sdp(seed):
+    rng = np.random.default_rng(seed)
+    level = float(np.exp(rng.uniform(np.log(1e-4), np.log(0.0035))))  # below the largest level with a finite gamma
+    d = vfcert.design(PD, "diagonal", LIM, real_loop={"level": level})
+    rho = _check_by_eigenvalues(d)
+    assert d.real_loop["local_gamma"] == pytest.approx(_independent_gamma(rho), rel=1e-4)
+
+
+def test_a_design_for_a_camera_keeps_its_rate_bound_and_its_real_loop_record():
+    from vfcert.certify.sampled.bracket import Camera
+    cam = Camera(60.0, 1)
+    d = vfcert.design(PD, "diagonal", Limits(kc_max=100, ke_max=100), camera=cam, real_loop={"level": 0.002})
+    assert d.camera["rate_bound"] == pytest.approx(48.0, rel=1e-9)
+    assert d.rate <= 48.0 * (1 + 1e-6) and d.real_loop["level"] == 0.002
+    # the rate bound is the only rate limit: the independent SDP with it gives the same gamma
+    rho = _check_by_eigenvalues(d)
+    assert d.real_loop["local_gamma"] == pytest.approx(
+        _independent_gamma(rho, limits=Limits(kc_max=100, ke_max=100, rate_max=48.0)), rel=1e-4)
