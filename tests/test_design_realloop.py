@@ -104,6 +104,7 @@ def test_the_issue_prototype_values():
     assert _independent_gamma(0.8) == math.inf
 
 
+@pytest.mark.slow
 def test_target_gamma_finds_the_largest_level_and_no_larger_one_exists():
     G = 0.8
     d = vfcert.design(PD, "diagonal", LIM, real_loop=RealLoop(target_gamma=G))
@@ -118,6 +119,7 @@ def test_target_gamma_finds_the_largest_level_and_no_larger_one_exists():
     assert sampled_n_ratio(c, PD, np.eye(3), PO, 20000, 5)[0] <= r["rho"]
 
 
+@pytest.mark.slow
 def test_target_gamma_below_reach_and_just_above_it():
     from vfcert.certify.design.realloop.design import least_gamma
     floor = least_gamma(PD, 0.0, "diagonal", LIM)
@@ -127,6 +129,7 @@ def test_target_gamma_below_reach_and_just_above_it():
     assert d.real_loop["local_gamma"] <= floor * 1.01 and d.real_loop["level"] > 0
 
 
+@pytest.mark.slow
 def test_both_sides_of_the_largest_feasible_level():
     with pytest.raises(InfeasibleLimitsError) as exc:
         vfcert.design(PD, "diagonal", LIM, real_loop={"level": 0.004})

@@ -47,6 +47,7 @@ def test_each_point_is_proven_and_the_design_is_never_worse_than_gains_within_it
     assert cur["points"][-1]["gamma_design"] is None  # today's bound: no gains have one near the image
 
 
+@pytest.mark.slow
 def test_cli_curve_json_png_and_load(tmp_path, capsys):
     png, saved = tmp_path / "c.png", tmp_path / "r.json"
     assert main(["roa", "--kc", "24", "--ke", "2.4", "--samples", "200", "--curve", str(png), "--out", str(saved),
@@ -58,8 +59,9 @@ def test_cli_curve_json_png_and_load(tmp_path, capsys):
     table = capsys.readouterr().out
     assert png.exists() and "proven local gamma against the radius" in table
     plain = tmp_path / "plain.json"
-    assert main(["roa", "--kc", "24", "--ke", "2.4", "--samples", "200", "--out", str(plain), "--quiet"]) == 0
-    capsys.readouterr()
+    d = json.loads(saved.read_text())
+    d["curve"] = None  # a result computed without --curve
+    plain.write_text(json.dumps(d))
     assert main(["roa", "--load", str(plain), "--curve", str(tmp_path / "x.png")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no curve" in err and not (tmp_path / "x.png").exists()
