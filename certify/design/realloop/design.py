@@ -125,7 +125,16 @@ def _binding_limits(p_d, rho, structure, limits):
                 names.append(f"{n} = {getattr(limits, n):g}")
         except SolverError:
             continue
-    return ", ".join(names) or "the limits together"
+    if names:
+        return ", ".join(names)
+    from vfcert.certify.limits import Limits
+    try:
+        free = math.isfinite(least_gamma(p_d, rho, structure, Limits()))
+    except SolverError:
+        free = True  # unknown: say nothing more than the limits
+    return ("the limits together (relaxing any one of them alone does not give one)" if free else
+            f"no limit: no {structure} gains at all have a finite local gamma at this rho (the proven bound is too "
+            "large for the structure)")
 
 
 def _finite_limit(p_d, R_d, cam, rho_of, structure, limits, hi):
