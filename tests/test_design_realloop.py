@@ -49,7 +49,9 @@ def _independent_gamma(rho, p_d=PD, structure="diagonal", limits=LIM):
     if limits.rate_max is not None:
         cons.append(limits.rate_max * np.eye(12) - Km >> 0)
     prob = cp.Problem(cp.Minimize(g2), cons)
-    prob.solve(solver=cp.CLARABEL, tol_gap_abs=1e-9, tol_gap_rel=1e-9, tol_feas=1e-9)
+    with warnings.catch_warnings():  # the status says an inaccurate solve: a value to compare, no more
+        warnings.simplefilter("ignore", UserWarning)
+        prob.solve(solver=cp.CLARABEL, tol_gap_abs=1e-9, tol_gap_rel=1e-9, tol_feas=1e-9)
     if prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):  # a value to compare, not a certificate
         return math.sqrt(g2.value)
     assert prob.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE), prob.status
