@@ -33,7 +33,8 @@ VALUES = {
     "waypoint": ["0", "0", "1.1"], "segment_duration": ["0.04"], "runs": ["2"], "init_position": ["0.01"],
     "init_rotation": ["0.02"], "init_camera": ["0.01"], "twist_max": ["0.05"], "focal_tolerance": ["0.01"],
     "layout_tolerance": ["0.001"], "starts": ["2"], "min_depth": ["0.2"], "simulate": ["2"],
-    "format": ["html"], "max_depth": ["1"],
+    "format": ["html"], "max_depth": ["1"], "real_loop": [], "level": ["0.002"], "radius": ["50", "2"],
+    "curve_structure": ["scalar"],
 }
 # the same option, another meaning in one command
 COMMAND_VALUES = {
@@ -65,7 +66,8 @@ BASE = {
 # an option that goes with another (refused alone, tested as such in the command's tests)
 NEEDS = {"delay": ("frame_rate", None), "jitter": ("frame_rate", None), "noise": ("frame_rate", None),
          "stability_margin": ("frame_rate", None), "require_stable": ("frame_rate", None),
-         "eps": ("scenario", ["worst-case"])}
+         "eps": ("scenario", ["worst-case"]), "level": ("real_loop", None), "radius": ("real_loop", None),
+         "real_loop": ("level", None), "curve_structure": ("curve", None)}
 # options of the base that a pair's option replaces (the trajectory is the run's length)
 REPLACES = {"trajectory": {"duration"}}
 POSITIONAL = {"check": "gains", "certify": "bare", "export": "sweep"}
@@ -144,8 +146,8 @@ def _value(command, action, files, d, counter):
         return []
     if dest == "out":
         return [str(d / f"out-{command}-{next(counter)}{OUTPUT_SUFFIX.get(command, '')}")]
-    if dest in ("write_gains", "plot"):
-        return [str(d / f"{dest}-{next(counter)}{'.png' if dest == 'plot' else '.json'}")]
+    if dest in ("write_gains", "plot", "curve"):
+        return [str(d / f"{dest}-{next(counter)}{'.json' if dest == 'write_gains' else '.png'}")]
     if dest == "load":
         return [files[f"load:{command}"]]
     if (command, dest) in COMMAND_VALUES:
@@ -193,6 +195,11 @@ def test_every_pair_of_options_is_honoured_or_refused(command, first, files, req
     if command == "report":
         paths["load:report"] = request.getfixturevalue("saved_study")
         _fast_report(monkeypatch, paths["load:report"])
+    if command == "roa":  # the curve's designs at two radii, not all (what is tested is the options, not the curve)
+        import functools
+
+        from vfcert.sim.roa import curve
+        monkeypatch.setattr(curve, "gamma_curve", functools.partial(curve.gamma_curve, points=2))
     monkeypatch.setenv("VFCERT_CHECK_OPTIONS", "1")
     options = _options(command)
     names = [a.dest for a in options]
