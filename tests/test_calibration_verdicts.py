@@ -235,3 +235,40 @@ def test_a_proven_extent_is_printed_rounded_down_to_its_digits(x, digits):
     assert lo <= x <= hi
     assert x - lo <= 10 ** (math.floor(math.log10(x)) - digits + 1) * (1 + 1e-9)
     assert len(f"{lo:.{digits + 3}e}".split("e")[0].rstrip("0").replace(".", "").lstrip("0")) <= digits + 1
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(100, 999), st.integers(-8, 2))
+def test_calibration_needed_prints_the_proven_box_decimals(mantissa, exponent):
+    # the printed box is stored as the printed decimals: printing it again must not round it down once more
+    # (a box proven at +-0.0332 % was followed by "calibration needed +-0.0331 %")
+    from vfcert.sim.calibration.box import _proven_extent, extent_text
+    x = mantissa * 10.0 ** (exponent - 2)
+    printed, proven = _proven_extent(x)
+    assert extent_text(100 * (printed / 100)) == f"{printed:.3g}" and float(f"{printed:.3g}") <= x
+    assert extent_text(1e3 * (printed / 1e3)) == f"{printed:.3g}"
+    assert printed <= proven <= printed * (1 + 2e-12)
+
+
+def test_a_pose_error_below_the_solves_rounding_prints_as_zero():
+    from vfcert.sim.calibration.box import POSE_ROUNDING, pose_text
+    assert pose_text(20.41, 8.831e-17) == "20.41 mm, 0 deg"
+    assert pose_text(0.0, 0.0) == "0 mm, 0 deg"
+    assert pose_text(3 * POSE_ROUNDING, 22.6) == "3e-09 mm, 22.6 deg"  # the other side of the boundary
+
+
+def test_a_focal_error_alone_prints_no_rotation_and_the_needed_calibration_is_the_proven_box(capsys):
+    # eps alone moves the rest pose along the optical axis only: its rotation is 0 to rounding
+    assert main(["calibration", "--kc", "24", "--ke", "2.4", "--focal-tolerance", "0.0002",
+                 "--layout-tolerance", "0.00002", "--focal-error", "0.02", "--starts", "0"]) == 0
+    rows = capsys.readouterr().out
+    line = next(r for r in rows.splitlines() if "given error: final pose error" in r)
+    assert line.rstrip().endswith("mm, 0 deg") and "e-1" not in line
+    assert main(["calibration", "--kc", "24", "--ke", "2.4", "--focal-tolerance", "0.0002",
+                 "--layout-tolerance", "0.00002", "--starts", "0", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    box = out["proven_box"]
+    assert main(["calibration", "--kc", "24", "--ke", "2.4", "--focal-tolerance", "0.0002",
+                 "--layout-tolerance", "0.00002", "--starts", "0"]) == 0
+    needed = next(r for r in capsys.readouterr().out.splitlines() if "calibration needed" in r)
+    assert f"±{100 * box['focal']:.3g} % focal and ±{1e3 * box['layout']:.3g} mm" in needed

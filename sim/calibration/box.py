@@ -37,7 +37,7 @@ from vfcert.certify.realloop.calibration import nominal_jacobian, prove_box, _no
 from vfcert.sim.calibration.search import WITNESS_MARGIN, first_order_directions, growth_rate, search_box
 from vfcert.camera import grid_features
 
-__all__ = ["VERDICTS", "CalibrationAnalysis", "calibration_analysis"]
+__all__ = ["VERDICTS", "CalibrationAnalysis", "calibration_analysis", "extent_text", "pose_text"]
 
 VERDICTS = {"unstable": "NOT stable over the box (witness below)",
             "proven_stable": "stable over the box (proven)",
@@ -45,6 +45,7 @@ VERDICTS = {"unstable": "NOT stable over the box (witness below)",
 
 
 _ROUNDED_TRIES = 5  # rounded-down boxes tried before the unrounded proven one is printed
+POSE_ROUNDING = 1e-9  # mm or deg: below this a final pose error is the Newton solve's rounding, printed 0
 
 
 def _round_down(x, digits=3):
@@ -54,6 +55,38 @@ def _round_down(x, digits=3):
     by shrinking 1 % at a time from there.)
     """
     return 0.0 if not x > 0 else floor_significant(x, digits)
+
+
+def pose_text(mm, deg, digits=4):
+    """``"X mm, Y deg"`` of a final pose error, a value below the Newton solve's rounding printed as 0.
+
+    The equilibrium is solved to a residual of 1e-13, so a pose error below ``POSE_ROUNDING``
+    (mm or deg) is rounding, not an error: a focal error alone used to print ``8.831e-17 deg``.
+    """
+    def one(v):
+        return "0" if abs(v) < POSE_ROUNDING else f"{v:.{digits}g}"
+    return f"{one(mm)} mm, {one(deg)} deg"
+
+
+def extent_text(x):
+    """A proven extent in printed units, to the digits it was proven at (never rounded up).
+
+    The proven box is stored as the decimals printed (three significant digits, see
+    :func:`_proven_extent`), so this prints those very decimals; an unrounded extent (a proof
+    that closed on no rounded box) is printed rounded down at 12 digits.
+    """
+    return f"{_round_down(x * (1 + 4e-16), 12):.12g}"
+
+
+def _proven_extent(x, digits=3):
+    """x rounded down to ``digits`` significant digits of its printed unit, and the float proven for it.
+
+    Returns ``(printed, proven)``: ``printed`` the float of the decimal shown, ``proven`` a hair
+    above it (1e-12 relative), so that the box proven contains the printed decimal box whichever
+    way the float of the decimal is rounded.
+    """
+    v = _round_down(x, digits)
+    return v, v * (1 + 1e-12)
 
 
 def _witness(rec, focal_error, layout_error, box_focal, box_layout, camera):
@@ -154,8 +187,8 @@ class CalibrationAnalysis:
             rows += [("witness: focal error", f"{100 * w['focal_error']:.4g} %"),
                      ("witness: layout error", f"largest {1e3 * np.abs(w['layout_error']).max():.4g} mm "
                                                "(all 27 numbers in the JSON; --out writes them as CSV)"),
-                     ("witness: final pose error", f"{w['translation_error_mm']:.4g} mm, {w['rotation_error_deg']:.4g} "
-                                                   f"deg (Newton residual {w['residual']:.2g})"),
+                     ("witness: final pose error", pose_text(w['translation_error_mm'], w['rotation_error_deg'])
+                      + f" (Newton residual {w['residual']:.2g})"),
                      ("witness: max Re(lambda)", f"{w['max_real_eigenvalue']:.4g} 1/s")]
             cam = self.camera or {}
             if "spectral_radius" in w:
@@ -174,16 +207,16 @@ class CalibrationAnalysis:
         rows.append(("search", f"{s['evaluations']} evaluations from {s['starts']} starts (seed {s['seed']}); "
                                f"largest growth rate found {s['growth_rate']:.4g} 1/s" if s.get("evaluations") else
                                s.get("note", "not run")))
-        rows += [("worst final pose error found", f"{self.worst['translation_error_mm']:.4g} mm, "
-                                                  f"{self.worst['rotation_error_deg']:.4g} deg (found, not a bound)"),
+        rows += [("worst final pose error found", pose_text(self.worst['translation_error_mm'],
+                                                            self.worst['rotation_error_deg']) + " (found, not a bound)"),
                  ("smallest unstable scale", "none found" if self.scale_unstable is None else
                   f"x{self.scale_unstable:.3g}: ±{100 * self.scale_unstable * self.focal_tolerance:.3g} %, "
                   f"±{1e3 * self.scale_unstable * self.layout_tolerance:.3g} mm (a witness there)"),
                  ("largest proven scale", f"x{_round_down(self.scale_proven):.3g}"),
                  ("calibration needed", "none proven stable (unstable at exact calibration)"
                   if self.proven_box["focal"] == 0 and self.proven_box["layout"] == 0 and self.scale_proven == 0 else
-                  f"±{_round_down(100 * self.proven_box['focal']):.3g} % focal and "
-                  f"±{_round_down(1e3 * self.proven_box['layout']):.3g} mm "
+                  f"±{extent_text(100 * self.proven_box['focal'])} % focal and "
+                  f"±{extent_text(1e3 * self.proven_box['layout'])} mm "
                   "layout: proven stable")]
         if self.noise is not None:
             n = self.noise
@@ -296,8 +329,8 @@ def calibration_analysis(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, focal_t
     def evaluate(u):  # u on the normalised box of scale 1: (eps / E, delta / D)
         return growth_rate(K_c, K_e, p_d, R_d, po, E * u[0], (D * u[1:]).reshape(po.shape), fr, d)
 
-    def prove(t):
-        return prove_box(K_c, K_e, p_d, R_d, po, t * E, t * D, fr, d)
+    def prove(t, focal=E, layout=D):
+        return prove_box(K_c, K_e, p_d, R_d, po, t * focal, t * layout, fr, d)
 
     A0, _, _ = nominal_jacobian(K_c, K_e, p_d, R_d)
     dirs = first_order_directions(p_d, R_d, po) if D > 0 else []
@@ -354,16 +387,19 @@ def calibration_analysis(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, focal_t
     if ray_point is not None:  # the witness at the smallest unstable scale, reproducible like the box's
         search["scale_unstable_witness"] = {"focal_error": float(E * ray_point[0]),
                                             "layout_error": (D * ray_point[1:]).reshape(po.shape).tolist()}
-    proven_box = {"focal": _round_down(scale_proven * E), "layout": _round_down(scale_proven * D)}
+    # the printed box is rounded down in its printed units (% and mm) and is proven itself, a hair larger than the
+    # decimals printed; the proof need not be monotone in the box, so a few smaller rounded boxes are tried, then the
+    # very box the scale was proven at (not rounded). (This loop used to shrink by 1 % until a box was proven: with a
+    # box the proof never closes on again, it ran on for ever. And the printed box used to be rounded down once more
+    # on printing: a box proven at +-0.0332 % was followed by "calibration needed +-0.0331 %".)
+    pct, mm = _proven_extent(100 * scale_proven * E), _proven_extent(1e3 * scale_proven * D)
+    proven_box = {"focal": pct[0] / 100, "layout": mm[0] / 1e3}
     if proven_box["focal"] > 0 or proven_box["layout"] > 0:
-        # the printed box is rounded down, and is proven itself; the proof need not be monotone in the box,
-        # so a few smaller rounded boxes are tried, then the very box the scale was proven at (not rounded).
-        # (This loop used to shrink by 1 % until a box was proven: with a box the proof never closes on
-        # again, it ran on for ever.)
         for _ in range(_ROUNDED_TRIES):
-            if prove_box(K_c, K_e, p_d, R_d, po, proven_box["focal"], proven_box["layout"], fr, d)["proven"]:
+            if prove(1.0, pct[1] / 100, mm[1] / 1e3)["proven"]:
                 break
-            proven_box = {k: _round_down(0.99 * v) for k, v in proven_box.items()}
+            pct, mm = _proven_extent(0.99 * pct[0]), _proven_extent(0.99 * mm[0])
+            proven_box = {"focal": pct[0] / 100, "layout": mm[0] / 1e3}
         else:
             proven_box = {"focal": float(scale_proven * E), "layout": float(scale_proven * D)}
     worst = {"translation_error_mm": max((r["translation_error_mm"] for r in found), default=0.0),

@@ -11,7 +11,7 @@ from vfcert.camera import read_layout_error
 from vfcert.errors import InvalidInputError, VfcertError
 from vfcert.io import atomic_write, check_output_file, json_safe
 from vfcert.sim.calibration.equilibrium import DEFAULT_FOCAL_TOLERANCE, DEFAULT_LAYOUT_TOLERANCE
-from vfcert.sim.calibration.box import calibration_analysis
+from vfcert.sim.calibration.box import calibration_analysis, pose_text
 
 __all__ = ["add_parser", "run"]
 
@@ -48,7 +48,7 @@ def run(args):
     rows = res.table()
     if res.nominal is not None:
         nm = res.nominal
-        rows = [("given error: final pose error", f"{nm['translation_error_mm']:.4g} mm, {nm['rotation_error_deg']:.4g} deg"),
+        rows = [("given error: final pose error", pose_text(nm['translation_error_mm'], nm['rotation_error_deg'])),
                 ("given error: stable", f"continuous {nm['stable_continuous']} (max Re(lambda) "
                  f"{nm['max_real_eigenvalue']:.4g} 1/s)"
                  + (f", sampled {nm['stable_sampled']} (spectral radius {nm['spectral_radius']:.6g})"
