@@ -34,6 +34,7 @@ from vfcert.errors import InvalidInputError
 from vfcert.sim.calibration.equilibrium import DEFAULT_FOCAL_TOLERANCE, DEFAULT_LAYOUT_TOLERANCE, biased_equilibrium, closed_loop_jacobian
 from vfcert.sim.calibration.equilibrium import pixel_noise_rms, stability
 from vfcert.certify.realloop.calibration import nominal_jacobian, prove_box, _nominal_stability
+from vfcert.sim.calibration.continuation import continue_equilibrium, pose_distance
 from vfcert.sim.calibration.search import WITNESS_MARGIN, first_order_directions, growth_rate, search_box
 from vfcert.camera import grid_features
 
@@ -184,6 +185,14 @@ class CalibrationAnalysis:
                 ("verdict", VERDICTS[self.verdict])]
         w = self.witness
         if w is not None:
+            if w.get("equilibrium_kind") == "other":
+                rows.append(("witness: equilibrium", "another equilibrium, "
+                             + pose_text(w["distance_from_continued_mm"], w["distance_from_continued_deg"])
+                             + " from the one continued from the reference"
+                             + ("" if w["continued_exists"] else
+                                f" (which ceases to exist at x{w['continued_t_end']:.3g} of this error)")))
+            elif w.get("equilibrium_kind") == "continued":
+                rows.append(("witness: equilibrium", "the one continued from the reference (the loop reaches it)"))
             rows += [("witness: focal error", f"{100 * w['focal_error']:.4g} %"),
                      ("witness: layout error", f"largest {1e3 * np.abs(w['layout_error']).max():.4g} mm "
                                                "(all 27 numbers in the JSON; --out writes them as CSV)"),
@@ -211,7 +220,10 @@ class CalibrationAnalysis:
                                                             self.worst['rotation_error_deg']) + " (found, not a bound)"),
                  ("smallest unstable scale", "none found" if self.scale_unstable is None else
                   f"x{self.scale_unstable:.3g}: ±{100 * self.scale_unstable * self.focal_tolerance:.3g} %, "
-                  f"±{1e3 * self.scale_unstable * self.layout_tolerance:.3g} mm (a witness there)"),
+                  f"±{1e3 * self.scale_unstable * self.layout_tolerance:.3g} mm ("
+                  + ("the continued equilibrium ceases to exist just beyond"
+                     if self.search.get("scale_unstable_witness", {}).get("kind") == "ceases_to_exist" else
+                     "the continued equilibrium is unstable there: a witness") + ")"),
                  ("largest proven scale", f"x{_round_down(self.scale_proven):.3g}"),
                  ("calibration needed", "none proven stable (unstable at exact calibration)"
                   if self.proven_box["focal"] == 0 and self.proven_box["layout"] == 0 and self.scale_proven == 0 else
@@ -227,18 +239,58 @@ class CalibrationAnalysis:
         return rows
 
 
-def _ray_scale(evaluate, u, hi, camera, steps=12):
-    """``(t, point)``: the smallest t (to ~2^-steps of hi) along the ray ``t u`` (``|u|_box = 1``) with a witness,
-    given one at hi, and that witness's normalised point."""
-    lo = 0.0
-    best = hi
-    for _ in range(steps):
-        mid = 0.5 * (lo + best)
-        if _is_witness(evaluate(mid * u), camera):
-            best = mid
-        else:
-            lo = mid
-    return best, best * u
+def _stability_record(K_c, K_e, po, eq, focal_error, layout_error, camera):
+    """The growth-rate record of one equilibrium (as :func:`vfcert.sim.calibration.search.growth_rate` has it)."""
+    fr, d = (camera["frame_rate"], camera["delay"]) if camera else (None, 0)
+    A, _, _ = closed_loop_jacobian(K_c, K_e, eq, po, focal_error, layout_error)
+    st = stability(A, fr, d)
+    rec = {"max_real_eigenvalue": st["max_real_eigenvalue"], "growth_rate": st["max_real_eigenvalue"],
+           "translation_error_mm": eq.translation_error_mm, "rotation_error_deg": eq.rotation_error_deg,
+           "residual": eq.residual, "equilibrium": eq}
+    if fr is not None:
+        rec["spectral_radius"] = st["spectral_radius"]
+        rec["growth_rate"] = max(rec["growth_rate"], fr * math.log(max(st["spectral_radius"], 1e-300)))
+    return rec
+
+
+def _continued_ray(K_c, K_e, p_d, R_d, po, E, D, point, camera):
+    """The equilibrium continued from the reference along the ray to ``point`` (normalised), with its stability.
+
+    Returns ``(t, record, ray)``: ``t`` the first multiple of ``point`` at which the continued
+    equilibrium is unstable or ceases to exist (None if it is stable all the way), ``record`` its
+    stability there (None when it ceases to exist), ``ray`` the :class:`ContinuedRay`.
+    """
+    eps, lay = E * point[0], (D * point[1:]).reshape(po.shape)
+
+    def growth(t, eq):
+        rec = _stability_record(K_c, K_e, po, eq, t * eps, t * lay, camera)
+        return {**rec, "unstable": _is_witness(rec, camera)}
+    ray = continue_equilibrium(p_d, R_d, po, eps, lay, growth=growth)
+    if ray.unstable_at is not None:
+        return ray.unstable_at, ray.unstable_record, ray
+    return (None if ray.exists else ray.t_end), None, ray
+
+
+def _continued_witness(K_c, K_e, p_d, R_d, po, E, D, rec, u, camera):
+    """The witness the loop reaches, from a search's unstable point ``u`` (normalised) and its record.
+
+    Along the ray to u the equilibrium is followed from the reference: where it turns unstable,
+    that point (its continued equilibrium) is the witness; where it ceases to exist first, or stays
+    stable, the search's equilibrium is kept and labelled as another equilibrium with its distance.
+    Returns ``(witness record, its point, t, ray)``.
+    """
+    t, rec_c, ray = _continued_ray(K_c, K_e, p_d, R_d, po, E, D, u, camera)
+    whole = continue_equilibrium(p_d, R_d, po, E * u[0], (D * u[1:]).reshape(po.shape))
+    if whole.exists and max(pose_distance(whole.equilibrium, rec["equilibrium"])) < 1e-6:
+        # the search's own equilibrium is the continued one: the search's (most unstable) point stands
+        return rec, u, t, whole, {"equilibrium_kind": "continued"}
+    if rec_c is not None:  # the continued equilibrium turns unstable on the way: that point is the witness
+        return rec_c, t * u, t, ray, {"equilibrium_kind": "continued"}
+    ray = whole if whole.exists or whole.t_end >= ray.t_end else ray
+    d_mm, d_deg = pose_distance(rec["equilibrium"], ray.equilibrium)
+    label = {"equilibrium_kind": "other", "continued_exists": bool(ray.exists), "continued_t_end": float(ray.t_end),
+             "distance_from_continued_mm": d_mm, "distance_from_continued_deg": d_deg}
+    return rec, u, t, ray, label
 
 
 def _proven_scale(prove, hi_cap, start_ok):
@@ -334,7 +386,7 @@ def calibration_analysis(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, focal_t
 
     A0, _, _ = nominal_jacobian(K_c, K_e, p_d, R_d)
     dirs = first_order_directions(p_d, R_d, po) if D > 0 else []
-    witness, proof, scale_unstable, ray_point = None, None, None, None
+    witness, proof, scale_unstable, ray_point, ray_kind = None, None, None, None, None
     search: dict = {"note": "not run: the box is proven stable"}
     found = []  # evaluations met, for the worst pose error
     for sgn in dirs[:4]:
@@ -364,10 +416,14 @@ def calibration_analysis(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, focal_t
                 found.append(s["record"])
             if _is_witness(s["record"], camera):
                 verdict = "unstable"
-                witness = _witness(s["record"], s["focal_error"], s["layout_error"], E, D, camera)
                 u = np.concatenate([[s["focal_error"] / E if E > 0 else 0.0],
                                     (s["layout_error"].ravel() / D if D > 0 else np.zeros(po.size))])
-                scale_unstable, ray_point = _ray_scale(evaluate, u / witness["scale"], witness["scale"], camera)
+                rec, point, t, _, label = _continued_witness(K_c, K_e, p_d, R_d, po, E, D, s["record"], u, camera)
+                witness = {**_witness(rec, E * point[0], (D * point[1:]).reshape(po.shape), E, D, camera), **label}
+                if t is not None:  # the smallest unstable scale along this ray: where the continued one is lost
+                    sc = float(np.abs(u).max())
+                    scale_unstable, ray_point = t * sc, t * u
+                    ray_kind = "unstable" if label["equilibrium_kind"] == "continued" else "ceases_to_exist"
             else:
                 verdict = "not_found"
         if scale_unstable is None and not empty:
@@ -378,15 +434,20 @@ def calibration_analysis(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, focal_t
                 if _is_witness(s["record"], camera):
                     u = np.concatenate([[s["focal_error"] / E if E > 0 else 0.0],
                                         (s["layout_error"].ravel() / D if D > 0 else np.zeros(po.size))])
-                    sc = float(np.abs(u).max())
-                    scale_unstable, ray_point = _ray_scale(evaluate, u / sc, sc, camera)
-                    break
+                    tc, rec_c, _ = _continued_ray(K_c, K_e, p_d, R_d, po, E, D, u, camera)
+                    if tc is not None:
+                        scale_unstable, ray_point = tc * float(np.abs(u).max()), tc * u
+                        ray_kind = "unstable" if rec_c is not None else "ceases_to_exist"
+                        break
                 t *= 2
         scale_proven = (1.0 if empty else
                         _proven_scale(prove, min(max_scale, scale_unstable or max_scale), verdict == "proven_stable"))
     if ray_point is not None:  # the witness at the smallest unstable scale, reproducible like the box's
+        # "unstable": the equilibrium continued from the reference is unstable there; "ceases_to_exist": it is
+        # stable there and ends just beyond (a fold: no equilibrium near the one the loop was at)
         search["scale_unstable_witness"] = {"focal_error": float(E * ray_point[0]),
-                                            "layout_error": (D * ray_point[1:]).reshape(po.shape).tolist()}
+                                            "layout_error": (D * ray_point[1:]).reshape(po.shape).tolist(),
+                                            "kind": ray_kind}
     # the printed box is rounded down in its printed units (% and mm) and is proven itself, a hair larger than the
     # decimals printed; the proof need not be monotone in the box, so a few smaller rounded boxes are tried, then the
     # very box the scale was proven at (not rounded). (This loop used to shrink by 1 % until a box was proven: with a
@@ -410,10 +471,17 @@ def calibration_analysis(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, focal_t
         worst["spectral_radius"] = max((r["spectral_radius"] for r in found), default=0.0)
     nominal = None
     if focal_error is not None or layout_error is not None:
-        eq = biased_equilibrium(p_d, R_d, po, focal_error or 0.0, layout_error, image_size=image_size)
+        # the equilibrium the loop reaches: continued from the reference (Newton from the reference pose can land on
+        # a distant one); when the continued one ceases to exist on the way, Newton's, labelled
+        ray = continue_equilibrium(p_d, R_d, po, focal_error or 0.0, layout_error)
+        start = (ray.equilibrium.p, ray.equilibrium.R) if ray.exists else None
+        eq = biased_equilibrium(p_d, R_d, po, focal_error or 0.0, layout_error, image_size=image_size, start=start)
         A, _, _ = closed_loop_jacobian(K_c, K_e, eq, po, focal_error or 0.0, layout_error)
         nominal = {**eq.to_dict(), "focal_error": float(focal_error or 0.0), **stability(A, fr, d),
-                   "eigenvalues": sorted(np.linalg.eigvals(A).real.tolist())}
+                   "eigenvalues": sorted(np.linalg.eigvals(A).real.tolist()),
+                   "equilibrium_kind": "continued" if ray.exists else "other"}
+        if not ray.exists:
+            nominal["continued_t_end"] = float(ray.t_end)
     noise = None if noise_px is None else pixel_noise_rms(K_c, K_e, p_d, noise_px, frame_rate, delay, R_d, gamma_n)
     return CalibrationAnalysis(E, D, camera, verdict, witness, proof, scale_unstable, float(scale_proven),
                                proven_box, search, worst, nominal, noise)

@@ -88,7 +88,8 @@ class Equilibrium:
 
 def biased_equilibrium(p_d: ArrayLike, R_d: ArrayLike | None = None, features: ArrayLike | None = None,
                        focal_error: float = 0.0, layout_error: ArrayLike | None = None, tol: float = 1e-13,
-                       max_iter: int = 50, image_size: tuple | None = None) -> Equilibrium:
+                       max_iter: int = 50, image_size: tuple | None = None,
+                       start: tuple | None = None, max_step: float = 10.0) -> Equilibrium:
     """The pose at which the loop with a miscalibrated camera rests on a static target (exact).
 
     Solves ``J(p_d, R_d)^+ (f(p, R) - f_model(p_d, R_d)) = 0`` for the true pose ``(p, R)``
@@ -112,6 +113,10 @@ def biased_equilibrium(p_d: ArrayLike, R_d: ArrayLike | None = None, features: A
     max_iter : int
     image_size : (width, height) | None
         A finite image [px, at 800 px focal length]: an equilibrium with a feature outside it is refused.
+    start : (p, R) | None
+        Newton's first iterate (default the reference pose): a continuation starts from the last equilibrium.
+    max_step : float
+        A Newton step longer than this (m or rad) is taken as divergence.
 
     Returns
     -------
@@ -133,7 +138,7 @@ def biased_equilibrium(p_d: ArrayLike, R_d: ArrayLike | None = None, features: A
     f_model = _image(p_d, R_d, pm, lam_m)
     Jm = image_jacobian(p_d[None], R_d[None], pm, lam_m)[0]
     Jm_pinv = np.linalg.solve(Jm.T @ Jm, Jm.T)
-    p, R = p_d.copy(), R_d.copy()
+    p, R = (p_d.copy(), R_d.copy()) if start is None else (np.array(start[0], float), np.array(start[1], float))
     res = math.inf
     for it in range(1, max_iter + 1):
         F = Jm_pinv @ (_image(p, R, po, lam) - f_model)
@@ -142,7 +147,7 @@ def biased_equilibrium(p_d: ArrayLike, R_d: ArrayLike | None = None, features: A
             break
         Jt = image_jacobian(p[None], R[None], po, lam)[0]
         step = np.linalg.solve(Jm_pinv @ Jt, -F)
-        if not (np.all(np.isfinite(step)) and np.linalg.norm(step) < 10.0):
+        if not (np.all(np.isfinite(step)) and np.linalg.norm(step) < max_step):
             break  # Newton diverges: no equilibrium near p_d (a step of 10 m or rad is no correction)
         p, R = p + step[:3], R @ exp(step[3:])
         if not np.all(np.isfinite(p)) or p[2] <= 0:

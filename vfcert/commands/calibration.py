@@ -52,7 +52,10 @@ def run(args):
                 ("given error: stable", f"continuous {nm['stable_continuous']} (max Re(lambda) "
                  f"{nm['max_real_eigenvalue']:.4g} 1/s)"
                  + (f", sampled {nm['stable_sampled']} (spectral radius {nm['spectral_radius']:.6g})"
-                    if "stable_sampled" in nm else ""))] + rows
+                    if "stable_sampled" in nm else ""))] + (
+            [] if nm.get("equilibrium_kind") != "other" else
+            [("given error: equilibrium", f"Newton's from the reference: the one continued from the reference ceases "
+                                          f"to exist at x{nm['continued_t_end']:.3g} of this error")]) + rows
     out = json_safe(res.to_dict())
     if args.out:
         if res.witness_layout_csv is None:
