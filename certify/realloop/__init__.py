@@ -6,7 +6,9 @@
   :mod:`~vfcert.certify.realloop.rank`, :mod:`~vfcert.certify.realloop.cubic`,
   :mod:`~vfcert.certify.realloop.hessian` and :mod:`~vfcert.certify.realloop.sos`;
 - calibration: :mod:`~vfcert.certify.realloop.calibration`, the proof that the loop is locally stable for every
-  calibration error of a tolerance box.
+  calibration error of a tolerance box; :mod:`~vfcert.certify.realloop.calibration_model`, the Jacobian over a box
+  in structured form (exact first derivatives, proven rests) on first-order Taylor models,
+  :mod:`~vfcert.certify.realloop.taylor`.
 
 Sampled estimates of the same quantities (not proofs) are in :mod:`vfcert.sim.roa` and
 :mod:`vfcert.sim.calibration`.

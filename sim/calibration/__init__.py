@@ -3,7 +3,8 @@
 - :mod:`~vfcert.sim.calibration.equilibrium`: the biased equilibrium, its Jacobian, pixel noise;
 - :mod:`~vfcert.sim.calibration.box`: the verdict of a box (a witness when unstable, the proof of
   :mod:`vfcert.certify.realloop.calibration` when stable);
-- :mod:`~vfcert.sim.calibration.search`: the adversarial search for an unstable calibration error.
+- :mod:`~vfcert.sim.calibration.search`: the adversarial search for an unstable calibration error;
+- :mod:`~vfcert.sim.calibration.continuation`: the equilibrium the loop reaches, followed from the reference.
 
 Every name of :mod:`~vfcert.sim.calibration.equilibrium` (the module this package was before the tree was arranged by
 topic) is importable from here too.

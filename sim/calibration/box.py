@@ -73,7 +73,7 @@ def extent_text(x):
     """A proven extent in printed units, to the digits it was proven at (never rounded up).
 
     The proven box is stored as the decimals printed (three significant digits, see
-    :func:`_proven_extent`), so this prints those very decimals; an unrounded extent (a proof
+    ``_proven_extent``), so this prints those very decimals; an unrounded extent (a proof
     that closed on no rounded box) is printed rounded down at 12 digits.
     """
     return f"{_round_down(x * (1 + 4e-16), 12):.12g}"
