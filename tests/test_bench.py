@@ -19,6 +19,7 @@ BENCH = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     ("bench_region.py", ["--quick"]),
     ("bench_noise.py", ["--quick", "--runs", "4"]),
     ("bench_roa.py", ["--quick"]),
+    ("bench_calibration.py", ["--quick"]),
     ("fuzz.py", ["--cases", "40", "--seed", "3", "--quiet"]),
 ])
 def test_benchmark_runs_to_its_end(script, args):

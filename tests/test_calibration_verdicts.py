@@ -272,3 +272,45 @@ def test_a_focal_error_alone_prints_no_rotation_and_the_needed_calibration_is_th
                  "--layout-tolerance", "0.00002", "--starts", "0"]) == 0
     needed = next(r for r in capsys.readouterr().out.splitlines() if "calibration needed" in r)
     assert f"±{100 * box['focal']:.3g} % focal and ±{1e3 * box['layout']:.3g} mm" in needed
+
+
+def _one_norm_only(monkeypatch):
+    from vfcert.certify.realloop import calibration as proof
+    monkeypatch.setattr(proof, "_scaled_check", lambda *a, **k: {"verified": False, "reason": "off"})
+    monkeypatch.setattr(proof, "_scaled_brl", lambda *a, **k: {"verified": False, "reason": "off"})
+
+
+@pytest.mark.parametrize("name,frame_rate", [("72/24", None), ("24/2.4", 100.0)])
+def test_the_blocks_scaled_against_each_other_prove_what_one_norm_cannot(name, frame_rate, monkeypatch):
+    # the same three proven block bounds; the small gain with one scaling per block closes at x0.02 of the
+    # default box where the one-norm small gain does not (72/24: x0.0042 proven by one norm)
+    Kc, Ke = PAPER[name]
+    p = prove_box(Kc, Ke, PD, I3, PO, 0.02 * 0.02, 0.002 * 0.02, frame_rate, 1)
+    assert p["proven"]
+    for v in p["small_gain"].values():
+        assert v["verified"] and v["lmi_max_eigenvalue"] < 0 and v["p_min_eigenvalue"] > 0
+    assert any(v["method"].startswith("D-scaled") for v in p["small_gain"].values())
+    cam = p["small_gain"].get("camera")
+    if cam is not None and "scalings" in cam:  # re-derive the camera's certificate from the printed scalings
+        from vfcert.certify.realloop.calibration import _blocks, _brl_check, _frame_data, nominal_jacobian
+        A0, G0, L0 = nominal_jacobian(Kc, Ke, PD, I3)
+        blocks = _blocks(Ke, G0, L0, perturbation_bound(Ke, PD, I3, PO, 0.0004, 0.00004)["W_inv"])
+        d = cam["scalings"]
+        Es = [p["bounds"][k] * blocks[k][0] / dk for k, dk in zip(blocks, d)]
+        Fs = [blocks[k][1] * dk for k, dk in zip(blocks, d)]
+        Md, Ed, Fd = _frame_data(A0, np.hstack(Es), np.vstack(Fs), frame_rate, 1)
+        assert _brl_check(Md, Ed, Fd, True)["verified"]
+    # the other side: one norm alone does not close there, and nothing closes where the contraction fails
+    _one_norm_only(monkeypatch)
+    assert not prove_box(Kc, Ke, PD, I3, PO, 0.02 * 0.02, 0.002 * 0.02, frame_rate, 1)["proven"]
+    monkeypatch.undo()
+    assert not prove_box(Kc, Ke, PD, I3, PO, 0.02 * 0.03, 0.002 * 0.03, frame_rate, 1)["proven"]
+
+
+@pytest.mark.slow
+def test_the_scaled_proof_of_72_24_survives_an_attack_and_stays_below_the_witness():
+    a = calibration_analysis(*PAPER["72/24"], PD, 0.02, 0.002, starts=0)
+    assert a.scale_proven >= 0.02 and a.scale_unstable is not None and a.scale_proven < a.scale_unstable
+    box = a.proven_box
+    s = search_box(*PAPER["72/24"], PD, I3, PO, box["focal"], box["layout"], starts=4, seed=11)
+    assert s["growth_rate"] < 0

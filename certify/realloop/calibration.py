@@ -92,11 +92,11 @@ def nominal_jacobian(K_c, K_e, p_d, R_d):
     return G0 @ L0, G0, L0
 
 
-def _hinf_estimate(M, E, F, discrete):
+def _hinf_estimate(M, E, F, discrete, points=300):
     """``max |F (sI - M)^-1 E|`` on a frequency grid: a guide for the ladder, never the certificate."""
     N = M.shape[0]
-    pts = (np.exp(1j * np.linspace(0.0, math.pi, 300)) if discrete else
-           1j * np.concatenate([[0.0], np.logspace(-3, 4, 300)]))
+    pts = (np.exp(1j * np.linspace(0.0, math.pi, points)) if discrete else
+           1j * np.concatenate([[0.0], np.logspace(-3, 4, points)]))
     return max(_norm(F @ np.linalg.solve(zk * np.eye(N) - M, E)) for zk in pts)
 
 
@@ -109,7 +109,8 @@ def _brl_check(M, E, F, discrete, g=1.0):
     solver, is the certificate; a failed solve only means no certificate).
     """
     N, m = M.shape[0], E.shape[1]
-    out = {"verified": False, "gain_estimate": _hinf_estimate(M, E, F, discrete)}
+    out = {"verified": False, "gain_estimate": _hinf_estimate(M, E, F, discrete),
+           "method": "small gain, one norm (bounded-real lemma)"}
     if not out["gain_estimate"] < g:
         out["reason"] = f"small-gain index {out['gain_estimate']:.3g} >= {g:g}"
         return out
@@ -336,26 +337,160 @@ def _blocks(K_e, G0, L0, Winv):
     return {"estimate": (E1, F_est), "true_pose": (E1, F_true), "rates": (E2, L0[3:6, :])}
 
 
+def _frame_data(A0, E, F, frame_rate, delay):
+    """The frame map ``M_d`` and where the perturbation enters it: ``(M_d, E_d, F_d)`` (the jump writes ``A e``)."""
+    h = 1.0 / float(frame_rate)
+    Ah, _, _, Jm = hybrid_matrices(-A0, int(delay))
+    Md = Jm @ (np.eye(Ah.shape[0]) + h * Ah)
+    N, n = Md.shape[0], A0.shape[0]
+    Ed = np.zeros((N, E.shape[1]))
+    Ed[N - n:] = E
+    Ff = np.zeros((n, N))
+    Ff[:, :n], Ff[:, n:2 * n] = np.eye(n), h * np.eye(n)
+    return Md, Ed, F @ Ff
+
+
+def _scaled_lmi(M, Es, Fs, lam, P, discrete):
+    """The S-procedure matrix with one multiplier per block (``|w_k| <= |F_k x|``), at given P and multipliers.
+
+    Continuous: ``[[M^T P + P M + sum lam_k F_k^T F_k, P E], [E^T P, -Lambda]]``; discrete:
+    ``[[M^T P M - P + sum lam_k F_k^T F_k, M^T P E], [E^T P M, E^T P E - Lambda]]``, with
+    ``E = [E_k]`` and ``Lambda = diag(lam_k I)``.
+    """
+    E = np.hstack(Es)
+    S = sum(lk * Fk.T @ Fk for lk, Fk in zip(lam, Fs))
+    Lam = np.diag(np.concatenate([np.full(Ek.shape[1], lk) for lk, Ek in zip(lam, Es)]))
+    if discrete:
+        X = np.block([[M.T @ P @ M - P + S, M.T @ P @ E], [E.T @ P @ M, E.T @ P @ E - Lam]])
+    else:
+        X = np.block([[M.T @ P + P @ M + S, P @ E], [E.T @ P, -Lam]])
+    return 0.5 * (X + X.T)
+
+
+def _scaled_check(M, Es, Fs, discrete, what):
+    """Proof by a D-scaled small gain: one multiplier per full block, found by Clarabel, checked by eigenvalues.
+
+    With ``w_k = Delta_k F_k x``, ``|Delta_k| <= 1``: ``|w_k|^2 <= |F_k x|^2``, so a P > 0 and
+    multipliers lam_k > 0 that make :func:`_scaled_lmi` negative definite prove
+    ``V(x) = x^T P x`` decreasing for every such perturbation at once (S-procedure). This is the
+    small gain with the blocks scaled against each other (the D-scalings of structured singular
+    values for full blocks), which one norm of ``F (sI - M)^-1 E`` cannot see. Only an OPTIMAL
+    status is used, and the certificate is the eigenvalue check at the returned numbers.
+    """
+    import cvxpy as cp
+
+    from vfcert.certify.solver import solve_clarabel
+    N = M.shape[0]
+    sizes = [Ek.shape[1] for Ek in Es]
+    # balance every block (E_k c, F_k / c): the multiplier absorbs it, the solver sees numbers of one size
+    c = [math.sqrt(max(_norm(Fk), 1e-300) / max(_norm(Ek), 1e-300)) for Ek, Fk in zip(Es, Fs)]
+    Es = [Ek * ck for Ek, ck in zip(Es, c)]
+    Fs = [Fk / ck for Fk, ck in zip(Fs, c)]
+    out = {"verified": False, "method": "D-scaled small gain (S-procedure, one multiplier per block)"}
+    P = cp.Variable((N, N), symmetric=True)
+    lam = cp.Variable(len(Es))
+    E = np.hstack(Es)
+    S = sum(lam[k] * (Fs[k].T @ Fs[k]) for k in range(len(Es)))
+    Lam = cp.diag(cp.hstack([lam[k] * np.ones(sz) for k, sz in enumerate(sizes)]))
+    if discrete:
+        X = cp.bmat([[M.T @ P @ M - P + S, M.T @ P @ E], [E.T @ P @ M, E.T @ P @ E - Lam]])
+    else:
+        X = cp.bmat([[M.T @ P + P @ M + S, P @ E], [E.T @ P, -Lam]])
+    m = N + E.shape[1]
+    prob = cp.Problem(cp.Minimize(cp.trace(P) / N + cp.sum(lam)),
+                      [P >> np.eye(N), 0.5 * (X + X.T) << -1e-3 * np.eye(m), lam >= 1e-6])
+    try:
+        info = solve_clarabel(prob, what)
+    except Exception as exc:  # noqa: BLE001 - a solver failure is no certificate, said as such
+        out["reason"] = f"no solution ({exc})"
+        return out
+    out["solver"] = {"name": info["name"], "status": info["status"]}
+    if info["status"] != cp.OPTIMAL or P.value is None or lam.value is None:
+        out["reason"] = f"solver status {info['status']}: no certificate"
+        return out
+    Pv, lv = 0.5 * (P.value + P.value.T), np.asarray(lam.value, float)
+    Xv = _scaled_lmi(M, Es, Fs, lv, Pv, discrete)
+    lam_X, lam_P = float(np.linalg.eigvalsh(Xv)[-1]), float(np.linalg.eigvalsh(Pv)[0])
+    allowance = 1e-12 * (np.abs(Xv).sum() + 1.0)
+    out.update({"lmi_max_eigenvalue": lam_X, "p_min_eigenvalue": lam_P, "multipliers": (lv * np.array(c) ** -2).tolist(),
+                "verified": bool(lam_X < -allowance and lam_P > 0 and np.all(lv > 0))})
+    # the scaled index, for the table: |D F (sI - M)^-1 E D^-1| with the multipliers found (a guide, not the proof)
+    d = np.sqrt(np.maximum(lv, 1e-300))
+    out["gain_estimate"] = _hinf_estimate(M, np.hstack([Ek / dk for Ek, dk in zip(Es, d)]),
+                                          np.vstack([Fk * dk for Fk, dk in zip(Fs, d)]), discrete)
+    if not out["verified"]:
+        out["reason"] = "the D-scaled LMI does not check out by eigenvalues"
+    return out
+
+
+def _scaled_brl(M, Es, Fs, discrete, d0=None):
+    """The small gain with the blocks scaled, ``|D F (sI - M)^-1 E D^-1| < 1``, proven by the bounded-real lemma.
+
+    ``D = diag(d_k I)`` commutes with the block-diagonal ``Delta`` (``E Delta F = (E D^-1) Delta (D F)``), so
+    any scalings prove what they verify; they come from ``d0`` (another loop's multipliers) or from a
+    Nelder-Mead search of the largest gain on a frequency grid (a guide: the certificate is the LMI of
+    :func:`_brl_check`, checked by eigenvalues, at the scalings printed).
+    """
+    from scipy.optimize import minimize
+
+    def scaled(logd):
+        d = np.exp(np.concatenate([[0.0], logd]))
+        return (np.hstack([Ek / dk for Ek, dk in zip(Es, d)]), np.vstack([Fk * dk for Fk, dk in zip(Fs, d)]), d)
+
+    def attempt(logd):
+        E, F, d = scaled(logd)
+        got = _brl_check(M, E, F, discrete)
+        got.update({"method": "D-scaled small gain (bounded-real lemma, one scaling per block)", "scalings": d.tolist()})
+        return got
+    if d0 is not None:
+        out = attempt(np.log(np.asarray(d0[1:], float) / d0[0]))
+        if out["verified"] or len(Es) == 1:
+            return out
+    # the transfer matrix on a frequency grid once; the scaled gain is then a few small norms per scaling
+    N = M.shape[0]
+    pts = (np.exp(1j * np.linspace(0.0, math.pi, 120)) if discrete else
+           1j * np.concatenate([[0.0], np.logspace(-3, 4, 120)]))
+    E, F = np.hstack(Es), np.vstack(Fs)
+    Ts = [F @ np.linalg.solve(z * np.eye(N) - M, E) for z in pts]
+    rows = np.concatenate([np.full(Fk.shape[0], k) for k, Fk in enumerate(Fs)])
+    cols = np.concatenate([np.full(Ek.shape[1], k) for k, Ek in enumerate(Es)])
+
+    def index(logd):
+        d = np.exp(np.concatenate([[0.0], logd]))
+        return max(_norm(d[rows][:, None] * T / d[cols][None, :]) for T in Ts)
+    x0 = np.zeros(len(Es) - 1) if d0 is None else np.log(np.asarray(d0[1:], float) / d0[0])
+    res = minimize(index, x0, method="Nelder-Mead", options={"maxiter": 200, "xatol": 1e-3, "fatol": 1e-4})
+    return attempt(res.x)
+
+
 def _small_gain(A0, blocks, bounds, frame_rate=None, delay=0):
     """Proof that every ``A_0 + sum E_k Delta_k F_k`` with ``|Delta_k| <= bounds[k]`` is stable (and on the camera).
 
-    Small gain with the bounded-real lemma at gamma = 1: ``|F (sI - A_0)^-1 E| < 1`` for
-    ``E = [beta_k E_k]``, ``F = [F_k]`` (block-diagonal Delta of norm <= 1). For the camera
-    the perturbation enters the frame map where the jump writes ``A e``.
+    First the small gain with one norm (the bounded-real lemma at gamma = 1:
+    ``|F (sI - A_0)^-1 E| < 1`` for ``E = [beta_k E_k]``, ``F = [F_k]``, P from its Riccati
+    equation); where it does not close, the blocks scaled against each other: continuous, by the
+    S-procedure LMI of :func:`_scaled_check` (Clarabel, checked by eigenvalues); on the camera by
+    :func:`_scaled_brl` with the continuous multipliers or searched scalings (the frame map's LMI is
+    too large to solve at every scale of a search). For the camera the perturbation enters the frame
+    map where the jump writes ``A e``.
     """
-    E = np.hstack([bounds[k] * blocks[k][0] for k in blocks])
-    F = np.vstack([blocks[k][1] for k in blocks])
+    Es = [bounds[k] * blocks[k][0] for k in blocks]
+    Fs = [blocks[k][1] for k in blocks]
+    E, F = np.hstack(Es), np.vstack(Fs)
     out = {"continuous": _brl_check(A0, E, F, False)}
+    d0 = None
+    if not out["continuous"]["verified"]:
+        out["continuous"] = _scaled_check(A0, Es, Fs, False, "calibration box (continuous)")
+        if out["continuous"].get("multipliers") is not None:
+            d0 = np.sqrt(np.maximum(out["continuous"]["multipliers"], 1e-300))
     if frame_rate is not None:
-        h = 1.0 / float(frame_rate)
-        Ah, _, _, Jm = hybrid_matrices(-A0, int(delay))
-        Md = Jm @ (np.eye(Ah.shape[0]) + h * Ah)
-        N, n = Md.shape[0], A0.shape[0]
-        Ed = np.zeros((N, E.shape[1]))
-        Ed[N - n:] = E
-        Ff = np.zeros((n, N))
-        Ff[:, :n], Ff[:, n:2 * n] = np.eye(n), h * np.eye(n)
-        out["camera"] = _brl_check(Md, Ed, F @ Ff, True)
+        Md, Ed, Fd = _frame_data(A0, E, F, frame_rate, delay)
+        out["camera"] = _brl_check(Md, Ed, Fd, True)
+        if not out["camera"]["verified"]:
+            cols = np.cumsum([0] + [Ek.shape[1] for Ek in Es])
+            rows = np.cumsum([0] + [Fk.shape[0] for Fk in Fs])
+            out["camera"] = _scaled_brl(Md, [Ed[:, cols[i]:cols[i + 1]] for i in range(len(Es))],
+                                        [Fd[rows[i]:rows[i + 1]] for i in range(len(Fs))], True, d0)
     out["proven"] = all(v["verified"] for v in out.values())
     return out
 

@@ -210,8 +210,10 @@ class CalibrationAnalysis:
                                             f"{math.degrees(p['equilibrium_rotation_rad']):.3g} deg of p_d "
                                             f"(contraction {p['contraction']:.3g})"),
                      ("proof: |A - A_0| blocks", ", ".join(f"{k} {v:.3g}" for k, v in p["bounds"].items())),
-                     ("proof: small-gain index", ", ".join(f"{k} {v['gain_estimate']:.3g} < 1 (LMI verified)"
-                                                           for k, v in sg.items()))]
+                     ("proof: small-gain index", ", ".join(
+                         f"{k} {v['gain_estimate']:.3g} < 1 ("
+                         + ("blocks D-scaled, " if v.get("method", "").startswith("D-scaled") else "")
+                         + "LMI verified)" for k, v in sg.items()))]
         s = self.search
         rows.append(("search", f"{s['evaluations']} evaluations from {s['starts']} starts (seed {s['seed']}); "
                                f"largest growth rate found {s['growth_rate']:.4g} 1/s" if s.get("evaluations") else
