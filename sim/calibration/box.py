@@ -10,9 +10,14 @@ A tolerance box bounds the observer's calibration error: its focal length within
 - ``"proven_stable"``: :func:`vfcert.certify.realloop.calibration.prove_box` closed for the box.
 - ``"not_found"``: no instability found by search, and no proof: nothing is claimed.
 
-Beside it, two scales of the box: ``scale_unstable``, the smallest multiple of the box at
-which a witness was found (an upper bound of the stable tolerance, proven by that witness),
-and ``scale_proven``, the largest multiple proven stable (a lower bound). The final pose
+Every equilibrium of a witness is the one the loop reaches: followed from the reference along
+the ray of the error (:mod:`vfcert.sim.calibration.continuation`), not Newton's from the
+reference pose, which can land on a distant solution.
+
+Beside it, two scales of the box: ``scale_unstable``, the smallest multiple of the box along
+the witness's ray at which the continued equilibrium turns unstable or ceases to exist (an upper
+bound of the stable tolerance, shown by that point), and ``scale_proven``, the largest multiple
+proven stable (a lower bound). The final pose
 error over the box does not depend on the gains; it is reported as the largest found.
 
 References
@@ -128,11 +133,15 @@ class CalibrationAnalysis:
         ``"unstable"``, ``"proven_stable"`` or ``"not_found"`` (their texts: ``VERDICTS``).
     witness : dict | None
         The unstable calibration error (with ``focal_error``, ``layout_error`` as n x 3 in
-        metres, its equilibrium, residual, pose error, eigenvalue and spectral radius), when unstable.
+        metres, its equilibrium, residual, pose error, eigenvalue and spectral radius), when unstable;
+        ``equilibrium_kind`` is ``"continued"`` (the loop reaches it) or ``"other"`` (with
+        ``distance_from_continued_mm``/``_deg``, ``continued_exists`` and ``continued_t_end``).
     proof : dict | None
         The proof's numbers (:func:`vfcert.certify.realloop.calibration.prove_box`), when proven.
     scale_unstable : float | None
-        Smallest multiple of the box with a witness found (None if none was found).
+        Smallest multiple of the box, along the witness's ray, at which the equilibrium continued
+        from the reference turns unstable or ceases to exist (None if none was found);
+        ``search["scale_unstable_witness"]`` holds that point and its ``kind``.
     scale_proven : float
         Largest multiple of the box proven stable (0 if none).
     proven_box : dict
@@ -279,7 +288,8 @@ def _continued_witness(K_c, K_e, p_d, R_d, po, E, D, rec, u, camera):
     Along the ray to u the equilibrium is followed from the reference: where it turns unstable,
     that point (its continued equilibrium) is the witness; where it ceases to exist first, or stays
     stable, the search's equilibrium is kept and labelled as another equilibrium with its distance.
-    Returns ``(witness record, its point, t, ray)``.
+    Returns ``(witness record, its point, t, ray, label)``: t as :func:`_continued_ray` has it, the
+    label the witness's ``equilibrium_kind`` (and, for another equilibrium, its distance).
     """
     t, rec_c, ray = _continued_ray(K_c, K_e, p_d, R_d, po, E, D, u, camera)
     whole = continue_equilibrium(p_d, R_d, po, E * u[0], (D * u[1:]).reshape(po.shape))
