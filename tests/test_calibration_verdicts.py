@@ -166,7 +166,7 @@ def test_a_proof_that_never_closes_on_a_rounded_box_still_ends_with_a_proven_box
 
     def not_on_round_boxes(K_c, K_e, p_d, R_d, po, focal, layout, *rest):
         t = focal / 0.02 * 2 ** 20  # the scale search tries dyadic scales; rounded-down boxes are not
-        if abs(t - round(t)) > 1e-6 * max(1.0, t):
+        if abs(t - round(t)) > 1e-9 * max(1.0, t):  # dyadic to rounding (a rounded box can land within 1e-6)
             return {"proven": False, "reason": "a rounded box (this test's non-monotone proof)"}
         return real(K_c, K_e, p_d, R_d, po, focal, layout, *rest)
     monkeypatch.setattr(calibration_box, "prove_box", not_on_round_boxes)
@@ -304,7 +304,7 @@ def test_the_blocks_scaled_against_each_other_prove_what_one_norm_cannot(name, f
     _one_norm_only(monkeypatch)
     assert not prove_box(Kc, Ke, PD, I3, PO, 0.02 * 0.02, 0.002 * 0.02, frame_rate, 1)["proven"]
     monkeypatch.undo()
-    assert not prove_box(Kc, Ke, PD, I3, PO, 0.02 * 0.03, 0.002 * 0.03, frame_rate, 1)["proven"]
+    assert not prove_box(Kc, Ke, PD, I3, PO, 0.02 * 0.05, 0.002 * 0.05, frame_rate, 1)["proven"]
 
 
 @pytest.mark.slow

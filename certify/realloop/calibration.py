@@ -8,8 +8,10 @@ the box (no sampling):
 1. **The equilibrium exists and is near the reference.** The rest pose solves
    ``F(y) = J_m^+ (f(y) - f_m) = 0`` (``y = (dp, b)``, ``R = R_d exp(b)``). Measured in
    the image metric ``|y|_W = |J_0 y|``, ``T(y) = y - F(y)`` maps a ball of radius r into
-   itself by a contraction when ``|W F(0)| + kappa(r) r <= r``: then exactly one
-   equilibrium lies in it (Banach).
+   itself when ``|W F(0)| + int_0^r kappa <= r`` (``kappa(rho)`` bounds its Lipschitz constant
+   on the ball of radius rho, so ``|W (T(y) - T(0))| <= int_0^|y| kappa``: the mean-value theorem
+   in integral form, an upper Riemann sum of the increasing kappa) and contracts it when
+   ``kappa(r) < 1``: then exactly one equilibrium lies in it (Banach).
 2. **The Jacobian moves in three known ways.** ``A = G L``
    (:func:`vfcert.sim.calibration.equilibrium.closed_loop_jacobian`). u_c does not see the image and
    G's u_e columns are constant, so ``A - A_0 = sum_k E_k Delta_k F_k`` exactly
@@ -297,18 +299,24 @@ def perturbation_bound(K_e, p_d, R_d, features, focal, layout):
         return WJm_pinv * (e + got[1]) * (1 + _REL), got
 
     T_0 = WJm_pinv * df0 * (1 + _REL)  # |W F(0)| <= |W J_m^+| |f_0 - f_m|
+
+    def moved(r, steps=24):
+        """An upper Riemann sum of ``int_0^r kappa``: ``|W (T(y) - T(0))| <= int_0^|y| kappa`` (kappa increases)."""
+        return sum(kappa(r * (i + 1) / steps)[0] for i in range(steps)) * r / steps
+    # the least r with T_0 + int_0^r kappa <= r (the mean-value theorem in integral form: the curvature is charged
+    # at half its weight, where T_0 + kappa(r) r <= r charged it in full), by the monotone iteration from below
     r = T_0
-    for _it in range(500):  # the least fixed point of r = T_0 / (1 - kappa(r)), from below
+    for _it in range(200):
         k, _got = kappa(r)
         if not k < 1:
             return {"ok": False, "reason": "no contraction: the box may move the equilibrium too far to bound"}
-        r_next = T_0 / (1 - k)
-        if r_next <= r * (1 + 1e-12) + 1e-300:
+        r_next = T_0 + moved(r)
+        if r_next <= r * (1 + 1e-9) + 1e-300:
             break
         r = r_next
     r = r * (1 + 1e-6) if r > 0 else 0.0
     k, got = kappa(r)
-    if got is None or not (k < 1 and T_0 + k * r <= r):
+    if got is None or not (k < 1 and T_0 + moved(r) <= r):
         return {"ok": False, "reason": "no contraction: the box may move the equilibrium too far to bound"}
     dJt, _, dJtU, r_img, b = got
     # W J_m^+ (J_t - J_m) = (U + E)^+ (J_t - J_0) - (U + E)^+ (J_m - J_0), |(U + E)^+ - U^T| <= sqrt(2) e / (1 - e)
