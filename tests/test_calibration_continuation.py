@@ -91,3 +91,18 @@ def test_a_small_error_continues_to_newtons_own_solution():
     # a focal error alone is a depth error of eps / (1 + eps) (the pinned closed form)
     only_focal = continue_equilibrium(PD, I3, PO, 0.02, None).equilibrium
     assert only_focal.p - PD == pytest.approx([0, 0, -0.02 / 1.02], abs=1e-12)
+
+
+def test_a_given_error_past_the_fold_says_its_equilibrium_is_not_the_continued_one(tmp_path, capsys):
+    from vfcert.commands import main
+    s = search_box(*K, PD, I3, PO, 0.05, 0.005, None, 0, starts=0, passes=2, local_iterations=0)
+    f = tmp_path / "layout.csv"
+    f.write_text("\n".join(",".join(repr(float(v)) for v in row) for row in s["layout_error"]) + "\n")
+    assert main(["calibration", "--kc", "24", "--ke", "2.4", "--focal-tolerance", "0", "--layout-tolerance", "0",
+                 "--focal-error", repr(s["focal_error"]), "--layout-error", str(f)]) == 0
+    line = next(r for r in capsys.readouterr().out.splitlines() if r.startswith("given error: equilibrium"))
+    assert "ceases to exist at x0." in line
+    # and a small error is analysed at its continued equilibrium, without that row
+    assert main(["calibration", "--kc", "24", "--ke", "2.4", "--focal-tolerance", "0", "--layout-tolerance", "0",
+                 "--focal-error", "0.01"]) == 0
+    assert "given error: equilibrium" not in capsys.readouterr().out

@@ -386,7 +386,6 @@ def _scaled_check(M, Es, Fs, discrete, what):
     status is used, and the certificate is the eigenvalue check at the returned numbers.
     """
     import cvxpy as cp
-
     from vfcert.certify.solver import solve_clarabel
     N = M.shape[0]
     sizes = [Ek.shape[1] for Ek in Es]

@@ -54,8 +54,8 @@ def run(args):
                  + (f", sampled {nm['stable_sampled']} (spectral radius {nm['spectral_radius']:.6g})"
                     if "stable_sampled" in nm else ""))] + (
             [] if nm.get("equilibrium_kind") != "other" else
-            [("given error: equilibrium", f"Newton's from the reference: the one continued from the reference ceases "
-                                          f"to exist at x{nm['continued_t_end']:.3g} of this error")]) + rows
+            [("given error: equilibrium", (f"Newton's from the reference: the one continued from the reference "
+                                           f"ceases to exist at x{nm['continued_t_end']:.3g} of this error"))]) + rows
     out = json_safe(res.to_dict())
     if args.out:
         if res.witness_layout_csv is None:
