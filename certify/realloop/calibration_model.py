@@ -23,9 +23,9 @@ differences) and its rest beyond first order is proven over the whole domain:
 So ``A(phi) = A_0 + sum_j phi_j A_j + sum_k E_k Delta_k F_k`` with ``|Delta_k|_2 <= eta_k`` for every
 error of the box: the form a structured (D-scaled) robust-stability LMI takes. The ball is
 isotropic in z, so its rotation reaches ``r |W^-1[3:]|`` in every direction and the rotation's
-curvature is charged in full: the ball closes on boxes up to about ``x0.005`` of the default one
-(today's norm proof reaches ``x0.0166``), and :func:`box_jacobian` is not yet used by
-:func:`vfcert.certify.realloop.calibration.prove_box`. The first derivatives are exact everywhere.
+curvature is charged in full: the ball closes on boxes up to about ``x0.005`` of the default one,
+while :func:`vfcert.certify.realloop.calibration.prove_box` reaches ``x0.0347`` with its three
+blocks, so :func:`box_jacobian` is not yet used by it. The first derivatives are exact everywhere.
 
 References
 ----------
