@@ -7,7 +7,7 @@ eigenvalues of matrices built by this file's own code.
 
 import numpy as np
 import pytest
-from vfcert.certify.realloop.camera_map import CameraState, run_frames, storage_of
+from vfcert.certify.realloop.camera.frame_map import CameraState, run_frames, storage_of
 from vfcert.sim.api import simulate_batch
 from vfcert.sim.loop import LoopConfig
 from vfcert.sim.roa.boundary import initial_state

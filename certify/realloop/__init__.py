@@ -5,6 +5,8 @@
   the linearisation error, :mod:`~vfcert.certify.realloop.structured` with its pieces
   :mod:`~vfcert.certify.realloop.rank`, :mod:`~vfcert.certify.realloop.cubic`,
   :mod:`~vfcert.certify.realloop.hessian` and :mod:`~vfcert.certify.realloop.sos`;
+- the camera: :mod:`~vfcert.certify.realloop.camera`, a proven region of attraction of the loop a camera runs (frame
+  rate, latency, inputs held);
 - calibration: :mod:`~vfcert.certify.realloop.calibration`, the proof that the loop is locally stable for every
   calibration error of a tolerance box.
 

@@ -8,7 +8,7 @@ Write ``e = (p_ec, e_R(R_ec), p_ee, e_R(R_ee))`` (39), ``M`` of (41) at ``R1 = d
   ``[0, tau]`` ``V(tau) - V(0) = -tau eta^T e(0) + tau^2 |eta|^2 / 2 + R_V(tau)`` with
   ``eta = M^T U`` and ``R_V(tau) = -int_0^tau eta^T r(t) dt``;
 - **the remainder** ``r(tau) = e(tau) - e(0) + tau M^T U`` of the closed-form flow
-  (:mod:`vfcert.certify.realloop.camera_map`) is bounded by its pieces, with
+  (:mod:`vfcert.certify.realloop.camera.frame_map`) is bounded by its pieces, with
   ``phi = tau |w_c|``, ``Q = exp(-tau hat(w_c))``, ``|Q - I| <= phi``,
   ``|Q - I + tau hat(w_c)| <= phi^2/2 + phi^3/6``, ``|J_l(x) - I| <= |x|/2 + |x|^2/6`` and, for
   ``R' = hat(w) R``, ``d/dt e_R(R) = E(R) w`` with ``E(R) = (tr(R) I - R)/2``,

@@ -9,7 +9,7 @@ The storage is
 Theorem 2's storage (42) plus a quadratic form in the queue and its coupling with e. V is not
 replaced by a quadratic form: over a frame it changes by exactly
 ``-a^T e + |a|^2/2 + R_V`` whatever the camera's rotation
-(:mod:`vfcert.certify.realloop.camera_bounds`), so the rotation of the position errors costs it
+(:mod:`vfcert.certify.realloop.camera.bounds`), so the rotation of the position errors costs it
 nothing at first order, as in continuous time. The quadratic part meets the flow only through
 ``e_{k+1} = e_k - a + r`` with the remainder r, of order h, times P's coupling, itself of order
 h. With ``n_k`` the linearisation error of (32) at frame k, one frame is
@@ -119,7 +119,7 @@ def condition_matrix(mats, P, tau_n, sigma, kappa, rho, bounds):
     kappa : sequence of 3 floats
         The multipliers of the storage's remainder per block.
     rho : float
-    bounds : vfcert.certify.realloop.camera_bounds.FrameBounds
+    bounds : vfcert.certify.realloop.camera.bounds.FrameBounds
     """
     base, Sn, Sr, Sy = _pieces(mats, rho, bounds)
     L = base - tau_n * Sn - sum(k * S for k, S in zip(kappa, Sy))
@@ -150,7 +150,7 @@ def solve_storage(mats, rho, bounds):
         :func:`lifted_matrices`.
     rho : float
         The proven bound of ``|n|/|e_e|`` on the frame level.
-    bounds : vfcert.certify.realloop.camera_bounds.FrameBounds
+    bounds : vfcert.certify.realloop.camera.bounds.FrameBounds
 
     Returns
     -------

@@ -1,17 +1,17 @@
 """A proven region of attraction of the real loop on a camera: frame rate F, latency d frames, inputs held.
 
 The loop is the one :func:`vfcert.sim.loop.simulate_arrays` runs with a frame rate
-(:mod:`vfcert.certify.realloop.camera_map`): the image at ``t_k = k h``, the inputs of (46) from the
+(:mod:`vfcert.certify.realloop.camera.frame_map`): the image at ``t_k = k h``, the inputs of (46) from the
 image of frame ``k - d`` held over ``[t_k, t_{k+1})``, exact flows between frames, zero inputs
 until the first image comes through. The proof (docs/theory.rst *The real loop on a camera*):
 
 1. **frame level** ``c_f``: at every frame instant ``V <= c_f``. There, ``|n| <= rho(c_f) |e_e|`` with the
    continuous proof's proven bound (:func:`vfcert.certify.realloop.proof.n_ratio_bound`), and the
-   held inputs are bounded (:func:`vfcert.certify.realloop.camera_bounds.input_maxima`);
-2. **one frame**: the storage ``W = V + zeta^T P zeta`` of :mod:`vfcert.certify.realloop.camera_lmi`
+   held inputs are bounded (:func:`vfcert.certify.realloop.camera.bounds.input_maxima`);
+2. **one frame**: the storage ``W = V + zeta^T P zeta`` of :mod:`vfcert.certify.realloop.camera.storage`
    decreases by at least ``DELTA |zeta|^2``, by an LMI solved by Clarabel and re-checked by
    eigenvalues, with the flow's remainder bounded in closed form
-   (:mod:`vfcert.certify.realloop.camera_bounds`);
+   (:mod:`vfcert.certify.realloop.camera.bounds`);
 3. **from rest**: the queue starts at zero, so ``W(0) = V(0)``; ``W >= (1 - 2 theta) V`` keeps every
    later frame in ``{V <= W(0) / (1 - 2 theta)}``: the proven level is ``c = c_f (1 - 2 theta)``;
 4. **between frames**: ``V(tau) - V_k = f(tau) + R_V(tau)`` with f a convex quadratic in tau, so
@@ -35,8 +35,8 @@ import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from vfcert.certify.realloop.camera_bounds import frame_bounds
-from vfcert.certify.realloop.camera_lmi import DELTA, lifted_matrices, solve_storage
+from vfcert.certify.realloop.camera.bounds import frame_bounds
+from vfcert.certify.realloop.camera.storage import DELTA, lifted_matrices, solve_storage
 from vfcert.certify.realloop.proof import n_ratio_bound
 from vfcert.certify.sampled.hybrid import delay_constant
 
