@@ -47,7 +47,7 @@ from vfcert.camera import check_camera, feature_points_camera, grid_features, pr
 from vfcert.sim.loop import _outside_image
 from vfcert.certify.realloop.proof import _jacobian_derivatives, binding_above, n_ratio_bound, visibility_level
 from vfcert.sim.roa.sampled import sample_level_set, sampled_n_ratio, storage
-from vfcert.certify.realloop.lmi import decay_matrix, local_gamma, rho_max, rho_max_frame
+from vfcert.certify.realloop.lmi import decay_matrix, local_gamma, rho_max
 
 __all__ = ["RegionOfAttraction", "region_of_attraction", "paper_start_error", "DEFAULT_IMAGE_SIZE",
            "DEFAULT_MIN_DEPTH", "level_radii"]
@@ -145,6 +145,11 @@ class RegionOfAttraction:
         The practical-stability estimate under a focal error (not a proof).
     simulation : dict or None
         Runs from the boundary (:func:`vfcert.sim.roa.boundary.simulate_boundary`).
+    continuous : dict or None
+        With a camera: the continuous-time result of the same gains and camera, for comparison.
+    storage_camera : dict or None
+        With a camera: the lifted storage and its multipliers (every number of the eigenvalue check of
+        :func:`vfcert.certify.realloop.camera.storage.condition_matrix`).
     kind : str
         ``"vfcert-roa"``, the file's kind.
     """
@@ -181,6 +186,8 @@ class RegionOfAttraction:
     frame: dict | None = None
     focal: dict | None = None
     simulation: dict | None = None
+    continuous: dict | None = None
+    storage_camera: dict | None = None
     kind: str = field(default="vfcert-roa")
 
     def to_dict(self) -> dict:
@@ -223,7 +230,8 @@ class RegionOfAttraction:
         rows = [("rho* (V decreases when |n| <= rho |e_e|)", f"{self.rho_star:.4g} (verified multiplier)"),
                 ("largest rho with a finite local gain", f"{self.rho_finite_gain:.4g}")]
         if self.reason:
-            rows.append(("proven level", f"no region certified: {self.reason}"))
+            rows.append(("proven level", self.reason if self.reason.startswith("no region")
+                         else f"no region certified: {self.reason}"))
         else:
             b = self.proof
             rows += [("proven level c (V <= c)", f"{self.level_proven:.4g}: {self.radius_translation_mm:.3g} mm or "
@@ -234,10 +242,13 @@ class RegionOfAttraction:
                       f"{b['n_bound']['pinv_norm']:.3g})"),
                      ("  features in view, deep enough", f"up to level {b['visibility_level']:.4g} (proven; binds: "
                       f"{b['visibility_binding']})")]
-        rows.append(("sampled level (sampled, not proven)",
-                     f"{self.level_sampled:.4g}: {self.radius_translation_mm_sampled:.3g} mm or "
-                     f"{self.radius_rotation_deg_sampled:.3g} deg; binds: {self.binding_sampled}"))
-        rows.append(("  samples", f"{self.sampled['samples']} a level, seed {self.sampled['seed']}"))
+        if self.storage_camera is not None or self.continuous is not None:
+            rows[len(rows):] = _camera_rows(self)
+        else:
+            rows.append(("sampled level (sampled, not proven)",
+                         f"{self.level_sampled:.4g}: {self.radius_translation_mm_sampled:.3g} mm or "
+                         f"{self.radius_rotation_deg_sampled:.3g} deg; binds: {self.binding_sampled}"))
+            rows.append(("  samples", f"{self.sampled['samples']} a level, seed {self.sampled['seed']}"))
         t2 = "none" if self.gamma_theorem2 is None else f"{self.gamma_theorem2:.4g}"
         rows.append(("Theorem 2's gamma (the loop without n)", t2))
         if self.local_gamma is not None:
@@ -280,6 +291,30 @@ class RegionOfAttraction:
         """
         from vfcert.sim.roa.plot import plot_region
         return plot_region(self, ax)
+
+
+def _camera_rows(res):
+    """The table's rows of a camera result: the proof's levels and the sampled camera basin (:mod:`vfcert.sim.roa.camera`)."""
+    cam, b, st = res.camera, res.proof, res.storage_camera
+    rows = [("camera", (f"{cam['frame_rate']:g} Hz, {cam['delay']} frame(s) of latency, inputs held; "
+                        f"F_min = {b['f_min']:.4g} Hz"))]
+    if st is not None:
+        rows += [("  every frame instant", f"V <= {b['frame_level']:.4g}; between frames V <= {b['between_level']:.4g}"),
+                 ("  storage W = V + zeta^T P zeta", (f"W >= (1 - 2 theta) V, theta = {b['theta']:.4g}; LMI least "
+                                                      f"eigenvalue {st['lambda_min_L']:.3g} (checked at the stored "
+                                                      "numbers)"))]
+    if res.continuous is not None:
+        rows.append(("continuous-time proven level", (f"{res.continuous['level_proven']:.4g} (binds: "
+                                                      f"{res.continuous['binding']})")))
+    s = res.sampled
+    if not s.get("starts"):
+        return rows + [("camera basin (sampled, not proven)", "not run: " + s["label"].split(": ", 1)[-1])]
+    rows.append(("camera basin (sampled, not proven)",
+                 f"{res.level_sampled:.4g}: {res.radius_translation_mm_sampled:.3g} mm or "
+                 f"{res.radius_rotation_deg_sampled:.3g} deg; {s.get('starts', 0)} starts from rest a level, seed "
+                 f"{s.get('seed')}; first failure: "
+                 + (f"{s['first_failure']:.4g} ({s['failure']})" if s.get("first_failure") else "none found")))
+    return rows
 
 
 def _route(n_bound):
@@ -386,7 +421,7 @@ def _sampled_level(rho_ok, p_d, R_d, po, lam, image_size, z_min, samples, seed):
 def region_of_attraction(K_c, K_e, p_d=(0.0, 0.0, 1.0), R_d=None, focal_length=800.0,
                          image_size=DEFAULT_IMAGE_SIZE, min_depth=DEFAULT_MIN_DEPTH, features=None,
                          samples=4000, seed=0, init=None, frame_rate=None, delay=0,
-                         focal_error=None) -> RegionOfAttraction:
+                         focal_error=None, camera_starts=None, progress=None) -> RegionOfAttraction:
     """Certify a region of attraction and the local L2 gain of the real loop (exact calibration).
 
     Parameters
@@ -410,11 +445,18 @@ def region_of_attraction(K_c, K_e, p_d=(0.0, 0.0, 1.0), R_d=None, focal_length=8
     init : tuple of four array_like (3,), optional
         An initial error ``(p_ec, w_ec, p_ee, w_ee)`` to place against the proven level.
     frame_rate : float, optional
-        Also print the camera's one-frame condition (linearised, not a proof).
+        Prove the region of the loop a camera of this frame rate runs (inputs held over a frame,
+        :mod:`vfcert.sim.roa.camera`): the result's levels are then the camera loop's, and
+        ``continuous`` holds this function's result without a camera.
     delay : int
-        Latency in frames (the one-frame condition is not offered with latency).
+        Latency in frames (with ``frame_rate``): frame k's inputs use the image of frame k - delay.
     focal_error : float, optional
         Also print the first-order practical-stability radius under this relative focal error.
+    camera_starts : int, optional
+        With a camera: starts from rest a level for the sampled camera basin (default
+        :data:`vfcert.sim.roa.camera_basin.STARTS`; 0: none).
+    progress : callable, optional
+        With a camera: called with a line of text per level the proof tries.
 
     Returns
     -------
@@ -424,6 +466,14 @@ def region_of_attraction(K_c, K_e, p_d=(0.0, 0.0, 1.0), R_d=None, focal_length=8
     ----------
     .. [1] The paper, eqs. (32), (42), (47), (48); docs/theory.rst *The real loop*.
     """
+    if frame_rate is not None:  # the camera loop: proven on its own, beside the continuous result
+        from vfcert.sim.roa.camera import camera_region
+        F = as_positive(frame_rate, "frame rate [Hz]")
+        if isinstance(delay, bool) or not isinstance(delay, (int, np.integer)) or not 0 <= delay <= 10:
+            raise InvalidInputError(f"delay must be a whole number of frames from 0 to 10, got {delay!r}")
+        cont = region_of_attraction(K_c, K_e, p_d, R_d, focal_length, image_size, min_depth, features, samples,
+                                    seed, init, None, 0, focal_error)
+        return camera_region(cont, F, int(delay), R_d, camera_starts, progress)
     Kc, Ke = as_gain(K_c, "K_c"), as_gain(K_e, "K_e")
     p_d = as_pose_position(p_d)
     R_d = np.eye(3) if R_d is None else np.asarray(R_d, float)
@@ -498,16 +548,7 @@ def region_of_attraction(K_c, K_e, p_d=(0.0, 0.0, 1.0), R_d=None, focal_length=8
     if init is not None:
         V0 = _error_storage(init)
         init_rec = {"error": [np.asarray(x, float).tolist() for x in init], "V0": V0, "inside": V0 <= c_proven}
-    frame = None
-    if frame_rate is not None:
-        F = as_positive(frame_rate, "frame rate [Hz]")
-        if delay:
-            frame = {"frame_rate": F, "delay": int(delay), "rho_star_frame": None,
-                     "text": "not offered with a latency (the condition holds the input for one frame)"}
-        else:
-            rh = rho_max_frame(K_mat, En, F)
-            frame = {"frame_rate": F, "delay": 0, "rho_star_frame": rh,
-                     "text": f"{rh:.4g} (linearised in the frame's kinematics: not a proof)"}
+    frame = None  # a camera is proven on its own (above)
     focal = _focal_radius(focal_error, K_mat, En, p_d, R_d, po, lam) if focal_error is not None else None
     rt, rr = level_radii(c_proven)
     rts, rrs = level_radii(c_samp)

@@ -74,7 +74,13 @@ def run(args):
         if args.delay and args.frame_rate is None:
             raise InvalidInputError("--delay needs --frame-rate")
         if args.jitter is not None:
-            raise InvalidInputError("--jitter is not analysed here: the one-frame condition is for periodic frames")
+            raise InvalidInputError("--jitter is not analysed here: the camera proof is for periodic frames")
+        if args.frame_rate is not None and args.write_gains:
+            raise InvalidInputError("--write-gains records the continuous-time region only (the camera's record is "
+                                    "not written to gain files yet): drop --frame-rate to write it")
+        if args.frame_rate is not None and args.simulate is not None:
+            raise InvalidInputError("--simulate runs the continuous-time loop; with --frame-rate the camera basin "
+                                    "(level_sampled) already runs the camera simulator: drop --simulate")
         if args.simulate is not None and not 1 <= args.simulate <= 256:
             raise InvalidInputError("--simulate N takes 1 to 256 runs")
         features = read_features(args.features) if args.features else None
@@ -82,9 +88,15 @@ def run(args):
         if args.no_image and args.image_size:
             raise InvalidInputError("give either --image-size or --no-image, not both")
         size = None if args.no_image else tuple(args.image_size or DEFAULT_IMAGE_SIZE)
+        say = None
+        if args.frame_rate is not None and not args.quiet:
+            from vfcert.progress import log
+            log.info(f"proving the region of the camera loop ({args.frame_rate:g} Hz, {args.delay or 0} frame(s) of "
+                     "latency) and running its basin on the camera simulator...")
+            say = log.info
         res = region_of_attraction(K_c, K_e, p_d, R_d, args.focal_length, size, args.min_depth, features,
                                    args.samples, args.seed, init, args.frame_rate, args.delay or 0,
-                                   args.focal_error)
+                                   args.focal_error, progress=say)
         if args.simulate:
             from vfcert.sim.roa.boundary import simulate_boundary
             if not args.quiet:
@@ -123,7 +135,7 @@ def add_parser(sub):
              "and the sampled level beside it")
     p = sub.add_parser("roa", help=help_, description=help_ + ".",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
-                       epilog="examples:\n  vfcert roa --kc 24 --ke 2.4\n"
+                       epilog="examples:\n  vfcert roa --kc 24 --ke 2.4\n  vfcert roa --kc 24 --ke 2.4 --frame-rate 100 --delay 1\n"
                               "  vfcert roa --gains g.json --image-size 1280 960 --focal-length 1000 --simulate 16 "
                               "--json\n"
                               "Theorem 2's gamma is the gain without n; of the real loop it holds only inside a "
@@ -147,7 +159,8 @@ def add_parser(sub):
                         "directions (the gap between the proven and the true basin)")
     p.add_argument("--focal-error", type=finite, metavar="REL",
                    help="also print the practical-stability estimate under this relative focal error (not a proof)")
-    add_camera_options(p, "camera (the one-frame condition: linearised, not a proof)")
+    add_camera_options(p, "camera: prove the region of the loop it runs (image every 1/F s, inputs held over a frame, "
+                          "the latency's zeros at the start) beside the continuous one")
     p.add_argument("--out", metavar="FILE", help="save the result as JSON (--load re-renders it)")
     p.add_argument("--write-gains", metavar="FILE",
                    help="write the gain set with its region-of-attraction record (.json, .yaml, .csv, .npz, .mat); "
