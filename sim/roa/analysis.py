@@ -26,7 +26,7 @@ References
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 import json
 import math
 import os
@@ -473,7 +473,10 @@ def region_of_attraction(K_c, K_e, p_d=(0.0, 0.0, 1.0), R_d=None, focal_length=8
             raise InvalidInputError(f"delay must be a whole number of frames from 0 to 10, got {delay!r}")
         cont = region_of_attraction(K_c, K_e, p_d, R_d, focal_length, image_size, min_depth, features, samples,
                                     seed, init, None, 0, focal_error)
-        return camera_region(cont, F, int(delay), R_d, camera_starts, progress)
+        res = camera_region(cont, F, int(delay), R_d, camera_starts, progress)
+        (rt, rr), (rts, rrs) = level_radii(res.level_proven), level_radii(res.level_sampled)
+        return replace(res, radius_translation_mm=rt, radius_rotation_deg=rr, radius_translation_mm_sampled=rts,
+                       radius_rotation_deg_sampled=rrs)
     Kc, Ke = as_gain(K_c, "K_c"), as_gain(K_e, "K_e")
     p_d = as_pose_position(p_d)
     R_d = np.eye(3) if R_d is None else np.asarray(R_d, float)

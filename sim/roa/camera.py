@@ -46,8 +46,8 @@ def camera_region(cont, frame_rate, delay, R_d=None, starts=None, progress=None)
     Returns
     -------
     vfcert.sim.roa.analysis.RegionOfAttraction
+        Its radii are still the continuous ones: the caller sets them from the levels.
     """
-    from vfcert.sim.roa.analysis import _error_storage, level_radii
     starts = STARTS if starts is None else int(starts)
     K_c, K_e, p_d = np.asarray(cont.K_c), np.asarray(cont.K_e), np.asarray(cont.p_d)
     R_d = np.eye(3) if R_d is None else np.asarray(R_d, float)
@@ -81,16 +81,13 @@ def camera_region(cont, frame_rate, delay, R_d=None, starts=None, progress=None)
         storage = {**st, "frame_rate": float(frame_rate), "delay": int(delay), "f_min": proof.f_min,
                    "construction": "vfcert.certify.realloop.camera.storage.condition_matrix",
                    "tried": proof.tried}
-    rt, rr = level_radii(c)
-    rts, rrs = level_radii(basin["level"])
     init = cont.init
     if init is not None:
-        init = {**init, "inside": bool(_error_storage(tuple(np.asarray(x) for x in init["error"])) <= c)}
+        init = {**init, "inside": bool(init["V0"] <= c)}
     return dataclasses.replace(
         cont, camera=camera, level_proven=c, binding=proof.binding, proof=rec, level_sampled=basin["level"],
         binding_sampled=basin["failure"] or "none found", sampled={**basin, "label": basin["label"]},
-        radius_translation_mm=rt, radius_rotation_deg=rr, radius_translation_mm_sampled=rts,
-        radius_rotation_deg_sampled=rrs, local_gamma=None, local_gamma_tau=None,
+        local_gamma=None, local_gamma_tau=None,
         local_gamma_reason=LOCAL_GAMMA_REASON if c > 0 else proof.reason, local_gamma_level=None,
         local_gamma_at_level=None, local_gamma_curve=[], disturbance_energy=None,
         paper_scenario_inside=bool(cont.paper_scenario_V0 <= c), reason=proof.reason, init=init, frame=None,
