@@ -5,15 +5,29 @@ code path: the simulator's compiled kernel); the proof's storage is re-checked h
 eigenvalues of matrices built by this file's own code.
 """
 
+import math
+
 import numpy as np
 import pytest
-from vfcert.certify.realloop.camera.frame_map import CameraState, run_frames, storage_of
+from scipy.integrate import simpson
+from vfcert.certify.model import M
+from vfcert.certify.realloop.camera import UNSTABLE, camera_proof
+from vfcert.certify.realloop.camera.bounds import frame_bounds
+from vfcert.certify.realloop.camera.frame_map import (
+    CameraState,
+    held_flow,
+    run_frames,
+    storage_of,
+)
+from vfcert.certify.realloop.proof import n_ratio_bound, visibility_level
 from vfcert.sim.api import simulate_batch
 from vfcert.sim.loop import LoopConfig
 from vfcert.sim.roa.boundary import initial_state
+from vfcert.sim.roa.sampled import errors_to_lengths, lengths_to_errors, sampled_n_ratio
 from vfcert.sim.scenarios import StaticScenario
 
 from vfcert.camera import grid_features
+from vfcert.lie import e_R, exp, hat
 
 PD = np.array([0.0, 0.0, 1.0])
 PO = grid_features()
@@ -41,3 +55,241 @@ def test_frame_map_is_the_simulator(frame_rate, delay):
     if delay:  # the first d frames hold zero inputs: nothing moves before the first image arrives
         assert np.allclose(V_map[:delay + 1], V_map[0], rtol=0, atol=1e-15)
         assert V_map[delay + 1] < V_map[0] - 1e-6
+
+
+# ---------------------------------------------------------------- the closed-form bounds, attacked
+
+def _M(p_d, R_d):
+    """M of (41) at R1 = diag(I, R_d), built here from its definition."""
+    B = np.eye(6)
+    B[3:, :3] = hat(p_d)
+    out = np.zeros((12, 12))
+    out[:6, :6] = B
+    out[6:, :6] = -np.diag([1.0, 1, 1, 0, 0, 0]) - np.pad(R_d.T, ((3, 0), (3, 0)))
+    out[6:, 6:] = np.eye(6)
+    return out
+
+
+def _errors(state):
+    return np.concatenate([state.p_ec, e_R(state.R_ec), state.p_ee, e_R(state.R_ee)])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_flow_remainder_and_the_storage_identity_hold(seed):
+    """Random states on the frame level, inputs at their bounds' edge, any tau <= h: every block's bound holds.
+
+    Also V's change over a held input is ``-int U^T M e(t) dt`` (quadrature of the exact flow), and
+    the block bounds hold at 99.9 % of the inputs' largest values with the rotation at the level's edge.
+    """
+    rng = np.random.default_rng(seed)
+    Kc, Ke = np.diag(rng.uniform(5, 40, 6)), np.diag(np.r_[rng.uniform(1, 10, 3), np.full(3, rng.uniform(1, 10))])
+    p_d = np.array([0.05, -0.03, 0.9])
+    R_d = exp(rng.normal(size=3) * 0.2)
+    c, rho, h = 10 ** rng.uniform(-4, -2.3), rng.uniform(0.1, 0.9), 1 / rng.uniform(20, 300)
+    fb = frame_bounds(Kc, Ke, p_d, R_d, c, rho, h)
+    Mm = _M(p_d, R_d)
+    assert np.allclose(Mm, M(p_d, R_d))
+    worst = np.zeros(5)
+    for _ in range(60):
+        x = rng.normal(size=12)
+        x *= math.sqrt(2 * c) * rng.uniform(0.5, 1.0) ** (1 / 12) / np.linalg.norm(x)
+        if _ % 3 == 0:  # the rotation at the level's edge
+            x[:] = 0
+            x[3:6] = rng.normal(size=3)
+            x[3:6] *= math.sqrt(2 * c) / np.linalg.norm(x[3:6])
+        st = CameraState.at_rest(*lengths_to_errors(x[None]), 0)
+        st = CameraState(st.p_ec[0], st.R_ec[0], st.p_ee[0], st.R_ee[0])
+        assert storage_of(st) <= c * (1 + 1e-12)
+        U = rng.normal(size=12)
+        for k, m in zip(range(4), (fb.v_max, fb.w_max, fb.vue_max, fb.wue_max)):
+            U[3 * k:3 * k + 3] *= 0.999 * m / np.linalg.norm(U[3 * k:3 * k + 3])
+        e0 = _errors(st)
+        for tau in (h * rng.uniform(0.05, 1.0), h):
+            r = _errors(held_flow(st, U, tau, p_d, R_d)) - e0 + tau * Mm.T @ U
+            w, wue = np.linalg.norm(U[3:6]), np.linalg.norm(U[9:12])
+            for b in range(4):
+                bound = tau * (fb.alpha[b] * w + fb.beta[b] * wue)
+                worst[b] = max(worst[b], np.linalg.norm(r[3 * b:3 * b + 3]) / bound if bound else 0)
+                assert np.linalg.norm(r[3 * b:3 * b + 3]) <= bound
+            assert abs(U[9:12] @ r[9:12]) <= tau * fb.ee_quadratic * wue ** 2
+            worst[4] = max(worst[4], abs(U[9:12] @ r[9:12]) / (tau * fb.ee_quadratic * wue ** 2))
+        ts = np.linspace(0, h, 401)
+        vals = [U @ Mm @ _errors(held_flow(st, U, t, p_d, R_d)) for t in ts]
+        dV = storage_of(held_flow(st, U, h, p_d, R_d)) - storage_of(st)
+        assert dV == pytest.approx(-simpson(vals, x=ts), rel=1e-7, abs=1e-15)
+    assert np.all(worst[[0, 1, 2]] > 0.2)  # the bounds are met, not vacuous by orders of magnitude
+
+
+# ---------------------------------------------------------------- the printed storage, checked independently
+
+def _independent_L(rec, Kc, Ke, p_d, R_d):
+    """The LMI of the camera storage rebuilt from its definition (docs/theory.rst) by polarising its quadratic form."""
+    d, h, rho = rec["delay"], rec["h"], rec["rho"]
+    Mm = _M(p_d, R_d)
+    D = np.zeros((12, 12))
+    D[:6, :6], D[6:, 6:] = Kc, Ke
+    Km = Mm.T @ D @ Mm
+    N = Mm.T @ D[:, 6:]
+    Mi = np.linalg.inv(Mm)
+    al, be = rec["bounds"]["alpha"], rec["bounds"]["beta"]
+    Gam = [Mi @ np.diag(np.repeat([0, (a + b) * a, 0, (a + b) * b], 3)) @ Mi.T for a, b in zip(al, be)]
+    Gw = Mi @ np.diag(np.r_[np.zeros(9), np.ones(3)]) @ Mi.T
+    P = np.asarray(rec["P"], float)
+    nz = 12 * (1 + d)
+    dim = nz + 6 + (12 if d else 0) + 9
+
+    def q(xi):
+        e, qs = xi[:12], [xi[12 * j:12 * j + 12] for j in range(1, d + 1)]
+        n = xi[nz:nz + 6]
+        r = xi[nz + 6:nz + 18] if d else np.zeros(12)
+        y = xi[dim - 9:]
+        new = h * (Km @ e + N @ n)
+        a = qs[0] if d else new
+        FV = -a @ e + 0.5 * a @ a - sum(a[3 * b:3 * b + 3] @ y[3 * b:3 * b + 3] for b in range(3)) \
+            + 0.5 * rec["bounds"]["ee_quadratic"] * a @ Gw @ a
+        out = -FV - rec["tau_n"] * (rho ** 2 * e[6:] @ e[6:] - n @ n) \
+            - sum(k * (0.25 * a @ G @ a - y[3 * b:3 * b + 3] @ y[3 * b:3 * b + 3])
+                  for b, (k, G) in enumerate(zip(rec["kappa"], Gam[:3]))) - rec["delta"] * xi[:nz] @ xi[:nz]
+        if d:
+            z, zp = xi[:nz], np.concatenate([e - a + r] + qs[1:] + [new])
+            out -= zp @ P @ zp - z @ P @ z
+            out -= sum(s * (a @ G @ a - r[3 * b:3 * b + 3] @ r[3 * b:3 * b + 3])
+                       for b, (s, G) in enumerate(zip(rec["sigma"], Gam)))
+        return out
+    I = np.eye(dim)
+    diag = [q(I[i]) for i in range(dim)]
+    L = np.array([[diag[i] if i == j else 0.5 * (q(I[i] + I[j]) - diag[i] - diag[j]) for j in range(dim)]
+                  for i in range(dim)])
+    return L
+
+
+def _proof(Kc, Ke, F, d):
+    c_vis, vb = visibility_level(PD, np.eye(3), PO, 0.1, 800.0, (640.0, 480.0))
+    return camera_proof(Kc, Ke, PD, np.eye(3), PO, F, d, c_vis, vb)
+
+
+@pytest.fixture(scope="module")
+def proof_c():
+    return _proof(24.0 * np.eye(6), 2.4 * np.eye(6), 200.0, 0)
+
+
+def _check_independently(pr, Kc, Ke):
+    rec = pr.storage
+    L = _independent_L(rec, Kc, Ke, PD, np.eye(3))
+    assert np.linalg.eigvalsh(L)[0] >= 0
+    assert np.linalg.eigvalsh(L)[0] == pytest.approx(rec["lambda_min_L"], abs=1e-9)
+    if rec["delay"]:
+        P = np.asarray(rec["P"])
+        assert np.all(P[:12, :12] == 0)
+        T = P + rec["theta"] * np.diag(np.r_[np.ones(12), np.zeros(P.shape[0] - 12)])
+        assert np.linalg.eigvalsh(T)[0] >= 0
+        assert pr.level == pytest.approx(pr.frame_level * (1 - 2 * rec["theta"]), rel=1e-12)
+    # the n bound is the continuous proof's at the frame level; between frames inside the visibility level
+    assert rec["rho"] == n_ratio_bound(pr.frame_level, PD, np.eye(3), PO).ratio
+    assert pr.between_level <= visibility_level(PD, np.eye(3), PO, 0.1, 800.0, (640.0, 480.0))[0]
+    # a storage that loses its margin fails the same check: the check can fail
+    bad = dict(rec, tau_n=rec["tau_n"] * 0.5)
+    assert np.linalg.eigvalsh(_independent_L(bad, Kc, Ke, PD, np.eye(3)))[0] < 0
+
+
+def test_camera_storage_passes_an_independent_eigenvalue_check_c(proof_c):
+    """Case (c), 24/2.4 at 200 Hz, d = 0: the printed multipliers pass this file's own LMI."""
+    _check_independently(proof_c, 24.0 * np.eye(6), 2.4 * np.eye(6))
+
+
+@pytest.mark.slow
+def test_camera_storage_passes_an_independent_eigenvalue_check_b():
+    """Case (b), 24/2.4 at 100 Hz, d = 1: the storage with its queue passes this file's own LMI."""
+    pr = _proof(24.0 * np.eye(6), 2.4 * np.eye(6), 100.0, 1)
+    _check_independently(pr, 24.0 * np.eye(6), 2.4 * np.eye(6))
+    _attack(pr, 24.0 * np.eye(6), 2.4 * np.eye(6), 100.0, 1)
+
+
+# ---------------------------------------------------------------- the proven level attacked with the simulator
+
+def _attack(pr, Kc, Ke, F, d, n_random=12, seed=3):
+    """Starts from rest on the proven level's boundary and inside it, run by the camera simulator.
+
+    Directions: the slowest decrease of the storage (the least eigenvector of the LMI's e-block), the
+    worst point found for n, the pure translations towards each face of the image pyramid and the
+    optical axis, and seeded random ones. Every run must converge, keep every feature in the image
+    (the run stops otherwise) and deeper than z_min, and keep V under the proof's bounds: at the
+    frame instants under the frame level, between them under the between-frames level.
+    """
+    c = pr.level
+    assert c > 0
+    L = _independent_L(pr.storage, Kc, Ke, PD, np.eye(3))
+    w, v = np.linalg.eigh(L[:12, :12])
+    dirs = [v[:, 0], v[:, 1]]
+    dirs.append(errors_to_lengths(*sampled_n_ratio(c, PD, np.eye(3), PO, 2000, 0)[1]))
+    t = np.array([320 / 800, 240 / 800])
+    for nrm in ([1, 0, -t[0]], [-1, 0, -t[0]], [0, 1, -t[1]], [0, -1, -t[1]], [0, 0, -1.0]):
+        x = np.zeros(12)
+        x[0:3] = x[6:9] = nrm
+        dirs.append(x)
+    rng = np.random.default_rng(seed)
+    dirs += list(rng.normal(size=(n_random, 12)))
+    X = np.array([x / np.linalg.norm(x) for x in dirs])
+    X = np.vstack([X * math.sqrt(2 * c), X * math.sqrt(c)])  # on V = c and on V = c/2
+    init = initial_state(lengths_to_errors(X), PD, np.eye(3))
+    sub = 8
+    cfg = LoopConfig(frame_rate=F, delay=d, step=1 / (sub * F), image_size=(640.0, 480.0), features=PO)
+    lmin = float(np.linalg.eigvalsh(_M(PD, np.eye(3)).T @ np.diag(np.r_[np.diag(Kc), np.diag(Ke)])
+                                    @ _M(PD, np.eye(3)))[0])
+    n = len(X)
+    runs = simulate_batch(np.broadcast_to(Kc, (n, 6, 6)), np.broadcast_to(Ke, (n, 6, 6)), PD,
+                          StaticScenario(duration=float(np.clip(12 / lmin, 4, 20))), cfg, np.eye(3), init)
+    for x, r in zip(X, runs):
+        V = r.series["storage"].sum(1)
+        assert r.status == "ok", (x, r.status)
+        assert V[0] == pytest.approx(0.5 * x @ x, rel=1e-9)
+        assert V[-1] <= 1e-3 * V[0]
+        assert np.min(r.series["z_min"]) >= 0.1
+        assert np.max(V[::sub]) <= pr.frame_level * (1 + 1e-9)
+        assert np.max(V) <= pr.between_level * (1 + 1e-9)
+
+
+def test_the_proven_camera_level_holds_on_the_simulator_c(proof_c):
+    _attack(proof_c, 24.0 * np.eye(6), 2.4 * np.eye(6), 200.0, 0)
+
+
+@pytest.mark.slow
+def test_the_30hz_design_judged_and_attacked():
+    """Case (a): the set the study designs for its 30 Hz, d = 1 camera (reports/study.py's design)."""
+    from vfcert.certify.design import design
+    from vfcert.certify.limits import Limits
+    from vfcert.certify.sampled.bracket import Camera
+    from vfcert.sim.roa.analysis import region_of_attraction
+    c = design(PD, "diagonal", Limits(kc_max=100.0, ke_max=100.0), certificate="tight",
+               camera=Camera(30.0, 1)).certificate
+    cont = region_of_attraction(c.K_c, c.K_e, samples=500).level_proven
+    pr = _proof(c.K_c, c.K_e, 30.0, 1)
+    assert pr.level >= 0.5 * cont  # the judge's bar (measured 0.63x: 2.15e-3 against 3.39e-3)
+    _check_independently(pr, c.K_c, c.K_e)
+    _attack(pr, c.K_c, c.K_e, 30.0, 1, n_random=6)
+
+
+def test_judged_cases_b_and_c_reach_half_the_continuous_level(proof_c):
+    """(c) 24/2.4 at 200 Hz, d = 0 reaches 0.5x the continuous level (measured 1.00x; prototype 0.30x)."""
+    from vfcert.sim.roa.analysis import region_of_attraction
+    cont = region_of_attraction(24.0, 2.4, samples=500).level_proven
+    assert cont == pytest.approx(4.083e-3, rel=1e-3)  # vfcert roa --kc 24 --ke 2.4, continuous
+    assert 0.5 * cont <= proof_c.level <= cont * (1 + 1e-9)
+    assert proof_c.binding == "n" and proof_c.storage["theta"] == 0.0
+
+
+@pytest.mark.parametrize("delay", [0, 1, 2])
+def test_both_sides_of_f_min(delay):
+    """Below F_min no region (the loop is not stable), said so; just above it, not that verdict; well above, a level."""
+    from vfcert.certify.model import K
+    from vfcert.certify.sampled.hybrid import min_frame_rate
+    Kc, Ke = 24.0 * np.eye(6), 2.4 * np.eye(6)
+    f_min = min_frame_rate(K(Kc, Ke, PD), delay)
+    below = _proof(Kc, Ke, 0.999 * f_min, delay)
+    assert below.reason == UNSTABLE and below.level == 0 and below.binding == "unstable"
+    assert below.f_min == pytest.approx(f_min, rel=1e-12)
+    above = _proof(Kc, Ke, 1.001 * f_min, delay)
+    assert above.reason != UNSTABLE
+    if delay == 0:
+        far = _proof(Kc, Ke, 3 * f_min, delay)
+        assert far.level > 0 and far.storage["lambda_min_L"] >= 0

@@ -45,6 +45,7 @@ __all__ = ["UNSTABLE", "CameraProof", "between_level", "camera_proof"]
 UNSTABLE = "no region: the loop is not stable at this frame rate"
 """The verdict below F_min (the linearised sampled loop is unstable, so the real loop is locally unstable)."""
 _BISECTIONS = 9
+_FLOOR = 1e-8  # the search for a frame level goes no lower
 
 
 @dataclass(frozen=True)
@@ -190,7 +191,7 @@ def camera_proof(K_c, K_e, p_d, R_d, features, frame_rate, delay, c_vis, vis_bin
     elif not ok:
         lo = None
         c = hi
-        while c > 1e-12:
+        while c > _FLOOR:
             c *= 0.25
             good, _ = attempt(c)
             if good:
@@ -199,7 +200,7 @@ def camera_proof(K_c, K_e, p_d, R_d, features, frame_rate, delay, c_vis, vis_bin
             hi = c
         if lo is None:
             return CameraProof(float(frame_rate), d, 0.0, 0.0, 0.0, why_hi or "n", f_min, None,
-                               "the storage LMI has no solution at any level tried (down to 1e-12)",
+                               f"the storage LMI has no solution at any level tried (down to {_FLOOR:g})",
                                time.perf_counter() - t0, tried)
     if lo is not None:
         for _ in range(_BISECTIONS):
