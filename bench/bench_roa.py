@@ -6,7 +6,13 @@ Prints, measured in this run:
   further level, against one
   sampled estimate of the same supremum (seeded samples and a local climb), at the proven level;
 * the whole ``region_of_attraction`` of each paper gain set (target <= 60 s on one core);
-* the proven level against the sampled one, per paper gain set.
+* the proven level against the sampled one, per paper gain set;
+* on a camera (``roa --frame-rate F --delay D``), for (a) the set the study designs for its 30 Hz,
+  d = 1 camera, (b) 24/2.4 at 100 Hz, d = 1, (c) 24/2.4 at 200 Hz, d = 0 (``--quick``: (c) only):
+  the camera proof's time (target <= 60 s on one core), the camera basin's simulations, and the
+  proven camera level against the continuous one and against the sampled camera basin.
+
+BLAS and Clarabel run on one thread (set below before numpy loads): the target is for one core.
 
 The proof has no grid: every bound is a closed form over the whole level set (and the lifts are
 eigenvalues of small Gram matrices), so there is no work to spread over workers, and "2 workers
@@ -16,7 +22,11 @@ Run: ``python bench/bench_roa.py [--quick]`` (``--quick``: fewer samples and rep
 """
 
 import argparse
+import os
 import time
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "RAYON_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")  # one core: the target's terms (a shared machine's threads fight otherwise)
 
 import numpy as np
 
@@ -54,6 +64,37 @@ def main():
               f"{r.radius_translation_mm_sampled / r.radius_translation_mm:.1f}x in distance; |n|/|e_e| at the proven level: bound {r.proof['n_bound']['ratio']:.4g}, sampled "
               f"{r.proof['sampled_ratio_at_level']:.3g} ({r.proof['n_bound']['ratio'] / r.proof['sampled_ratio_at_level']:.0f}x)")
     print("2 workers against 1: not applicable (the proof is a closed form over the level set, no grid to spread)")
+    _camera_cases(args.quick)
+
+
+def _camera_cases(quick):
+    """The camera proof of the three judged cases: its time and its level against the continuous and the sampled one."""
+    from vfcert.certify.design import design
+    from vfcert.certify.limits import Limits
+    from vfcert.certify.sampled.bracket import Camera
+    cases = []
+    if not quick:
+        c30 = design(np.array([0.0, 0.0, 1.0]), "diagonal", Limits(kc_max=100.0, ke_max=100.0), certificate="tight",
+                     camera=Camera(30.0, 1)).certificate
+        cases += [("(a) the 30 Hz design, d = 1", c30.K_c, c30.K_e, 30.0, 1),
+                  ("(b) 24/2.4 at 100 Hz, d = 1", 24.0, 2.4, 100.0, 1)]
+    cases.append(("(c) 24/2.4 at 200 Hz, d = 0", 24.0, 2.4, 200.0, 0))
+    for name, kc, ke, F, d in cases:
+        t0 = time.perf_counter()
+        cont = region_of_attraction(kc, ke, samples=500)
+        t_cont = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        r = region_of_attraction(kc, ke, samples=500, frame_rate=F, delay=d)
+        t_all = time.perf_counter() - t0
+        t_proof = r.proof["seconds"]
+        c, cc = r.level_proven, cont.level_proven
+        print(f"camera {name}: the camera proof {t_proof:.1f} s (target <= 60 s on one core; "
+              f"{'met' if t_proof <= 60 else 'NOT met'}), the camera basin's runs {t_all - t_proof - t_cont:.1f} s "
+              f"({r.sampled['starts']} starts a level, {len(r.sampled['levels_tried'])} levels)")
+        print(f"  proven {c:.4g} ({r.radius_translation_mm:.3g} mm, {r.radius_rotation_deg:.3g} deg; binds {r.binding}; "
+              f"theta {r.proof.get('theta', 0):.3g}) against continuous {cc:.4g}: {c / cc:.2f}x (target >= 0.5x"
+              f"{'' if c >= 0.5 * cc else ', NOT met'}); camera basin {r.level_sampled:.4g} (sampled, not proven; "
+              f"first failure {r.sampled['first_failure']}): proven is {c / r.level_sampled:.2f} of it")
 
 
 if __name__ == "__main__":

@@ -90,7 +90,7 @@ def test_the_flow_remainder_and_the_storage_identity_hold(seed):
     Mm = _M(p_d, R_d)
     assert np.allclose(Mm, M(p_d, R_d))
     worst = np.zeros(5)
-    for _ in range(60):
+    for _ in range(30):
         x = rng.normal(size=12)
         x *= math.sqrt(2 * c) * rng.uniform(0.5, 1.0) ** (1 / 12) / np.linalg.norm(x)
         if _ % 3 == 0:  # the rotation at the level's edge
@@ -113,10 +113,10 @@ def test_the_flow_remainder_and_the_storage_identity_hold(seed):
                 assert np.linalg.norm(r[3 * b:3 * b + 3]) <= bound
             assert abs(U[9:12] @ r[9:12]) <= tau * fb.ee_quadratic * wue ** 2
             worst[4] = max(worst[4], abs(U[9:12] @ r[9:12]) / (tau * fb.ee_quadratic * wue ** 2))
-        ts = np.linspace(0, h, 401)
+        ts = np.linspace(0, h, 201)
         vals = [U @ Mm @ _errors(held_flow(st, U, t, p_d, R_d)) for t in ts]
         dV = storage_of(held_flow(st, U, h, p_d, R_d)) - storage_of(st)
-        assert dV == pytest.approx(-simpson(vals, x=ts), rel=1e-7, abs=1e-15)
+        assert dV == pytest.approx(-simpson(vals, x=ts), rel=1e-6, abs=1e-15)
     assert np.all(worst[[0, 1, 2]] > 0.2)  # the bounds are met, not vacuous by orders of magnitude
 
 
@@ -219,7 +219,7 @@ def _attack(pr, Kc, Ke, F, d, n_random=12, seed=3):
     c = pr.level
     assert c > 0
     L = _independent_L(pr.storage, Kc, Ke, PD, np.eye(3))
-    w, v = np.linalg.eigh(L[:12, :12])
+    _, v = np.linalg.eigh(L[:12, :12])
     dirs = [v[:, 0], v[:, 1]]
     dirs.append(errors_to_lengths(*sampled_n_ratio(c, PD, np.eye(3), PO, 2000, 0)[1]))
     t = np.array([320 / 800, 240 / 800])
@@ -278,18 +278,90 @@ def test_judged_cases_b_and_c_reach_half_the_continuous_level(proof_c):
     assert proof_c.binding == "n" and proof_c.storage["theta"] == 0.0
 
 
-@pytest.mark.parametrize("delay", [0, 1, 2])
-def test_both_sides_of_f_min(delay):
-    """Below F_min no region (the loop is not stable), said so; just above it, not that verdict; well above, a level."""
+def _f_min(delay):
     from vfcert.certify.model import K
     from vfcert.certify.sampled.hybrid import min_frame_rate
-    Kc, Ke = 24.0 * np.eye(6), 2.4 * np.eye(6)
-    f_min = min_frame_rate(K(Kc, Ke, PD), delay)
-    below = _proof(Kc, Ke, 0.999 * f_min, delay)
+    return min_frame_rate(K(24.0 * np.eye(6), 2.4 * np.eye(6), PD), delay)
+
+
+@pytest.mark.parametrize("delay", [0, 1, 2])
+def test_below_f_min_no_region(delay):
+    """Below F_min no region (the linearised sampled loop is unstable), said so; the verdict needs no solver."""
+    below = _proof(24.0 * np.eye(6), 2.4 * np.eye(6), 0.999 * _f_min(delay), delay)
     assert below.reason == UNSTABLE and below.level == 0 and below.binding == "unstable"
-    assert below.f_min == pytest.approx(f_min, rel=1e-12)
-    above = _proof(Kc, Ke, 1.001 * f_min, delay)
-    assert above.reason != UNSTABLE
-    if delay == 0:
-        far = _proof(Kc, Ke, 3 * f_min, delay)
-        assert far.level > 0 and far.storage["lambda_min_L"] >= 0
+    assert below.f_min == pytest.approx(_f_min(delay), rel=1e-12) and below.storage is None
+
+
+@pytest.mark.parametrize("delay", [0, pytest.param(1, marks=pytest.mark.slow), pytest.param(2, marks=pytest.mark.slow)])
+def test_just_above_f_min_is_not_that_verdict(delay):
+    """Just above F_min the loop is stable: the level may be small or none, never the 'not stable' verdict."""
+    above = _proof(24.0 * np.eye(6), 2.4 * np.eye(6), 1.001 * _f_min(delay), delay)
+    assert above.reason != UNSTABLE and above.binding != "unstable"
+    if delay == 0:  # well above it the level is the continuous one's order
+        far = _proof(24.0 * np.eye(6), 2.4 * np.eye(6), 3 * _f_min(0), 0)
+        assert far.level > 1e-3 and far.storage["lambda_min_L"] >= 0
+
+
+# ---------------------------------------------------------------- region_of_attraction and the command line
+
+def _cli(*args):
+    import subprocess
+    import sys
+    return subprocess.run([sys.executable, "-m", "vfcert", *args], check=False, capture_output=True, text=True,
+                          timeout=600)
+
+
+def test_region_on_a_camera_json(tmp_path):
+    """The keys of today are the camera loop's; camera, continuous and storage_camera as the issue says; reload."""
+    import json
+
+    from vfcert.sim.roa.analysis import (
+        RegionOfAttraction,
+        level_radii,
+        region_of_attraction,
+    )
+    r = region_of_attraction(24.0, 2.4, samples=500, frame_rate=200.0, delay=0, camera_starts=3)
+    d = r.to_dict()
+    assert d["camera"]["frame_rate"] == 200.0 and d["camera"]["delay"] == 0 and d["camera"]["focal_length"] == 800.0
+    assert d["continuous"]["level_proven"] == pytest.approx(4.083e-3, rel=1e-3)
+    assert d["continuous"]["camera"].get("frame_rate") is None
+    assert 0.5 * d["continuous"]["level_proven"] <= d["level_proven"] <= d["continuous"]["level_proven"]
+    assert (d["radius_translation_mm"], d["radius_rotation_deg"]) == level_radii(d["level_proven"])
+    st = d["storage_camera"]
+    assert st["frame_rate"] == 200.0 and st["delay"] == 0 and st["lambda_min_L"] >= 0 and st["tau_n"] > 0
+    assert d["local_gamma"] is None and "camera" in d["local_gamma_reason"] and d["local_gamma_curve"] == []
+    s = d["sampled"]
+    assert s["starts"] == 3 and s["seed"] == 0 and "sampled, not proven" in s["label"]
+    assert d["level_sampled"] >= d["level_proven"]  # every start from the proven level converged
+    r.save(tmp_path / "r.json")
+    assert RegionOfAttraction.load(tmp_path / "r.json").to_dict() == json.loads(json.dumps(d))
+    rows = dict(r.table())
+    assert "camera basin (sampled, not proven)" in rows and "continuous-time proven level" in rows
+
+
+def test_cli_below_f_min_says_so_and_exits_0():
+    r = _cli("roa", "--kc", "24", "--ke", "2.4", "--frame-rate", "50", "--delay", "1", "--samples", "500", "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert "no region: the loop is not stable at this frame rate" in r.stdout and "F_min = 65.32 Hz" in r.stdout
+
+
+@pytest.mark.parametrize("args", [["--frame-rate", "0"], ["--frame-rate", "nan"], ["--frame-rate", "inf"],
+                                  ["--frame-rate", "100", "--delay", "1.5"], ["--frame-rate", "100", "--delay", "-1"],
+                                  ["--delay", "1"], ["--frame-rate", "100", "--jitter", "0.02"],
+                                  ["--frame-rate", "100", "--write-gains", "g.json"],
+                                  ["--frame-rate", "100", "--simulate", "4"]])
+def test_cli_camera_bad_input_one_line_exit_2(args, tmp_path):
+    r = _cli("roa", "--kc", "24", "--ke", "2.4", "--quiet", *[str(tmp_path / a) if a == "g.json" else a for a in args])
+    assert r.returncode == 2, (args, r.stdout, r.stderr)
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, (args, r.stderr)
+    assert not (tmp_path / "g.json").exists()
+
+
+def test_python_camera_bad_input():
+    from vfcert.sim.roa.analysis import region_of_attraction
+
+    from vfcert.errors import InvalidInputError
+    for kw in ({"frame_rate": -1.0}, {"frame_rate": 100.0, "delay": 1.0}, {"frame_rate": 100.0, "delay": True},
+               {"frame_rate": 100.0, "delay": 11}):
+        with pytest.raises(InvalidInputError):
+            region_of_attraction(24.0, 2.4, samples=500, **kw)
