@@ -94,7 +94,12 @@ def _camera_cases(quick):
         print(f"  proven {c:.4g} ({r.radius_translation_mm:.3g} mm, {r.radius_rotation_deg:.3g} deg; binds {r.binding}; "
               f"theta {r.proof.get('theta', 0):.3g}) against continuous {cc:.4g}: {c / cc:.2f}x (target >= 0.5x"
               f"{'' if c >= 0.5 * cc else ', NOT met'}); camera basin {r.level_sampled:.4g} (sampled, not proven; "
-              f"first failure {r.sampled['first_failure']}): proven is {c / r.level_sampled:.2f} of it")
+              f"first failure {_g(r.sampled['first_failure'])}, {r.sampled['failure']}): proven is "
+              f"{c / r.level_sampled:.2f} of it")
+
+
+def _g(x):
+    return "none" if x is None else f"{x:.4g}"
 
 
 if __name__ == "__main__":

@@ -288,12 +288,12 @@ def test_cli_roa_bad_input_is_one_line_exit_2(tmp_path):
 def test_cli_roa_json_and_reload(tmp_path):
     (tmp_path / "init.json").write_text('{"p_ee": [0.001, 0, 0]}')
     r = _cli("roa", "--kc", "72", "--ke", "24", "--samples", "500", "--json", "--out", str(tmp_path / "r.json"),
-             "--init", str(tmp_path / "init.json"), "--frame-rate", "200")
+             "--init", str(tmp_path / "init.json"))
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     assert d["rho_star"] == pytest.approx(0.8444, abs=1e-4)
     assert d["init"]["inside"] is True and d["init"]["V0"] == pytest.approx(5e-7)
-    assert "not a proof" in d["frame"]["text"]
+    assert d["frame"] is None and d["continuous"] is None  # a camera's region: tests/test_roa_camera.py
     again = _cli("roa", "--load", str(tmp_path / "r.json"), "--json")
     assert json.loads(again.stdout) == d
     table = _cli("roa", "--load", str(tmp_path / "r.json"))

@@ -44,7 +44,7 @@ __all__ = ["UNSTABLE", "CameraProof", "between_level", "camera_proof"]
 
 UNSTABLE = "no region: the loop is not stable at this frame rate"
 """The verdict below F_min (the linearised sampled loop is unstable, so the real loop is locally unstable)."""
-_BISECTIONS = 9
+_BISECTIONS = 6  # the frame level to 2 % (a bracket of 4 halved six times in log)
 _FLOOR = 1e-8  # the search for a frame level goes no lower
 
 
@@ -76,6 +76,8 @@ class CameraProof:
         Why there is no region.
     seconds : float
         Time the proof took [s].
+    tried : list of dict
+        The frame levels tried, each with the level it proved or what failed there.
     """
 
     frame_rate: float
