@@ -45,7 +45,7 @@ __all__ = ["UNSTABLE", "CameraProof", "between_level", "camera_proof"]
 UNSTABLE = "no region: the loop is not stable at this frame rate"
 """The verdict below F_min (the linearised sampled loop is unstable, so the real loop is locally unstable)."""
 _BISECTIONS = 6  # the frame level to 2 % (a bracket of 4 halved six times in log)
-_FLOOR = 1e-8  # the search for a frame level goes no lower
+_FLOOR = 1e-10  # the search for a frame level goes no lower
 
 
 @dataclass(frozen=True)
@@ -143,7 +143,7 @@ def camera_proof(K_c, K_e, p_d, R_d, features, frame_rate, delay, c_vis, vis_bin
         The visibility level (:func:`vfcert.certify.realloop.proof.visibility_level`) and what binds it.
     vis_binding : str
     derivs : optional
-        The reference's cached derivatives (:func:`vfcert.certify.realloop.proof._jacobian_derivatives`).
+        The reference's cached derivatives (``vfcert.certify.realloop.proof._jacobian_derivatives``).
     c_hint : float, optional
         Where to start the search (the continuous proven level).
     progress : callable, optional
@@ -191,21 +191,20 @@ def camera_proof(K_c, K_e, p_d, R_d, features, frame_rate, delay, c_vis, vis_bin
         lo = None
         binding = vis_binding
     elif not ok:
-        lo = None
-        c = hi
-        while c > _FLOOR:
-            c *= 0.25
+        lo, steps = None, _BISECTIONS
+        for c in (hi / 4, max(hi * 1e-4, _FLOOR)):  # a quarter below, then far below: a level at all?
             good, _ = attempt(c)
             if good:
                 lo = c
                 break
             hi = c
+            steps = _BISECTIONS + 3  # the wider bracket, to the same 2 %
         if lo is None:
             return CameraProof(float(frame_rate), d, 0.0, 0.0, 0.0, why_hi or "n", f_min, None,
-                               f"the storage LMI has no solution at any level tried (down to {_FLOOR:g})",
+                               f"the storage LMI has no solution at any level tried (down to {hi:.3g})",
                                time.perf_counter() - t0, tried)
     if lo is not None:
-        for _ in range(_BISECTIONS):
+        for _ in range(steps if not ok else _BISECTIONS):
             mid = math.sqrt(lo * hi)
             good, why = attempt(mid)
             if good:
