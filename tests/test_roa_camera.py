@@ -272,7 +272,7 @@ def test_the_30hz_design_judged_and_attacked():
 
 
 def test_judged_cases_b_and_c_reach_half_the_continuous_level(proof_c):
-    """(c) 24/2.4 at 200 Hz, d = 0 reaches 0.5x the continuous level (measured 1.00x; prototype 0.30x)."""
+    """(c) 24/2.4 at 200 Hz, d = 0 reaches 0.5x the continuous level (measured 0.98x; prototype 0.30x)."""
     from vfcert.sim.roa.analysis import region_of_attraction
     cont = region_of_attraction(24.0, 2.4, samples=500).level_proven
     assert cont == pytest.approx(4.083e-3, rel=1e-3)  # vfcert roa --kc 24 --ke 2.4, continuous
