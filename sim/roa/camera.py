@@ -16,7 +16,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from vfcert.certify.realloop.camera import UNSTABLE, camera_proof
+from vfcert.certify.realloop.camera import camera_proof
 from vfcert.certify.realloop.proof import _jacobian_derivatives
 from vfcert.sim.roa.camera_basin import STARTS, camera_basin
 
@@ -86,14 +86,10 @@ def camera_region(cont, frame_rate, delay, R_d=None, starts=None, progress=None)
         init = {**init, "inside": bool(init["V0"] <= c)}
     return dataclasses.replace(
         cont, camera=camera, level_proven=c, binding=proof.binding, proof=rec, level_sampled=basin["level"],
-        binding_sampled=basin["failure"] or "none found", sampled={**basin, "label": basin["label"]},
+        binding_sampled=basin["failure"] or "none found", sampled=basin,
         local_gamma=None, local_gamma_tau=None,
         local_gamma_reason=LOCAL_GAMMA_REASON if c > 0 else proof.reason, local_gamma_level=None,
         local_gamma_at_level=None, local_gamma_curve=[], disturbance_energy=None,
         paper_scenario_inside=bool(cont.paper_scenario_V0 <= c), reason=proof.reason, init=init, frame=None,
         continuous=cont.to_dict(), storage_camera=storage)
 
-
-def is_unstable(result):
-    """Whether a camera result says the loop is not stable at its frame rate."""
-    return result.reason == UNSTABLE

@@ -68,7 +68,9 @@ def plot_region(result: Any, ax: Any = None) -> Any:
     ax.plot([0], [0], "k+")
     ax.set_xlabel("estimate's x translation error [mm]")
     ax.set_ylabel("estimate's rotation error about y [deg]")
-    ax.set_title("region of attraction (slice); runs of the real loop", fontsize="medium")
+    rate = result.camera.get("frame_rate")
+    where = f" on a {rate:g} Hz camera, d = {result.camera['delay']}" if rate else ""
+    ax.set_title(f"region of attraction{where} (slice); runs of the real loop", fontsize="medium")
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small", loc="upper right")
     return ax
