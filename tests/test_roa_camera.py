@@ -201,8 +201,11 @@ def test_camera_storage_passes_an_independent_eigenvalue_check_c(proof_c):
 @pytest.mark.slow
 def test_camera_storage_passes_an_independent_eigenvalue_check_b():
     """Case (b), 24/2.4 at 100 Hz, d = 1: the storage with its queue passes this file's own LMI."""
+    from vfcert.certify.realloop.camera.record import verify_camera_storage
     pr = _proof(24.0 * np.eye(6), 2.4 * np.eye(6), 100.0, 1)
     _check_independently(pr, 24.0 * np.eye(6), 2.4 * np.eye(6))
+    rec = {**pr.storage, "frame_rate": 100.0}
+    assert verify_camera_storage(rec, 24.0 * np.eye(6), 2.4 * np.eye(6), PD, I3, PO) == pytest.approx(pr.level)
     _attack(pr, 24.0 * np.eye(6), 2.4 * np.eye(6), 100.0, 1)
 
 
@@ -381,3 +384,19 @@ def test_an_anisotropic_set_off_axis_with_two_frames_of_latency():
     assert pr.level > 1e-3
     _check_independently(pr, Kc, Ke, p_d, R_d)
     _attack(pr, Kc, Ke, 120.0, 2, n_random=8, p_d=p_d, R_d=R_d)
+
+
+def test_a_stored_camera_storage_is_re_derived_or_refused(proof_c):
+    """verify_camera_storage recomputes every bound from the gains and checks the stored numbers; forgeries fail."""
+    from vfcert.certify.realloop.camera.record import verify_camera_storage
+
+    from vfcert.errors import GainFileError
+    rec = {**proof_c.storage, "frame_rate": 200.0}
+    Kc, Ke = 24.0 * np.eye(6), 2.4 * np.eye(6)
+    assert verify_camera_storage(rec, Kc, Ke, PD, I3, PO) == pytest.approx(proof_c.level, rel=1e-15)
+    for forged in ({"tau_n": rec["tau_n"] * 0.5}, {"frame_level": rec["frame_level"] * 1.5},
+                   {"frame_rate": 31.0}, {"frame_rate": 100.0}, {"delay": 1}, {"theta": -0.1}, {"tau_n": float("nan")}):
+        with pytest.raises(GainFileError):
+            verify_camera_storage({**rec, **forged}, Kc, Ke, PD, I3, PO)
+    with pytest.raises(GainFileError):  # other gains: the same numbers do not prove them
+        verify_camera_storage(rec, 60.0 * np.eye(6), Ke, PD, I3, PO)
