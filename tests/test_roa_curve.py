@@ -65,3 +65,12 @@ def test_cli_curve_json_png_and_load(tmp_path, capsys):
     assert main(["roa", "--load", str(plain), "--curve", str(tmp_path / "x.png")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no curve" in err and not (tmp_path / "x.png").exists()
+
+
+def test_the_curve_is_refused_on_a_camera_it_does_not_cover(tmp_path, capsys):
+    # the curve is of the continuous loop: beside --frame-rate it would be read as the camera loop's
+    from vfcert.commands import main
+    code = main(["roa", "--kc", "24", "--ke", "2.4", "--frame-rate", "200", "--curve", str(tmp_path / "c.png")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "--curve is the continuous loop's" in err
+    assert not list(tmp_path.iterdir())

@@ -95,6 +95,9 @@ def run(args):
             raise InvalidInputError("--delay needs --frame-rate")
         if args.jitter is not None:
             raise InvalidInputError("--jitter is not analysed here: the camera proof is for periodic frames")
+        if args.frame_rate is not None and args.curve is not None:
+            raise InvalidInputError("--curve is the continuous loop's local gamma against the radius (no local gain is "
+                                    "derived for the camera loop yet): drop --frame-rate to draw it")
         if args.frame_rate is not None and args.write_gains:
             raise InvalidInputError("--write-gains records the continuous-time region only (the camera's record is "
                                     "not written to gain files yet): drop --frame-rate to write it")
