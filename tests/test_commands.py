@@ -304,3 +304,40 @@ def test_the_options_beside_a_trajectory_are_refused_and_it_runs_alone(tmp_path,
     capsys.readouterr()
     assert main(["simulate", "--kc", "24", "--ke", "2.4", "--scenario", "worst-case", "--eps", "0.03",
                  "--duration", "0.05", "--json"]) == 0  # the other side: --eps with its scenario is used
+
+
+@pytest.mark.parametrize("argv,says", [
+    (["simulate", "--kc", "24", "--ke", "2.4", "--seed", "3"], "--seed seeds the pixel noise and the frame jitter"),
+    (["roa", "--kc", "24", "--ke", "2.4", "--no-image", "--focal-length", "8"],
+     "with --no-image the focal length changes nothing"),
+    (["calibration", "--kc", "24", "--ke", "2.4", "--image-size", "640", "480"],
+     "--image-size checks the features of a given calibration error"),
+    (["calibration", "--kc", "24", "--ke", "2.4", "--focal-error", "0.01", "--image-size", "0.64", "0.48"],
+     "image size must be two numbers of pixels"),
+    (["roa", "--kc", "24", "--ke", "2.4", "--pd", "0", "0", "1000"], "p_d's depth of 1000 m reads as millimetres"),
+    (["simulate", "--kc", "24", "--ke", "2.4", "--focal-length", "1e6", "--image-size", "640", "480"],
+     "a focal length of 1e+06 px magnifies it"),
+    (["gmma", "--kc", "24"], "no command 'gmma': did you mean gamma?"),
+], ids=["seed-without-draws", "focal-length-without-image", "image-size-without-error", "image-size-in-metres",
+        "depth-in-millimetres", "focal-length-too-long", "mistyped-command"])
+def test_what_changes_nothing_or_cannot_be_meant_is_refused_naming_it(argv, says, capsys):
+    # an independent audit found these read but without effect, or blamed on an input that was not given
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and says in err, err
+
+
+def test_the_other_side_each_runs(capsys):
+    # the same options where they do something: not refused
+    assert main(["simulate", "--kc", "24", "--ke", "2.4", "--frame-rate", "60", "--noise", "0.5", "--seed", "3",
+                 "--duration", "0.05", "--json"]) == 0
+    assert main(["roa", "--kc", "24", "--ke", "2.4", "--no-image", "--samples", "100", "--json"]) == 0
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize("pd", [["0 0 2"], ["0,0,2"], ["0,", "0,", "2"], ["0", "0", "2"]],
+                         ids=["quoted", "commas", "comma-space", "spaces"])
+def test_a_fixed_count_of_numbers_in_any_spelling(pd, capsys):
+    assert main(["gamma", "--kc", "24", "--ke", "2.4", "--pd", *pd, "--json"]) == 0
+    import json
+    assert json.loads(capsys.readouterr().out)["gamma_theorem2"] == pytest.approx(0.7282289977, rel=1e-9)

@@ -168,8 +168,8 @@ def _argv(command, pair, files, d, counter):
         argv += [a.option_strings[-1], *_value(command, a, files, d, counter)]
     replaced = set().union(*(REPLACES.get(g, set()) for g in given))
     for dest, value in BASE.get(command, {}).items():
-        if dest in given | replaced or "load" in given or ("gains" in given and dest in GAIN_SOURCES):
-            continue
+        if dest in given | replaced or ("load" in given and dest != "out") or ("gains" in given and dest in GAIN_SOURCES):
+            continue  # (--load keeps the base's --out: nothing is ever written into the working folder)
         a = by_dest[dest]
         argv += [a.option_strings[-1], *(value if value is not None else _value(command, a, files, d, counter))]
     for dest in given & set(NEEDS):  # an option that goes with another gets it, as a user would write it
@@ -201,6 +201,7 @@ def test_every_pair_of_options_is_honoured_or_refused(command, first, files, req
         from vfcert.sim.roa import curve
         monkeypatch.setattr(curve, "gamma_curve", functools.partial(curve.gamma_curve, points=2))
     monkeypatch.setenv("VFCERT_CHECK_OPTIONS", "1")
+    monkeypatch.chdir(tmp_path)  # a default output folder (report's vfcert-report/) lands here, not in the clone
     options = _options(command)
     names = [a.dest for a in options]
     a = options[names.index(first)]

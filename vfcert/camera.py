@@ -29,6 +29,9 @@ mistake (a focal length in metres or millimetres), not a camera."""
 MAX_PIXELS = 1e7
 """The largest focal length and image side vfcert takes [px]."""
 
+FAR_DEPTH = 20.0
+"""A reference depth beyond it [m], with a target too small to see, is named as a depth in millimetres."""
+
 
 def grid_features(n_side=3, pitch=0.1):
     """Planar ``n_side x n_side`` grid in the object's x-y plane, centred (the default: the paper's Fig. 4 is not in its text)."""
@@ -206,14 +209,18 @@ def check_camera(focal_length, image_size=None, features=None, p_d=None, R_d=Non
         R = np.eye(3) if R_d is None else np.asarray(R_d, dtype=float)
         pts = project(feature_points_camera(np.asarray(p_d, dtype=float)[None], R[None], po), lam).reshape(-1, 2)
         extent = float(np.ptp(pts, axis=0).max())
+        depth = float(np.asarray(p_d, dtype=float)[2])
         if extent < MIN_TARGET_PX:
+            likely = (f"p_d's depth of {depth:g} m reads as millimetres (p_d is in metres, e.g. 0 0 1)"
+                      if depth > FAR_DEPTH else "the focal length is in pixels (e.g. 800), not in metres or millimetres")
             raise InvalidInputError(f"with a focal length of {lam:g} px the target spans {extent:.3g} px in the image "
-                                    f"at p_d (fewer than {MIN_TARGET_PX:g}): the focal length is in pixels (e.g. 800), "
-                                    "not in metres or millimetres")
+                                    f"at p_d (fewer than {MIN_TARGET_PX:g}): {likely}")
         if image_size is not None:
             need = np.ptp(pts, axis=0)
             if need[0] > image_size[0] or need[1] > image_size[1]:
+                likely = (f"a focal length of {lam:g} px magnifies it beyond any lens for this image (the focal length "
+                          "is in pixels, e.g. 800)" if lam > 20 * max(image_size) else
+                          "the image size is in pixels (width height), e.g. 640 480")
                 raise InvalidInputError(f"the target's image at p_d ({need[0]:.4g} x {need[1]:.4g} px) does not fit a "
-                                        f"{image_size[0]:g} x {image_size[1]:g} px image: the image size is in pixels "
-                                        "(width height), e.g. 640 480")
+                                        f"{image_size[0]:g} x {image_size[1]:g} px image: {likely}")
     return lam, image_size

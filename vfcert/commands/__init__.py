@@ -45,6 +45,9 @@ def __getattr__(name):  # the argument types, re-exported lazily: importing this
 _NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
 
+_SEPARATED = re.compile(r"[,\s]+")  # between the numbers of one option's value: commas, spaces or both
+
+
 class _Parser(argparse.ArgumentParser):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
@@ -85,7 +88,8 @@ def _command_of(parser, argv):
 
 
 def _numbers_with_commas(parser, argv):
-    """``--pd 0,0,1`` as ``--pd 0 0 1``: every option that takes a fixed count of numbers takes either spelling."""
+    """``--pd 0,0,1`` (or one quoted ``"0 0 1"``) as ``--pd 0 0 1``: every option that takes a fixed count of
+    numbers takes each spelling, as ``--kc`` does."""
     command, sp = _command_of(parser, argv)
     if sp is None:
         return argv
@@ -95,14 +99,14 @@ def _numbers_with_commas(parser, argv):
         a = argv[i]
         name, eq, value = a.partition("=")
         i += 1
-        if name in counts and eq and "," in value:  # --pd=0,0,1
-            out += [name] + [v for v in value.split(",") if v.strip()]
+        if name in counts and eq and _SEPARATED.search(value.strip()):  # --pd=0,0,1
+            out += [name] + [v for v in _SEPARATED.split(value.strip()) if v]
             continue
         out.append(a)
-        if a in counts:  # split the values that follow while they hold commas and the count is not reached
+        if a in counts:  # split the values that follow while they hold separators and the count is not reached
             taken = 0
-            while i < len(argv) and taken < counts[a] and "," in argv[i]:
-                values = [v for v in argv[i].split(",") if v.strip()]
+            while i < len(argv) and taken < counts[a] and _SEPARATED.search(argv[i].strip()):
+                values = [v for v in _SEPARATED.split(argv[i].strip()) if v]
                 out += values
                 taken += len(values)
                 i += 1
@@ -119,8 +123,14 @@ def _note_given(parser, args):
 
 
 def _refuse_unknown_options(parser, argv):
-    """Options the subcommand does not have (nor abbreviates) are refused with the nearest one it has."""
+    """Options the subcommand does not have (nor abbreviates) are refused with the nearest one it has; a command
+    vfcert does not have, with the nearest one it has."""
     command, sp = _command_of(parser, argv)
+    if command is not None and sp is None:
+        import difflib
+        near = difflib.get_close_matches(command, COMMANDS, n=1, cutoff=0.6)
+        parser.error(f"no command {command!r}" + (f": did you mean {near[0]}?" if near else "")
+                     + f" (the commands: {', '.join(COMMANDS)})")
     if sp is None:
         return
     known = [o for a in sp._actions for o in a.option_strings]

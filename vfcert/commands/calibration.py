@@ -36,6 +36,14 @@ def run(args):
     if args.noise is not None and (not math.isfinite(args.noise) or args.noise <= 0):
         raise InvalidInputError("--noise must be a pixel noise sigma > 0 [px]")
     layout = read_layout_error(args.layout_error) if args.layout_error else None
+    if args.image_size is not None:
+        if args.focal_error is None and layout is None:
+            raise InvalidInputError("--image-size checks the features of a given calibration error (--focal-error, "
+                                    "--layout-error); the box's verdict does not use an image: give one of them, or "
+                                    "drop --image-size")
+        from vfcert.camera import check_camera, grid_features
+        from vfcert.sim.calibration.equilibrium import FOCAL_LENGTH
+        check_camera(FOCAL_LENGTH, args.image_size, grid_features(), p_d, R_d)  # in pixels, and the target fits
     if args.out is not None and not str(args.out).strip():
         raise InvalidInputError("--out needs a file name for the witness's layout error (CSV)")
     if args.out is not None:

@@ -113,8 +113,9 @@ def run(args):
            "certificate": d.certificate_kind, "effort": d.effort, "rate": d.rate,
            "limit_slacks": d.limit_slacks, "solver": d.solver, "file": args.out}
     point = d.certificate.summary_rows()
-    if d.region is not None:  # the point certificate is at the box's centre: the region's numbers lead
-        point = [(f"at the box's centre: {k}", v) for k, v in point]
+    if d.region is not None:  # the point certificate is at the region's centre: the region's numbers lead
+        where = "the box's centre" if d.region.region.box is not None else "the polytope's centre (its vertices' mean)"
+        point = [(f"at {where}: {k}", v) for k, v in point]
     rows = [("structure", d.structure), ("objective", d.objective),
             ("certificate optimised", d.certificate_kind)] + point + [
         ("effort w_c tr K_c + w_e tr K_e", f"{d.effort:.6g}"),

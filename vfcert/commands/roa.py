@@ -95,6 +95,10 @@ def run(args):
             raise InvalidInputError("--delay needs --frame-rate")
         if args.jitter is not None:
             raise InvalidInputError("--jitter is not analysed here: the camera proof is for periodic frames")
+        if args.no_image and "focal_length" in getattr(args, "_given", {}):
+            raise InvalidInputError("with --no-image the focal length changes nothing (the linearisation error does "
+                                    "not depend on it; only an image's edges would): drop --focal-length, or give "
+                                    "--image-size")
         if args.frame_rate is not None and args.curve is not None:
             raise InvalidInputError("--curve is the continuous loop's local gamma against the radius (no local gain is "
                                     "derived for the camera loop yet): drop --frame-rate to draw it")

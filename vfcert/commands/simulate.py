@@ -62,6 +62,9 @@ def run(args):
     if args.trajectory and ("duration" in given or "scenario" in given or "eps" in given):
         raise InvalidInputError("--trajectory is the target's motion and its length: drop --scenario, --duration "
                                 "and --eps (or drop --trajectory)")
+    if "seed" in given and args.noise is None and args.jitter is None:
+        raise InvalidInputError("--seed seeds the pixel noise and the frame jitter: give --noise or --jitter with it "
+                                "(a run without them draws nothing)")
     if "eps" in given and args.scenario != "worst-case":
         raise InvalidInputError(f"--eps is the worst-case twist size: it goes with --scenario worst-case, not "
                                 f"{args.scenario}")
