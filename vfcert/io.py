@@ -194,8 +194,10 @@ def _bounded_int(text):
 def strict_json_loads(data):
     """JSON as vfcert writes it: no duplicate keys, no NaN or Infinity (ValueError otherwise)."""
     import json
+    from vfcert.readers import check_json_shape
     if isinstance(data, bytes):
         data = data.decode("utf-8")
+    check_json_shape(data, "", error=ValueError)  # depth and size bounded before the parser recurses
     return json.loads(data, object_pairs_hook=_no_duplicates, parse_constant=_no_constant, parse_int=_bounded_int)
 
 

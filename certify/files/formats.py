@@ -28,6 +28,7 @@ import numpy as np
 
 from vfcert.errors import GainFileError, MissingDependencyError
 from vfcert.io import strict_json_loads
+from vfcert.readers import load_yaml, mat_variables, npy_array, zip_members
 
 __all__ = ["GainFormat", "GAIN_FORMATS", "EXTENSIONS", "format_help", "is_hdf5_mat", "HDF5_MAT"]
 
@@ -169,20 +170,12 @@ def _write_yaml(content):
 
 def _read_yaml(data, path):
     try:
-        import yaml
+        import yaml  # noqa: F401
     except ImportError:
         raise MissingDependencyError("pyyaml", f"reading {path}") from None
     text = _text(data, path, "YAML")
-    try:
-        for token in yaml.scan(text):
-            if isinstance(token, yaml.TagToken):
-                raise GainFileError(f"{path}: YAML tags are not read (line {token.start_mark.line + 1}); "
-                                    "a vfcert gain set has none")
-        tree = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))  # libyaml: 10x faster
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise GainFileError(f"{path}: not valid YAML{where} ({getattr(exc, 'problem', None) or exc})") from None
+    # bounded, by the YAML 1.2 core schema, no anchors, aliases, tags or duplicate keys (vfcert.readers)
+    tree = load_yaml(text, path, error=GainFileError, elements=GAIN_ELEMENTS)
     try:
         cert = tree["/**"]["ros__parameters"]["vfcert"]["certificate_json"]
     except (KeyError, TypeError):
@@ -251,62 +244,21 @@ def _write_npz(content):
 
 
 _MEMBER_BYTES = 1 << 20  # a member of a vfcert archive is a few kB: anything larger is refused before it expands
+GAIN_ELEMENTS = 10_000  # values in a YAML gain set (about 150 in one vfcert writes, a region's vertices more)
 TEXT_BYTES = 1 << 20  # likewise a YAML or CSV gain set (a few kB): parsing a larger one would take seconds
 
 
-def _contiguous(data, infos, path):
-    """The members' local records tile the file from byte 0 to the central directory: nothing hidden between."""
-    import struct
-    size_cd, offset_cd = struct.unpack("<II", data[-10:-2])
-    if offset_cd + size_cd != len(data) - 22:
-        raise GainFileError(f"{path}: data before the archive (a second archive prepended?): the file was edited")
-    pos = 0
-    for info in sorted(infos, key=lambda i: i.header_offset):
-        if info.header_offset != pos or data[pos:pos + 4] != b"PK\x03\x04":
-            raise GainFileError(f"{path}: bytes between the archive's members: the file was edited")
-        name_len, extra_len = struct.unpack("<HH", data[pos + 26:pos + 30])
-        pos += 30 + name_len + extra_len + info.compress_size
-        if info.flag_bits & 0x08:  # a data descriptor follows the data (signature optional, zip64 sizes)
-            for size in (16, 12, 24, 20):
-                if data[pos + size:pos + size + 4] in (b"PK\x03\x04", b"PK\x01\x02"):
-                    pos += size
-                    break
-    if pos != offset_cd:
-        raise GainFileError(f"{path}: bytes between the archive's members and its directory: the file was edited")
-
-
 def _read_npz(data, path):
-    import zipfile
-    # exactly one archive, as numpy writes it: nothing before it, nothing after, no comment
-    if not data.startswith(b"PK\x03\x04") or len(data) < 22 or data[-22:-18] != b"PK\x05\x06":
-        raise GainFileError(f"{path}: not an .npz archive as vfcert writes it (data before or after the archive, "
-                            "or an archive comment): the file was edited; re-export it")
-    try:
-        with zipfile.ZipFile(io.BytesIO(data)) as z:
-            names = z.namelist()
-            if len(names) != len(set(names)):
-                raise GainFileError(f"{path}: duplicate members in the archive: the file was edited")
-            if z.comment:
-                raise GainFileError(f"{path}: an archive comment: the file was edited; re-export it")
-            for info in z.infolist():
-                if info.file_size > _MEMBER_BYTES or info.compress_size > _MEMBER_BYTES:
-                    raise GainFileError(f"{path}: member {info.filename} would expand to {info.file_size} bytes; a "
-                                        "vfcert archive holds a few kB")
-            _contiguous(data, z.infolist(), path)
-            want = {k + ".npy" for k in _NPZ_MEMBERS}
-            if set(names) != want:
-                odd = sorted(set(names) ^ want)
-                raise GainFileError(f"{path}: the archive's members are not the writer's ({', '.join(odd)}): the file "
-                                    "was edited; re-export it")
-            bad = z.testzip()
-            if bad is not None:
-                raise GainFileError(f"{path}: member {bad} is corrupted")
-        with np.load(io.BytesIO(data), allow_pickle=False) as z:
-            found = {k: z[k] for k in z.files}
-    except GainFileError:
-        raise
-    except (zipfile.BadZipFile, ValueError, OSError, EOFError, KeyError, RuntimeError) as exc:
-        raise GainFileError(f"{path}: not a readable .npz file ({type(exc).__name__}: {exc})") from None
+    # exactly one archive as numpy writes it, every byte accounted for, nothing expanded past the cap
+    members = zip_members(data, path, error=GainFileError, member_bytes=_MEMBER_BYTES, total_bytes=8 * _MEMBER_BYTES,
+                          members=64)
+    want = {k + ".npy" for k in _NPZ_MEMBERS}
+    if set(members) != want:
+        odd = sorted(set(members) ^ want)
+        raise GainFileError(f"{path}: the archive's members are not the writer's ({', '.join(odd)}): the file "
+                            "was edited; re-export it")
+    found = {name[:-4]: npy_array(member, name, path, error=GainFileError, limit=_MEMBER_BYTES)
+             for name, member in members.items()}
     if "certificate_json" not in found:
         raise GainFileError(f"{path}: not a vfcert gain set (no certificate_json array)")
     content = _embedded(str(found["certificate_json"]), path)
@@ -344,18 +296,19 @@ def is_hdf5_mat(data: bytes) -> bool:
 
 
 def _read_mat(data, path):
-    from scipy.io import loadmat, whosmat
+    from scipy.io import loadmat
     if is_hdf5_mat(data):
         raise GainFileError(HDF5_MAT.format(path=path))
+    # the records walked from their headers, each compressed one expanded in bounded steps (vfcert.readers)
+    variables = mat_variables(data, path, error=GainFileError, expanded_bytes=8 * _MEMBER_BYTES, variables=64)
+    names = [v["name"] for v in variables]
+    if len(names) != len(set(names)):
+        raise GainFileError(f"{path}: duplicate variables in the MAT file: the file was edited")
     try:
-        who = whosmat(io.BytesIO(data))
-        names = [w[0] for w in who]
-        if len(names) != len(set(names)):
-            raise GainFileError(f"{path}: duplicate variables in the MAT file: the file was edited")
-        for name, shape, _ in who:  # read from the headers: nothing is expanded yet
-            if int(np.prod(shape, dtype=float)) > _MEMBER_BYTES // 8:
-                raise GainFileError(f"{path}: variable {name} holds {int(np.prod(shape, dtype=float))} elements; a "
-                                    "vfcert MAT file holds a few")
+        for v in variables:  # a number array is bounded here, text by the expansion budget above
+            if v["class"] != "text" and int(np.prod(v["dims"], dtype=float)) > _MEMBER_BYTES // 8:
+                raise GainFileError(f"{path}: variable {v['name']} holds {int(np.prod(v['dims'], dtype=float))} "
+                                    "elements; a vfcert MAT file holds a few")
         m = loadmat(io.BytesIO(data))
     except GainFileError:
         raise

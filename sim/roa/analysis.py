@@ -205,10 +205,10 @@ class RegionOfAttraction:
         ----------
         path : str or os.PathLike
         """
-        from vfcert.io import read_bounded
+        from vfcert.io import read_bounded, strict_json_loads
         data = read_bounded(path, "region-of-attraction file")  # its own one-line refusal, not wrapped
         try:
-            d = json.loads(data)
+            d = strict_json_loads(data)  # bounded depth and size, no duplicate keys, no NaN
         except ValueError as exc:
             raise InvalidInputError(f"{path}: not a region-of-attraction JSON file ({exc})") from None
         if not isinstance(d, dict) or d.get("kind") != "vfcert-roa":
