@@ -13,7 +13,6 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass
-import csv
 import os
 
 import numpy as np
@@ -298,10 +297,17 @@ class TrajectoryScenario(Scenario):
                 "samples": int(len(self.t))}
 
 
+MAX_TRAJECTORY_ROWS = 100_000
+"""Most poses read from a trajectory CSV (100,000 rows: 100 s at 1 kHz)."""
+MAX_TRAJECTORY_BYTES = 8 << 20
+"""Most bytes read from a trajectory CSV (100,000 rows of eight numbers in full precision fit)."""
+
+
 def load_trajectory_csv(path: str | os.PathLike) -> TrajectoryScenario:
     """Read ``t,x,y,z,rx,ry,rz`` (rotation vector) or ``t,x,y,z,qw,qx,qy,qz`` rows.
 
-    A header row is allowed; times must start at 0 and strictly increase.
+    A header row is allowed; times must start at 0 and strictly increase.  At most
+    :data:`MAX_TRAJECTORY_ROWS` rows and :data:`MAX_TRAJECTORY_BYTES` bytes are read.
 
     Parameters
     ----------
@@ -313,24 +319,17 @@ def load_trajectory_csv(path: str | os.PathLike) -> TrajectoryScenario:
     TrajectoryScenario
     """
     from vfcert.io import read_bounded
-    data = read_bounded(path, "trajectory file")  # a FIFO or a device is refused, not waited on
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError:
-        raise InvalidInputError(f"trajectory {path}: not a text (UTF-8) CSV file") from None
-    rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].lstrip().startswith("#")]
-    if rows and not _is_number(rows[0][0]):
-        rows = rows[1:]
+    from vfcert.readers import number_rows
+    data = read_bounded(path, "trajectory file", limit=MAX_TRAJECTORY_BYTES)  # a FIFO or a device is refused
+    rows = number_rows(data, f"trajectory {path}", "a trajectory file", error=InvalidInputError,
+                       max_bytes=MAX_TRAJECTORY_BYTES, max_rows=MAX_TRAJECTORY_ROWS, header=True)
     if len(rows) < 2:
         raise InvalidInputError(f"trajectory {path}: need at least two time-stamped poses")
     width = {len(r) for r in rows}
     if width not in ({7}, {8}):
         raise InvalidInputError(f"trajectory {path}: every row must have 7 columns (t,x,y,z,rx,ry,rz) "
                                 f"or 8 (t,x,y,z,qw,qx,qy,qz); found {sorted(width)}")
-    try:
-        data = np.array([[float(v) for v in r] for r in rows])
-    except ValueError as exc:
-        raise InvalidInputError(f"trajectory {path}: {exc}") from None
+    data = np.array(rows, dtype=float)
     if not np.all(np.isfinite(data)):
         raise InvalidInputError(f"trajectory {path}: non-finite value")
     t = data[:, 0]
@@ -346,14 +345,6 @@ def load_trajectory_csv(path: str | os.PathLike) -> TrajectoryScenario:
         from scipy.spatial.transform import Rotation
         R = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()
     return TrajectoryScenario(t, data[:, 1:4], R, source=str(path))
-
-
-def _is_number(s):
-    try:
-        float(s)
-        return True
-    except ValueError:
-        return False
 
 
 def _needs_K(name, K_mat):

@@ -248,3 +248,46 @@ def test_mat_walk_counts_every_record():
     with pytest.raises(ValueError, match="past the end"):
         mat_variables(data[:-3], "f")
     assert struct.unpack("<I", data[128:132])[0] == 15  # compressed, as savemat(do_compression=True) writes
+
+
+@pytest.mark.parametrize("argv,content,phrase", [
+    (["roa", "--init", "{f}", "--kc", "24", "--ke", "2.4", "--pd", "0", "0", "1"], '{"p_ec": [true, 0, 0]}',
+     "a boolean"),
+    (["roa", "--init", "{f}", "--kc", "24", "--ke", "2.4", "--pd", "0", "0", "1"], '{"p_ec": ["0.01", 0, 0]}',
+     "a string"),
+    (["gamma", "--region-file", "{f}", "--kc", "24", "--ke", "2.4", "--pd", "0", "0", "1"],
+     '{"vertices": [[true, 0, 1], [0.1, 0, 1], [0, 0.1, 1], [0, 0, 1.1]]}', "a boolean"),
+])
+def test_json_inputs_read_numbers_only(tmp_path, capsys, argv, content, phrase):
+    f = tmp_path / "in.json"
+    f.write_text(content)
+    assert main([a.replace("{f}", str(f)) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and phrase in err, err
+
+
+@pytest.mark.parametrize("text,phrase", [("0,0,0\n" * 8 + "٢,0,0\n", "ASCII digits"),
+                                         ("0,0,0\n" * 8 + "0," + "1" * 200_000 + ",0\n", "beyond any number"),
+                                         ("0,0,0\n" * 20_000, "rows"),
+                                         ("0,0\n" * 9, "three numbers")])
+def test_point_files_are_bounded_and_exact(tmp_path, text, phrase):
+    from vfcert.camera import read_layout_error
+    from vfcert.errors import InvalidInputError
+    f = tmp_path / "layout.csv"
+    f.write_text(text)
+    with pytest.raises(InvalidInputError, match=phrase):
+        read_layout_error(f)
+    f.write_text("# dx,dy,dz\n" + "0.001,0,0\n" * 9)
+    assert read_layout_error(f).shape == (9, 3)
+
+
+def test_a_trajectory_is_bounded_in_rows_and_bytes(tmp_path):
+    from vfcert.sim.scenarios import MAX_TRAJECTORY_ROWS, load_trajectory_csv
+
+    from vfcert.errors import InvalidInputError
+    f = tmp_path / "t.csv"
+    f.write_text("t,x,y,z,rx,ry,rz\n" + "".join(f"{i * 0.01},0,0,1,0,0,0\n" for i in range(MAX_TRAJECTORY_ROWS + 1)))
+    with pytest.raises(InvalidInputError, match="rows"):
+        load_trajectory_csv(f)
+    f.write_text("t,x,y,z,rx,ry,rz\n" + "".join(f"{i * 0.01},0,0,1,0,0,0\n" for i in range(MAX_TRAJECTORY_ROWS)))
+    assert len(load_trajectory_csv(f).t) == MAX_TRAJECTORY_ROWS

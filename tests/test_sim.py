@@ -113,7 +113,7 @@ def test_trajectory_csv_rejects_malformed(tmp_path):
     for text, msg in [("t,x,y,z,rx,ry,rz\n0,0,0,1,0,0,0\n", "two"),
                       ("0,0,0,1,0,0,0\n1,0,0,1,0,0\n", "columns"),
                       ("0,0,0,1,0,0,0\n0,0,0,1,0,0,0\n", "increase"),
-                      ("0,0,0,1,0,0,0\n1,0,0,x,0,0,0\n", "could not convert"),
+                      ("0,0,0,1,0,0,0\n1,0,0,x,0,0,0\n", "not a number"),
                       ("0,0,0,1,2,0,0,0\n1,0,0,1,1,0,0,0\n", "unit norm")]:
         bad.write_text(text)
         with pytest.raises(InvalidInputError, match=msg):

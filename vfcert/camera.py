@@ -8,7 +8,6 @@ References
 .. [1] The paper, eqs. (22)-(24), (28)-(32); the corrected (31) is in docs/theory.rst *The closed loop*.
 """
 
-import csv
 import math
 
 import numpy as np
@@ -135,14 +134,22 @@ def measured_estimation_error(f, p_bar, R_bar, p_o, lam, with_cond=False):
     return e, cond if with_cond else None, pc_bar[..., 2].min(axis=1)
 
 
+MAX_POINT_ROWS = 10_000
+"""Most rows read from a feature or layout-error CSV (a target has tens of points)."""
+
+
 def _read_point_rows(path, what, columns):
     """The rows of three numbers of a CSV of points (``#`` lines are comments), as an (n, 3) array."""
-    text = read_bounded(path, what).decode("utf-8", errors="replace")
-    try:
-        rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].lstrip().startswith("#")]
-        return np.array([[float(v) for v in r] for r in rows], dtype=float)
-    except (ValueError, csv.Error):  # a word, a ragged row, a field beyond the csv module's limit
-        raise InvalidInputError(f"{path}: every row must be three numbers {columns} [m]") from None
+    from vfcert.readers import number_rows
+    data = read_bounded(path, what)
+    try:  # bounded, ASCII numbers only, a field as long as the file
+        rows = number_rows(data, "", f"a {what}", error=InvalidInputError, max_rows=MAX_POINT_ROWS)
+    except InvalidInputError as exc:
+        raise InvalidInputError(f"{path}: every row must be three numbers {columns} [m] "
+                                f"({str(exc).removeprefix(': ')})") from None
+    if any(len(r) != 3 for r in rows):
+        raise InvalidInputError(f"{path}: every row must be three numbers {columns} [m]")
+    return np.array(rows, dtype=float).reshape(-1, 3)
 
 
 def read_features(path):

@@ -29,7 +29,7 @@ import zlib
 import numpy as np
 
 __all__ = ["MAX_DEPTH", "MAX_ELEMENTS", "check_json_shape", "csv_rows", "decode_text", "load_yaml", "mat_variables",
-           "npy_array", "number_cell", "real_array", "zip_members"]
+           "npy_array", "number_cell", "number_rows", "real_array", "zip_members"]
 
 MAX_DEPTH = 64
 """Deepest nesting read in any JSON or YAML file (vfcert's own records nest fewer than ten levels)."""
@@ -355,6 +355,30 @@ def csv_rows(text, source, error=ValueError):
         raise error(f"{source}: not a valid CSV file ({exc})") from None
     finally:
         csv.field_size_limit(old)
+
+
+def number_rows(data, source, what, error=ValueError, max_bytes=1 << 20, max_rows=10_000, header=False):
+    """The numeric rows of a CSV file (``#`` lines are comments) as lists of floats, bounded and exact.
+
+    Parameters
+    ----------
+    data : bytes
+    source, what : str
+        The file and what it is, as the refusal names them.
+    max_bytes, max_rows : int
+        Refused past either, before any number is converted.
+    header : bool
+        Allow one leading row whose first cell is not a number (a header).
+    """
+    if len(data) > max_bytes:
+        raise error(f"{source}: {len(data)} bytes; {what} is read up to {max_bytes} bytes")
+    rows = [r for r in csv_rows(decode_text(data, source, what, error), source, error)
+            if r and not r[0].lstrip().startswith("#")]
+    if header and rows and not _NUMBER.match(rows[0][0].strip()):
+        rows = rows[1:]
+    if len(rows) > max_rows:
+        raise error(f"{source}: {len(rows)} rows; {what} is read up to {max_rows} rows")
+    return [[number_cell(c, f"row {i + 1}", source, error) for c in r] for i, r in enumerate(rows)]
 
 
 # --- containers: zip (.npz) and MAT ------------------------------------------------------------------------------

@@ -127,7 +127,8 @@ def load_region(path) -> Region:
         raise InvalidInputError(f"{path}: not a region file ({exc})") from None
     if not isinstance(obj, dict) or set(obj) != {"vertices"}:
         raise InvalidInputError(f'{path}: a region file is {{"vertices": [[x, y, z], ...]}}')
-    return polytope_region(obj["vertices"])
+    from vfcert.readers import real_array
+    return polytope_region(real_array(obj["vertices"], "vertices", path, InvalidInputError))  # a bool is no number
 
 
 def region_from_record(record) -> Region:

@@ -11,6 +11,7 @@ from vfcert.commands.options import (add_camera_options, add_gain_options, emit,
 from vfcert.camera import read_features
 from vfcert.errors import InvalidInputError, VfcertError
 from vfcert.io import json_safe, read_bounded, strict_json_loads
+from vfcert.readers import real_array
 from vfcert.sim.roa.analysis import DEFAULT_IMAGE_SIZE, DEFAULT_MIN_DEPTH, RegionOfAttraction, region_of_attraction
 
 __all__ = ["add_parser", "run", "read_init", "LOAD_OPTIONS"]
@@ -31,7 +32,8 @@ def read_init(path):
         raise InvalidInputError(f"{path}: expected an object with some of the keys {', '.join(keys)}")
     out = []
     for k in keys:
-        v = np.asarray(d.get(k, [0.0, 0.0, 0.0]), dtype=float) if isinstance(d.get(k, []), list) else None
+        # exact types: a bool or a string is refused by name (vfcert.readers)
+        v = np.zeros(3) if k not in d else real_array(d[k], k, path, InvalidInputError) if isinstance(d[k], list) else None
         if v is None or v.shape != (3,) or not np.all(np.isfinite(v)):
             raise InvalidInputError(f"{path}: {k} must be three finite numbers")
         out.append(v)
