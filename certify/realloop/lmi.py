@@ -130,12 +130,27 @@ def rho_max(K_mat, E_n, n_block=None, tol=1e-6):
         The lower end of the bisection: the condition holds at it, with ``tau``. 0 when it
         holds for no rho > 0 (K itself not positive definite).
     tau : float or None
-        A multiplier at which the eigenvalues of the decay matrix at rho are positive.
+        A multiplier at which the eigenvalues of the decay matrix at rho are positive (of the
+        matrices as given: the search runs on them normalised to a largest entry of 1, which
+        leaves rho unchanged, so rho* does not depend on the gains' scale).
 
     References
     ----------
     .. [1] The paper, eqs. (42), (47); docs/theory.rst *The real loop*.
     """
+    # The condition is homogeneous: dividing K, E_n and n_block by c divides the matrix by c at tau / c,
+    # so rho* is that of the normalised gains (exactly) and tau scales back by c.  Without it the
+    # multiplier grid and the eigenvalue margin, both absolute, lose gains far from 1 (1e-9: 0.109 for 0.689).
+    c = max(float(np.abs(K_mat).max()), float(np.abs(E_n).max()),
+            0.0 if n_block is None else float(np.abs(n_block).max()))
+    if not (math.isfinite(c) and c > 0):
+        return 0.0, None
+    rho, tau = _rho_max(K_mat / c, E_n / c, None if n_block is None else n_block / c, tol)
+    return rho, (None if tau is None else tau * c)
+
+
+def _rho_max(K_mat, E_n, n_block, tol):
+    """:func:`rho_max` of gains normalised to a largest entry of 1."""
     tau0, _ = _holds(K_mat, E_n, 1e-12, n_block)
     if tau0 is None:
         return 0.0, None
