@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from vfcert.certify.model import K
 from vfcert.certify.noise import E_n
 from vfcert.certify.realloop.lmi import decay_matrix, rho_max

@@ -16,6 +16,22 @@ Subpackages: :mod:`vfcert.certify` (certificates, design, gain-set files),
 Names are imported on first use, so ``import vfcert`` stays fast.
 """
 
+import sys as _sys
+
+
+def _as_the_command_line():
+    """Is this import the start of the ``vfcert`` command (its script, or ``python -m vfcert``), not a library use?"""
+    orig = list(getattr(_sys, "orig_argv", ()))
+    by_module = "-m" in orig[:-1] and orig[orig.index("-m") + 1] == "vfcert"
+    return by_module or _sys.argv[:1] != [] and _sys.argv[0].rsplit("/", 1)[-1] == "vfcert"
+
+
+if _as_the_command_line():  # the command's first instruction: a SIGTERM from here on is one line and exit 143
+    import signal as _signal
+
+    from vfcert._entry import on_sigterm as _on_sigterm
+    _signal.signal(_signal.SIGTERM, _on_sigterm)
+
 from importlib import import_module
 import os as _os
 from typing import TYPE_CHECKING

@@ -13,14 +13,41 @@ if _in_a_spawned_child():  # Ctrl-C goes to the whole process group; the parent 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the program is, so that its clean-up runs as for Ctrl-C (exit 143, not 130)."""
+
+
+TERMINATED = []
+"""Set (non-empty) once a SIGTERM came: an interrupt that unwinds after it is a termination."""
+
+
+def on_sigterm(signum, frame):
+    """The SIGTERM handler from the first instruction on: note it, and unwind like Ctrl-C."""
+    TERMINATED.append(signum)
+    raise Terminated()
+
+
 def run():
     """``vfcert``: import the command line (numpy, the solvers: seconds on a cold start), then run it."""
+    import signal
     import sys
+    signal.signal(signal.SIGTERM, on_sigterm)  # (vfcert/__init__ installed it already, as the command's first line)
     try:
         from vfcert.commands import run as _run
     except KeyboardInterrupt:
+        if TERMINATED:
+            sys.stderr.write("vfcert: terminated; nothing was written\n")
+            sys.stderr.flush()
+            import os
+            os._exit(143)
         sys.stderr.write("vfcert: interrupted; nothing was written\n")
         sys.stderr.flush()
         import os
         os._exit(130)  # not SystemExit: an import unwound by Ctrl-C may leave CPython to exit by SIGINT
-    _run()
+    try:
+        _run()
+    except KeyboardInterrupt:  # only in the instants before main() answers signals itself, or after it returned
+        sys.stderr.write("vfcert: terminated\n" if TERMINATED else "vfcert: interrupted\n")
+        sys.stderr.flush()
+        import os
+        os._exit(143 if TERMINATED else 130)

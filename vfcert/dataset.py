@@ -18,7 +18,8 @@ are the ones pyarrow skips, so ``pandas.read_parquet(DIR)`` and
   (``.rejected-...``) and the chunk is done again.  Listed chunks whose file is
   missing or fails its checksum are done again too.
 * One writer at a time: an advisory lock (``fcntl.flock`` on ``.vfcert.lock``) is
-  held for the whole run; a second run into the same folder is refused in one line.
+  held for the whole run; a second run into the same folder is refused in one line.  The
+  lock file is removed when the run ends, however it ends (done, refused, Ctrl-C, SIGTERM).
 * A different spec is refused, naming the fields that differ.
 """
 
@@ -202,23 +203,44 @@ class Dataset:
         """Hold the folder's advisory lock for this process, or refuse in one line."""
         import fcntl
         path = os.path.join(self.folder, _LOCK)
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.read(fd, 64).decode(errors="replace").strip()
+        for _ in range(10):  # the lock file is removed on release: a lock won on a removed file is no lock
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.read(fd, 64).decode(errors="replace").strip()
+                os.close(fd)
+                raise DatasetLockedError(f"{self.folder}: another vfcert run is writing this dataset"
+                                         + (f" (pid {holder})" if holder else "")
+                                         + "; wait for it to finish, or use another --out") from None
+            try:
+                if os.stat(path).st_ino == os.fstat(fd).st_ino:
+                    break
+            except FileNotFoundError:
+                pass
             os.close(fd)
-            raise DatasetLockedError(f"{self.folder}: another vfcert run is writing this dataset"
-                                     + (f" (pid {holder})" if holder else "")
-                                     + "; wait for it to finish, or use another --out") from None
+        else:
+            raise DatasetLockedError(f"{self.folder}: its lock keeps changing hands; try again")
         os.ftruncate(fd, 0)
         os.write(fd, str(os.getpid()).encode())
         self._lock_fd = fd
 
     def close(self):
         """Write the manifest if needed and release the lock."""
-        self.flush()
+        try:
+            self.flush()
+        finally:
+            self._unlock()
+
+    def _unlock(self):
+        """Remove the lock file (still holding it, so no other run holds it) and release the flock."""
         if self._lock_fd is not None:
+            path = os.path.join(self.folder, _LOCK)
+            try:
+                if os.stat(path).st_ino == os.fstat(self._lock_fd).st_ino:
+                    os.remove(path)  # nothing of a run is left once it ended, however it ended
+            except OSError:
+                pass
             os.close(self._lock_fd)  # closing the descriptor releases the flock
             self._lock_fd = None
 

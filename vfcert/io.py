@@ -68,8 +68,65 @@ def _writable(path, folder, hint=""):
         raise InvalidInputError(f"cannot write {path}: folder {folder} is not writable{hint}")
 
 
+def _host_tag():
+    import hashlib
+    import socket
+    return hashlib.sha256(socket.gethostname().encode()).hexdigest()[:8]
+
+
+def _temp_prefix():
+    """``.vfcert-tmp-<host>-<pid>-``: whose temporary file it is, so a later run can tell a dead writer's."""
+    return f".vfcert-tmp-{_host_tag()}-{os.getpid()}-"
+
+
+_TEMP = re.compile(r"^\.vfcert-tmp-([0-9a-f]{8})-([0-9]+)-[A-Za-z0-9_]{8}\.tmp$")
+_TEMP_STALE_SECONDS = 86_400  # another host's temporary file: removed only once a day old
+
+
+def remove_dead_writers_temps(folder):
+    """Remove the temporary files of :func:`atomic_write` that a killed run left in ``folder``.
+
+    Only files named as ``atomic_write`` names them (``.vfcert-tmp-<host>-<pid>-<random>.tmp``),
+    regular files, not links, and of a writer that is gone: a process of this host that no
+    longer runs, or another host's file a day old.  Never a user's file.
+    """
+    import time
+    try:
+        entries = os.listdir(folder)
+    except OSError:
+        return
+    host, now = _host_tag(), time.time()
+    for entry in entries:
+        m = _TEMP.match(entry)
+        if m is None:
+            continue
+        path = os.path.join(folder, entry)
+        try:
+            if os.path.islink(path) or not os.path.isfile(path):
+                continue
+            if m.group(1) == host:
+                pid = int(m.group(2))
+                if pid == os.getpid():
+                    continue
+                try:
+                    os.kill(pid, 0)
+                    continue  # still running: its file
+                except ProcessLookupError:
+                    pass
+                except PermissionError:
+                    continue  # another user's live process
+            elif now - os.path.getmtime(path) < _TEMP_STALE_SECONDS:
+                continue
+            os.unlink(path)
+        except OSError:
+            pass
+
+
 def atomic_write(path, data, mode="w"):
     """Write ``data`` to ``path`` through a temporary file in the same folder, then rename.
+
+    The temporary file is named after this host and process; a killed run's is removed by
+    the next write into the folder (:func:`remove_dead_writers_temps`).
 
     Raises
     ------
@@ -81,8 +138,9 @@ def atomic_write(path, data, mode="w"):
     """
     path = check_output_file(path)
     folder = os.path.dirname(os.path.abspath(path))
+    remove_dead_writers_temps(folder)
     try:
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".vfcert-", suffix=".tmp")
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=_temp_prefix(), suffix=".tmp")
     except OSError as exc:
         raise _named(exc, path) from None
     try:

@@ -16,6 +16,8 @@ import re
 import sys
 import traceback
 
+from vfcert._entry import TERMINATED, on_sigterm
+from vfcert._entry import Terminated as _Terminated
 from vfcert._version import __version__
 from vfcert.errors import EXIT_BROKEN_PIPE, EXIT_STOPPED, StoppedError, VfcertError
 
@@ -198,6 +200,7 @@ def main(argv=None):
         previous = signal.signal(signal.SIGINT, on_interrupt)
     except ValueError:  # not the main thread: no handler, the plain KeyboardInterrupt still counts
         previous = None
+    previous_term = _terminate_like_interrupt()  # SIGTERM from here on: one line, exit 143
     try:  # building the parser imports every subcommand's modules: seconds in which Ctrl-C may come
         parser = build_parser()
         argv = _numbers_with_commas(parser, sys.argv[1:] if argv is None else list(argv))
@@ -208,9 +211,17 @@ def main(argv=None):
         if interrupted:  # swallowed on the way: an optional import's `except ImportError` took it
             raise KeyboardInterrupt
     except KeyboardInterrupt:
+        _restore(previous_term)
+        if TERMINATED:
+            sys.stderr.write("vfcert: terminated; nothing was written\n")
+            return 143
         sys.stderr.write("vfcert: interrupted; nothing was written\n")
         return 130
     except Exception:
+        _restore(previous_term)
+        if TERMINATED:
+            sys.stderr.write("vfcert: terminated; nothing was written\n")
+            return 143
         if interrupted:
             sys.stderr.write("vfcert: interrupted; nothing was written\n")
             return 130
@@ -223,7 +234,7 @@ def main(argv=None):
         return 2
     _note_given(parser, args)
     _install_log_handler(args.debug, getattr(args, "quiet", False))
-    previous = _terminate_like_interrupt()
+    previous = previous_term
     try:
         code = args.func(args) or 0
         sys.stdout.flush()  # a reader that went away shows here, not at interpreter exit
@@ -238,10 +249,10 @@ def main(argv=None):
         msg = " ".join(str(exc).split())
         sys.stderr.write(f"vfcert: error: {msg}\n")
         return 2
-    except _Terminated:
-        sys.stderr.write(f"vfcert {args.command}: terminated; what it was writing was removed\n")
-        return 143
     except KeyboardInterrupt as exc:
+        if TERMINATED or isinstance(exc, _Terminated):  # a command's own handler may re-raise it as an interrupt
+            sys.stderr.write(f"vfcert {args.command}: terminated; what it was writing was removed\n")
+            return 143
         sys.stderr.write(f"vfcert {args.command}: {str(exc) or 'interrupted; nothing was written'}\n")
         return 130
     except Exception as exc:  # a bug: say so, in one line unless asked for the traceback
@@ -255,20 +266,15 @@ def main(argv=None):
         _restore(previous)
 
 
-class _Terminated(KeyboardInterrupt):
-    """SIGTERM, raised where the command is, so that its clean-up (``finally``, staged files) runs as for Ctrl-C."""
-
-
 def _terminate_like_interrupt():
+    """Install the SIGTERM handler of :mod:`vfcert._entry` (it notes the signal and raises :class:`_Terminated`)."""
     import signal
     import threading
     if threading.current_thread() is not threading.main_thread():
         return None
-
-    def handler(signum, frame):
-        raise _Terminated()
+    TERMINATED.clear()  # a new main() in this process: an earlier run's SIGTERM is not this one's
     try:
-        return signal.signal(signal.SIGTERM, handler)
+        return signal.signal(signal.SIGTERM, on_sigterm)
     except (ValueError, OSError):
         return None
 
