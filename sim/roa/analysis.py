@@ -26,7 +26,7 @@ References
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 import json
 import math
 import os
@@ -76,6 +76,76 @@ def paper_start_error(p_d=(0.0, 0.0, 1.0), R_d=None):
 def _error_storage(err):
     p_ec, w_ec, p_ee, w_ee = (np.asarray(x, float)[None] for x in err)
     return float(storage(p_ec, exp(w_ec), p_ee, exp(w_ee))[0])
+
+
+def _first_difference(stored, fresh, where=""):
+    """The first key (dotted) at which two JSON values differ (floats to 1e-9), or None."""
+    if isinstance(fresh, dict):
+        if not isinstance(stored, dict) or set(stored) != set(fresh):
+            return where or "(top level)"
+        for k in fresh:
+            hit = _first_difference(stored[k], fresh[k], f"{where}.{k}" if where else k)
+            if hit:
+                return hit
+        return None
+    if isinstance(fresh, list):
+        if not isinstance(stored, list) or len(stored) != len(fresh):
+            return where
+        for i, (a, b) in enumerate(zip(stored, fresh)):
+            hit = _first_difference(a, b, f"{where}[{i}]")
+            if hit:
+                return hit
+        return None
+    if isinstance(fresh, bool) or fresh is None or isinstance(fresh, str):
+        return None if (type(stored) is type(fresh) and stored == fresh) else where
+    if isinstance(stored, bool) or not isinstance(stored, (int, float)):
+        return where
+    return None if math.isclose(stored, fresh, rel_tol=1e-9, abs_tol=1e-12) else where
+
+
+def _rederived(d, path):
+    """The result of :func:`region_of_attraction` (and of the boundary runs) for the gains, camera and seeds a
+    saved file names, provided every number the file holds is that one's; else a one-line refusal.
+
+    Nothing a file says is shown as proven or as simulated unless the gains give it again: the proof, the
+    sampled level (same samples and seed) and the runs from the boundary (same N and seed) are re-done.
+    """
+    from vfcert.readers import real_array
+    cam, sampled = d.get("camera"), d.get("sampled")
+    if not isinstance(cam, dict) or set(cam) != {"focal_length", "image_size", "min_depth", "n_features",
+                                                 "features"}:
+        raise InvalidInputError(f"{path}: camera must hold exactly focal_length, image_size, min_depth, n_features "
+                                "and features")
+    if not isinstance(sampled, dict) or set(sampled) != {"samples", "seed", "label"}:
+        raise InvalidInputError(f"{path}: sampled must hold exactly samples, seed and label")
+    try:
+        K_c = real_array(d["K_c"], "K_c", path, InvalidInputError)
+        K_e = real_array(d["K_e"], "K_e", path, InvalidInputError)
+        p_d = real_array(d["p_d"], "p_d", path, InvalidInputError)
+        features = real_array(cam["features"], "camera.features", path, InvalidInputError)
+        size = None if cam["image_size"] is None else real_array(cam["image_size"], "camera.image_size", path,
+                                                                 InvalidInputError)
+        init, frame, focal = d["init"], d["frame"], d["focal"]
+        fresh = region_of_attraction(
+            K_c, K_e, p_d, None, cam["focal_length"], None if size is None else tuple(size), cam["min_depth"],
+            features, sampled["samples"], sampled["seed"],
+            None if init is None else tuple(real_array(init["error"], "init.error", path, InvalidInputError)),
+            None if frame is None else frame["frame_rate"], 0 if frame is None else frame["delay"],
+            None if focal is None else focal["focal_error"])
+        if d["simulation"] is not None:
+            from vfcert.sim.roa.boundary import simulate_boundary
+            fresh = replace(fresh, simulation=simulate_boundary(fresh, d["simulation"]["runs"], sampled["seed"],
+                                                                progress=False))
+    except VfcertError as exc:
+        raise InvalidInputError(f"{path}: does not re-derive from its gains ({' '.join(str(exc).split())})") from None
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise InvalidInputError(f"{path}: malformed ({type(exc).__name__}: {exc}): not a file vfcert roa --out "
+                                "wrote") from None
+    hit = _first_difference(json.loads(json.dumps(json_safe(d))), json.loads(json.dumps(fresh.to_dict())))
+    if hit:
+        raise InvalidInputError(f"{path}: {hit} is not what its gains and camera give: the file was edited; "
+                                "re-create it with vfcert roa")
+    return fresh
 
 
 @dataclass(frozen=True)
@@ -213,10 +283,12 @@ class RegionOfAttraction:
             raise InvalidInputError(f"{path}: not a region-of-attraction JSON file ({exc})") from None
         if not isinstance(d, dict) or d.get("kind") != "vfcert-roa":
             raise InvalidInputError(f"{path}: not a region-of-attraction file (kind must be 'vfcert-roa')")
-        names = {f for f in cls.__dataclass_fields__}
-        if set(d) - names or {"level_proven", "rho_star"} - set(d):
-            raise InvalidInputError(f"{path}: unexpected or missing keys {sorted(set(d) ^ names)[:5]}")
-        return cls(**d)
+        names = set(cls.__dataclass_fields__)
+        if set(d) != names:  # closed: every key the writer writes, no other
+            odd = sorted(set(d) ^ names)
+            raise InvalidInputError(f"{path}: {'unexpected' if set(d) - names else 'missing'} keys {odd[:5]}: not "
+                                    "a file vfcert roa --out wrote")
+        return _rederived(d, str(path))
 
     def table(self) -> list[tuple[str, str]]:
         """Rows for a terminal table: each number with what it is."""

@@ -1,0 +1,72 @@
+"""``roa --load`` shows a saved result only when its gains give every number of it again (forgeries refused)."""
+
+import json
+
+import pytest
+
+from vfcert.commands import main
+from vfcert.errors import InvalidInputError
+from vfcert.sim.roa.analysis import RegionOfAttraction
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    path = tmp_path_factory.mktemp("roa") / "r.json"
+    assert main(["roa", "--kc", "24", "--ke", "2.4", "--pd", "0", "0", "1", "--samples", "200", "--out", str(path),
+                 "--quiet", "--json"]) == 0
+    return path
+
+
+def _forged(tmp_path, saved, edit):
+    d = json.loads(saved.read_text())
+    edit(d)
+    path = tmp_path / "f.json"
+    path.write_text(json.dumps(d))
+    return path
+
+
+FORGERIES = {
+    "level x100": (lambda d: d.update(level_proven=d["level_proven"] * 100), "level_proven"),
+    "radius": (lambda d: d.update(radius_translation_mm=904.0), "radius_translation_mm"),
+    "rho* 5": (lambda d: d.update(rho_star=5.0), "rho_star"),
+    "K_c = I": (lambda d: d.update(K_c=[[float(i == j) for j in range(6)] for i in range(6)]), "not what its gains"),
+    "sampled level": (lambda d: d.update(level_sampled=d["level_sampled"] * 2), "level_sampled"),
+    "missing key": (lambda d: d.pop("binding"), "missing keys"),
+    "extra key": (lambda d: d.update(note=1), "unexpected keys"),
+    "bool gain": (lambda d: d["K_c"][0].__setitem__(0, True), "a boolean"),
+    "camera key": (lambda d: d["camera"].update(lens="x"), "camera must hold"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(FORGERIES))
+def test_a_forged_roa_file_is_refused_in_one_line(saved, tmp_path, capsys, name):
+    edit, phrase = FORGERIES[name]
+    path = _forged(tmp_path, saved, edit)
+    with pytest.raises(InvalidInputError, match=phrase):
+        RegionOfAttraction.load(path)
+    capsys.readouterr()
+    assert main(["roa", "--load", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "proven" not in err.split(":")[0], err
+
+
+def test_the_saved_file_itself_is_shown_again(saved, capsys):
+    d = json.loads(saved.read_text())
+    assert main(["roa", "--load", str(saved), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == d
+
+
+@pytest.mark.slow
+def test_a_file_with_runs_init_frame_and_focal_is_re_derived_and_a_forged_run_refused(tmp_path, capsys):
+    init = tmp_path / "init.json"
+    init.write_text('{"p_ec": [0.01, 0, 0]}')
+    path = tmp_path / "r.json"
+    assert main(["roa", "--kc", "24", "--ke", "2.4", "--samples", "200", "--simulate", "2", "--init", str(init),
+                 "--frame-rate", "30", "--focal-error", "0.01", "--out", str(path), "--quiet", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert main(["roa", "--load", str(path), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == d
+    d["simulation"]["converged"] = 0  # a simulated number is measured only if the seeded runs give it again
+    path.write_text(json.dumps(d))
+    assert main(["roa", "--load", str(path)]) == 2
+    assert "simulation.converged is not what" in capsys.readouterr().err
