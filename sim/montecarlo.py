@@ -37,10 +37,20 @@ DEFAULTS = {"duration": 4.0, "frame_rate": None, "delay": 0, "jitter": None, "no
 OPTIONAL = ("max_memory",)
 
 
+MAX_RUNS = 100_000
+"""The most runs of one study: about 11 hours on one core (``SECONDS_PER_RUN``); more is several studies."""
+SECONDS_PER_RUN = 0.4
+"""CPU seconds of one default run (4 s of the loop), measured on the two-core development machine."""
+
+
 def montecarlo_spec(content, runs, seed=0, **options):
     """The spec of a Monte-Carlo study of one gain-set file's content."""
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise InvalidInputError(f"--runs must be a whole number >= 1, got {runs!r}")
+    if runs > MAX_RUNS:
+        raise InvalidInputError(f"--runs {runs:,} is above the limit of {MAX_RUNS:,} (about "
+                                f"{runs * SECONDS_PER_RUN / 3600:,.0f} hours on one core at {SECONDS_PER_RUN:g} s a run "
+                                "of the default 4 s); split the study into seeds")
     spec = {**DEFAULTS, **{k: v for k, v in options.items() if v is not None}}
     unknown = sorted(set(spec) - set(DEFAULTS) - set(OPTIONAL))
     if unknown:

@@ -253,8 +253,7 @@ class Dataset:
         """
         _pyarrow()
         ds = cls(folder)
-        if os.path.exists(ds.folder) and not os.path.isdir(ds.folder):
-            raise InvalidInputError(f"{ds.folder} exists and is not a folder")
+        _refuse_a_file_on_the_way(folder)
         spec = json.loads(json.dumps(spec))
         n_chunks = -(-n_items // chunk_size)
         fresh = not os.path.isdir(ds.folder) or not [e for e in os.listdir(ds.folder) if e != WORK]
@@ -425,8 +424,11 @@ def fill(folder, kind, spec, n_items, chunk_size, task, workers=None, scheduler=
     ``dataset.complete`` says whether every chunk is done.
     """
     from vfcert.execute import _check, run_chunks
-    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
-        raise InvalidInputError(f"--chunk-size must be a whole number >= 1, got {chunk_size!r}")
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or not 1 <= chunk_size <= MAX_CHUNK_SIZE:
+        raise InvalidInputError(f"--chunk-size must be a whole number from 1 to {MAX_CHUNK_SIZE:,} (a chunk's rows "
+                                f"are held in memory), got {chunk_size!r}")
+    if isinstance(n_items, bool) or not isinstance(n_items, int) or not 0 <= n_items <= MAX_ITEMS:
+        raise InvalidInputError(f"a dataset holds at most {MAX_ITEMS:,} rows, not {n_items!r}")
     _check(workers, scheduler)  # --workers and --scheduler refused before the folder is made
     n_chunks = -(-n_items // chunk_size)
     made = _outermost_missing(folder)  # what this call makes (a schedule's level also makes its _work and its folder)
@@ -459,6 +461,28 @@ def _outermost_missing(folder):
     while not os.path.exists(folder):
         missing, folder = folder, os.path.dirname(folder)
     return missing
+
+
+MAX_CHUNK_SIZE = 100_000
+"""The most rows of one chunk (held in memory while it is written)."""
+MAX_ITEMS = 10_000_000
+"""The most rows of one dataset (its manifest lists every chunk)."""
+
+
+def _refuse_a_file_on_the_way(folder):
+    """Refuse, in one line, a dataset folder that is a file or lies under one (``--out afile/``, ``afile/sub``)."""
+    here = os.path.abspath(os.fspath(folder))  # abspath drops a trailing slash, which made "afile/" look absent
+    while True:
+        if os.path.lexists(here):
+            if not os.path.isdir(here):
+                what = "is a file, not a folder" if here == os.path.abspath(os.fspath(folder)) else \
+                    f"lies under {here}, which is a file"
+                raise InvalidInputError(f"cannot write the dataset {os.fspath(folder)}: it {what}; give a folder")
+            return
+        parent = os.path.dirname(here)
+        if parent == here:
+            return
+        here = parent
 
 
 def _remove_unused(folder, made):

@@ -56,12 +56,19 @@ class ExecutionSummary:
                 f"{rate / max(self.workers, 1):.1f} rows/s per worker")
 
 
+MAX_WORKERS = 256
+"""The most local worker processes of ``--workers``."""
+
+
 def _check(workers, scheduler):
     """The workers to run on: checked, and the machine's cores when neither is given."""
     if scheduler is not None and workers is not None:
         raise InvalidInputError("give --workers N (a local cluster) or --scheduler ADDRESS, not both")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise InvalidInputError(f"--workers must be a whole number >= 1, got {workers!r}")
+    if workers is not None and workers > MAX_WORKERS:
+        raise InvalidInputError(f"--workers {workers} is above the limit of {MAX_WORKERS} local processes (each "
+                                "loads numpy and the solvers); for more, run a Dask cluster and give --scheduler")
     if scheduler is not None:
         _check_address(scheduler)
     if workers is None and scheduler is None:
