@@ -23,7 +23,7 @@ import re
 
 import numpy as np
 
-from vfcert.dataset import fill
+from vfcert.dataset import ROW_VERIFIERS, fill
 from vfcert.errors import InvalidInputError, VfcertError
 
 __all__ = ["montecarlo_rows", "montecarlo_spec", "run_inputs", "montecarlo_chunk", "run_montecarlo", "summarise_montecarlo", "wilson"]
@@ -161,6 +161,57 @@ def _gamma_w(cert, kind):
     return 2.0 * cert.gamma(kind)
 
 
+ROWS_RE_RUN = 1
+"""Rows of every adopted chunk that resume, ``read_dataset`` and ``report --montecarlo`` run again (chosen at
+random at each read, so a forger cannot know which): a chunk with m forged rows of n passes one read with
+probability 1 - m/n; ``vfcert check DIR --full`` runs every row again."""
+
+
+def _same_row(stored, fresh):
+    """The first key at which a stored row differs from the row the run gives again (floats to 1e-6), or None."""
+    for key in sorted(set(stored) | set(fresh)):
+        a, b = stored.get(key, "<missing>"), fresh.get(key, "<missing>")
+        if isinstance(b, float) and isinstance(a, (int, float)) and not isinstance(a, bool):
+            if (math.isnan(b) and math.isnan(a)) or math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-12):
+                continue
+            return key
+        if a != b and not (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b)):
+            return key
+    return None
+
+
+def verify_montecarlo_rows(rows, spec, index, where, full=False):
+    """Run again ``ROWS_RE_RUN`` rows of a Monte-Carlo chunk (every row with ``full``), chosen at random; each must
+    be the row its seeded run gives (every measured number: the empirical gain, the budgets, the outcome).
+
+    Raises
+    ------
+    InvalidInputError
+        Naming the row and the first key that differs: the chunk was edited (or another vfcert wrote it).
+    """
+    import secrets
+    from vfcert.certify.certificate import certify_gains
+    if not rows:
+        return
+    picked = list(rows) if full else secrets.SystemRandom().sample(list(rows), min(ROWS_RE_RUN, len(rows)))
+    cert = certify_gains(spec["K_c"], spec["K_e"], spec["p_d"])
+    for row in picked:
+        i = row.get("row")
+        if isinstance(i, bool) or not isinstance(i, int) or row.get("run") != i:
+            raise InvalidInputError(f"{where}: a row without its run index: not a chunk vfcert wrote")
+        try:
+            fresh = _run(spec, i, cert)
+        except VfcertError as exc:
+            fresh = {"row": i, "run": i, "status": f"error: {' '.join(str(exc).split())}", "stop_reason": "error"}
+        key = _same_row(row, fresh)
+        if key is not None:
+            raise InvalidInputError(f"{where} row {i}: {key} = {row.get(key)!r} is not what the seeded run gives "
+                                    f"({fresh.get(key)!r}): the chunk was edited")
+
+
+ROW_VERIFIERS["montecarlo"] = verify_montecarlo_rows
+
+
 def montecarlo_chunk(chunk):
     """One task: the runs ``[start, stop)`` of a Monte-Carlo spec."""
     from vfcert.certify.certificate import certify_gains
@@ -234,9 +285,9 @@ def montecarlo_rows(result):
     return rows
 
 
-def summarise_montecarlo(ds):
-    """Quantiles, shares with Wilson intervals and stop reasons, from the dataset's rows."""
-    rows = list(ds.all_rows())
+def summarise_montecarlo(ds, rows=None):
+    """Quantiles, shares with Wilson intervals and stop reasons, from the dataset's rows (or ``rows``, read already)."""
+    rows = list(ds.all_rows()) if rows is None else list(rows)
     n = len(rows)
     stopped = [r for r in rows if r.get("status") != "ok"]
     reasons = {}

@@ -119,6 +119,10 @@ def __getattr__(name):
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'vfcert' has no attribute {name!r}")
+    if name == "read_dataset":  # every kind's row verifier registered: no row is read unverified
+        import vfcert.certify.region.schedule
+        import vfcert.certify.region.sweep_dataset
+        import vfcert.sim.montecarlo  # noqa: F401
     value = getattr(import_module(module), name)
     globals()[name] = value
     return value

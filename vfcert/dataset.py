@@ -70,6 +70,10 @@ gains, a schedule leaf's box) and raises a VfcertError naming the first that fai
 theirs (``certify`` for sweeps and schedules); a kind without one is checked for its structure only."""
 
 
+VERIFIED_KINDS = ("sweep", "schedule", "montecarlo")
+"""Kinds whose rows are never read unverified: their verifiers register in :data:`ROW_VERIFIERS`."""
+
+
 def _pyarrow():
     try:
         import pyarrow
@@ -175,11 +179,22 @@ class Dataset:
                                     "command to repair it")
         return rows
 
-    def verify_rows(self, index, rows):
-        """Re-verify one chunk's rows with its kind's verifier (:data:`ROW_VERIFIERS`); raises naming the row."""
-        fn = ROW_VERIFIERS.get(self.manifest["kind"])
+    def verify_rows(self, index, rows, full=False):
+        """Re-verify one chunk's rows with its kind's verifier (:data:`ROW_VERIFIERS`); raises naming the row.
+
+        A kind whose rows are re-derivable (:data:`VERIFIED_KINDS`) is refused when its verifier is not
+        registered (its layer not imported): ``vfcert.read_dataset`` imports them.  ``full`` asks a
+        sampling verifier (Monte-Carlo runs) to re-run every row.
+        """
+        kind = self.manifest["kind"]
+        fn = ROW_VERIFIERS.get(kind)
+        if fn is None and kind in VERIFIED_KINDS:
+            raise InvalidInputError(f"{self.folder}: {kind} rows are read only re-verified, and their verifier is not "
+                                    "loaded: use vfcert.read_dataset (or import vfcert.sim and vfcert.certify)")
         if fn is not None:
-            fn(rows, self.manifest["spec"], index, f"{self.folder} chunk {index}")
+            where = f"{self.folder} chunk {index}"
+            fn(rows, self.manifest["spec"], index, where, full=True) if full else fn(
+                rows, self.manifest["spec"], index, where)
 
     def row(self, i):
         """Row ``i`` (0-based, in the order of the spec's enumeration)."""
@@ -196,6 +211,13 @@ class Dataset:
         """Every row, chunk by chunk (a generator: memory stays bounded)."""
         for index in sorted(self.done_chunks()):
             yield from self.rows_in(index)
+
+    def verified_rows(self, full=False):
+        """Every row, chunk by chunk, each chunk re-verified first (:meth:`verify_rows`; ``full``: every row)."""
+        for index in sorted(self.done_chunks()):
+            rows = self.rows_in(index)
+            self.verify_rows(index, rows, full=full)
+            yield from rows
 
     # --- writing ------------------------------------------------------------------
 

@@ -24,8 +24,30 @@ def _bare(path):
     return True
 
 
+def _full(args):
+    """``check DIR --full``: every chunk of a dataset read and every row re-derived (each Monte-Carlo run again)."""
+    import vfcert.certify.region.schedule
+    import vfcert.certify.region.sweep_dataset
+    import vfcert.sim.montecarlo  # noqa: F401 (the row verifiers of every kind)
+    from vfcert.dataset import Dataset
+    if args.row is not None:
+        raise InvalidInputError("--full re-verifies every row; give it or --row I, not both")
+    ds = Dataset.open(args.file)
+    n = sum(1 for _ in ds.verified_rows(full=True))
+    out = {"dataset": args.file, "kind": ds.manifest["kind"], "rows": n, "chunks": len(ds.done_chunks()),
+           "complete": ds.complete, "verified": True}
+    emit(out, args.json, [("dataset", args.file), ("kind", out["kind"]),
+                          ("rows re-derived", f"{n} of {ds.manifest['n_items']} in {out['chunks']} chunks: every "
+                                              "one re-derived from the spec")])
+    return 0
+
+
 def run(args):
     file_from_args(args)
+    if getattr(args, "full", False):
+        if not os.path.isdir(args.file):
+            raise InvalidInputError("--full goes with a dataset folder (sweep, schedule or Monte-Carlo)")
+        return _full(args)
     if os.path.isdir(args.file):
         ds, row, cert, region, _ = dataset_row(args)
         out = {**cert.to_dict(), "dataset": args.file, "row": args.row}
@@ -74,5 +96,7 @@ def add_parser(sub):
              "vfcert check gains.json    # exit 0 when it re-verifies, 2 with the reason")
     add_file_argument(p, "the gain-set file, or a sweep or schedule dataset folder with --row")
     p.add_argument("--row", type=int, metavar="I", help="the row of a sweep or schedule dataset to re-verify")
+    p.add_argument("--full", action="store_true",
+                   help="re-derive every row of a dataset folder (a Monte-Carlo study: every run again)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=run)

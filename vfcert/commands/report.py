@@ -23,13 +23,14 @@ def montecarlo_record(folder):
     ds = Dataset.open(folder)
     if ds.manifest.get("kind") != "montecarlo":
         raise InvalidInputError(f"{folder} is a {ds.manifest.get('kind')} dataset, not a Monte-Carlo study")
-    rows = sorted(ds.all_rows(), key=lambda r: r["run"])
+    import vfcert.sim.montecarlo  # noqa: F401 (its row verifier: a random run of every chunk is run again)
+    rows = sorted(ds.verified_rows(), key=lambda r: r["run"])
     complete = ds.complete
     if not complete:
         import logging
         logging.getLogger("vfcert").warning("%s: incomplete Monte-Carlo dataset (%d of %d runs); the report "
                                             "shows it with a warning", folder, ds.n_rows, ds.manifest["n_items"])
-    return {"name": os.path.basename(os.path.normpath(folder)), "summary": summarise_montecarlo(ds),
+    return {"name": os.path.basename(os.path.normpath(folder)), "summary": summarise_montecarlo(ds, rows),
             "complete": complete, "runs_planned": ds.manifest["n_items"],
             "empirical_gain": [r.get("empirical_gain") for r in rows],
             "max_budget_used": [r.get("max_budget_used_theorem2") for r in rows],
