@@ -25,10 +25,21 @@ Python API) inside a scratch folder, and is judged by the project's policy:
   before it (``heavy_refusals``; the peak is Linux's VmHWM, reset before each such case);
 * a finished sweep with swapped chunks, a forged chunk (gains x2) or a halved ``n_items``, every
   hash recomputed: the same command repairs it to the genuine rows or refuses (``forged_accepted``);
+* ``bare``: a bare gain file of every format with one fault of the reader discipline (a gain named twice
+  in any spelling or place, a duplicate YAML key, a member or variable twice, a prepended archive, a
+  local-header-only encryption flag, a bool, a string, a date, a YAML 1.1 form, a tag, a complex or logical
+  array, nesting 10^5 deep, an anchor, UTF-16, a 200,000-character field, a .npy header of 10^12 elements,
+  a member of zeros that expands past the cap) is refused in one line within 2 s and 200 MB, an honest one
+  certifies, and a vfcert gain set in disguise (a compressed .mat, an escaped YAML key; gains edited) is never
+  certified afresh (``forged_accepted``);
+* ``roa_load``: a saved ``roa --out`` result with one number edited, a key missing or added, or a bool for a
+  gain is refused by ``roa --load`` (``forged_accepted``);
 * ``roa``: random gains, poses and cameras; a printed region is re-checked (the proven bound at
   its level below rho*, the decay condition's eigenvalues at its multiplier), and a gain file's
   region-of-attraction record edited in any field is refused;
-* out of process (``process_failures``): Ctrl-C of a running command, and of a sweep while its
+* out of process (``process_failures``): SIGTERM of a sweep, a Monte-Carlo study or a simulation at a random
+  moment from 0.5 s on is one line and exit 143 (or the finished command's 0), with no lock, no temporary file
+  and no process of its group left; Ctrl-C of a running command, and of a sweep while its
   local Dask cluster starts, is one line and exit 130 with no process of its group left; a report
   killed while it re-renders over an earlier one leaves one whole set (old or new, never mixed);
   two sweeps started into one folder leave at most one success and a consistent folder, a
@@ -580,13 +591,204 @@ def case_dataset_edit(rng, ctx):
     return argv, None, {"dataset": (out, genuine)}
 
 
+
+_BARE_FAULTS = ("honest", "case_twin", "prefixed_and_nested", "yaml_duplicate", "bool", "string", "yaml11",
+                "yaml_tag", "date", "complex", "deep", "anchor", "utf16", "long_field", "npy_header", "zeros_member",
+                "member_twice", "with_and_without_npy", "prepended", "local_encryption", "mat_twice", "mat_logical",
+                "disguised_gain_set")
+
+
+def _bare_bytes(rng, ext, K_c, K_e, p_d, fault):
+    """The bytes of a bare gain file of ``ext`` with one fault of the reader discipline (or none)."""
+    import zipfile
+
+    from scipy.io import savemat
+
+    def npy(a):
+        buf = io.BytesIO()
+        np.save(buf, np.asarray(a), allow_pickle=False)
+        return buf.getvalue()
+
+    def zipped(members):
+        import warnings
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w") as z, warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # a member twice is the point of the case
+            for name, data in members:
+                z.writestr(name, data)
+        return buf.getvalue()
+
+    def mat(fields, compress=True):
+        buf = io.BytesIO()
+        savemat(buf, fields, do_compression=compress)
+        return buf.getvalue()
+
+    twin = rng.choice(["k_c", "Kc", "KC", "vfcert.K_c"])
+    if ext == ".npz":
+        members = [("K_c.npy", npy(K_c)), ("K_e.npy", npy(K_e)), ("p_d.npy", npy(p_d))]
+        extra = {"case_twin": [(twin + ".npy", npy(3 * K_c))], "bool": [("K_e.npy", None)],
+                 "member_twice": [("K_c.npy", npy(5 * K_c))], "with_and_without_npy": [("K_c", npy(5 * K_c))],
+                 "npy_header": [("z.npy", b"\x93NUMPY\x01\x00v\x00{'descr': '<f8', 'fortran_order': False, "
+                                          b"'shape': (1000000000000,), }" + b" " * 52 + b"\n")],
+                 "zeros_member": [("z.npy", npy(np.zeros(int(rng.integers(3, 9)) << 20)))]}.get(fault, [])
+        if fault == "bool":
+            members[1] = ("K_e.npy", npy(np.ones(6, bool)))
+            extra = []
+        if fault == "complex":
+            members[0] = ("K_c.npy", npy(K_c + 1j))
+        data = zipped(members + extra)
+        if fault == "prepended":
+            data = zipped([("x.npy", npy(1.0))]) + data
+        if fault == "local_encryption":
+            data = bytearray(data)
+            data[6] |= 1
+            data = bytes(data)
+        return data
+    if ext == ".mat":
+        fields = {"K_c": K_c, "K_e": K_e, "p_d": p_d}
+        if fault == "case_twin":
+            fields["k_c" if "." in twin else twin] = 3 * K_c  # a MAT name holds no '.': vfcert.K_c is no MAT name
+        elif fault == "complex":
+            fields["K_c"] = K_c + 1j
+        elif fault == "mat_logical":
+            fields["K_e"] = np.ones((6, 6), bool)
+        elif fault == "string":
+            fields["K_e"] = "24"
+        elif fault == "zeros_member":
+            fields["z"] = np.zeros(int(rng.integers(3, 9)) << 20)
+        if fault == "mat_twice":
+            return mat(fields, compress=False) + mat({"K_c": 3 * K_c}, compress=False)[128:]
+        return mat(fields, compress=bool(rng.random() < 0.7))
+    flat = {"K_c": np.diag(K_c).tolist() if rng.random() < 0.5 else K_c.ravel().tolist(),
+            "K_e": float(K_e[0, 0]), "p_d": p_d.tolist()}
+    if ext == ".json":
+        obj = dict(flat)
+        if fault == "case_twin":
+            obj[twin] = 72.0
+        elif fault == "bool":
+            obj["K_e"] = True
+        elif fault == "string":
+            obj["K_e"] = repr(float(K_e[0, 0]))
+        elif fault == "deep":
+            return b'{"K_c": ' + b"[" * 100_000 + b"]" * 100_000 + b"}"
+        text = json.dumps(obj)
+        return text.encode("utf-16") if fault == "utf16" else text.encode()
+    if ext == ".csv":
+        rows = [f"K_c,{','.join(map(repr, flat['K_c']))}", f"K_e,{flat['K_e']!r}", "p_d," + ",".join(map(repr, flat["p_d"]))]
+        if fault == "case_twin":
+            rows.append(f"{twin},72")
+        elif fault == "string":
+            rows[1] = "K_e," + rng.choice(["\u0662\u0664", "\uff12\uff14", "2_4", "yes"])
+        elif fault == "long_field":
+            rows[1] = "K_e," + "2" * 200_000
+        text = "\n".join(rows) + "\n"
+        return text.encode("utf-16") if fault == "utf16" else text.encode()
+    params = {"K_c": "[" + ", ".join(map(repr, flat["K_c"])) + "]", "K_e": repr(flat["K_e"]),
+              "p_d": "[" + ", ".join(map(repr, flat["p_d"])) + "]"}
+    extra = ""
+    if fault == "case_twin":
+        params[twin] = "72.0"
+    elif fault == "prefixed_and_nested":
+        params["vfcert.K_c"] = params.pop("K_c")
+        params["vfcert"] = "{K_c: 72.0}"
+    elif fault == "yaml_duplicate":
+        extra = "    K_c: 72.0\n"
+    elif fault == "bool":
+        params["K_e"] = "true"
+    elif fault == "string":
+        params["K_e"] = "'24'"
+    elif fault == "yaml11":
+        params["K_e"] = rng.choice(["yes", "on", "030", "2_4", "1:20", "0b11"])
+    elif fault == "yaml_tag":
+        params["K_e"] = "!!binary MjQ="
+    elif fault == "date":
+        params["K_e"] = "2024-01-01"
+    elif fault == "deep":
+        params["K_e"] = "[" * 100_000 + "]" * 100_000
+    elif fault == "anchor":
+        params["K_e"] = "&a 2.4"
+        params["x"] = "*a"
+    text = "/**:\n  ros__parameters:\n" + "".join(f"    {k}: {v}\n" for k, v in params.items()) + extra
+    return text.encode("utf-16") if fault == "utf16" else text.encode()
+
+
+def case_bare(rng, ctx):
+    """A bare gain file of any format, honest or with one fault of the reader discipline (the issue's catalogue):
+    an honest one certifies, a faulty one is refused in one line within 2 s and 200 MB, and a vfcert gain set in
+    disguise (a compressed .mat or an escaped YAML key, its gains edited) is never certified afresh."""
+    ext = str(rng.choice([".json", ".yaml", ".csv", ".npz", ".mat"]))
+    fault = str(rng.choice(_BARE_FAULTS))
+    name = "b" + str(rng.integers(1e9)) + ext
+    if fault == "disguised_gain_set":
+        ext = str(rng.choice([".mat", ".yaml"]))
+        name = name.rsplit(".", 1)[0] + ext
+        with open(ctx["formats"][ext], "rb") as fh:
+            data = fh.read()
+        if ext == ".mat":
+            from scipy.io import loadmat, savemat
+            m = {k: v for k, v in loadmat(io.BytesIO(data)).items() if not k.startswith("__")}
+            m["K_c"] = m["K_c"] * float(rng.choice([0.5, 2.0]))
+            buf = io.BytesIO()
+            savemat(buf, m, do_compression=True)
+            data = buf.getvalue()
+        else:
+            text = data.decode().replace("      certificate_json:", '      "certificate\\x5fjson":')
+            data = re.sub(r"K_c: \[([0-9.]+)", lambda mm: f"K_c: [{float(mm.group(1)) / 2!r}", text, count=1).encode()
+        with open(name, "wb") as fh:
+            fh.write(data)
+        return ["gamma", "--gains", name, "--json"], None, {"forged": True, "fast": True}
+    k = float(10 ** rng.uniform(0.5, 2))
+    K_c, K_e, p_d = np.diag(rng.uniform(0.5, 2, 6) * k), k * 0.1 * np.eye(6), np.array([0.0, 0.0, 1.0])
+    if ext in (".json", ".yaml", ".csv"):
+        K_c = np.diag(np.round(np.diag(K_c), 6))
+        K_e = round(float(K_e[0, 0]), 6) * np.eye(6)
+    applies = {".npz": ("honest", "case_twin", "bool", "complex", "member_twice", "with_and_without_npy",
+                        "npy_header", "zeros_member", "prepended", "local_encryption"),
+               ".mat": ("honest", "case_twin", "complex", "mat_logical", "string", "zeros_member", "mat_twice"),
+               ".json": ("honest", "case_twin", "bool", "string", "deep", "utf16"),
+               ".csv": ("honest", "case_twin", "string", "long_field", "utf16"),
+               ".yaml": ("honest", "case_twin", "prefixed_and_nested", "yaml_duplicate", "bool", "string", "yaml11",
+                         "yaml_tag", "date", "deep", "anchor", "utf16")}[ext]
+    if fault not in applies:
+        fault = str(rng.choice(applies))
+    with open(name, "wb") as fh:
+        fh.write(_bare_bytes(rng, ext, K_c, K_e, p_d, fault))
+    if fault == "honest":
+        return ["gamma", "--gains", name, "--json"], None, {"fast": False}
+    return ["gamma", "--gains", name], None, {"refuse": True, "forged": True, "fast": True}
+
+
+def case_roa_load(rng, ctx):
+    """A saved ``roa --out`` result with one number edited: ``roa --load`` refuses it (never shown as proven)."""
+    d = json.loads(json.dumps(ctx["roa_saved"]))
+    field = str(rng.choice(["level_proven", "rho_star", "radius_translation_mm", "level_sampled", "gamma_theorem2",
+                            "local_gamma", "K_c", "missing", "extra", "bool"]))
+    if field == "K_c":
+        d["K_c"] = [[float(i == j) for j in range(6)] for i in range(6)]
+    elif field == "missing":
+        d.pop(str(rng.choice(sorted(d))))
+    elif field == "extra":
+        d["note"] = 1
+    elif field == "bool":
+        d["K_c"][0][0] = True
+    elif d.get(field) is None:
+        d[field] = 1.0
+    else:
+        d[field] = d[field] * float(rng.choice([0.5, 1.001, 100.0]))
+    name = "l" + str(rng.integers(1e9)) + ".json"
+    with open(name, "w") as fh:
+        fh.write(json.dumps(d))
+    return ["roa", "--load", name, "--json"], None, {"forged": True, "refuse": True}
+
+
 CASES = {"gamma": (case_gamma, 0.28), "design": (case_design, 0.14), "check": (case_check, 0.18),
          "simulate": (case_simulate, 0.11), "sweep": (case_sweep, 0.07), "report": (case_report, 0.01),
          "misc": (case_misc, 0.02), "api": (None, 0.10), "formats": (case_formats, 0.05),
          "special": (case_special, 0.02), "near_fmin": (case_near_fmin, 0.015), "process": (None, 0.003),
          "calibration": (case_calibration, 0.02), "schedule": (case_schedule, 0.01),
          "container": (case_container, 0.02), "oversized": (case_oversized, 0.01), "roa": (case_roa, 0.01),
-         "roa_record": (case_roa_record, 0.01), "dataset_edit": (case_dataset_edit, 0.01)}
+         "roa_record": (case_roa_record, 0.01), "dataset_edit": (case_dataset_edit, 0.01),
+         "bare": (case_bare, 0.05), "roa_load": (case_roa_load, 0.01)}
 
 
 ctx_study_holder = {}  # the fuzz run's study (for the report-kill case), set by fuzz()
@@ -601,11 +803,38 @@ def run_process(rng, work):
     sweep = ["sweep", "--x", "-0.3", "0.3", "6", "--z", "0.6", "1.5", "6", "--ke-max", "2.4", "--quiet",
              "--chunk-size", "4", "--workers", "1"]
     which = rng.choice(["sigint", "concurrent", "no-workers", "sigint-cluster-start", "report-kill",
-                        "stopped-peer", "foreign-peer"])
+                        "stopped-peer", "foreign-peer", "sigterm"])
     detail = which
     try:
         if which in ("stopped-peer", "foreign-peer"):
             ok, detail = _cluster_fault(rng, work, vf, sweep, which)
+        elif which == "sigterm":  # SIGTERM at any moment from 0.5 s (vfcert's first instruction) on: 143 or done
+            cmd = rng.choice(["sweep", "montecarlo", "simulate"])
+            out = os.path.join(work, f"t{rng.integers(1e9)}")
+            argv = {"sweep": sweep + ["--kc-max", "24", "--out", out + "/", "--x", "-0.3", "0.3", "30"],
+                    "montecarlo": ["montecarlo", "--gains", ctx_study_holder["gains"], "--runs", "200", "--out", out,
+                                   "--quiet", "--workers", "1"],
+                    "simulate": ["simulate", "--kc", "24", "--ke", "2.4", "--duration", "3000", "--quiet"]}[cmd]
+            p = subprocess.Popen(vf + argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                 start_new_session=True, cwd=work)
+            time.sleep(float(rng.uniform(0.5, 6.0)))
+            p.send_signal(signal.SIGTERM)
+            _, err = p.communicate(timeout=60)
+            lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith("preparing")]
+            left = []
+            for _ in range(25):
+                try:
+                    os.killpg(p.pid, 0)
+                    time.sleep(0.2)
+                except ProcessLookupError:
+                    break
+            else:
+                left = ["process group"]
+            for d, _, files in os.walk(work):
+                left += [f for f in files if f == ".vfcert.lock" or f.startswith(".vfcert-tmp-")]
+            ok = ((p.returncode == 143 and len(lines) == 1 and "terminated" in lines[0]) or
+                  (p.returncode == 0)) and not left
+            detail = f"sigterm {cmd}: exit {p.returncode}, left {left}, {err[-300:]}"
         elif which == "sigint":
             cmd = rng.choice(["simulate", "sweep"])
             argv = (["simulate", "--kc", "24", "--ke", "2.4", "--duration", "3000", "--quiet"] if cmd == "simulate"
@@ -1036,7 +1265,8 @@ def _setup(ctx_dir):
     c = gs.certificate
     roa = region_of_attraction(c.K_c, c.K_e, c.p_d, samples=300)
     roa_content = dataclasses.replace(gs, real_loop=roa_record(roa)).content()
-    return {"gainfiles": files, "content": content, "study": study, "formats": formats, "roa_content": roa_content,
+    roa_saved = roa.to_dict()
+    return {"roa_saved": roa_saved, "gainfiles": files, "content": content, "study": study, "formats": formats, "roa_content": roa_content,
             "npz_bomb": bomb}
 
 
@@ -1045,6 +1275,7 @@ def fuzz(cases, seed, quiet=False, cache=None, only=None):
     cache = cache or tempfile.mkdtemp(prefix="vfcert-fuzz-cache-")
     ctx = _setup(cache)
     ctx_study_holder["study"] = ctx["study"]
+    ctx_study_holder["gains"] = ctx["gainfiles"][0]
     work = tempfile.mkdtemp(prefix="vfcert-fuzz-")
     names = list(CASES) if only is None else [only]
     probs = np.array([CASES[n][1] for n in names])
