@@ -240,9 +240,19 @@ def lambda_min_lmi(K_mat, K_e, alpha, gamma_w, gamma_n):
     return lambda_min(two_channel_lmi(K_mat, K_e, alpha, gamma_w, gamma_n))
 
 
+NOISE_RECORD_KEYS = ("noise_gain_max", "gamma_w", "gamma_n", "margin", "storage", "alpha")
+"""The keys of a noise-aware design's record (``design.noise`` of a gain set), no more and no fewer."""
+
+
 def verify_noise_record(record, K_c, K_e, p_d, where):
     """A stored noise record: the pair passes the 24x24 LMI with its weights, and gamma_n <= G."""
     from vfcert.errors import GainFileError
+    if not isinstance(record, dict) or set(record) != set(NOISE_RECORD_KEYS):  # closed, as the design writes it
+        found = sorted(record) if isinstance(record, dict) else type(record).__name__
+        raise GainFileError(f"{where}: a noise record holds exactly {', '.join(NOISE_RECORD_KEYS)}; found {found}")
+    if any(isinstance(record[k], bool) or not isinstance(record[k], (int, float))
+           for k in ("noise_gain_max", "gamma_w", "gamma_n", "margin")):
+        raise GainFileError(f"{where}: noise_gain_max, gamma_w, gamma_n and margin must be numbers")
     try:
         G, gw, gn = (float(record[k]) for k in ("noise_gain_max", "gamma_w", "gamma_n"))
         alpha = np.array(record["alpha"], dtype=float)
@@ -253,6 +263,9 @@ def verify_noise_record(record, K_c, K_e, p_d, where):
         raise GainFileError(f"{where}: malformed noise record")
     if gn > G:
         raise GainFileError(f"{where}: gamma_n = {gn!r} exceeds the noise_gain_max {G!r}")
+    if record["storage"] != ("theorem2" if np.array_equal(alpha, np.ones(4)) else "tight"):
+        raise GainFileError(f"{where}: storage {record['storage']!r} is not that of the weights alpha "
+                            f"{alpha.tolist()} (theorem2 for all ones, else tight)")
     m = lambda_min(two_channel_lmi(K(K_c, K_e, p_d), K_e, alpha, gw, gn))
     if not m >= 0:
         raise GainFileError(f"{where}: the pair (gamma_w, gamma_n) = ({gw!r}, {gn!r}) does not verify "
