@@ -1,0 +1,151 @@
+"""A saved study (``results.json``) re-derived before ``report --load`` renders it: nothing forged shown as proven.
+
+Every certified number a report renders is computed again from the gains beside it, with the study's own
+camera and parameters, and must equal what the file holds: each row's certificate (every kind's gamma,
+margins, weights; the solver's timings aside), its gamma_w - gamma_n frontier, Theorem 2 over its box,
+its calibration verdict and box, its region of attraction of the real loop (the proof, the sampled level
+with its samples, and the runs from its boundary with their fixed seed), and the sweep's gammas.  A file
+whose numbers differ anywhere is refused in one line naming the row and the first key.
+
+The paper and worst-case runs (the ``paper``, ``worst``, ``camera`` and ``series`` records) are not
+re-run here: each run's check of (52) must be for the gammas of the gains beside it (a run copied from
+another gain set is refused), but a forger who also rewrites those checks is not caught: the runs are
+the study's measured part, drawn as what the file holds.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from vfcert.errors import InvalidInputError, VfcertError
+
+__all__ = ["verify_study"]
+
+_TIMINGS = ("solve_time", "wall_time")
+
+
+def _plain(value):
+    """JSON-equal form (tuples as lists, NaN as None), the solver's timings left out."""
+    def drop(v):
+        if isinstance(v, dict):
+            return {k: drop(x) for k, x in v.items() if k not in _TIMINGS}
+        if isinstance(v, list):
+            return [drop(x) for x in v]
+        return v
+    from vfcert.io import json_safe
+    return drop(json.loads(json.dumps(json_safe(value))))
+
+
+def _difference(stored, fresh, where=""):
+    """The first key at which two JSON values differ (floats to 1e-9 relative), or None."""
+    if isinstance(fresh, dict):
+        if not isinstance(stored, dict) or set(stored) != set(fresh):
+            extra = sorted(set(stored) ^ set(fresh)) if isinstance(stored, dict) else []
+            return f"{where or '(top level)'}{f' (keys {extra[:3]})' if extra else ''}"
+        for k in fresh:
+            hit = _difference(stored[k], fresh[k], f"{where}.{k}" if where else k)
+            if hit:
+                return hit
+        return None
+    if isinstance(fresh, list):
+        if not isinstance(stored, list) or len(stored) != len(fresh):
+            return where
+        for i, (a, b) in enumerate(zip(stored, fresh)):
+            hit = _difference(a, b, f"{where}[{i}]")
+            if hit:
+                return hit
+        return None
+    if isinstance(fresh, bool) or fresh is None or isinstance(fresh, str):
+        return None if (type(stored) is type(fresh) and stored == fresh) else where
+    if isinstance(stored, bool) or not isinstance(stored, (int, float)):
+        return where
+    return None if math.isclose(stored, fresh, rel_tol=1e-9, abs_tol=1e-12) else where
+
+
+def _same(stored, fresh, source, row, part):
+    hit = _difference(_plain(stored), _plain(fresh))
+    if hit:
+        raise InvalidInputError(f"{source}: row {row!r}: {part}.{hit} is not what its gains give: the file was edited "
+                                "or written for other gains; re-run vfcert report without --load")
+
+
+def _arrays(cert, source, row):
+    from vfcert.readers import real_array
+    try:
+        return tuple(real_array(cert[k], f"row {row!r} certificate.{k}", source, InvalidInputError)
+                     for k in ("K_c", "K_e", "p_d", "R_d"))
+    except (KeyError, TypeError) as exc:
+        raise InvalidInputError(f"{source}: row {row!r}: malformed certificate ({exc})") from None
+
+
+def verify_study(d, source):
+    """Re-derive every certified number of a study's content ``d``, or raise InvalidInputError (one line).
+
+    Parameters
+    ----------
+    d : dict
+        A ``results.json`` content, its schema already validated.
+    source : str
+        Named in the refusal.
+    """
+    import dataclasses
+
+    from vfcert.certify.certificate import certify_gains
+    from vfcert.certify.limits import Limits
+    from vfcert.certify.region.polytope import box_region, certify_region
+    from vfcert.certify.region.sweep import sweep
+    from vfcert.certify.sampled.bracket import Camera
+    from vfcert.sim.calibration.box import calibration_analysis
+    from vfcert.sim.roa.analysis import region_of_attraction
+    from vfcert.sim.roa.boundary import simulate_boundary
+    cam = d["params"].get("camera") or {}
+    try:
+        camera = Camera(cam["frame_rate"], cam["delay"], cam.get("jitter")) if cam else None
+        for row in d["rows"]:
+            name = row.get("name")
+            K_c, K_e, p_d, R_d = _arrays(row["certificate"], source, name)
+            cert = certify_gains(K_c, K_e, p_d, R_d, camera=camera)
+            _same(row["certificate"], cert.to_dict(), source, name, "certificate")
+            try:
+                frontier = [p.to_dict() for p in cert.frontier()]
+            except VfcertError:
+                frontier = None
+            _same(row["noise"], frontier, source, name, "noise")
+            if row["region"].get("gamma_theorem2_region") is not None:
+                _same(row["region"], certify_region(K_c, K_e, box_region(row["region"]["region"]["box"])).to_dict(),
+                      source, name, "region")
+            if "reason" not in row["calibration"]:
+                _same(row["calibration"], calibration_analysis(K_c, K_e, p_d, frame_rate=camera.frame_rate,
+                                                               delay=camera.delay, R_d=R_d).to_dict(),
+                      source, name, "calibration")
+            for run in ("paper", "worst"):  # a run's check of (52) is for these gains' gammas, not another set's
+                for kind, rec in (row[run].get("l2") or {}).items():
+                    if kind not in cert.bounds or not math.isclose(float(rec["gamma"]), cert.gamma(kind),
+                                                                   rel_tol=1e-9):
+                        raise InvalidInputError(f"{source}: row {name!r}: the {run} run was checked with gamma_{kind} "
+                                                f"= {rec['gamma']!r}, not its gains' {cert.gamma(kind)!r}: a "
+                                                "simulation of other gains; re-run vfcert report without --load")
+            if row["real_loop"].get("kind") == "vfcert-roa":  # else the reason no region was certified
+                res = region_of_attraction(K_c, K_e, p_d, R_d=R_d, samples=row["real_loop"]["sampled"]["samples"])
+                if row["real_loop"].get("simulation") is not None:
+                    res = dataclasses.replace(res, simulation=simulate_boundary(res, N=4, directions=1,
+                                                                                slice_points=6))
+                _same(row["real_loop"], res.to_dict(), source, name, "real_loop")
+        sw = d["params"].get("sweep")
+        if sw:
+            fresh = sweep(np.array(sw["x"]), np.array(sw["y"]), np.array(sw["z"]), sw["structure"],
+                          Limits(**sw["limits"]))
+            gam = [g if math.isfinite(g) else None for g in fresh.gamma_theorem2.tolist()]
+            _same(d["sweep"], {"x": fresh.positions[:, 0].tolist(), "z": fresh.positions[:, 2].tolist(),
+                               "gamma": gam}, source, "sweep", "sweep")
+    except InvalidInputError:
+        raise
+    except VfcertError as exc:
+        raise InvalidInputError(f"{source}: does not re-derive from its gains ({' '.join(str(exc).split())})") \
+            from None
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+        raise InvalidInputError(f"{source}: malformed study ({type(exc).__name__}: {exc}); re-run vfcert report "
+                                "without --load") from None
