@@ -29,7 +29,7 @@ def _as_the_command_line():
 if _as_the_command_line():  # the command's first instruction: a SIGTERM from here on is one line and exit 143
     import signal as _signal
 
-    from vfcert._entry import on_sigterm as _on_sigterm
+    from vfcert._sigterm import on_sigterm as _on_sigterm
     _signal.signal(_signal.SIGTERM, _on_sigterm)
 
 from importlib import import_module

@@ -13,18 +13,10 @@ if _in_a_spawned_child():  # Ctrl-C goes to the whole process group; the parent 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised where the program is, so that its clean-up runs as for Ctrl-C (exit 143, not 130)."""
-
-
-TERMINATED = []
-"""Set (non-empty) once a SIGTERM came: an interrupt that unwinds after it is a termination."""
-
-
-def on_sigterm(signum, frame):
-    """The SIGTERM handler from the first instruction on: note it, and unwind like Ctrl-C."""
-    TERMINATED.append(signum)
-    raise Terminated()
+from vfcert._sigterm import (  # import-free: the handler and its flag
+    TERMINATED,
+    on_sigterm,
+)
 
 
 def run():

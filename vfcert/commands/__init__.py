@@ -16,8 +16,8 @@ import re
 import sys
 import traceback
 
-from vfcert._entry import TERMINATED, on_sigterm
-from vfcert._entry import Terminated as _Terminated
+from vfcert._sigterm import TERMINATED, on_sigterm
+from vfcert._sigterm import Terminated as _Terminated
 from vfcert._version import __version__
 from vfcert.errors import EXIT_BROKEN_PIPE, EXIT_STOPPED, StoppedError, VfcertError
 
