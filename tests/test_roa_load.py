@@ -70,3 +70,19 @@ def test_a_file_with_runs_init_frame_and_focal_is_re_derived_and_a_forged_run_re
     path.write_text(json.dumps(d))
     assert main(["roa", "--load", str(path)]) == 2
     assert "simulation.converged is not what" in capsys.readouterr().err
+
+
+def test_a_gain_file_whose_roa_camera_no_camera_has_is_one_line(tmp_path, capsys):
+    from vfcert.certify.files.gainset import canonical_sha256
+    path = tmp_path / "g.json"
+    assert main(["roa", "--kc", "24", "--ke", "2.4", "--samples", "200", "--write-gains", str(path), "--quiet"]) == 0
+    assert main(["check", str(path)]) == 0
+    c = json.loads(path.read_text())
+    for size in ([1e308, 1e308], [1e7 + 1, 480.0]):
+        c["real_loop"]["camera"]["image_size"] = size
+        c["sha256"] = canonical_sha256(c)
+        path.write_text(json.dumps(c))
+        capsys.readouterr()
+        assert main(["check", str(path)]) == 2  # was an OverflowError (exit 1) at 1e308
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "image size" in err, err

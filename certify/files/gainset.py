@@ -338,9 +338,26 @@ def _verify(content, path):
         from vfcert.certify.noise import verify_noise_record
         verify_noise_record(design["noise"], ctx.K_c, ctx.K_e, ctx.p_d, f"{path}: field 'design.noise'")
     if content.get("real_loop") is not None:
+        _check_roa_camera(content["real_loop"], f"{path}: field 'real_loop'")
         from vfcert.certify.realloop.proof import verify_roa_record
         verify_roa_record(content["real_loop"], ctx.K_c, ctx.K_e, ctx.p_d, ctx.R_d, f"{path}: field 'real_loop'")
     return cert, region
+
+
+def _check_roa_camera(record, where):
+    """The camera of a region-of-attraction record within what any camera has, before the proof uses it
+    (an image of 1e308 px overflowed the visibility level's arithmetic)."""
+    from vfcert.camera import check_camera
+    cam = record.get("camera") if isinstance(record, dict) else None
+    if not isinstance(cam, dict):
+        return  # the record's own verifier refuses it, naming the key
+    lam, size = cam.get("focal_length"), cam.get("image_size")
+    if isinstance(lam, bool) or not isinstance(lam, (int, float)):
+        return
+    try:
+        check_camera(lam, size)
+    except VfcertError as exc:
+        raise GainFileError(f"{where}: camera: {exc}") from None
 
 
 def _size(obj, depth=0):
