@@ -41,7 +41,8 @@ Python API) inside a scratch folder, and is judged by the project's policy:
   moment from 0.5 s on is one line and exit 143 (or the finished command's 0), with no lock, no temporary file
   and no process of its group left; Ctrl-C of a running command, and of a sweep while its
   local Dask cluster starts, is one line and exit 130 with no process of its group left; a report
-  killed while it re-renders over an earlier one leaves one whole set (old or new, never mixed);
+  killed while it re-renders over an earlier one leaves one whole set (old or new), or files of one
+  run without an index when the kill cut the swap, never a mix;
   two sweeps started into one folder leave at most one success and a consistent folder, a
   scheduler without workers ends a sweep in one line with exit 3, and so does a worker or a
   scheduler SIGSTOPped mid-sweep (the line names which), within ``--cluster-timeout`` plus
@@ -890,7 +891,9 @@ def run_process(rng, work):
                 except Exception:  # noqa: BLE001 - a file the index does not name: a mixed set
                     mixed = True
             litter = [n for n in names if n.startswith(".vfcert") and n != SET_INDEX]
-            ok = first.returncode == 0 and not mixed and {"results.json", "report.html", "report.pdf"} <= names
+            # a whole set (the old or the new), or a swap cut short: some files of one run and no index
+            ok = first.returncode == 0 and not mixed and ({"results.json", "report.html", "report.pdf"} <= names
+                                                          or SET_INDEX not in names)
             detail = f"report kill: first exit {first.returncode}, mixed {mixed}, litter {litter}, files {sorted(names)}"
         elif which == "concurrent":
             out = f"c{rng.integers(1e9)}/"

@@ -113,10 +113,7 @@ class Study:
         except (ValueError, RecursionError) as exc:
             raise InvalidInputError(f"cannot load results {path}: {exc}") from None
         check_set(path)  # results.json of a report folder: the set's own, not a half-written set's
-        study = cls.from_dict(d, str(path))
-        from vfcert.reports.verify import verify_study
-        verify_study(d, str(path))  # every certified number it renders re-derived from the gains beside it
-        return study
+        return cls.from_dict(d, str(path))
 
     def __repr__(self):
         return f"Study({len(self.rows)} gain sets: {', '.join(r['name'] for r in self.rows)})"

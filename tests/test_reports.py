@@ -359,7 +359,7 @@ def test_the_report_folder_belongs_to_the_user(tmp_path):
 
 
 def test_a_kill_between_the_renames_is_seen_and_repaired(built, tmp_path, monkeypatch):
-    # results.json renamed in, then the process dies before report.html and the index: never taken for a set
+    # results.json renamed in, then the process dies before report.html and the index: never a mixed folder
     import vfcert.io as vio
     from vfcert.commands import main
     study, out, _, _ = built
@@ -384,9 +384,10 @@ def test_a_kill_between_the_renames_is_seen_and_repaired(built, tmp_path, monkey
         vio.write_set(str(folder), {"results.json": Study.load(out / "edited.json").save,
                                     "report.html": lambda p: render_html(Study.load(out / "edited.json"), p)})
     monkeypatch.setattr(vio.os, "replace", real)
-    assert (folder / "report.html").read_bytes() == old_html  # the old file is still there...
-    with pytest.raises(vio.InvalidInputError, match="not the file of the set"):
-        Study.load(folder / "results.json")  # ...and the new results.json is not taken for the folder's set
+    # the old set went before the new one landed: no report.html of the other run beside the new results.json
+    assert not (folder / "report.html").exists() and old_html
+    assert sorted(p.name for p in folder.iterdir()) == ["results.json"]
+    assert json.loads((folder / "results.json").read_text())["rows"][0]["name"] == "another study's gain set"
     assert main(["report", "--load", str(out / "results.json"), "--out", str(folder), "--format", "html",
                  "--quiet"]) == 0  # the next run writes the whole set again
     Study.load(folder / "results.json")

@@ -394,7 +394,9 @@ def write_set(folder, writers, drop=(), owned=None):
     so a symlink to a folder, or a mount point, is written through.  Each file of the
     set is written to a hidden temporary file in the folder (``.vfcert-PID-...``) and the
     set is renamed into place only once every file is complete: a kill while writing
-    leaves the old set.  What a killed run left (its staged files, named with its random
+    leaves the old set.  Then the old set's index and members go before the first new file
+    lands, so a kill during the swap leaves files of one run only (some of the old set, or
+    some of the new one), never a mix; the index, renamed in last, says whether the set is whole.  What a killed run left (its staged files, named with its random
     token) is removed at a later run; nothing else in the folder or beside it is touched.
 
     Parameters
@@ -435,6 +437,15 @@ def write_set(folder, writers, drop=(), owned=None):
             json.dump(index, fh, sort_keys=True)
             fh.write("\n")
         os.chmod(staged[SET_INDEX], 0o666 & ~umask)
+        # the old set goes before any file of the new one lands: its index first, then its members (those this
+        # tool wrote, and those the new set replaces), so that a kill at any moment leaves files of one run only
+        if os.path.isfile(os.path.join(folder, SET_INDEX)):
+            os.unlink(os.path.join(folder, SET_INDEX))
+        for name in list(writers) + [n for n in drop if n not in writers]:
+            path = os.path.join(folder, name)
+            if os.path.isfile(path) and not os.path.islink(path) and (
+                    name in writers or owned is None or owned(name, path)):
+                os.unlink(path)
         for name, tmp in list(staged.items()):  # the complete set lands, file after file, the index last
             os.replace(tmp, os.path.join(folder, name))
             del staged[name]

@@ -76,6 +76,8 @@ def run(args):
     if args.load:  # a saved study, rendered again: nothing is computed, so the study's own options are not used
         refuse_beside(args, "--load", LOAD_OPTIONS)
         study = Study.load(args.load)
+        from vfcert.reports.verify import verify_study
+        verify_study(study.to_dict(), args.load)  # every certified number it renders re-derived from the gains
     else:
         camera = Camera(args.frame_rate, args.delay)
         study = run_study(args.gains or (), p_d=args.pd or (0.0, 0.0, 1.0), progress=not args.quiet,
