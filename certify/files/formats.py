@@ -28,7 +28,7 @@ import numpy as np
 
 from vfcert.errors import GainFileError, MissingDependencyError
 from vfcert.io import strict_json_loads
-from vfcert.readers import load_yaml, mat_variables, npy_array, zip_members
+from vfcert.readers import check_json_shape, load_yaml, mat_variables, npy_array, zip_members
 
 __all__ = ["GainFormat", "GAIN_FORMATS", "EXTENSIONS", "format_help", "is_hdf5_mat", "HDF5_MAT"]
 
@@ -50,7 +50,13 @@ def _certificate_json(content):
     return json.dumps(content, sort_keys=True, allow_nan=False)
 
 
+GAIN_SET_VALUES = 50_000
+"""Most JSON values read from a gain set (one vfcert writes holds a few hundred; a region's vertices and a
+design record a few thousand): more is refused before the parser builds anything."""
+
+
 def _embedded(text, path):
+    check_json_shape(text, path, error=GainFileError, elements=GAIN_SET_VALUES)
     try:
         content = strict_json_loads(text)
     except (ValueError, TypeError, RecursionError) as exc:
@@ -88,6 +94,7 @@ def _write_json(content):
 
 
 def _read_json(data, path):
+    check_json_shape(data, path, error=GainFileError, elements=GAIN_SET_VALUES)
     try:
         content = strict_json_loads(data)
     except UnicodeDecodeError:
