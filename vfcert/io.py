@@ -213,16 +213,18 @@ def read_bounded(path, what, limit=MAX_FILE_BYTES, error=InvalidInputError):
         if st.st_size > limit:
             raise error(f"{path}: {st.st_size} bytes, larger than any {what} vfcert writes "
                         f"(at most {limit} bytes read)")
-        chunks, total = [], 0
-        while True:
+        # one read of the whole file (a regular file answers it in full): one copy of it in memory, not two
+        data = os.read(fd, min(st.st_size, limit) + 1)
+        chunks, total = [data], len(data)
+        while total <= limit:
             chunk = os.read(fd, min(1 << 20, limit + 1 - total))
             if not chunk:
                 break
             chunks.append(chunk)
             total += len(chunk)
-            if total > limit:
-                raise error(f"{path}: larger than any {what} vfcert writes (at most {limit} bytes read)")
-        return b"".join(chunks)
+        if total > limit:
+            raise error(f"{path}: larger than any {what} vfcert writes (at most {limit} bytes read)")
+        return data if len(chunks) == 1 else b"".join(chunks)
     except OSError as exc:
         raise error(f"{path}: cannot read it ({exc.strerror or exc})") from None
     finally:
