@@ -136,6 +136,9 @@ def _rederived(d, path):
             from vfcert.sim.roa.boundary import simulate_boundary
             fresh = replace(fresh, simulation=simulate_boundary(fresh, d["simulation"]["runs"], sampled["seed"],
                                                                 progress=False))
+        if d.get("curve") is not None:  # the proven local gamma against the radius (roa --curve), computed again
+            from vfcert.sim.roa.curve import gamma_curve
+            fresh = replace(fresh, curve=gamma_curve(K_c, K_e, p_d, np.eye(3), fresh.camera, d["curve"]["structure"]))
     except VfcertError as exc:
         raise InvalidInputError(f"{path}: does not re-derive from its gains ({' '.join(str(exc).split())})") from None
     except (KeyError, TypeError, ValueError, IndexError) as exc:
