@@ -36,8 +36,10 @@ def _npy(a):
 
 
 def _zip(members):
+    import warnings
     buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w") as z:
+    with zipfile.ZipFile(buf, "w") as z, warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # a member twice is the point of that case
         for name, data in members:
             z.writestr(name, data)
     return buf.getvalue()
