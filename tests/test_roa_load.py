@@ -34,7 +34,8 @@ FORGERIES = {
     "missing key": (lambda d: d.pop("binding"), "missing keys"),
     "extra key": (lambda d: d.update(note=1), "unexpected keys"),
     "bool gain": (lambda d: d["K_c"][0].__setitem__(0, True), "a boolean"),
-    "camera key": (lambda d: d["camera"].update(lens="x"), "camera must hold"),
+    "camera key": (lambda d: d["camera"].update(lens="x"), "camera is not what"),
+    "camera missing": (lambda d: d["camera"].pop("features"), "camera must hold"),
 }
 
 

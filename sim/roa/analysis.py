@@ -110,14 +110,14 @@ def _rederived(d, path):
     Nothing a file says is shown as proven or as simulated unless the gains give it again: the proof, the
     sampled level (same samples and seed) and the runs from the boundary (same N and seed) are re-done.
     """
+    import inspect
+
     from vfcert.readers import real_array
     cam, sampled = d.get("camera"), d.get("sampled")
-    if not isinstance(cam, dict) or set(cam) != {"focal_length", "image_size", "min_depth", "n_features",
-                                                 "features"}:
-        raise InvalidInputError(f"{path}: camera must hold exactly focal_length, image_size, min_depth, n_features "
-                                "and features")
-    if not isinstance(sampled, dict) or set(sampled) != {"samples", "seed", "label"}:
-        raise InvalidInputError(f"{path}: sampled must hold exactly samples, seed and label")
+    if not isinstance(cam, dict) or not {"focal_length", "image_size", "min_depth", "features"} <= set(cam):
+        raise InvalidInputError(f"{path}: camera must hold focal_length, image_size, min_depth and features")
+    if not isinstance(sampled, dict) or "seed" not in sampled:
+        raise InvalidInputError(f"{path}: sampled must hold the seed of the samples")
     try:
         K_c = real_array(d["K_c"], "K_c", path, InvalidInputError)
         K_e = real_array(d["K_e"], "K_e", path, InvalidInputError)
@@ -126,12 +126,20 @@ def _rederived(d, path):
         size = None if cam["image_size"] is None else real_array(cam["image_size"], "camera.image_size", path,
                                                                  InvalidInputError)
         init, frame, focal = d["init"], d["frame"], d["focal"]
+        # the arguments the file was computed with, wherever the result records them (the camera loop's frame
+        # rate, delay and starts in its camera and sampled records; the samples in the continuous one's)
+        cont = d.get("continuous") if isinstance(d.get("continuous"), dict) else {}
+        samples = sampled.get("samples", (cont.get("sampled") or {}).get("samples", 4000))
+        frame_rate = cam.get("frame_rate", None if frame is None else frame["frame_rate"])
+        delay = cam.get("delay", 0 if frame is None else frame["delay"])
+        extra = {}
+        if "starts" in sampled and "camera_starts" in inspect.signature(region_of_attraction).parameters:
+            extra["camera_starts"] = sampled["starts"]
         fresh = region_of_attraction(
             K_c, K_e, p_d, None, cam["focal_length"], None if size is None else tuple(size), cam["min_depth"],
-            features, sampled["samples"], sampled["seed"],
+            features, samples, sampled["seed"],
             None if init is None else tuple(real_array(init["error"], "init.error", path, InvalidInputError)),
-            None if frame is None else frame["frame_rate"], 0 if frame is None else frame["delay"],
-            None if focal is None else focal["focal_error"])
+            frame_rate, delay or 0, None if focal is None else focal["focal_error"], **extra)
         if d["simulation"] is not None:
             from vfcert.sim.roa.boundary import simulate_boundary
             fresh = replace(fresh, simulation=simulate_boundary(fresh, d["simulation"]["runs"], sampled["seed"],
