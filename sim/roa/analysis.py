@@ -78,6 +78,18 @@ def _error_storage(err):
     return float(storage(p_ec, exp(w_ec), p_ee, exp(w_ee))[0])
 
 
+_TIMINGS = ("seconds", "solve_time", "wall_time")
+"""Keys of a result that time its computation: the machine's, not the gains', so left out of the comparison."""
+
+
+def _without_timings(value):
+    if isinstance(value, dict):
+        return {k: _without_timings(v) for k, v in value.items() if k not in _TIMINGS}
+    if isinstance(value, list):
+        return [_without_timings(v) for v in value]
+    return value
+
+
 def _first_difference(stored, fresh, where=""):
     """The first key (dotted) at which two JSON values differ (floats to 1e-9), or None."""
     if isinstance(fresh, dict):
@@ -152,7 +164,8 @@ def _rederived(d, path):
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         raise InvalidInputError(f"{path}: malformed ({type(exc).__name__}: {exc}): not a file vfcert roa --out "
                                 "wrote") from None
-    hit = _first_difference(json.loads(json.dumps(json_safe(d))), json.loads(json.dumps(fresh.to_dict())))
+    hit = _first_difference(_without_timings(json.loads(json.dumps(json_safe(d)))),
+                            _without_timings(json.loads(json.dumps(fresh.to_dict()))))
     if hit:
         raise InvalidInputError(f"{path}: {hit} is not what its gains and camera give: the file was edited; "
                                 "re-create it with vfcert roa")
