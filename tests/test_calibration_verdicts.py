@@ -166,7 +166,7 @@ def test_a_proof_that_never_closes_on_a_rounded_box_still_ends_with_a_proven_box
 
     def not_on_round_boxes(K_c, K_e, p_d, R_d, po, focal, layout, *rest):
         t = focal / 0.02 * 2 ** 20  # the scale search tries dyadic scales; rounded-down boxes are not
-        if abs(t - round(t)) > 1e-6 * max(1.0, t):
+        if abs(t - round(t)) > 1e-9 * max(1.0, t):  # dyadic to rounding (a rounded box can land within 1e-6)
             return {"proven": False, "reason": "a rounded box (this test's non-monotone proof)"}
         return real(K_c, K_e, p_d, R_d, po, focal, layout, *rest)
     monkeypatch.setattr(calibration_box, "prove_box", not_on_round_boxes)
@@ -235,3 +235,82 @@ def test_a_proven_extent_is_printed_rounded_down_to_its_digits(x, digits):
     assert lo <= x <= hi
     assert x - lo <= 10 ** (math.floor(math.log10(x)) - digits + 1) * (1 + 1e-9)
     assert len(f"{lo:.{digits + 3}e}".split("e")[0].rstrip("0").replace(".", "").lstrip("0")) <= digits + 1
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(100, 999), st.integers(-8, 2))
+def test_calibration_needed_prints_the_proven_box_decimals(mantissa, exponent):
+    # the printed box is stored as the printed decimals: printing it again must not round it down once more
+    # (a box proven at +-0.0332 % was followed by "calibration needed +-0.0331 %")
+    from vfcert.sim.calibration.box import _proven_extent, extent_text
+    x = mantissa * 10.0 ** (exponent - 2)
+    printed, proven = _proven_extent(x)
+    assert extent_text(100 * (printed / 100)) == f"{printed:.3g}" and float(f"{printed:.3g}") <= x
+    assert extent_text(1e3 * (printed / 1e3)) == f"{printed:.3g}"
+    assert printed <= proven <= printed * (1 + 2e-12)
+
+
+def test_a_pose_error_below_the_solves_rounding_prints_as_zero():
+    from vfcert.sim.calibration.box import POSE_ROUNDING, pose_text
+    assert pose_text(20.41, 8.831e-17) == "20.41 mm, 0 deg"
+    assert pose_text(0.0, 0.0) == "0 mm, 0 deg"
+    assert pose_text(3 * POSE_ROUNDING, 22.6) == "3e-09 mm, 22.6 deg"  # the other side of the boundary
+
+
+def test_a_focal_error_alone_prints_no_rotation_and_the_needed_calibration_is_the_proven_box(capsys):
+    # eps alone moves the rest pose along the optical axis only: its rotation is 0 to rounding
+    assert main(["calibration", "--kc", "24", "--ke", "2.4", "--focal-tolerance", "0.0002",
+                 "--layout-tolerance", "0.00002", "--focal-error", "0.02", "--starts", "0"]) == 0
+    rows = capsys.readouterr().out
+    line = next(r for r in rows.splitlines() if "given error: final pose error" in r)
+    assert line.rstrip().endswith("mm, 0 deg") and "e-1" not in line
+    assert main(["calibration", "--kc", "24", "--ke", "2.4", "--focal-tolerance", "0.0002",
+                 "--layout-tolerance", "0.00002", "--starts", "0", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    box = out["proven_box"]
+    assert main(["calibration", "--kc", "24", "--ke", "2.4", "--focal-tolerance", "0.0002",
+                 "--layout-tolerance", "0.00002", "--starts", "0"]) == 0
+    needed = next(r for r in capsys.readouterr().out.splitlines() if "calibration needed" in r)
+    assert f"±{100 * box['focal']:.3g} % focal and ±{1e3 * box['layout']:.3g} mm" in needed
+
+
+def _one_norm_only(monkeypatch):
+    from vfcert.certify.realloop import calibration as proof
+    monkeypatch.setattr(proof, "_scaled_check", lambda *a, **k: {"verified": False, "reason": "off"})
+    monkeypatch.setattr(proof, "_scaled_brl", lambda *a, **k: {"verified": False, "reason": "off"})
+
+
+@pytest.mark.parametrize("name,frame_rate", [("72/24", None), ("24/2.4", 100.0)])
+def test_the_blocks_scaled_against_each_other_prove_what_one_norm_cannot(name, frame_rate, monkeypatch):
+    # the same three proven block bounds; the small gain with one scaling per block closes at x0.02 of the
+    # default box where the one-norm small gain does not (72/24: x0.0042 proven by one norm)
+    Kc, Ke = PAPER[name]
+    p = prove_box(Kc, Ke, PD, I3, PO, 0.02 * 0.02, 0.002 * 0.02, frame_rate, 1)
+    assert p["proven"]
+    for v in p["small_gain"].values():
+        assert v["verified"] and v["lmi_max_eigenvalue"] < 0 and v["p_min_eigenvalue"] > 0
+    assert any(v["method"].startswith("D-scaled") for v in p["small_gain"].values())
+    cam = p["small_gain"].get("camera")
+    if cam is not None and "scalings" in cam:  # re-derive the camera's certificate from the printed scalings
+        from vfcert.certify.realloop.calibration import _blocks, _brl_check, _frame_data, nominal_jacobian
+        A0, G0, L0 = nominal_jacobian(Kc, Ke, PD, I3)
+        blocks = _blocks(Ke, G0, L0, perturbation_bound(Ke, PD, I3, PO, 0.0004, 0.00004)["W_inv"])
+        d = cam["scalings"]
+        Es = [p["bounds"][k] * blocks[k][0] / dk for k, dk in zip(blocks, d)]
+        Fs = [blocks[k][1] * dk for k, dk in zip(blocks, d)]
+        Md, Ed, Fd = _frame_data(A0, np.hstack(Es), np.vstack(Fs), frame_rate, 1)
+        assert _brl_check(Md, Ed, Fd, True)["verified"]
+    # the other side: one norm alone does not close there, and nothing closes where the contraction fails
+    _one_norm_only(monkeypatch)
+    assert not prove_box(Kc, Ke, PD, I3, PO, 0.02 * 0.02, 0.002 * 0.02, frame_rate, 1)["proven"]
+    monkeypatch.undo()
+    assert not prove_box(Kc, Ke, PD, I3, PO, 0.02 * 0.05, 0.002 * 0.05, frame_rate, 1)["proven"]
+
+
+@pytest.mark.slow
+def test_the_scaled_proof_of_72_24_survives_an_attack_and_stays_below_the_witness():
+    a = calibration_analysis(*PAPER["72/24"], PD, 0.02, 0.002, starts=0)
+    assert a.scale_proven >= 0.02 and a.scale_unstable is not None and a.scale_proven < a.scale_unstable
+    box = a.proven_box
+    s = search_box(*PAPER["72/24"], PD, I3, PO, box["focal"], box["layout"], starts=4, seed=11)
+    assert s["growth_rate"] < 0

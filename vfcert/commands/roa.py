@@ -16,7 +16,7 @@ from vfcert.sim.roa.analysis import DEFAULT_IMAGE_SIZE, DEFAULT_MIN_DEPTH, Regio
 
 __all__ = ["add_parser", "run", "read_init", "LOAD_OPTIONS"]
 
-LOAD_OPTIONS = ("load", "out", "plot", "json", "quiet")
+LOAD_OPTIONS = ("load", "out", "plot", "curve", "json", "quiet")
 """What ``roa --load`` uses; any other option beside it is refused."""
 
 
@@ -60,9 +60,29 @@ def _write_gains(args, res):
     dataclasses.replace(gs, real_loop=roa_record(res)).save(args.write_gains)
 
 
+def _draw_curve(path, res):
+    """The curve of ``--curve PNG``: proven local gamma against the radius (mm and degrees)."""
+    import io
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from vfcert.io import atomic_write
+    from vfcert.sim.roa.curve import plot_curve
+    if not res.curve:
+        raise InvalidInputError("this result has no curve: compute one with vfcert roa --curve")
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    plot_curve(res.curve, ax)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    atomic_write(path, buf.getvalue(), mode="wb")
+
+
 def run(args):
     from vfcert.io import check_output_file
-    for path in (args.out, args.plot):  # refused now, not after the proof and the runs
+    for path in (args.out, args.plot, args.curve):  # refused now, not after the proof and the runs
         if path:
             check_output_file(path)
     if args.load:  # a saved result, printed, saved or drawn again: nothing is computed, so nothing else is used
@@ -76,7 +96,16 @@ def run(args):
         if args.delay and args.frame_rate is None:
             raise InvalidInputError("--delay needs --frame-rate")
         if args.jitter is not None:
-            raise InvalidInputError("--jitter is not analysed here: the one-frame condition is for periodic frames")
+            raise InvalidInputError("--jitter is not analysed here: the camera proof is for periodic frames")
+        if args.frame_rate is not None and args.curve is not None:
+            raise InvalidInputError("--curve is the continuous loop's local gamma against the radius (no local gain is "
+                                    "derived for the camera loop yet): drop --frame-rate to draw it")
+        if args.frame_rate is not None and args.write_gains:
+            raise InvalidInputError("--write-gains records the continuous-time region only (the camera's record is "
+                                    "not written to gain files yet): drop --frame-rate to write it")
+        if args.frame_rate is not None and args.simulate is not None:
+            raise InvalidInputError("--simulate runs the continuous-time loop; with --frame-rate the camera basin "
+                                    "(level_sampled) already runs the camera simulator: drop --simulate")
         if args.simulate is not None and not 1 <= args.simulate <= 256:
             raise InvalidInputError("--simulate N takes 1 to 256 runs")
         features = read_features(args.features) if args.features else None
@@ -84,9 +113,15 @@ def run(args):
         if args.no_image and args.image_size:
             raise InvalidInputError("give either --image-size or --no-image, not both")
         size = None if args.no_image else tuple(args.image_size or DEFAULT_IMAGE_SIZE)
+        say = None
+        if args.frame_rate is not None and not args.quiet:
+            from vfcert.progress import log
+            log.info(f"proving the region of the camera loop ({args.frame_rate:g} Hz, {args.delay or 0} frame(s) of "
+                     "latency) and running its basin on the camera simulator...")
+            say = log.info
         res = region_of_attraction(K_c, K_e, p_d, R_d, args.focal_length, size, args.min_depth, features,
                                    args.samples, args.seed, init, args.frame_rate, args.delay or 0,
-                                   args.focal_error)
+                                   args.focal_error, progress=say)
         if args.simulate:
             from vfcert.sim.roa.boundary import simulate_boundary
             if not args.quiet:
@@ -94,6 +129,14 @@ def run(args):
                 log.info("running the real loop from the proven level's boundary and outwards...")
             res = dataclasses.replace(res, simulation=simulate_boundary(res, args.simulate, args.seed,
                                                                          progress=not args.quiet))
+    if args.curve is not None and not args.load:
+        from vfcert.sim.roa.curve import gamma_curve
+        if not args.quiet:
+            from vfcert.progress import log
+            log.info("the proven local gamma against the radius: these gains and a real-loop design at each radius...")
+        R = np.eye(3) if R_d is None else np.asarray(R_d, float)
+        res = dataclasses.replace(res, curve=gamma_curve(np.asarray(res.K_c), np.asarray(res.K_e), np.asarray(res.p_d),
+                                                         R, res.camera, args.curve_structure))
     if args.write_gains:
         _write_gains(args, res)
     if args.out:
@@ -110,6 +153,8 @@ def run(args):
         fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
         plt.close(fig)
         atomic_write(args.plot, buf.getvalue(), mode="wb")
+    if args.curve:
+        _draw_curve(args.curve, res)
     out = json_safe(res.to_dict())
     if args.json:
         print(json.dumps(out, indent=2, sort_keys=True, allow_nan=False))
@@ -125,7 +170,7 @@ def add_parser(sub):
              "and the sampled level beside it")
     p = sub.add_parser("roa", help=help_, description=help_ + ".",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
-                       epilog="examples:\n  vfcert roa --kc 24 --ke 2.4\n"
+                       epilog="examples:\n  vfcert roa --kc 24 --ke 2.4\n  vfcert roa --kc 24 --ke 2.4 --frame-rate 100 --delay 1\n"
                               "  vfcert roa --gains g.json --image-size 1280 960 --focal-length 1000 --simulate 16 "
                               "--json\n"
                               "Theorem 2's gamma is the gain without n; of the real loop it holds only inside a "
@@ -149,11 +194,19 @@ def add_parser(sub):
                         "directions (the gap between the proven and the true basin)")
     p.add_argument("--focal-error", type=finite, metavar="REL",
                    help="also print the practical-stability estimate under this relative focal error (not a proof)")
-    add_camera_options(p, "camera (the one-frame condition: linearised, not a proof)")
+    add_camera_options(p, "camera: prove the region of the loop it runs (image every 1/F s, inputs held over a frame, "
+                          "the latency's zeros at the start) beside the continuous one")
     p.add_argument("--out", metavar="FILE", help="save the result as JSON (--load re-renders it)")
     p.add_argument("--write-gains", metavar="FILE",
                    help="write the gain set with its region-of-attraction record (.json, .yaml, .csv, .npz, .mat); "
                         "vfcert check re-derives the record from the gains")
+    p.add_argument("--curve", nargs="?", const="", metavar="PNG",
+                   help="also the proven local gamma against the radius (mm and degrees): of these gains and of the "
+                        "real-loop design at each radius (gains <= 100 1/s, the closed-loop rate of these gains); with PNG, "
+                        "drawn there (with "
+                        "--load: a saved curve drawn again)")
+    p.add_argument("--curve-structure", choices=("scalar", "diagonal", "block", "full"), default="diagonal",
+                   help="the gain structure of --curve's designs (default diagonal)")
     p.add_argument("--load", metavar="FILE", help="print a saved result instead of computing one")
     p.add_argument("--plot", metavar="PNG", help="draw the slice of the levels with the runs of --simulate")
     p.add_argument("--quiet", action="store_true", help="no progress")
