@@ -315,7 +315,8 @@ class RegionOfAttraction:
             odd = sorted(set(d) ^ names)
             raise InvalidInputError(f"{path}: {'unexpected' if set(d) - names else 'missing'} keys {odd[:5]}: not "
                                     "a file vfcert roa --out wrote")
-        return _rederived(d, str(path))
+        _rederived(d, str(path))  # every number of it computed again from its gains, or refused
+        return cls(**d)  # what the file holds (equal to the result computed again, its timings aside)
 
     def table(self) -> list[tuple[str, str]]:
         """Rows for a terminal table: each number with what it is."""
