@@ -58,12 +58,12 @@ def test_the_saved_file_itself_is_shown_again(saved, capsys):
 
 
 @pytest.mark.slow
-def test_a_file_with_runs_init_frame_and_focal_is_re_derived_and_a_forged_run_refused(tmp_path, capsys):
+def test_a_file_with_runs_init_and_focal_is_re_derived_and_a_forged_run_refused(tmp_path, capsys):
     init = tmp_path / "init.json"
     init.write_text('{"p_ec": [0.01, 0, 0]}')
     path = tmp_path / "r.json"
     assert main(["roa", "--kc", "24", "--ke", "2.4", "--samples", "200", "--simulate", "2", "--init", str(init),
-                 "--frame-rate", "30", "--focal-error", "0.01", "--out", str(path), "--quiet", "--json"]) == 0
+                 "--focal-error", "0.01", "--out", str(path), "--quiet", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert main(["roa", "--load", str(path), "--json"]) == 0
     assert json.loads(capsys.readouterr().out) == d
@@ -87,3 +87,17 @@ def test_a_gain_file_whose_roa_camera_no_camera_has_is_one_line(tmp_path, capsys
         assert main(["check", str(path)]) == 2  # was an OverflowError (exit 1) at 1e308
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "image size" in err, err
+
+
+@pytest.mark.slow
+def test_a_camera_result_is_re_derived_and_a_forged_level_refused(tmp_path, capsys):
+    path = tmp_path / "r.json"
+    assert main(["roa", "--kc", "24", "--ke", "2.4", "--samples", "200", "--frame-rate", "200", "--delay", "0",
+                 "--out", str(path), "--quiet"]) == 0
+    assert main(["roa", "--load", str(path)]) == 0
+    d = json.loads(path.read_text())
+    d["level_proven"] *= 2
+    path.write_text(json.dumps(d))
+    capsys.readouterr()
+    assert main(["roa", "--load", str(path)]) == 2
+    assert "level_proven is not what" in capsys.readouterr().err
