@@ -16,6 +16,22 @@ Subpackages: :mod:`vfcert.certify` (certificates, design, gain-set files),
 Names are imported on first use, so ``import vfcert`` stays fast.
 """
 
+import sys as _sys
+
+
+def _as_the_command_line():
+    """Is this import the start of the ``vfcert`` command (its script, or ``python -m vfcert``), not a library use?"""
+    orig = list(getattr(_sys, "orig_argv", ()))
+    by_module = "-m" in orig[:-1] and orig[orig.index("-m") + 1] == "vfcert"
+    return by_module or _sys.argv[:1] != [] and _sys.argv[0].rsplit("/", 1)[-1] == "vfcert"
+
+
+if _as_the_command_line():  # the command's first instruction: a SIGTERM from here on is one line and exit 143
+    import signal as _signal
+
+    from vfcert._sigterm import on_sigterm as _on_sigterm
+    _signal.signal(_signal.SIGTERM, _on_sigterm)
+
 from importlib import import_module
 import os as _os
 from typing import TYPE_CHECKING
@@ -103,6 +119,10 @@ def __getattr__(name):
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'vfcert' has no attribute {name!r}")
+    if name == "read_dataset":  # every kind's row verifier registered: no row is read unverified
+        import vfcert.certify.region.schedule
+        import vfcert.certify.region.sweep_dataset
+        import vfcert.sim.montecarlo  # noqa: F401
     value = getattr(import_module(module), name)
     globals()[name] = value
     return value

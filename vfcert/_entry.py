@@ -13,14 +13,33 @@ if _in_a_spawned_child():  # Ctrl-C goes to the whole process group; the parent 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+from vfcert._sigterm import (  # import-free: the handler and its flag
+    TERMINATED,
+    on_sigterm,
+)
+
+
 def run():
     """``vfcert``: import the command line (numpy, the solvers: seconds on a cold start), then run it."""
+    import signal
     import sys
+    signal.signal(signal.SIGTERM, on_sigterm)  # (vfcert/__init__ installed it already, as the command's first line)
     try:
         from vfcert.commands import run as _run
     except KeyboardInterrupt:
+        if TERMINATED:
+            sys.stderr.write("vfcert: terminated; nothing was written\n")
+            sys.stderr.flush()
+            import os
+            os._exit(143)
         sys.stderr.write("vfcert: interrupted; nothing was written\n")
         sys.stderr.flush()
         import os
         os._exit(130)  # not SystemExit: an import unwound by Ctrl-C may leave CPython to exit by SIGINT
-    _run()
+    try:
+        _run()
+    except KeyboardInterrupt:  # only in the instants before main() answers signals itself, or after it returned
+        sys.stderr.write("vfcert: terminated\n" if TERMINATED else "vfcert: interrupted\n")
+        sys.stderr.flush()
+        import os
+        os._exit(143 if TERMINATED else 130)

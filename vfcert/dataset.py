@@ -18,7 +18,8 @@ are the ones pyarrow skips, so ``pandas.read_parquet(DIR)`` and
   (``.rejected-...``) and the chunk is done again.  Listed chunks whose file is
   missing or fails its checksum are done again too.
 * One writer at a time: an advisory lock (``fcntl.flock`` on ``.vfcert.lock``) is
-  held for the whole run; a second run into the same folder is refused in one line.
+  held for the whole run; a second run into the same folder is refused in one line.  The
+  lock file is removed when the run ends, however it ends (done, refused, Ctrl-C, SIGTERM).
 * A different spec is refused, naming the fields that differ.
 """
 
@@ -70,6 +71,10 @@ ROW_VERIFIERS: dict = {}
 """kind -> ``verify(rows, spec, index, where)``: re-verifies a chunk's rows from their own numbers (a sweep row's
 gains, a schedule leaf's box) and raises a VfcertError naming the first that fails. The layers above register
 theirs (``certify`` for sweeps and schedules); a kind without one is checked for its structure only."""
+
+
+VERIFIED_KINDS = ("sweep", "schedule", "montecarlo")
+"""Kinds whose rows are never read unverified: their verifiers register in :data:`ROW_VERIFIERS`."""
 
 
 def _pyarrow():
@@ -177,11 +182,22 @@ class Dataset:
                                     "command to repair it")
         return rows
 
-    def verify_rows(self, index, rows):
-        """Re-verify one chunk's rows with its kind's verifier (:data:`ROW_VERIFIERS`); raises naming the row."""
-        fn = ROW_VERIFIERS.get(self.manifest["kind"])
+    def verify_rows(self, index, rows, full=False):
+        """Re-verify one chunk's rows with its kind's verifier (:data:`ROW_VERIFIERS`); raises naming the row.
+
+        A kind whose rows are re-derivable (:data:`VERIFIED_KINDS`) is refused when its verifier is not
+        registered (its layer not imported): ``vfcert.read_dataset`` imports them.  ``full`` asks a
+        sampling verifier (Monte-Carlo runs) to re-run every row.
+        """
+        kind = self.manifest["kind"]
+        fn = ROW_VERIFIERS.get(kind)
+        if fn is None and kind in VERIFIED_KINDS:
+            raise InvalidInputError(f"{self.folder}: {kind} rows are read only re-verified, and their verifier is not "
+                                    "loaded: use vfcert.read_dataset (or import vfcert.sim and vfcert.certify)")
         if fn is not None:
-            fn(rows, self.manifest["spec"], index, f"{self.folder} chunk {index}")
+            where = f"{self.folder} chunk {index}"
+            fn(rows, self.manifest["spec"], index, where, full=True) if full else fn(
+                rows, self.manifest["spec"], index, where)
 
     def row(self, i):
         """Row ``i`` (0-based, in the order of the spec's enumeration)."""
@@ -199,29 +215,57 @@ class Dataset:
         for index in sorted(self.done_chunks()):
             yield from self.rows_in(index)
 
+    def verified_rows(self, full=False):
+        """Every row, chunk by chunk, each chunk re-verified first (:meth:`verify_rows`; ``full``: every row)."""
+        for index in sorted(self.done_chunks()):
+            rows = self.rows_in(index)
+            self.verify_rows(index, rows, full=full)
+            yield from rows
+
     # --- writing ------------------------------------------------------------------
 
     def _lock(self):
         """Hold the folder's advisory lock for this process, or refuse in one line."""
         import fcntl
         path = os.path.join(self.folder, _LOCK)
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.read(fd, 64).decode(errors="replace").strip()
+        for _ in range(10):  # the lock file is removed on release: a lock won on a removed file is no lock
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.read(fd, 64).decode(errors="replace").strip()
+                os.close(fd)
+                raise DatasetLockedError(f"{self.folder}: another vfcert run is writing this dataset"
+                                         + (f" (pid {holder})" if holder else "")
+                                         + "; wait for it to finish, or use another --out") from None
+            try:
+                if os.stat(path).st_ino == os.fstat(fd).st_ino:
+                    break
+            except FileNotFoundError:
+                pass
             os.close(fd)
-            raise DatasetLockedError(f"{self.folder}: another vfcert run is writing this dataset"
-                                     + (f" (pid {holder})" if holder else "")
-                                     + "; wait for it to finish, or use another --out") from None
+        else:
+            raise DatasetLockedError(f"{self.folder}: its lock keeps changing hands; try again")
         os.ftruncate(fd, 0)
         os.write(fd, str(os.getpid()).encode())
         self._lock_fd = fd
 
     def close(self):
         """Write the manifest if needed and release the lock."""
-        self.flush()
+        try:
+            self.flush()
+        finally:
+            self._unlock()
+
+    def _unlock(self):
+        """Remove the lock file (still holding it, so no other run holds it) and release the flock."""
         if self._lock_fd is not None:
+            path = os.path.join(self.folder, _LOCK)
+            try:
+                if os.stat(path).st_ino == os.fstat(self._lock_fd).st_ino:
+                    os.remove(path)  # nothing of a run is left once it ended, however it ended
+            except OSError:
+                pass
             os.close(self._lock_fd)  # closing the descriptor releases the flock
             self._lock_fd = None
 
@@ -234,8 +278,7 @@ class Dataset:
         """
         _pyarrow()
         ds = cls(folder)
-        if os.path.exists(ds.folder) and not os.path.isdir(ds.folder):
-            raise InvalidInputError(f"{ds.folder} exists and is not a folder")
+        _refuse_a_file_on_the_way(folder)
         spec = json.loads(json.dumps(spec))
         n_chunks = -(-n_items // chunk_size)
         fresh = not os.path.isdir(ds.folder) or not [e for e in os.listdir(ds.folder) if e != WORK]
@@ -406,8 +449,11 @@ def fill(folder, kind, spec, n_items, chunk_size, task, workers=None, scheduler=
     ``dataset.complete`` says whether every chunk is done.
     """
     from vfcert.execute import _check, run_chunks
-    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
-        raise InvalidInputError(f"--chunk-size must be a whole number >= 1, got {chunk_size!r}")
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or not 1 <= chunk_size <= MAX_CHUNK_SIZE:
+        raise InvalidInputError(f"--chunk-size must be a whole number from 1 to {MAX_CHUNK_SIZE:,} (a chunk's rows "
+                                f"are held in memory), got {chunk_size!r}")
+    if isinstance(n_items, bool) or not isinstance(n_items, int) or not 0 <= n_items <= MAX_ITEMS:
+        raise InvalidInputError(f"a dataset holds at most {MAX_ITEMS:,} rows, not {n_items!r}")
     _check(workers, scheduler)  # --workers and --scheduler refused before the folder is made
     n_chunks = -(-n_items // chunk_size)
     made = _outermost_missing(folder)  # what this call makes (a schedule's level also makes its _work and its folder)
@@ -440,6 +486,28 @@ def _outermost_missing(folder):
     while not os.path.exists(folder):
         missing, folder = folder, os.path.dirname(folder)
     return missing
+
+
+MAX_CHUNK_SIZE = 100_000
+"""The most rows of one chunk (held in memory while it is written)."""
+MAX_ITEMS = 10_000_000
+"""The most rows of one dataset (its manifest lists every chunk)."""
+
+
+def _refuse_a_file_on_the_way(folder):
+    """Refuse, in one line, a dataset folder that is a file or lies under one (``--out afile/``, ``afile/sub``)."""
+    here = os.path.abspath(os.fspath(folder))  # abspath drops a trailing slash, which made "afile/" look absent
+    while True:
+        if os.path.lexists(here):
+            if not os.path.isdir(here):
+                what = "is a file, not a folder" if here == os.path.abspath(os.fspath(folder)) else \
+                    f"lies under {here}, which is a file"
+                raise InvalidInputError(f"cannot write the dataset {os.fspath(folder)}: it {what}; give a folder")
+            return
+        parent = os.path.dirname(here)
+        if parent == here:
+            return
+        here = parent
 
 
 def _remove_unused(folder, made):

@@ -68,8 +68,65 @@ def _writable(path, folder, hint=""):
         raise InvalidInputError(f"cannot write {path}: folder {folder} is not writable{hint}")
 
 
+def _host_tag():
+    import hashlib
+    import socket
+    return hashlib.sha256(socket.gethostname().encode()).hexdigest()[:8]
+
+
+def _temp_prefix():
+    """``.vfcert-tmp-<host>-<pid>-``: whose temporary file it is, so a later run can tell a dead writer's."""
+    return f".vfcert-tmp-{_host_tag()}-{os.getpid()}-"
+
+
+_TEMP = re.compile(r"^\.vfcert-tmp-([0-9a-f]{8})-([0-9]+)-[A-Za-z0-9_]{8}\.tmp$")
+_TEMP_STALE_SECONDS = 86_400  # another host's temporary file: removed only once a day old
+
+
+def remove_dead_writers_temps(folder):
+    """Remove the temporary files of :func:`atomic_write` that a killed run left in ``folder``.
+
+    Only files named as ``atomic_write`` names them (``.vfcert-tmp-<host>-<pid>-<random>.tmp``),
+    regular files, not links, and of a writer that is gone: a process of this host that no
+    longer runs, or another host's file a day old.  Never a user's file.
+    """
+    import time
+    try:
+        entries = os.listdir(folder)
+    except OSError:
+        return
+    host, now = _host_tag(), time.time()
+    for entry in entries:
+        m = _TEMP.match(entry)
+        if m is None:
+            continue
+        path = os.path.join(folder, entry)
+        try:
+            if os.path.islink(path) or not os.path.isfile(path):
+                continue
+            if m.group(1) == host:
+                pid = int(m.group(2))
+                if pid == os.getpid():
+                    continue
+                try:
+                    os.kill(pid, 0)
+                    continue  # still running: its file
+                except ProcessLookupError:
+                    pass
+                except PermissionError:
+                    continue  # another user's live process
+            elif now - os.path.getmtime(path) < _TEMP_STALE_SECONDS:
+                continue
+            os.unlink(path)
+        except OSError:
+            pass
+
+
 def atomic_write(path, data, mode="w"):
     """Write ``data`` to ``path`` through a temporary file in the same folder, then rename.
+
+    The temporary file is named after this host and process; a killed run's is removed by
+    the next write into the folder (:func:`remove_dead_writers_temps`).
 
     Raises
     ------
@@ -81,8 +138,9 @@ def atomic_write(path, data, mode="w"):
     """
     path = check_output_file(path)
     folder = os.path.dirname(os.path.abspath(path))
+    remove_dead_writers_temps(folder)
     try:
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".vfcert-", suffix=".tmp")
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=_temp_prefix(), suffix=".tmp")
     except OSError as exc:
         raise _named(exc, path) from None
     try:
@@ -155,16 +213,18 @@ def read_bounded(path, what, limit=MAX_FILE_BYTES, error=InvalidInputError):
         if st.st_size > limit:
             raise error(f"{path}: {st.st_size} bytes, larger than any {what} vfcert writes "
                         f"(at most {limit} bytes read)")
-        chunks, total = [], 0
-        while True:
+        # one read of the whole file (a regular file answers it in full): one copy of it in memory, not two
+        data = os.read(fd, min(st.st_size, limit) + 1)
+        chunks, total = [data], len(data)
+        while total <= limit:
             chunk = os.read(fd, min(1 << 20, limit + 1 - total))
             if not chunk:
                 break
             chunks.append(chunk)
             total += len(chunk)
-            if total > limit:
-                raise error(f"{path}: larger than any {what} vfcert writes (at most {limit} bytes read)")
-        return b"".join(chunks)
+        if total > limit:
+            raise error(f"{path}: larger than any {what} vfcert writes (at most {limit} bytes read)")
+        return data if len(chunks) == 1 else b"".join(chunks)
     except OSError as exc:
         raise error(f"{path}: cannot read it ({exc.strerror or exc})") from None
     finally:
@@ -194,8 +254,10 @@ def _bounded_int(text):
 def strict_json_loads(data):
     """JSON as vfcert writes it: no duplicate keys, no NaN or Infinity (ValueError otherwise)."""
     import json
+    from vfcert.readers import check_json_shape
     if isinstance(data, bytes):
         data = data.decode("utf-8")
+    check_json_shape(data, "", error=ValueError)  # depth and size bounded before the parser recurses
     return json.loads(data, object_pairs_hook=_no_duplicates, parse_constant=_no_constant, parse_int=_bounded_int)
 
 
@@ -334,7 +396,9 @@ def write_set(folder, writers, drop=(), owned=None):
     so a symlink to a folder, or a mount point, is written through.  Each file of the
     set is written to a hidden temporary file in the folder (``.vfcert-PID-...``) and the
     set is renamed into place only once every file is complete: a kill while writing
-    leaves the old set.  What a killed run left (its staged files, named with its random
+    leaves the old set.  Then the old set's index and members go before the first new file
+    lands, so a kill during the swap leaves files of one run only (some of the old set, or
+    some of the new one), never a mix; the index, renamed in last, says whether the set is whole.  What a killed run left (its staged files, named with its random
     token) is removed at a later run; nothing else in the folder or beside it is touched.
 
     Parameters
@@ -375,6 +439,15 @@ def write_set(folder, writers, drop=(), owned=None):
             json.dump(index, fh, sort_keys=True)
             fh.write("\n")
         os.chmod(staged[SET_INDEX], 0o666 & ~umask)
+        # the old set goes before any file of the new one lands: its index first, then its members (those this
+        # tool wrote, and those the new set replaces), so that a kill at any moment leaves files of one run only
+        if os.path.isfile(os.path.join(folder, SET_INDEX)):
+            os.unlink(os.path.join(folder, SET_INDEX))
+        for name in list(writers) + [n for n in drop if n not in writers]:
+            path = os.path.join(folder, name)
+            if os.path.isfile(path) and not os.path.islink(path) and (
+                    name in writers or owned is None or owned(name, path)):
+                os.unlink(path)
         for name, tmp in list(staged.items()):  # the complete set lands, file after file, the index last
             os.replace(tmp, os.path.join(folder, name))
             del staged[name]

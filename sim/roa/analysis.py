@@ -70,6 +70,100 @@ def _error_storage(err):
     return float(storage(p_ec, exp(w_ec), p_ee, exp(w_ee))[0])
 
 
+_TIMINGS = ("seconds", "solve_time", "wall_time")
+"""Keys of a result that time its computation: the machine's, not the gains', so left out of the comparison."""
+
+
+def _without_timings(value):
+    if isinstance(value, dict):
+        return {k: _without_timings(v) for k, v in value.items() if k not in _TIMINGS}
+    if isinstance(value, list):
+        return [_without_timings(v) for v in value]
+    return value
+
+
+def _first_difference(stored, fresh, where=""):
+    """The first key (dotted) at which two JSON values differ (floats to 1e-9), or None."""
+    if isinstance(fresh, dict):
+        if not isinstance(stored, dict) or set(stored) != set(fresh):
+            return where or "(top level)"
+        for k in fresh:
+            hit = _first_difference(stored[k], fresh[k], f"{where}.{k}" if where else k)
+            if hit:
+                return hit
+        return None
+    if isinstance(fresh, list):
+        if not isinstance(stored, list) or len(stored) != len(fresh):
+            return where
+        for i, (a, b) in enumerate(zip(stored, fresh)):
+            hit = _first_difference(a, b, f"{where}[{i}]")
+            if hit:
+                return hit
+        return None
+    if isinstance(fresh, bool) or fresh is None or isinstance(fresh, str):
+        return None if (type(stored) is type(fresh) and stored == fresh) else where
+    if isinstance(stored, bool) or not isinstance(stored, (int, float)):
+        return where
+    return None if math.isclose(stored, fresh, rel_tol=1e-9, abs_tol=1e-12) else where
+
+
+def _rederived(d, path):
+    """The result of :func:`region_of_attraction` (and of the boundary runs) for the gains, camera and seeds a
+    saved file names, provided every number the file holds is that one's; else a one-line refusal.
+
+    Nothing a file says is shown as proven or as simulated unless the gains give it again: the proof, the
+    sampled level (same samples and seed) and the runs from the boundary (same N and seed) are re-done.
+    """
+    import inspect
+
+    from vfcert.readers import real_array
+    cam, sampled = d.get("camera"), d.get("sampled")
+    if not isinstance(cam, dict) or not {"focal_length", "image_size", "min_depth", "features"} <= set(cam):
+        raise InvalidInputError(f"{path}: camera must hold focal_length, image_size, min_depth and features")
+    if not isinstance(sampled, dict) or "seed" not in sampled:
+        raise InvalidInputError(f"{path}: sampled must hold the seed of the samples")
+    try:
+        K_c = real_array(d["K_c"], "K_c", path, InvalidInputError)
+        K_e = real_array(d["K_e"], "K_e", path, InvalidInputError)
+        p_d = real_array(d["p_d"], "p_d", path, InvalidInputError)
+        features = real_array(cam["features"], "camera.features", path, InvalidInputError)
+        size = None if cam["image_size"] is None else real_array(cam["image_size"], "camera.image_size", path,
+                                                                 InvalidInputError)
+        init, frame, focal = d["init"], d["frame"], d["focal"]
+        # the arguments the file was computed with, wherever the result records them (the camera loop's frame
+        # rate, delay and starts in its camera and sampled records; the samples in the continuous one's)
+        cont = d.get("continuous") if isinstance(d.get("continuous"), dict) else {}
+        samples = sampled.get("samples", (cont.get("sampled") or {}).get("samples", 4000))
+        frame_rate = cam.get("frame_rate", None if frame is None else frame["frame_rate"])
+        delay = cam.get("delay", 0 if frame is None else frame["delay"])
+        extra = {}
+        if "starts" in sampled and "camera_starts" in inspect.signature(region_of_attraction).parameters:
+            extra["camera_starts"] = sampled["starts"]
+        fresh = region_of_attraction(
+            K_c, K_e, p_d, None, cam["focal_length"], None if size is None else tuple(size), cam["min_depth"],
+            features, samples, sampled["seed"],
+            None if init is None else tuple(real_array(init["error"], "init.error", path, InvalidInputError)),
+            frame_rate, delay or 0, None if focal is None else focal["focal_error"], **extra)
+        if d["simulation"] is not None:
+            from vfcert.sim.roa.boundary import simulate_boundary
+            fresh = replace(fresh, simulation=simulate_boundary(fresh, d["simulation"]["runs"], sampled["seed"],
+                                                                progress=False))
+        if d.get("curve") is not None:  # the proven local gamma against the radius (roa --curve), computed again
+            from vfcert.sim.roa.curve import gamma_curve
+            fresh = replace(fresh, curve=gamma_curve(K_c, K_e, p_d, np.eye(3), fresh.camera, d["curve"]["structure"]))
+    except VfcertError as exc:
+        raise InvalidInputError(f"{path}: does not re-derive from its gains ({' '.join(str(exc).split())})") from None
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise InvalidInputError(f"{path}: malformed ({type(exc).__name__}: {exc}): not a file vfcert roa --out "
+                                "wrote") from None
+    hit = _first_difference(_without_timings(json.loads(json.dumps(json_safe(d)))),
+                            _without_timings(json.loads(json.dumps(fresh.to_dict()))))
+    if hit:
+        raise InvalidInputError(f"{path}: {hit} is not what its gains and camera give: the file was edited; "
+                                "re-create it with vfcert roa")
+    return fresh
+
+
 @dataclass(frozen=True)
 class RegionOfAttraction:
     """A certified region of attraction of the real loop, its local gain, and what was only sampled.
@@ -208,18 +302,21 @@ class RegionOfAttraction:
         ----------
         path : str or os.PathLike
         """
-        from vfcert.io import read_bounded
+        from vfcert.io import read_bounded, strict_json_loads
         data = read_bounded(path, "region-of-attraction file")  # its own one-line refusal, not wrapped
         try:
-            d = json.loads(data)
+            d = strict_json_loads(data)  # bounded depth and size, no duplicate keys, no NaN
         except ValueError as exc:
             raise InvalidInputError(f"{path}: not a region-of-attraction JSON file ({exc})") from None
         if not isinstance(d, dict) or d.get("kind") != "vfcert-roa":
             raise InvalidInputError(f"{path}: not a region-of-attraction file (kind must be 'vfcert-roa')")
-        names = {f for f in cls.__dataclass_fields__}
-        if set(d) - names or {"level_proven", "rho_star"} - set(d):
-            raise InvalidInputError(f"{path}: unexpected or missing keys {sorted(set(d) ^ names)[:5]}")
-        return cls(**d)
+        names = set(cls.__dataclass_fields__)
+        if set(d) != names:  # closed: every key the writer writes, no other
+            odd = sorted(set(d) ^ names)
+            raise InvalidInputError(f"{path}: {'unexpected' if set(d) - names else 'missing'} keys {odd[:5]}: not "
+                                    "a file vfcert roa --out wrote")
+        _rederived(d, str(path))  # every number of it computed again from its gains, or refused
+        return cls(**d)  # what the file holds (equal to the result computed again, its timings aside)
 
     def table(self) -> list[tuple[str, str]]:
         """Rows for a terminal table: each number with what it is."""
