@@ -15,6 +15,10 @@ Prints, measured in this run:
 Run: ``python bench/bench_region.py [--quick]`` (``--quick``: depth 1).
 """
 
+from vfcert.threads import limit_threads
+
+limit_threads()  # as the command line runs (one BLAS thread a process), set before numpy loads
+
 import argparse
 import contextlib
 import os

@@ -12,6 +12,10 @@ Prints:
 Run: ``python bench/bench_scale.py [--full]``
 """
 
+from vfcert.threads import limit_threads
+
+limit_threads()  # as the command line runs (one BLAS thread a process), set before numpy loads
+
 import argparse
 import json
 import multiprocessing

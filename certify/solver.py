@@ -14,7 +14,7 @@ import warnings
 
 from vfcert.errors import InfeasibleLimitsError, SolverError
 
-__all__ = ["SOLVER_TOLERANCES", "solve_clarabel", "status_error", "is_solver_panic"]
+__all__ = ["CLARABEL_SETTINGS", "SOLVER_TOLERANCES", "solve_clarabel", "status_error", "is_solver_panic"]
 
 SOLVER_TOLERANCES = (1e-8, 1e-7, 1e-6, 1e-5)
 
@@ -22,6 +22,13 @@ SOLVER_TOLERANCES = (1e-8, 1e-7, 1e-6, 1e-5)
 def is_solver_panic(exc):
     """Clarabel's Rust panics reach Python as pyo3's PanicException (a BaseException)."""
     return type(exc).__name__ == "PanicException"
+
+
+CLARABEL_SETTINGS = {"direct_solve_method": "qdldl"}
+"""Clarabel's single-threaded factorisation, always. Its default ("auto") picks the multi-threaded faer solver
+for larger KKT systems, whose thread pool does not survive a fork: a process forked after such a solve (the
+report's drawing and study workers) waited for it forever. vfcert's SDPs are small, and one thread is its rule
+(:mod:`vfcert.threads`)."""
 
 
 def solve_clarabel(prob, what):
@@ -40,7 +47,7 @@ def solve_clarabel(prob, what):
         try:
             with warnings.catch_warnings():  # the status says it; handled below
                 warnings.simplefilter("ignore", UserWarning)
-                prob.solve(solver=cp.CLARABEL, tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol)
+                prob.solve(solver=cp.CLARABEL, tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, **CLARABEL_SETTINGS)
         except cp.error.SolverError as exc:  # a numerical breakdown: same policy as inaccurate
             failure = exc
             continue

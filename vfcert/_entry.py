@@ -24,6 +24,8 @@ def run():
     import signal
     import sys
     signal.signal(signal.SIGTERM, on_sigterm)  # (vfcert/__init__ installed it already, as the command's first line)
+    from vfcert.threads import limit_threads
+    limit_threads()  # before numpy loads its BLAS (vfcert.threads says why)
     try:
         from vfcert.commands import run as _run
     except KeyboardInterrupt:

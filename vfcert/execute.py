@@ -128,7 +128,9 @@ def _processes_ignoring_interrupts(preload):
         # the tracker's start unblocks SIGINT and SIGTERM when it is done (bpo-33613), whatever the
         # mask was before: block again, or the fork server starts with Ctrl-C live until its preload
         signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-        forkserver.ensure_running()
+        from vfcert.threads import one_thread_environment
+        with one_thread_environment():  # the workers inherit the server's environment, not Dask's pre-spawn one
+            forkserver.ensure_running()
     finally:
         sys.warnoptions.remove(quiet)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # a Ctrl-C that came meanwhile is raised here

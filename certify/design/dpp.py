@@ -105,6 +105,9 @@ class PoseSolver:
         st = clarabel.DefaultSettings()
         st.verbose = False
         st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = tol
+        from vfcert.certify.solver import CLARABEL_SETTINGS
+        for name, value in CLARABEL_SETTINGS.items():  # the same factorisation as every other solve
+            setattr(st, name, value)
         return st
 
     def solve(self, p_d, s_target=2.0):

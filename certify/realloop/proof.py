@@ -369,9 +369,15 @@ def verify_roa_record(record, K_c, K_e, p_d, R_d, where):
         if not _same(_number(nb[k], f"{where}: n_bound.{k}"), v):
             raise GainFileError(f"{where}: n_bound.{k} {nb[k]!r} is not the bound at this level ({v:.10g})")
     rho = _number(record["rho"], f"{where}: rho")
-    if not (_same(rho, b.ratio) and rho <= rho_star and b.e_bound < 1):
-        raise GainFileError(f"{where}: rho {rho!r} is not the proven bound {b.ratio:.10g} at or below rho* "
-                            f"{rho_star:.10g}")
+    if not _same(rho, b.ratio):  # each comparison its own message: which one failed
+        raise GainFileError(f"{where}: rho {rho!r} is not the proven bound of |n|/|e_e| at this level "
+                            f"({b.ratio:.10g})")
+    if not rho <= rho_star:
+        raise GainFileError(f"{where}: rho {rho!r} exceeds rho* {rho_star:.10g} (the largest sector bound with "
+                            "decay)")
+    if not b.e_bound < 1:
+        raise GainFileError(f"{where}: the level's bound on |J0^+ (J - J0)| is {b.e_bound:.10g}, not below 1 (J's "
+                            "rank is not proven)")
     tau = _number(record["tau"], f"{where}: tau")
     if not np.linalg.eigvalsh(decay_matrix(K_mat, En, rho, tau))[0] > 0:
         raise GainFileError(f"{where}: the decay condition fails its eigenvalue check at rho {rho!r}, tau {tau!r}")
