@@ -458,13 +458,13 @@ def _scaled_brl(M, Es, Fs, discrete, d0=None):
     pts = (np.exp(1j * np.linspace(0.0, math.pi, 120)) if discrete else
            1j * np.concatenate([[0.0], np.logspace(-3, 4, 120)]))
     E, F = np.hstack(Es), np.vstack(Fs)
-    Ts = [F @ np.linalg.solve(z * np.eye(N) - M, E) for z in pts]
+    Ts = np.array([F @ np.linalg.solve(z * np.eye(N) - M, E) for z in pts])
     rows = np.concatenate([np.full(Fk.shape[0], k) for k, Fk in enumerate(Fs)])
     cols = np.concatenate([np.full(Ek.shape[1], k) for k, Ek in enumerate(Es)])
 
-    def index(logd):
+    def index(logd):  # the grid's norms in one batched call (the search's hot loop; each as _norm computes it)
         d = np.exp(np.concatenate([[0.0], logd]))
-        return max(_norm(d[rows][:, None] * T / d[cols][None, :]) for T in Ts)
+        return float(np.linalg.norm(d[rows][None, :, None] * Ts / d[cols][None, None, :], 2, axis=(1, 2)).max())
     x0 = np.zeros(len(Es) - 1) if d0 is None else np.log(np.asarray(d0[1:], float) / d0[0])
     res = minimize(index, x0, method="Nelder-Mead", options={"maxiter": 200, "xatol": 1e-3, "fatol": 1e-4})
     return attempt(res.x)
