@@ -21,6 +21,7 @@ import math
 import numpy as np
 
 from vfcert.errors import InvalidInputError, VfcertError
+from vfcert.io import first_difference
 
 __all__ = ["verify_study"]
 
@@ -39,34 +40,8 @@ def _plain(value):
     return drop(json.loads(json.dumps(json_safe(value))))
 
 
-def _difference(stored, fresh, where=""):
-    """The first key at which two JSON values differ (floats to 1e-9 relative), or None."""
-    if isinstance(fresh, dict):
-        if not isinstance(stored, dict) or set(stored) != set(fresh):
-            extra = sorted(set(stored) ^ set(fresh)) if isinstance(stored, dict) else []
-            return f"{where or '(top level)'}{f' (keys {extra[:3]})' if extra else ''}"
-        for k in fresh:
-            hit = _difference(stored[k], fresh[k], f"{where}.{k}" if where else k)
-            if hit:
-                return hit
-        return None
-    if isinstance(fresh, list):
-        if not isinstance(stored, list) or len(stored) != len(fresh):
-            return where
-        for i, (a, b) in enumerate(zip(stored, fresh)):
-            hit = _difference(a, b, f"{where}[{i}]")
-            if hit:
-                return hit
-        return None
-    if isinstance(fresh, bool) or fresh is None or isinstance(fresh, str):
-        return None if (type(stored) is type(fresh) and stored == fresh) else where
-    if isinstance(stored, bool) or not isinstance(stored, (int, float)):
-        return where
-    return None if math.isclose(stored, fresh, rel_tol=1e-9, abs_tol=1e-12) else where
-
-
 def _same(stored, fresh, source, row, part):
-    hit = _difference(_plain(stored), _plain(fresh))
+    hit = first_difference(_plain(stored), _plain(fresh), name_keys=True)
     if hit:
         raise InvalidInputError(f"{source}: row {row!r}: {part}.{hit} is not what its gains give: the file was edited "
                                 "or written for other gains; re-run vfcert report without --load")

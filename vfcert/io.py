@@ -13,7 +13,7 @@ import tempfile
 
 from vfcert.errors import InvalidInputError
 
-__all__ = ["atomic_write", "write_set", "check_set_folder", "check_output_file", "check_set", "file_sha256", "SET_INDEX", "package_versions", "check_extension", "schema",
+__all__ = ["first_difference", "atomic_write", "write_set", "check_set_folder", "check_output_file", "check_set", "file_sha256", "SET_INDEX", "package_versions", "check_extension", "schema",
            "validate_schema", "read_bounded", "strict_json_loads", "json_safe", "MAX_FILE_BYTES"]
 
 MAX_FILE_BYTES = 64 * 2 ** 20
@@ -462,3 +462,34 @@ def write_set(folder, writers, drop=(), owned=None):
             if os.path.exists(tmp):
                 os.unlink(tmp)
     return list(writers)
+
+
+def first_difference(stored, fresh, where="", name_keys=False):
+    """The first key (dotted, ``[i]`` for list items) at which two JSON values differ, or None.
+
+    Floats agree to 1e-9 relative (1e-12 absolute); bools, None and strings must be equal and of one type. With
+    ``name_keys``, a dict whose keys differ is named with up to three of the differing keys.
+    """
+    import math
+    if isinstance(fresh, dict):
+        if not isinstance(stored, dict) or set(stored) != set(fresh):
+            extra = sorted(set(stored) ^ set(fresh)) if name_keys and isinstance(stored, dict) else []
+            return f"{where or '(top level)'}{f' (keys {extra[:3]})' if extra else ''}"
+        for k in fresh:
+            hit = first_difference(stored[k], fresh[k], f"{where}.{k}" if where else k, name_keys)
+            if hit:
+                return hit
+        return None
+    if isinstance(fresh, list):
+        if not isinstance(stored, list) or len(stored) != len(fresh):
+            return where
+        for i, (a, b) in enumerate(zip(stored, fresh)):
+            hit = first_difference(a, b, f"{where}[{i}]", name_keys)
+            if hit:
+                return hit
+        return None
+    if isinstance(fresh, bool) or fresh is None or isinstance(fresh, str):
+        return None if (type(stored) is type(fresh) and stored == fresh) else where
+    if isinstance(stored, bool) or not isinstance(stored, (int, float)):
+        return where
+    return None if math.isclose(stored, fresh, rel_tol=1e-9, abs_tol=1e-12) else where

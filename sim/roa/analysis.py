@@ -39,7 +39,7 @@ from vfcert.certify.certificate import certify_gains
 from vfcert.certify.model import E0, K
 from vfcert.certify.noise import E_n
 from vfcert.errors import InvalidInputError, NotCertifiableError, VfcertError
-from vfcert.io import atomic_write, json_safe
+from vfcert.io import atomic_write, first_difference, json_safe
 from vfcert.lie import exp, log
 from vfcert.memo import Memo, key
 from vfcert.validate import as_gain, as_pose_position, as_positive
@@ -80,31 +80,6 @@ def _without_timings(value):
     if isinstance(value, list):
         return [_without_timings(v) for v in value]
     return value
-
-
-def _first_difference(stored, fresh, where=""):
-    """The first key (dotted) at which two JSON values differ (floats to 1e-9), or None."""
-    if isinstance(fresh, dict):
-        if not isinstance(stored, dict) or set(stored) != set(fresh):
-            return where or "(top level)"
-        for k in fresh:
-            hit = _first_difference(stored[k], fresh[k], f"{where}.{k}" if where else k)
-            if hit:
-                return hit
-        return None
-    if isinstance(fresh, list):
-        if not isinstance(stored, list) or len(stored) != len(fresh):
-            return where
-        for i, (a, b) in enumerate(zip(stored, fresh)):
-            hit = _first_difference(a, b, f"{where}[{i}]")
-            if hit:
-                return hit
-        return None
-    if isinstance(fresh, bool) or fresh is None or isinstance(fresh, str):
-        return None if (type(stored) is type(fresh) and stored == fresh) else where
-    if isinstance(stored, bool) or not isinstance(stored, (int, float)):
-        return where
-    return None if math.isclose(stored, fresh, rel_tol=1e-9, abs_tol=1e-12) else where
 
 
 def _rederived(d, path):
@@ -156,7 +131,7 @@ def _rederived(d, path):
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         raise InvalidInputError(f"{path}: malformed ({type(exc).__name__}: {exc}): not a file vfcert roa --out "
                                 "wrote") from None
-    hit = _first_difference(_without_timings(json.loads(json.dumps(json_safe(d)))),
+    hit = first_difference(_without_timings(json.loads(json.dumps(json_safe(d)))),
                             _without_timings(json.loads(json.dumps(fresh.to_dict()))))
     if hit:
         raise InvalidInputError(f"{path}: {hit} is not what its gains and camera give: the file was edited; "
