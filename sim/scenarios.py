@@ -24,7 +24,7 @@ from vfcert.lie import exp, right_jacobian, se3_exp, se3_log
 
 __all__ = ["SCENARIOS", "make_scenario", "Scenario", "PaperScenario", "ConstantTwistScenario", "SinusoidScenario",
            "StaticScenario", "TrajectoryScenario", "worst_case_direction", "worst_case",
-           "load_trajectory_csv"]
+           "load_trajectory_csv", "MAX_TRAJECTORY_ROWS", "MAX_TRAJECTORY_BYTES"]
 
 
 class Scenario:

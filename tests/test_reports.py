@@ -425,7 +425,11 @@ def test_a_results_file_whose_new_sections_are_malformed_is_refused(built, tmp_p
     assert main(["report", "--load", str(tmp_path / "r.json"), "--out", str(tmp_path / "rep"), "--format", "html",
                  "--quiet"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "results do not hold what the report renders" in err
+    # refused either by the re-derivation of the certified numbers or by a renderer that lacks what it reads:
+    # one line naming the file, and no report written
+    assert err.count("\n") == 1 and str(tmp_path / "r.json") in err, err
+    assert ("malformed study" in err or "results do not hold what the report renders" in err), err
+    assert not (tmp_path / "rep").exists() or not list((tmp_path / "rep").iterdir())
 
 
 # -- reading at a glance: the verdict line, the words, the PDF's geometry, the figures ---------------------------------

@@ -10,7 +10,7 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM, raised where the program is, so that its clean-up runs as for Ctrl-C (exit 143, not 130)."""
 
 
-TERMINATED = []
+TERMINATED: list[int] = []
 """Set (non-empty) once a SIGTERM came: an interrupt that unwinds after it is a termination."""
 
 

@@ -141,23 +141,25 @@ MAX_POINT_ROWS = 10_000
 """Most rows read from a feature or layout-error CSV (a target has tens of points)."""
 
 
-def _read_point_rows(path, what, columns):
-    """The rows of three numbers of a CSV of points (``#`` lines are comments), as an (n, 3) array."""
+def _read_point_rows(path, what, columns, expected=""):
+    """The rows of three numbers of a CSV of points (``#`` lines are comments), as an (n, 3) array.
+
+    ``expected`` (e.g. "9 rows, one per feature point") is named in the refusal, so that it says what to write."""
     from vfcert.readers import number_rows
     data = read_bounded(path, what)
     try:  # bounded, ASCII numbers only, a field as long as the file
         rows = number_rows(data, "", f"a {what}", error=InvalidInputError, max_rows=MAX_POINT_ROWS)
     except InvalidInputError as exc:
-        raise InvalidInputError(f"{path}: every row must be three numbers {columns} [m] "
+        raise InvalidInputError(f"{path}: every row must be three numbers {columns} [m]{expected} "
                                 f"({str(exc).removeprefix(': ')})") from None
     if any(len(r) != 3 for r in rows):
-        raise InvalidInputError(f"{path}: every row must be three numbers {columns} [m]")
+        raise InvalidInputError(f"{path}: every row must be three numbers {columns} [m]{expected}")
     return np.array(rows, dtype=float).reshape(-1, 3)
 
 
 def read_features(path):
     """A feature-layout CSV: one row ``x,y,z`` [m] per point of the target, in its own frame (``#`` lines are comments)."""
-    arr = _read_point_rows(path, "feature file", "x,y,z")
+    arr = _read_point_rows(path, "feature file", "x,y,z", "; expected at least 4 rows, the target's points")
     if arr.ndim != 2 or arr.shape[0] < 4 or arr.shape[1] != 3 or not np.all(np.isfinite(arr)):
         raise InvalidInputError(f"{path}: expected at least 4 rows of three finite numbers x,y,z [m] (the target's "
                                 f"points in its frame), got shape {arr.shape}")
@@ -169,7 +171,8 @@ def read_features(path):
 def read_layout_error(path, n=None):
     """A layout-error CSV: one row dx,dy,dz [m] per feature point (n, default the 3x3 grid's 9; ``#`` lines are comments)."""
     n = grid_features().shape[0] if n is None else int(n)
-    arr = _read_point_rows(path, "layout error file", "dx,dy,dz")
+    arr = _read_point_rows(path, "layout error file", "dx,dy,dz",
+                           f"; expected {n} rows, one per feature point{' of the 3x3 grid' if n == 9 else ''}")
     if arr.shape != (n, 3) or not np.all(np.isfinite(arr)):
         raise InvalidInputError(f"{path}: expected {n} rows of three finite numbers dx,dy,dz [m] (one per feature "
                                 f"point{' of the 3x3 grid' if n == 9 else ''}), got shape {arr.shape}")

@@ -33,7 +33,7 @@ from vfcert.errors import InvalidInputError, MissingDependencyError, VfcertError
 from vfcert.io import atomic_write, file_sha256, read_bounded, strict_json_loads, validate_schema
 
 __all__ = ["SCHEMA", "MANIFEST", "WORK", "Dataset", "DatasetLockedError", "spec_hash", "values_hash", "fill",
-           "read_dataset", "ROW_VERIFIERS"]
+           "read_dataset", "ROW_VERIFIERS", "VERIFIED_KINDS"]
 
 SCHEMA = "vfcert.dataset/2"
 MANIFEST = "_manifest.json"

@@ -14,7 +14,8 @@ import tempfile
 from vfcert.errors import InvalidInputError
 
 __all__ = ["first_difference", "atomic_write", "write_set", "check_set_folder", "check_output_file", "check_set", "file_sha256", "SET_INDEX", "package_versions", "check_extension", "schema",
-           "validate_schema", "read_bounded", "strict_json_loads", "json_safe", "MAX_FILE_BYTES"]
+           "validate_schema", "read_bounded", "strict_json_loads", "json_safe", "MAX_FILE_BYTES",
+           "remove_dead_writers_temps"]
 
 MAX_FILE_BYTES = 64 * 2 ** 20
 """The largest file vfcert reads (gain sets, manifests, studies, trajectories): 64 MiB."""

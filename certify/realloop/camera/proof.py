@@ -167,7 +167,7 @@ def camera_proof(K_c, K_e, p_d, R_d, features, frame_rate, delay, c_vis, vis_bin
     ctx = (K_c, K_e, p_d, R_d, np.asarray(features, float), derivs, c_vis, vis_binding,
            mats, h)
     tried = []
-    best = (0.0, None)
+    best: tuple[float, dict | None] = (0.0, None)
 
     def attempt(c):
         nonlocal best
@@ -213,5 +213,6 @@ def camera_proof(K_c, K_e, p_d, R_d, features, frame_rate, delay, c_vis, vis_bin
                 hi, why_hi = mid, why
         binding = why_hi or "n"
     level, rec = best
+    assert rec is not None  # a level held above: the bracket's low end was a success
     return CameraProof(float(frame_rate), d, level, rec["frame_level"], rec["between_level"], binding, f_min, rec,
                        None, time.perf_counter() - t0, tried)
