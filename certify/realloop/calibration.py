@@ -42,13 +42,14 @@ import math
 
 import numpy as np
 from scipy.linalg import solve_continuous_are, solve_discrete_are
-
-from vfcert.certify.sampled.hybrid import hybrid_matrices
 from vfcert.certify.model import B
-from vfcert.camera import image_jacobian, point_jacobian as _point_jacobian
+from vfcert.certify.sampled.hybrid import hybrid_matrices
+
+from vfcert.camera import image_jacobian
+from vfcert.camera import point_jacobian as _point_jacobian
 from vfcert.lie import skew as _hat
 
-__all__ = ["nominal_jacobian", "perturbation_bound", "prove_box"]
+__all__ = ["nominal_jacobian", "perturbation_bound", "proof_scalings", "prove_box"]
 
 _REL = 1e-9   # relative allowance for the rounding of every bound
 FOCAL_LENGTH = 800.0  # px, as in vfcert.sim.calibration.equilibrium (the bounds scale with it, the result does not)
@@ -99,7 +100,9 @@ def _hinf_estimate(M, E, F, discrete, points=300):
     N = M.shape[0]
     pts = (np.exp(1j * np.linspace(0.0, math.pi, points)) if discrete else
            1j * np.concatenate([[0.0], np.logspace(-3, 4, points)]))
-    return max(_norm(F @ np.linalg.solve(zk * np.eye(N) - M, E)) for zk in pts)
+    # every frequency in one batched solve and one batched norm (a per-point loop was a third of a calibration proof)
+    R = np.linalg.solve(pts[:, None, None] * np.eye(N) - M, np.broadcast_to(E, (len(pts),) + E.shape))
+    return float(np.linalg.norm(F @ R, 2, axis=(1, 2)).max())
 
 
 def _brl_check(M, E, F, discrete, g=1.0):
@@ -430,29 +433,33 @@ def _scaled_check(M, Es, Fs, discrete, what):
     return out
 
 
-def _scaled_brl(M, Es, Fs, discrete, d0=None):
+def _brl_at_scalings(M, Es, Fs, discrete, d):
+    """:func:`_brl_check` of the blocks scaled by ``d`` (``E_k / d_k``, ``d_k F_k``): any scalings prove what they verify."""
+    d = np.asarray(d, float)
+    got = _brl_check(M, np.hstack([Ek / dk for Ek, dk in zip(Es, d)]), np.vstack([Fk * dk for Fk, dk in zip(Fs, d)]),
+                     discrete)
+    got.update({"method": "D-scaled small gain (bounded-real lemma, one scaling per block)", "scalings": d.tolist()})
+    return got
+
+
+def _scaled_brl(M, Es, Fs, discrete, d0=None, hint=None):
     """The small gain with the blocks scaled, ``|D F (sI - M)^-1 E D^-1| < 1``, proven by the bounded-real lemma.
 
     ``D = diag(d_k I)`` commutes with the block-diagonal ``Delta`` (``E Delta F = (E D^-1) Delta (D F)``), so
-    any scalings prove what they verify; they come from ``d0`` (another loop's multipliers) or from a
-    Nelder-Mead search of the largest gain on a frequency grid (a guide: the certificate is the LMI of
-    :func:`_brl_check`, checked by eigenvalues, at the scalings printed).
+    any scalings prove what they verify; they come from ``hint`` (the scalings of a nearby box, say the
+    previous step of a search over the box's scale), from ``d0`` (another loop's multipliers) or from a
+    Nelder-Mead search of the largest gain on a frequency grid, started at ``hint`` when given (a guide: the
+    certificate is the LMI of :func:`_brl_check`, checked by eigenvalues, at the scalings printed).
     """
     from scipy.optimize import minimize
 
-    def scaled(logd):
-        d = np.exp(np.concatenate([[0.0], logd]))
-        return (np.hstack([Ek / dk for Ek, dk in zip(Es, d)]), np.vstack([Fk * dk for Fk, dk in zip(Fs, d)]), d)
-
     def attempt(logd):
-        E, F, d = scaled(logd)
-        got = _brl_check(M, E, F, discrete)
-        got.update({"method": "D-scaled small gain (bounded-real lemma, one scaling per block)", "scalings": d.tolist()})
-        return got
-    if d0 is not None:
-        out = attempt(np.log(np.asarray(d0[1:], float) / d0[0]))
-        if out["verified"] or len(Es) == 1:
-            return out
+        return _brl_at_scalings(M, Es, Fs, discrete, np.exp(np.concatenate([[0.0], logd])))
+    for start in (hint, d0):
+        if start is not None and len(start) == len(Es):
+            out = attempt(np.log(np.asarray(start[1:], float) / start[0]))
+            if out["verified"] or len(Es) == 1:
+                return out
     # the transfer matrix on a frequency grid once; the scaled gain is then a few small norms per scaling
     N = M.shape[0]
     pts = (np.exp(1j * np.linspace(0.0, math.pi, 120)) if discrete else
@@ -465,12 +472,13 @@ def _scaled_brl(M, Es, Fs, discrete, d0=None):
     def index(logd):  # the grid's norms in one batched call (the search's hot loop; each as _norm computes it)
         d = np.exp(np.concatenate([[0.0], logd]))
         return float(np.linalg.norm(d[rows][None, :, None] * Ts / d[cols][None, None, :], 2, axis=(1, 2)).max())
-    x0 = np.zeros(len(Es) - 1) if d0 is None else np.log(np.asarray(d0[1:], float) / d0[0])
+    start = hint if hint is not None and len(hint) == len(Es) else d0
+    x0 = np.zeros(len(Es) - 1) if start is None else np.log(np.asarray(start[1:], float) / start[0])
     res = minimize(index, x0, method="Nelder-Mead", options={"maxiter": 200, "xatol": 1e-3, "fatol": 1e-4})
     return attempt(res.x)
 
 
-def _small_gain(A0, blocks, bounds, frame_rate=None, delay=0):
+def _small_gain(A0, blocks, bounds, frame_rate=None, delay=0, scalings=None):
     """Proof that every ``A_0 + sum E_k Delta_k F_k`` with ``|Delta_k| <= bounds[k]`` is stable (and on the camera).
 
     First the small gain with one norm (the bounded-real lemma at gamma = 1:
@@ -478,14 +486,23 @@ def _small_gain(A0, blocks, bounds, frame_rate=None, delay=0):
     equation); where it does not close, the blocks scaled against each other: continuous, by the
     S-procedure LMI of :func:`_scaled_check` (Clarabel, checked by eigenvalues); on the camera by
     :func:`_scaled_brl` with the continuous multipliers or searched scalings (the frame map's LMI is
-    too large to solve at every scale of a search). For the camera the perturbation enters the frame
-    map where the jump writes ``A e``.
+    too large to solve at every scale of a search). ``scalings`` (``{"continuous": d, "camera": d}``, a nearby
+    box's) are tried first: a guide, the proof is the eigenvalue check at whatever scalings are printed. For the
+    camera the perturbation enters the frame map where the jump writes ``A e``.
     """
     Es = [bounds[k] * blocks[k][0] for k in blocks]
     Fs = [blocks[k][1] for k in blocks]
     E, F = np.hstack(Es), np.vstack(Fs)
+    hints = scalings or {}
     out = {"continuous": _brl_check(A0, E, F, False)}
     d0 = None
+    if not out["continuous"]["verified"] and hints.get("continuous") is not None and len(Es) > 1:
+        # a nearby box's scalings, checked by a Riccati equation and eigenvalues: when they verify, no SDP is needed
+        # (a search over the box's scale solves one per step otherwise: most of its time)
+        hinted = _brl_at_scalings(A0, Es, Fs, False, hints["continuous"])
+        if hinted["verified"]:
+            out["continuous"] = hinted
+            d0 = np.asarray(hints["continuous"], float)
     if not out["continuous"]["verified"]:
         out["continuous"] = _scaled_check(A0, Es, Fs, False, "calibration box (continuous)")
         if out["continuous"].get("multipliers") is not None:
@@ -497,8 +514,23 @@ def _small_gain(A0, blocks, bounds, frame_rate=None, delay=0):
             cols = np.cumsum([0] + [Ek.shape[1] for Ek in Es])
             rows = np.cumsum([0] + [Fk.shape[0] for Fk in Fs])
             out["camera"] = _scaled_brl(Md, [Ed[:, cols[i]:cols[i + 1]] for i in range(len(Es))],
-                                        [Fd[rows[i]:rows[i + 1]] for i in range(len(Fs))], True, d0)
+                                        [Fd[rows[i]:rows[i + 1]] for i in range(len(Fs))], True, d0,
+                                        hints.get("camera"))
     out["proven"] = all(v["verified"] for v in out.values())
+    return out
+
+
+def proof_scalings(record):
+    """The D-scalings a :func:`prove_box` record used, ``{"continuous": d, "camera": d}`` (for the next box's hint)."""
+    out = {}
+    for part, v in ((record or {}).get("small_gain") or {}).items():
+        if not isinstance(v, dict):
+            continue
+        if v.get("scalings") is not None:
+            out[part] = list(v["scalings"])
+        elif v.get("multipliers") is not None:  # the S-procedure's multipliers are the squared scalings
+            d = np.sqrt(np.maximum(np.asarray(v["multipliers"], float), 1e-300))
+            out[part] = (d / d[0]).tolist()
     return out
 
 
@@ -514,7 +546,7 @@ def _nominal_stability(A0, frame_rate, delay):
     return why
 
 
-def prove_box(K_c, K_e, p_d, R_d, features, focal, layout, frame_rate=None, delay=0):
+def prove_box(K_c, K_e, p_d, R_d, features, focal, layout, frame_rate=None, delay=0, scalings=None):
     """Try to prove local stability over the box; the proof's numbers, or the reason it does not close.
 
     Parameters
@@ -531,6 +563,10 @@ def prove_box(K_c, K_e, p_d, R_d, features, focal, layout, frame_rate=None, dela
         A camera: the frame map must be proven stable too.
     delay : int
         Latency in whole frames.
+    scalings : dict, optional
+        ``{"continuous": d, "camera": d}``: D-scalings to try first for the small gains (those of a nearby
+        box, :func:`proof_scalings`): a guide only; whatever scalings are used, the proof is the
+        eigenvalue check at them.
 
     Returns
     -------
@@ -551,7 +587,7 @@ def prove_box(K_c, K_e, p_d, R_d, features, focal, layout, frame_rate=None, dela
     blocks = _blocks(K_e, G0, L0, pb["W_inv"])
     bounds = dict(pb["blocks"])
     bounds["rates"] += 1e-12 * _norm(A0)  # the closed-form A_0 is itself rounded: charged to a full-rank block
-    sg = _small_gain(A0, blocks, bounds, frame_rate, delay)
+    sg = _small_gain(A0, blocks, bounds, frame_rate, delay, scalings)
     out = {"proven": bool(sg["proven"]), "box": box, "bounds": bounds,
            "small_gain": {k: v for k, v in sg.items() if k != "proven"},
            "equilibrium_radius_px": pb["radius"], "equilibrium_translation_m": pb["translation_m"],

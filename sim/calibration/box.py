@@ -27,21 +27,37 @@ References
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-
 from vfcert.certify.checks import floor_significant
+from vfcert.certify.realloop.calibration import (
+    _nominal_stability,
+    nominal_jacobian,
+    proof_scalings,
+    prove_box,
+)
 from vfcert.certify.sampled.hybrid import delay_constant
-from vfcert.errors import InvalidInputError
-from vfcert.sim.calibration.equilibrium import DEFAULT_FOCAL_TOLERANCE, DEFAULT_LAYOUT_TOLERANCE, biased_equilibrium, closed_loop_jacobian
-from vfcert.sim.calibration.equilibrium import pixel_noise_rms, stability
-from vfcert.certify.realloop.calibration import nominal_jacobian, prove_box, _nominal_stability
 from vfcert.sim.calibration.continuation import continue_equilibrium, pose_distance
-from vfcert.sim.calibration.search import WITNESS_MARGIN, first_order_directions, growth_rate, search_box
+from vfcert.sim.calibration.equilibrium import (
+    DEFAULT_FOCAL_TOLERANCE,
+    DEFAULT_LAYOUT_TOLERANCE,
+    biased_equilibrium,
+    closed_loop_jacobian,
+    pixel_noise_rms,
+    stability,
+)
+from vfcert.sim.calibration.search import (
+    WITNESS_MARGIN,
+    first_order_directions,
+    growth_rate,
+    search_box,
+)
+
 from vfcert.camera import grid_features
+from vfcert.errors import InvalidInputError
 
 __all__ = ["VERDICTS", "CalibrationAnalysis", "calibration_analysis", "extent_text", "pose_text"]
 
@@ -393,8 +409,12 @@ def calibration_analysis(K_c: ArrayLike, K_e: ArrayLike, p_d: ArrayLike, focal_t
     def evaluate(u):  # u on the normalised box of scale 1: (eps / E, delta / D)
         return growth_rate(K_c, K_e, p_d, R_d, po, E * u[0], (D * u[1:]).reshape(po.shape), fr, d)
 
+    scalings: dict = {}  # the small gains' last D-scalings: the next box tries them first (a guide only)
+
     def prove(t, focal=E, layout=D):
-        return prove_box(K_c, K_e, p_d, R_d, po, t * focal, t * layout, fr, d)
+        rec = prove_box(K_c, K_e, p_d, R_d, po, t * focal, t * layout, fr, d, dict(scalings))
+        scalings.update(proof_scalings(rec))
+        return rec
 
     A0, _, _ = nominal_jacobian(K_c, K_e, p_d, R_d)
     dirs = first_order_directions(p_d, R_d, po) if D > 0 else []
