@@ -143,3 +143,16 @@ def test_a_new_kind_reaches_every_consumer(monkeypatch, tmp_path, capsys):
     ds, _ = run_montecarlo(str(tmp_path / "mc"), montecarlo_spec(content, 2, duration=0.2), 2, workers=1,
                            progress=False)
     assert "l2_held_dummy" in summarise_montecarlo(ds)
+
+
+def test_sigma_response_is_the_singular_values_of_the_frequency_response_at_each_frequency():
+    # one batched evaluation against the definition, point by point, and the DC value against K^-1 E0
+    from vfcert.certify.kinds.linear import linearised_system, sigma_response
+    from vfcert.certify.model import E0, K
+    Km = K(np.diag([24, 20, 30, 24, 24, 18.0]), np.diag([2.4, 3, 2, 2.4, 5, 2.4]), [0.05, -0.02, 0.9])
+    w = np.logspace(-2, 3, 9)
+    sys_ = linearised_system(Km)
+    loop = np.array([np.linalg.svd(sys_(1j * x), compute_uv=False) for x in w])
+    assert np.abs(sigma_response(Km, w) - loop).max() <= 1e-12 * loop.max()
+    dc = np.linalg.svd(np.linalg.solve(Km, E0()), compute_uv=False)
+    assert sigma_response(Km, [0.0])[0] == pytest.approx(dc, rel=1e-10)

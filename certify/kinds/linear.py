@@ -38,7 +38,9 @@ def linearised_system(K_mat):
 def sigma_response(K_mat, omegas):
     """Singular values (descending) of the linearised loop's frequency response, (len(omegas), 6)."""
     sys_ = linearised_system(K_mat)
-    return np.array([np.linalg.svd(sys_(1j * w), compute_uv=False) for w in np.asarray(omegas)])
+    # every frequency in one call and one batched SVD (a call per frequency cost 1.4 s for the report's 120)
+    H = sys_(1j * np.atleast_1d(np.asarray(omegas, float)))  # (outputs, inputs, frequencies)
+    return np.linalg.svd(np.moveaxis(np.asarray(H), -1, 0), compute_uv=False)
 
 
 def gamma_linear(K_mat: np.ndarray) -> float:
