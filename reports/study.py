@@ -33,7 +33,7 @@ from vfcert.sim.result import storage_kinds
 from vfcert.parallel import Task, default_workers, run_tasks
 from vfcert.reports.camera_study import camera_curve, camera_record, camera_runs
 
-__all__ = ["Study", "run_study", "DEFAULT_LIMITS", "DEFAULT_CAMERA", "PAPER_SETS"]
+__all__ = ["Study", "run_study", "run_record", "DEFAULT_LIMITS", "DEFAULT_CAMERA", "PAPER_SETS"]
 
 PAPER_SETS = [("paper, γ = 0.61", 24.0, 2.4), ("paper, γ = 0.21", 72.0, 24.0)]
 DEFAULT_LIMITS = Limits(kc_max=100.0, ke_max=100.0, rate_max=60.0)
@@ -204,6 +204,46 @@ def _run_parts(cert, paper_run, worst_run, eps):
             "series": {"t": t, "e_r": e_r, "e_norm": en, "int_e2": ie,
                        **{f"budget_{k}": b for k, b in zip(budgets, bs)}, "measurement_error": me, "f": fx,
                        "t_worst": tw, "ratio_worst": rw}}
+
+
+def run_record(cert, p_d, camera, eps, duration, config):
+    """What a row's simulations were run from, and a hash of it: the record a re-run starts from.
+
+    The paper scenario (Section 6) and the worst case of the continuous loop, the same two and the
+    frame-rate points on the study's camera are all run from these inputs (the simulator is
+    deterministic: the same inputs give the same runs, bit for bit).
+
+    Parameters
+    ----------
+    cert : Certificate
+        The row's gain set (K_c, K_e of (22)-(23)).
+    p_d : array_like, shape (3,)
+        The reference position of the runs (R_d = I).
+    camera : Camera
+        The study's camera.
+    eps : float
+        Size of the worst-case target twist.
+    duration : float
+        Length of each run [s].
+    config : vfcert.sim.LoopConfig
+        The continuous loop's configuration (the camera's runs derive theirs from it).
+
+    Returns
+    -------
+    dict
+        ``K_c``, ``K_e``, ``p_d``, ``R_d``, ``scenario``, ``eps``, ``duration``, ``config``, ``camera``,
+        ``camera_rates`` and ``sha256`` (of the others, as canonical JSON).
+    """
+    import hashlib
+    from vfcert.reports.camera_study import DEFAULT_CAMERA_RATES
+    rec = {"K_c": np.asarray(cert.K_c, dtype=float).tolist(), "K_e": np.asarray(cert.K_e, dtype=float).tolist(),
+           "p_d": np.asarray(p_d, dtype=float).tolist(), "R_d": np.eye(3).tolist(),
+           "scenario": PaperScenario(duration=duration).params(), "eps": float(eps), "duration": float(duration),
+           "config": config.params(), "camera": {"frame_rate": camera.frame_rate, "delay": camera.delay},
+           "camera_rates": list(DEFAULT_CAMERA_RATES)}
+    rec = json_safe(rec)
+    rec["sha256"] = hashlib.sha256(json.dumps(rec, sort_keys=True, allow_nan=False).encode()).hexdigest()
+    return rec
 
 
 def _sigma_series(cert):
@@ -392,6 +432,7 @@ def run_study(gain_files: Sequence[str] = (), p_d: ArrayLike = (0.0, 0.0, 1.0), 
     rows = [_row(n, c, o, {**done[("small", i)], "calibration": done[("calibration", i)], "real_loop": real_loop[i]},
                  done["runs"][i], camera_record(done[("curve", i)], done["camera runs"][i]), done["sigma"][i])
             for i, (n, c, o) in enumerate(sets)]
+    rows = [{**r, "run_from": run_record(c, p_d, camera, eps, duration, config)} for r, (_, c, _) in zip(rows, sets)]
     params = {"p_d": p_d.tolist(), "R_d": np.eye(3).tolist(), "limits": limits.to_dict(),
               "config": config.params(), "eps": eps, "duration": duration,
               "camera": {"frame_rate": camera.frame_rate, "delay": camera.delay},

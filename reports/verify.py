@@ -7,10 +7,9 @@ its calibration verdict and box, its region of attraction of the real loop (the 
 with its samples, and the runs from its boundary with their fixed seed), and the sweep's gammas.  A file
 whose numbers differ anywhere is refused in one line naming the row and the first key.
 
-The paper and worst-case runs (the ``paper``, ``worst``, ``camera`` and ``series`` records) are not
-re-run here: each run's check of (52) must be for the gammas of the gains beside it (a run copied from
-another gain set is refused), but a forger who also rewrites those checks is not caught: the runs are
-the study's measured part, drawn as what the file holds.
+The paper and worst-case runs (the ``paper``, ``worst``, ``camera`` and ``series`` records) are re-run by
+:mod:`vfcert.reports.verify_runs`, beside these proofs; here each run's check of (52) must be for the gammas of
+the gains beside it (a run copied from another gain set is refused).
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ from vfcert.reports.study import Study, run_study
 
 __all__ = ["add_parser", "run", "REPORT_SET", "montecarlo_record", "schedule_record", "LOAD_OPTIONS"]
 
-LOAD_OPTIONS = ("load", "out", "format", "montecarlo", "schedule", "quiet", "json")
+LOAD_OPTIONS = ("load", "out", "format", "montecarlo", "schedule", "quiet", "json", "workers")
 """What ``report --load`` uses; any other option beside it (the study's gains, p_d, camera) is refused."""
 
 
@@ -76,8 +76,10 @@ def run(args):
     if args.load:  # a saved study, rendered again: nothing is computed, so the study's own options are not used
         refuse_beside(args, "--load", LOAD_OPTIONS)
         study = Study.load(args.load)
-        from vfcert.reports.verify import verify_study
-        verify_study(study.to_dict(), args.load)  # every certified number it renders re-derived from the gains
+        from vfcert.reports.verify_runs import verify_report
+        # every certified number it renders re-derived from the gains, every simulation run again
+        verify_report(study.to_dict(), args.load, args.workers,
+                      given=[k for k in ("montecarlo", "schedule") if getattr(args, k)])
     else:
         camera = Camera(args.frame_rate, args.delay)
         study = run_study(args.gains or (), p_d=args.pd or (0.0, 0.0, 1.0), progress=not args.quiet,
