@@ -247,7 +247,7 @@ def fig_montecarlo(study):
         a.hist(g, bins=bins, color="tab:blue", alpha=0.8)
     a.set_xlabel("empirical gain √(∫|e|²/∫|V_wo|²) [s]"), a.set_ylabel("runs [count]"), a.grid(alpha=0.3)
     s = mc["summary"]
-    title = f"{s['runs']} runs of {mc['name']}"
+    title = f"{s['runs']} runs of {mc['name']} ({mc.get('runs_re_run', 0)} re-run now)"
     if s.get("two_channel_checked"):
         title += f": (52') held in {s['two_channel_held']}/{s['two_channel_checked']}"
     title += f", did not settle: {s.get('not_settled', 0)}"

@@ -7,7 +7,7 @@ import numpy as np
 from vfcert.certify.checks import floor_significant
 from vfcert.certify.kinds import KINDS
 
-__all__ = ["montecarlo_table", "calibration_table", "calibration_note", "real_loop_table", "real_loop_note", "fmt",
+__all__ = ["re_run_note", "montecarlo_table", "calibration_table", "calibration_note", "real_loop_table", "real_loop_note", "fmt",
            "summary_table", "summary_headers", "summary_note", "verdict", "verdict_lines", "verdict_headline", "VERDICT_MARKS",
            "camera_verdict_text", "continuous_kinds", "REPORT_TITLE", "REAL_LOOP_TITLE"]
 
@@ -327,6 +327,17 @@ def calibration_note(study):
             "multiple with a witness.")
 
 
+def re_run_note(mc):
+    """What of a Monte-Carlo record was run again for this report: "k of n runs", the rest as the dataset holds them."""
+    k, n = mc.get("runs_re_run"), mc["summary"]["runs"]
+    if k is None:
+        return f"none of {n}: shown as the dataset holds them (vfcert check DIR --full runs every one again)"
+    if k >= n:
+        return f"all {n}: every number below re-measured"
+    return (f"{k} of {n} (one of every chunk, chosen at random; the others are shown as the dataset holds them: "
+            "a spot check, not a proof; vfcert check DIR --full runs every one again)")
+
+
 def montecarlo_table(study):
     """Headers and rows of the Monte-Carlo table (empty without a Monte-Carlo study), for every renderer."""
     mc = study.params.get("montecarlo")
@@ -334,6 +345,7 @@ def montecarlo_table(study):
         return ["quantity", "value"], []
     from vfcert.sim.montecarlo import montecarlo_rows
     rows = [list(r) for r in montecarlo_rows(mc["summary"])]
+    rows.insert(0, ["runs re-run for this report", re_run_note(mc)])
     if mc.get("complete") is False:
         rows.insert(0, ["WARNING", f"incomplete: {mc['summary']['runs']} of {mc.get('runs_planned')} runs"])
     return [f"Monte-Carlo study {mc['name']}", "value"], rows

@@ -68,3 +68,38 @@ def test_a_forged_empirical_gain_is_refused_by_read_dataset_check_full_resume_an
                  str(tmp_path / "rep"), "--quiet"]) == 2
     assert "empirical_gain" in capsys.readouterr().err
     assert not os.path.exists(tmp_path / "rep" / "report.html")
+
+
+def test_the_report_says_how_many_runs_it_ran_again(study, tmp_path, monkeypatch):
+    """report --montecarlo runs one run of every chunk again: the table says "k of n", and a forged run is refused
+    when it is the one picked and shown under that label when it is not (check --full is the exact check)."""
+    import secrets
+
+    from vfcert.reports.fmt import re_run_note
+
+    from vfcert.commands.report import montecarlo_record
+    from vfcert.errors import InvalidInputError
+    gains, out = study
+    rec = montecarlo_record(str(out))  # chunks of one run: every run is run again
+    assert rec["runs_re_run"] == 2 and re_run_note(rec).startswith("all 2: every number below re-measured")
+    two = tmp_path / "two"
+    assert main(["montecarlo", "--gains", str(gains), "--runs", "2", "--chunk-size", "2", "--workers", "1",
+                 "--duration", "0.5", "--out", str(two), "--quiet", "--json"]) == 0
+    rec = montecarlo_record(str(two))
+    assert rec["runs_re_run"] == 1 and re_run_note(rec).startswith("1 of 2 (one of every chunk")
+    assert "check DIR --full" in re_run_note(rec)
+    forged = _forge(two, tmp_path / "forged", 123.456)  # run 0 of the one chunk
+    monkeypatch.setattr(secrets.SystemRandom, "sample", lambda self, pop, k: list(pop)[:k])  # run 0 picked
+    with pytest.raises(InvalidInputError, match="empirical_gain = 123.456 is not what the seeded run gives"):
+        montecarlo_record(str(forged))
+    monkeypatch.setattr(secrets.SystemRandom, "sample", lambda self, pop, k: list(pop)[-k:])  # run 1 picked
+    rec = montecarlo_record(str(forged))
+    assert 123.456 in rec["empirical_gain"] and rec["runs_re_run"] == 1  # shown, labelled 1 of 2 re-run
+    assert main(["check", str(forged), "--full"]) == 2  # the exact check
+
+
+def test_a_record_without_the_count_says_none_was_run_again():
+    from vfcert.reports.fmt import re_run_note
+    assert re_run_note({"summary": {"runs": 5}}).startswith("none of 5")
+    assert re_run_note({"summary": {"runs": 5}, "runs_re_run": 5}).startswith("all 5")
+    assert re_run_note({"summary": {"runs": 5}, "runs_re_run": 4}).startswith("4 of 5")

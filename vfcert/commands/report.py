@@ -17,21 +17,33 @@ LOAD_OPTIONS = ("load", "out", "format", "montecarlo", "schedule", "quiet", "jso
 
 
 def montecarlo_record(folder):
-    """What the report shows of a Monte-Carlo dataset: its summary and the per-run numbers."""
+    """What the report shows of a Monte-Carlo dataset: its summary and the per-run numbers.
+
+    ``ROWS_RE_RUN`` runs of every chunk, chosen at random, are run again before anything is shown
+    (a forged one is refused); ``runs_re_run`` says how many, and the report's table says so beside
+    the numbers: the rest are shown as the dataset holds them (``vfcert check DIR --full`` runs
+    every one again).
+    """
     from vfcert.dataset import Dataset
     from vfcert.sim.montecarlo import summarise_montecarlo
     ds = Dataset.open(folder)
     if ds.manifest.get("kind") != "montecarlo":
         raise InvalidInputError(f"{folder} is a {ds.manifest.get('kind')} dataset, not a Monte-Carlo study")
-    import vfcert.sim.montecarlo  # noqa: F401 (its row verifier: a random run of every chunk is run again)
-    rows = sorted(ds.verified_rows(), key=lambda r: r["run"])
+    from vfcert.sim.montecarlo import ROWS_RE_RUN  # and its row verifier: a random run of every chunk run again
+    rows, re_run = [], 0
+    for index in sorted(ds.done_chunks()):  # as Dataset.verified_rows, counting the runs made again
+        chunk = ds.rows_in(index)
+        ds.verify_rows(index, chunk)
+        rows += chunk
+        re_run += min(ROWS_RE_RUN, len(chunk))
+    rows.sort(key=lambda r: r["run"])
     complete = ds.complete
     if not complete:
         import logging
         logging.getLogger("vfcert").warning("%s: incomplete Monte-Carlo dataset (%d of %d runs); the report "
                                             "shows it with a warning", folder, ds.n_rows, ds.manifest["n_items"])
     return {"name": os.path.basename(os.path.normpath(folder)), "summary": summarise_montecarlo(ds, rows),
-            "complete": complete, "runs_planned": ds.manifest["n_items"],
+            "complete": complete, "runs_planned": ds.manifest["n_items"], "runs_re_run": re_run,
             "empirical_gain": [r.get("empirical_gain") for r in rows],
             "max_budget_used": [r.get("max_budget_used_theorem2") for r in rows],
             "two_channel_budget_used": [r.get("two_channel_budget_used_theorem2") for r in rows],
