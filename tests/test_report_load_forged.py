@@ -21,7 +21,7 @@ def study(tmp_path_factory):
 FORGERIES = {
     "K_c = 72 I beside the 24/2.4 runs": (
         lambda d: d["rows"][0]["certificate"].update(K_c=[[72.0 * (i == j) for j in range(6)] for i in range(6)]),
-        "is not what its gains give"),
+        "run_from.K_c"),  # caught before anything runs: the runs were made from other gains
     "real-loop level x100": (lambda d: d["rows"][0]["real_loop"].update(
         level_proven=d["rows"][0]["real_loop"]["level_proven"] * 100), "real_loop.level_proven"),
     "a run of other gains": (lambda d: d["rows"][1].update(paper=d["rows"][0]["paper"]), "a simulation of other"),
