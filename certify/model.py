@@ -12,6 +12,8 @@ References
    (46)-(48).
 """
 
+import math
+
 import numpy as np
 
 from vfcert.lie import hat
@@ -27,6 +29,8 @@ __all__ = [
     "storage_weights",
     "s_from_gamma",
     "gamma_from_s",
+    "check_target_gamma",
+    "TARGET_GAMMA_RANGE",
 ]
 
 _I6 = np.eye(6)
@@ -92,6 +96,34 @@ def E0():
 def s_from_gamma(gamma):
     """``s = 1 + 1/gamma^2``, the scalar in (48) that the SDPs maximise."""
     return 1.0 + 1.0 / float(gamma) ** 2
+
+
+TARGET_GAMMA_RANGE = (1e-6, 1e6)
+"""The target gammas a design takes: outside, s = 1 + 1/gamma^2 of (48) is no number a solver can hold to
+(above 1e6, 1/gamma^2 is below the solvers' tolerance of about 1e-8 relative; below 1e-6, s passes 1e12)."""
+
+
+def check_target_gamma(gamma, what="target gamma"):
+    """``gamma`` as a float when it is a finite number in :data:`TARGET_GAMMA_RANGE`, else InvalidInputError.
+
+    Parameters
+    ----------
+    gamma : float
+        The L2-gain a design is asked to certify, the gamma of (48).
+    what : str
+        Named in the refusal.
+    """
+    from vfcert.errors import InvalidInputError
+    lo, hi = TARGET_GAMMA_RANGE
+    try:
+        g = None if isinstance(gamma, bool) or not isinstance(gamma, (int, float, np.floating, np.integer)) \
+            else float(gamma)
+    except OverflowError:  # an integer past the floats
+        g = None
+    if g is None or not math.isfinite(g) or not lo <= g <= hi:
+        said = repr(gamma) if len(repr(gamma)) <= 40 else f"{repr(gamma)[:20]}... ({len(repr(gamma))} characters)"
+        raise InvalidInputError(f"{what} must be a finite number from {lo:g} to {hi:g}, got {said}")
+    return g
 
 
 def gamma_from_s(s):

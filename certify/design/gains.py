@@ -14,7 +14,6 @@ References
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING, Any, Callable
 
 from numpy.typing import ArrayLike
@@ -24,6 +23,7 @@ from vfcert.validate import as_pose_position
 from vfcert.certify.design.codesign import tight_design
 from vfcert.certify.design.theorem2 import theorem2_design
 from vfcert.certify.limits import Limits
+from vfcert.certify.model import check_target_gamma
 from vfcert.certify.lmi import STRUCTURES
 from vfcert.certify.design.result import Design
 
@@ -109,11 +109,9 @@ def design(p_d: ArrayLike, structure: str = "scalar", limits: Limits | None = No
     if certificate not in CERTIFICATES:
         raise InvalidInputError(f"unknown certificate {certificate!r}; choose theorem2 or tight")
     if objective == "effort":
-        if (target_gamma is None or isinstance(target_gamma, bool)
-                or not isinstance(target_gamma, (int, float)) or not math.isfinite(target_gamma)
-                or target_gamma <= 0):
+        if target_gamma is None:
             raise InvalidInputError("objective 'effort' needs a finite positive target gamma")
-        target_gamma = float(target_gamma)
+        target_gamma = check_target_gamma(target_gamma)
     elif target_gamma is not None:
         raise InvalidInputError("a target gamma goes with objective 'effort'")
     if real_loop is not None:

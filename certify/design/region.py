@@ -21,7 +21,7 @@ from vfcert.errors import InfeasibleLimitsError, InvalidInputError, NotCertifiab
 from vfcert.certify.certificate import certify_gains, with_camera
 from vfcert.certify.limits import Limits, check_limits
 from vfcert.certify.lmi import closed_loop_K, gain_variables, limit_constraints
-from vfcert.certify.model import B, K, s_from_gamma
+from vfcert.certify.model import B, K, check_target_gamma, s_from_gamma
 from vfcert.certify.region.polytope import Region, certify_region
 from vfcert.certify.solver import solve_clarabel, status_error
 from vfcert.certify.design.result import Design
@@ -92,7 +92,7 @@ def region_design(region: Region, structure: str = "scalar", limits: Limits | No
     for Bp, v in zip(B_params, region.vertices):
         Bp.value = B(v)
     if objective == "effort":
-        s_target.value = s_from_gamma(target_gamma) * (1 + 1e-7)
+        s_target.value = s_from_gamma(check_target_gamma(target_gamma)) * (1 + 1e-7)
     info = solve_clarabel(prob, "region design")
     if info["status"] != cp.OPTIMAL:
         err = status_error(info["status"], "region design")

@@ -80,9 +80,8 @@ def schedule_spec(box, target_gamma, structure="scalar", limits=None, frame_rate
         The octree's depth limit (at most :data:`MAX_DEPTH`).
     """
     region = box_region(box)  # empty, inverted, non-finite boxes and z <= 0 are refused here
-    if isinstance(target_gamma, bool) or not isinstance(target_gamma, (int, float)) or not math.isfinite(target_gamma) \
-            or target_gamma <= 0:
-        raise InvalidInputError(f"--target-gamma must be a finite number > 0, got {target_gamma!r}")
+    from vfcert.certify.model import check_target_gamma
+    target_gamma = check_target_gamma(target_gamma, "--target-gamma")
     if structure not in STRUCTURES:
         raise InvalidInputError(f"unknown structure {structure!r}; choose one of {', '.join(STRUCTURES)}")
     if isinstance(max_depth, bool) or not isinstance(max_depth, int) or not 0 <= max_depth <= MAX_DEPTH:
