@@ -101,3 +101,42 @@ def test_a_camera_result_is_re_derived_and_a_forged_level_refused(tmp_path, caps
     capsys.readouterr()
     assert main(["roa", "--load", str(path)]) == 2
     assert "level_proven is not what" in capsys.readouterr().err
+
+
+def _rotation_z(angle):
+    import math
+    c, s = math.cos(angle), math.sin(angle)
+    return [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+
+
+@pytest.fixture(scope="module")
+def rotated(tmp_path_factory):
+    """A result at R_d = a rotation of 0.3 rad about the optical axis (vfcert roa --gains of such a gain set)."""
+    import numpy as np
+
+    from vfcert.sim.roa.analysis import region_of_attraction
+    path = tmp_path_factory.mktemp("roa-rd") / "r.json"
+    region_of_attraction(24 * np.eye(6), 2.4 * np.eye(6), (0.0, 0.0, 1.0), np.array(_rotation_z(0.3)),
+                         samples=200).save(path)
+    return path
+
+
+def test_roa_load_re_derives_at_the_recorded_r_d(rotated, saved, tmp_path):
+    import numpy as np
+    d = json.loads(rotated.read_text())
+    assert np.allclose(d["R_d"], _rotation_z(0.3))  # recorded
+    assert RegionOfAttraction.load(rotated).R_d == d["R_d"]  # and re-derived with it (on main: refused)
+    assert json.loads(saved.read_text())["R_d"] == np.eye(3).tolist()
+    # another rotation: the numbers it gives are not the file's
+    with pytest.raises(InvalidInputError, match="is not what its gains and camera give"):
+        RegionOfAttraction.load(_forged(tmp_path, rotated, lambda d: d.update(R_d=_rotation_z(0.6))))
+    with pytest.raises(InvalidInputError, match="R_d"):  # not a rotation
+        RegionOfAttraction.load(_forged(tmp_path, rotated, lambda d: d.update(R_d=[[2.0, 0, 0], [0, 1, 0], [0, 0, 1]])))
+
+
+def test_a_file_without_r_d_is_read_at_r_d_equal_to_i(rotated, saved, tmp_path):
+    # written before R_d was recorded: read as I, so a result at I loads and one at another R_d is refused
+    old = _forged(tmp_path, saved, lambda d: d.pop("R_d"))
+    assert RegionOfAttraction.load(old).level_proven == json.loads(saved.read_text())["level_proven"]
+    with pytest.raises(InvalidInputError, match="is not what its gains and camera give"):
+        RegionOfAttraction.load(_forged(tmp_path, rotated, lambda d: d.pop("R_d")))

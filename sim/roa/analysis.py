@@ -114,8 +114,9 @@ def _rederived(d, path):
         extra = {}
         if "starts" in sampled and "camera_starts" in inspect.signature(region_of_attraction).parameters:
             extra["camera_starts"] = sampled["starts"]
+        R_d = real_array(d["R_d"], "R_d", path, InvalidInputError)
         fresh = region_of_attraction(
-            K_c, K_e, p_d, None, cam["focal_length"], None if size is None else tuple(size), cam["min_depth"],
+            K_c, K_e, p_d, R_d, cam["focal_length"], None if size is None else tuple(size), cam["min_depth"],
             features, samples, sampled["seed"],
             None if init is None else tuple(real_array(init["error"], "init.error", path, InvalidInputError)),
             frame_rate, delay or 0, None if focal is None else focal["focal_error"], **extra)
@@ -125,7 +126,7 @@ def _rederived(d, path):
                                                                 progress=False))
         if d.get("curve") is not None:  # the proven local gamma against the radius (roa --curve), computed again
             from vfcert.sim.roa.curve import gamma_curve
-            fresh = replace(fresh, curve=gamma_curve(K_c, K_e, p_d, np.eye(3), fresh.camera, d["curve"]["structure"]))
+            fresh = replace(fresh, curve=gamma_curve(K_c, K_e, p_d, R_d, fresh.camera, d["curve"]["structure"]))
     except VfcertError as exc:
         raise InvalidInputError(f"{path}: does not re-derive from its gains ({' '.join(str(exc).split())})") from None
     except (KeyError, TypeError, ValueError, IndexError) as exc:
@@ -253,6 +254,7 @@ class RegionOfAttraction:
     curve: dict | None = None
     continuous: dict | None = None
     storage_camera: dict | None = None
+    R_d: list | None = None  # the reference rotation; a file written before it was recorded is read as I
     kind: str = field(default="vfcert-roa")
 
     def to_dict(self) -> dict:
@@ -286,6 +288,8 @@ class RegionOfAttraction:
         if not isinstance(d, dict) or d.get("kind") != "vfcert-roa":
             raise InvalidInputError(f"{path}: not a region-of-attraction file (kind must be 'vfcert-roa')")
         names = set(cls.__dataclass_fields__)
+        if "R_d" not in d:  # written before R_d was recorded: such a result was computed at R_d = I
+            d = {**d, "R_d": np.eye(3).tolist()}
         if set(d) != names:  # closed: every key the writer writes, no other
             odd = sorted(set(d) ^ names)
             raise InvalidInputError(f"{path}: {'unexpected' if set(d) - names else 'missing'} keys {odd[:5]}: not "
@@ -558,7 +562,8 @@ def region_of_attraction(K_c, K_e, p_d=(0.0, 0.0, 1.0), R_d=None, focal_length=8
                        radius_rotation_deg_sampled=rrs)
     Kc, Ke = as_gain(K_c, "K_c"), as_gain(K_e, "K_e")
     p_d = as_pose_position(p_d)
-    R_d = np.eye(3) if R_d is None else np.asarray(R_d, float)
+    from vfcert.validate import as_rotation
+    R_d = np.eye(3) if R_d is None else as_rotation(R_d, "R_d")  # a matrix that is no rotation is refused
     lam, image_size, z_min = _check_camera(focal_length, image_size, min_depth)
     po = _check_features(features)
     check_camera(lam, image_size, po, p_d, R_d)  # a target of a few pixels is a unit mistake
@@ -645,7 +650,7 @@ def region_of_attraction(K_c, K_e, p_d=(0.0, 0.0, 1.0), R_d=None, focal_length=8
         radius_rotation_deg_sampled=rrs, local_gamma=g_loc, local_gamma_tau=tau_loc, local_gamma_reason=why,
         local_gamma_level=lvl, local_gamma_at_level=g_lvl, local_gamma_curve=curve, disturbance_energy=energy,
         gamma_theorem2=g2, paper_scenario_V0=V0_paper, paper_scenario_inside=bool(V0_paper <= c_proven),
-        reason=reason, init=init_rec, frame=frame, focal=focal)
+        reason=reason, init=init_rec, frame=frame, focal=focal, R_d=R_d.tolist())
 
 
 def _focal_radius(focal_error, K_mat, En, p_d, R_d, po, lam):

@@ -59,7 +59,7 @@ def _runs(result, lengths, duration, step, progress=False):
     """Simulate each row of lengths: (converged, max V, V non-increasing, V0) per row."""
     Kc, Ke = np.asarray(result.K_c), np.asarray(result.K_e)
     p_d = np.asarray(result.p_d, float)
-    R_d = np.eye(3)
+    R_d = np.eye(3) if getattr(result, "R_d", None) is None else np.asarray(result.R_d, float)
     cam = result.camera
     cfg = LoopConfig(step=step, focal_length=cam["focal_length"], features=np.asarray(cam["features"], float),
                      image_size=tuple(cam["image_size"]) if cam["image_size"] else None)
