@@ -48,3 +48,23 @@ def test_a_signal_at_any_moment_of_a_montecarlo_run_is_one_line_and_leaves_nothi
             assert len(lines) == 1 and ("terminated" if code == 143 else "interrupted") in lines[0], (delay, err)
             assert "Traceback" not in err
         assert not _litter(tmp_path), (delay, _litter(tmp_path))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig,code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_a_signal_as_the_command_ends_is_its_exit_or_one_line_never_a_silent_death(sig, code, tmp_path):
+    """The signal comes as the answer is printed, in the instants of the interpreter's exit: on main 8 of 10
+    SIGTERMs there ended the process with status -15 and no line (the shutdown puts SIGTERM's default back)."""
+    seen = []
+    for i in range(8):
+        proc = subprocess.Popen([sys.executable, "-m", "vfcert", "gamma", "--kc", "24", "--ke", "2.4", "--json"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+        proc.stdout.readline()  # the command is printing its answer: it is at its end
+        time.sleep(0.005 * (i % 4))
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+        seen.append(proc.returncode)
+        assert proc.returncode in (0, code), (proc.returncode, err)
+        if proc.returncode == code:
+            assert len(err.strip().splitlines()) == 1, err
+    assert seen.count(0) >= 1, seen  # some signals came after the work: the command's own exit

@@ -305,14 +305,35 @@ def _restore(previous):
 
 
 def run():
-    """The console entry: :func:`main`, then exit; a Ctrl-C once the command has ended is ignored
-    (it would otherwise kill the interpreter's shutdown with no message)."""
+    """The console entry: :func:`main`, then exit; a Ctrl-C or a SIGTERM once the command has ended is ignored.
+
+    The interpreter's own shutdown puts SIGTERM back to its default action, so a SIGTERM in those instants
+    killed the process with no line and status -15 (the command's work was done); now SIGTERM is blocked once
+    :func:`main` has returned, and the process leaves with the command's code by :func:`_leave` (the exit
+    hooks run, the streams are flushed, no interpreter shutdown in which a signal could land).
+    """
     import signal
     code = main()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if code == 130:
-        exit_interrupted()
-    sys.exit(code)
+    try:
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+    except (ValueError, OSError, AttributeError):  # no signal mask here: the interpreter's exit as before
+        if code == 130:
+            exit_interrupted()
+        sys.exit(code)
+    _leave(code)
+
+
+def _leave(code):
+    """Run the exit hooks, flush stdout and stderr, and end the process with ``code`` (no interpreter shutdown)."""
+    import atexit
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a reader that went away, a closed stream: the code still counts
+            pass
+    os._exit(code)
 
 
 def exit_interrupted():
