@@ -48,9 +48,10 @@ def montecarlo_spec(content, runs, seed=0, **options):
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise InvalidInputError(f"--runs must be a whole number >= 1, got {runs!r}")
     if runs > MAX_RUNS:
-        raise InvalidInputError(f"--runs {runs:,} is above the limit of {MAX_RUNS:,} (about "
-                                f"{runs * SECONDS_PER_RUN / 3600:,.0f} hours on one core at {SECONDS_PER_RUN:g} s a run "
-                                "of the default 4 s); split the study into seeds")
+        said = f"{runs:,}" if runs < 10**30 else f"of {len(str(runs))} digits"  # 10**400: no float, no screenful
+        hours = f"{runs * SECONDS_PER_RUN / 3600:,.0f} hours" if runs < 10**30 else "more years than the universe has"
+        raise InvalidInputError(f"--runs {said} is above the limit of {MAX_RUNS:,} (about {hours} on one core at "
+                                f"{SECONDS_PER_RUN:g} s a run of the default 4 s); split the study into seeds")
     spec = {**DEFAULTS, **{k: v for k, v in options.items() if v is not None}}
     unknown = sorted(set(spec) - set(DEFAULTS) - set(OPTIONAL))
     if unknown:

@@ -6,7 +6,8 @@ import math
 
 from vfcert.certify.certificate import certify_gains
 from vfcert.certify.noise import noise_gains
-from vfcert.commands.options import add_camera_options, add_gain_options, emit, finite, gains_from_args, positive
+from vfcert.commands.options import add_camera_options, add_gain_options, emit, finite, gains_from_args, positive, \
+    positive_noise_pixels
 from vfcert.camera import read_layout_error
 from vfcert.errors import InvalidInputError, VfcertError
 from vfcert.io import atomic_write, check_output_file, json_safe
@@ -105,7 +106,7 @@ def add_parser(sub):
     p.add_argument("--seed", type=int, default=0, help="seed of the search (default 0)")
     p.add_argument("--out", metavar="CSV", help="write the witness's layout error here when the box is unstable "
                                                 "(the file --layout-error reads)")
-    p.add_argument("--noise", type=positive, metavar="PX",
+    p.add_argument("--noise", type=positive_noise_pixels, metavar="PX",
                    help="pixel noise sigma [px] at 800 px focal length (needs --frame-rate): the RMS error")
     add_camera_options(p, "camera (the sampled loop's stability, and the noise's frame rate)")
     p.add_argument("--image-size", nargs=2, type=positive, metavar=("W", "H"),

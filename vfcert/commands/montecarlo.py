@@ -4,7 +4,8 @@ import argparse
 import os
 
 from vfcert.certify.files.gainset import load_gainset
-from vfcert.commands.options import add_camera_options, add_workers_options, emit, finite, incomplete_exit, positive
+from vfcert.commands.options import add_camera_options, add_workers_options, emit, finite, incomplete_exit, \
+    noise_pixels, positive
 from vfcert.errors import InvalidInputError
 from vfcert.io import json_safe
 
@@ -56,7 +57,7 @@ def add_parser(sub):
     add_workers_options(p, 50, "runs")
     p.add_argument("--duration", type=positive, metavar="S", help="length of a run [s] (default 4; the target stops at half)")
     add_camera_options(p, "camera (default: continuous)")
-    p.add_argument("--noise", type=finite, metavar="PX", help="pixel noise sigma [px] (needs --frame-rate)")
+    p.add_argument("--noise", type=noise_pixels, metavar="PX", help="pixel noise sigma [px] (needs --frame-rate)")
     p.add_argument("--init-position", type=finite, metavar="M", help="largest initial error of p_bar [m] (default 0.02)")
     p.add_argument("--init-rotation", type=finite, metavar="RAD", help="largest initial error of R_bar [rad] (default 0.05)")
     p.add_argument("--init-camera", type=finite, metavar="M", help="largest initial camera offset [m] (default 0.02)")

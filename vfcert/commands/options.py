@@ -33,12 +33,33 @@ def finite(text):
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
     if not math.isfinite(v):
         raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
-    return v
+    return v + 0.0  # -0 is 0: a signed zero reached numpy's ranges as an empty interval (high - low < 0)
 
 
 def positive(text):
     """argparse type: a finite number > 0."""
     v = finite(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return v
+
+
+MAX_NOISE_PX = 1e4
+"""The largest pixel noise sigma an option takes [px]: larger than any image (1e300 overflowed its RMS)."""
+
+
+def noise_pixels(text):
+    """argparse type: a pixel noise sigma [px], finite and at most :data:`MAX_NOISE_PX` (its sign is the
+    command's to check)."""
+    v = finite(text)
+    if abs(v) > MAX_NOISE_PX:
+        raise argparse.ArgumentTypeError(f"must be at most {MAX_NOISE_PX:g} px (larger than any image), got {text!r}")
+    return v
+
+
+def positive_noise_pixels(text):
+    """argparse type: :func:`noise_pixels` and > 0."""
+    v = noise_pixels(text)
     if v <= 0:
         raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
     return v

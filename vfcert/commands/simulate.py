@@ -4,7 +4,7 @@ import argparse
 import os
 
 from vfcert.certify.certificate import certify_gains
-from vfcert.commands.options import (PD_DEFAULT, add_camera_options, add_gain_options, emit, finite,
+from vfcert.commands.options import (PD_DEFAULT, add_camera_options, add_gain_options, emit, finite, noise_pixels,
                                      parse_gain_spec, positive, refuse_pd_with_gains)
 from vfcert.certify.model import K
 from vfcert.errors import InvalidInputError, VfcertError
@@ -212,7 +212,7 @@ def add_parser(sub):
     add_camera_options(p, "camera (default: the paper's continuous-time loop; the image sampled and the "
                           "inputs held, ZOH, with --frame-rate)")
     p.add_argument("--seed", type=int, default=0, help="seed of the pixel noise and the frame jitter (default 0)")
-    p.add_argument("--noise", type=finite, metavar="PX", help="pixel noise sigma [px] (needs --frame-rate)")
+    p.add_argument("--noise", type=noise_pixels, metavar="PX", help="pixel noise sigma [px] (needs --frame-rate)")
     p.add_argument("--focal-error", type=finite, metavar="REL",
                    help="the observer's focal length is (1 + REL) times the camera's (a calibration error)")
     p.add_argument("--layout-error", metavar="CSV",

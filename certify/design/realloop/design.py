@@ -42,6 +42,9 @@ from vfcert.certify.design.realloop.record import (RealLoop, _camera, level_of_r
 __all__ = ["realloop_design", "largest_level", "least_gamma", "RealLoop", "verify_real_loop", "level_radii",
            "level_of_radius"]
 
+LEVEL_MIN = 1e-12
+"""The smallest level a real-loop design is asked for (a pure translation of 1.4 um)."""
+
 _BISECTION_RTOL = 1e-5  # relative width of the level bracket of a --target-gamma design
 _LEVEL_FLOOR = 1e-12  # the least level a bisection tries
 
@@ -226,6 +229,9 @@ def realloop_design(p_d, R_d, structure, limits, spec):
                 raise InvalidInputError(f"the required level must be a number in (0, 1), got {c!r}")
             c = float(c)
             required = {"level": c}
+        if c < LEVEL_MIN:  # 1e-300: the proof's bounds divide by the level's square root and by itself
+            raise InvalidInputError(f"the required level {c:g} is below {LEVEL_MIN:g} (a translation of "
+                                    f"{1000 * math.sqrt(2 * LEVEL_MIN) * 1000:.2g} um): give a larger level or radius")
         if c > c_vis:
             top = _finite_limit(p_d, R_d, cam, rho_of, structure, limits, c_vis)
             raise InvalidInputError(f"the required level {_where(c)} is outside the image-limited level "

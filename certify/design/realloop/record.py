@@ -55,6 +55,9 @@ def level_of_radius(mm, deg):
             raise InvalidInputError(f"the required {what} must be a finite number >= 0, got {v!r}")
     if not mm > 0 and not deg > 0:
         raise InvalidInputError("the required region is empty: give a translation [mm] or a rotation [deg] > 0")
+    if mm >= 1000.0 * math.sqrt(2.0):  # (mm / 1000)^2 / 2 >= 1 (and 1e300 mm squared is no float)
+        raise InvalidInputError(f"a translation of {mm:g} mm is beyond every level below 1 ({1000 * math.sqrt(2):.0f} "
+                                "mm): the proof holds for levels below 1 only")
     if deg >= 90:
         raise InvalidInputError(f"a rotation of {deg:g} deg is beyond every level below 1 (90 deg): the proof holds "
                                 "for rotations below 90 deg only")
