@@ -52,8 +52,8 @@ def _alarm(*_):
 
 
 @pytest.mark.parametrize("command,dest", list(_cases()))
-def test_an_extreme_number_is_refused_in_one_line_or_run(command, dest, files, request,  # noqa: F811 monkeypatch, capsys,
-                                                         tmp_path):
+def test_an_extreme_number_is_refused_in_one_line_or_run(command, dest, files, request,  # noqa: F811
+                                                         monkeypatch, capsys, tmp_path):
     paths, _ = files
     paths = dict(paths)
     if command == "report":
