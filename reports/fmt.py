@@ -7,9 +7,10 @@ import numpy as np
 from vfcert.certify.checks import floor_significant
 from vfcert.certify.kinds import KINDS
 
-__all__ = ["re_run_note", "montecarlo_table", "calibration_table", "calibration_note", "real_loop_table", "real_loop_note", "fmt",
+__all__ = ["montecarlo_table", "calibration_table", "calibration_note", "real_loop_table", "real_loop_note", "fmt",
            "summary_table", "summary_headers", "summary_note", "verdict", "verdict_lines", "verdict_headline", "VERDICT_MARKS",
-           "camera_verdict_text", "continuous_kinds", "REPORT_TITLE", "REAL_LOOP_TITLE"]
+           "camera_verdict_text", "continuous_kinds", "REPORT_TITLE", "REAL_LOOP_TITLE",
+           "re_run_note"]
 
 REPORT_TITLE = "vfcert report: do the certified gains behave as certified?"
 """The report's one title: the HTML's <title> and heading, the PDF's first page and its metadata."""

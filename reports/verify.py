@@ -107,10 +107,7 @@ def verify_study(d, source):
                 if row["real_loop"].get("simulation") is not None:
                     res = dataclasses.replace(res, simulation=simulate_boundary(res, N=4, directions=1,
                                                                                 slice_points=6))
-                fresh_rl = res.to_dict()
-                if "R_d" not in row["real_loop"]:  # a study saved before the region recorded R_d (the study's is I)
-                    fresh_rl.pop("R_d", None)
-                _same(row["real_loop"], fresh_rl, source, name, "real_loop")
+                _same(row["real_loop"], res.to_dict(), source, name, "real_loop")
         sw = d["params"].get("sweep")
         if sw:
             fresh = sweep(np.array(sw["x"]), np.array(sw["y"]), np.array(sw["z"]), sw["structure"],

@@ -129,7 +129,23 @@ def verify_report(d, source, workers=None, given=()):
         if key in params and key not in given:
             raise InvalidInputError(f"{source} holds a {key} dataset's numbers, which --load cannot check: give its "
                                     f"folder again with {option} DIR (it is read and checked from there)")
-    compare_measured(d, measured_again(d, source, workers), source)
+    compare_measured(d, measured_again(_with_r_d(d), source, workers), source)
+
+
+def _with_r_d(d):
+    """``d`` with R_d = I in each region of attraction saved before the region recorded it (the study's R_d)."""
+    import copy
+
+    def old(row):
+        rl = row.get("real_loop")
+        return isinstance(rl, dict) and rl.get("kind") == "vfcert-roa" and "R_d" not in rl
+    if not any(old(row) for row in d["rows"]):
+        return d
+    d = copy.deepcopy(d)
+    for row in d["rows"]:
+        if old(row):
+            row["real_loop"]["R_d"] = np.eye(3).tolist()
+    return d
 
 
 def measured_again(d, source, workers=None):
