@@ -364,6 +364,9 @@ def check_run_size(N, duration, cfg, n_features, breakpoints=()):
         raise InvalidInputError(f"duration must be a finite positive number of seconds, got {duration!r}")
     steps = estimate_steps(duration, cfg, breakpoints) * N
     gigabytes = (_base_bytes() + steps * bytes_per_step(n_features)) / 1e9
+    if steps >= 1e15:  # printed as digits, a number this large fills the screen
+        raise InvalidInputError(f"the run needs about {steps:.3g} integration steps: far above any limit; shorten "
+                                "the duration or raise the step")
     if gigabytes > cfg.max_memory:
         raise InvalidInputError(
             f"the run needs about {gigabytes:.3g} GB of memory ({steps:,.0f} integration steps): above the "

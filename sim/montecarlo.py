@@ -39,6 +39,12 @@ OPTIONAL = ("max_memory",)
 
 MAX_RUNS = 100_000
 """The most runs of one study: about 11 hours on one core (``SECONDS_PER_RUN``); more is several studies."""
+MAX_OFFSET_M = 10.0
+"""The largest initial offset of a draw [m] (the camera a metre from its target: 10 m is far beyond any view)."""
+MAX_TWIST = 100.0
+"""The largest target twist of a draw [m/s, rad/s]."""
+MAX_DURATION_S = 86_400.0
+"""The longest run [s]."""
 SECONDS_PER_RUN = 0.4
 """CPU seconds of one default run (4 s of the loop), measured on the two-core development machine."""
 
@@ -63,6 +69,17 @@ def montecarlo_spec(content, runs, seed=0, **options):
             raise InvalidInputError(f"--{key.replace('_', '-')} must be a finite number >= 0, got {v!r}")
     if spec["focal_error"] >= 0.5:
         raise InvalidInputError("--focal-error must be below 0.5 (a relative error of the focal length)")
+    # ranges beyond which a draw means nothing physical (and overflows in the draws: warnings, not answers)
+    for key, top, what in (("init_position", MAX_OFFSET_M, "m"), ("init_camera", MAX_OFFSET_M, "m"),
+                           ("init_rotation", math.pi, "rad (a rotation of more than pi is one of less)"),
+                           ("layout_error", 0.05, "m (0.002 is 2 mm)"), ("twist_max", MAX_TWIST, "m/s or rad/s"),
+                           ("noise_px", 1e4, "px")):
+        if spec[key] > top:
+            raise InvalidInputError(f"--{key.replace('_', '-')} {spec[key]:g} is above {top:g} {what}")
+    T = spec["duration"]
+    if isinstance(T, bool) or not isinstance(T, (int, float)) or not (math.isfinite(T) and 0 < T <= MAX_DURATION_S):
+        raise InvalidInputError(f"--duration must be a number of seconds above 0 and at most {MAX_DURATION_S:g} "
+                                f"(a day), got {T!r}")
     spec.update({"runs": int(runs), "seed": int(seed), "gains_sha256": content["sha256"],
                  "K_c": content["K_c"], "K_e": content["K_e"], "p_d": content["p_d"]})
     return spec

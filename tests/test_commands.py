@@ -1,6 +1,7 @@
 """The command line as a newcomer meets it: units in every help, values that cannot be meant refused."""
 
 import argparse
+import math
 
 import numpy as np
 import pytest
@@ -341,3 +342,40 @@ def test_a_fixed_count_of_numbers_in_any_spelling(pd, capsys):
     assert main(["gamma", "--kc", "24", "--ke", "2.4", "--pd", *pd, "--json"]) == 0
     import json
     assert json.loads(capsys.readouterr().out)["gamma_theorem2"] == pytest.approx(0.7282289977, rel=1e-9)
+
+
+@pytest.mark.parametrize("argv,says", [
+    (["--duration", "1e300"], "--duration must be a number of seconds above 0 and at most 86400"),
+    (["--twist-max", "1e300"], "--twist-max 1e+300 is above 100"),
+    (["--init-rotation", "4"], "--init-rotation 4 is above 3.14159 rad"),
+    (["--init-position", "1e300"], "--init-position 1e+300 is above 10 m"),
+    (["--init-camera", "11"], "--init-camera 11 is above 10 m"),
+    (["--layout-error", "1"], "--layout-error 1 is above 0.05 m"),
+])
+def test_montecarlo_ranges_beyond_anything_physical_are_one_line_refusals(argv, says, tmp_path, capsys):
+    # they used to reach the draws and print numpy's overflow warnings (or a 300-digit memory figure) first
+    import warnings
+    from vfcert.commands import main
+    gains = tmp_path / "g.json"
+    assert main(["design", "--kc-max", "24", "--ke-max", "2.4", "--out", str(gains), "--quiet"]) == 0
+    capsys.readouterr()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert main(["montecarlo", "--gains", str(gains), "--runs", "2", "--out", str(tmp_path / "mc"), "--quiet",
+                     *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and says in err, err
+    assert not (tmp_path / "mc").exists()
+    # the largest values allowed are honest specs
+    from vfcert.sim.montecarlo import montecarlo_spec
+    spec = montecarlo_spec({"sha256": "0" * 64, "K_c": [], "K_e": [], "p_d": [0, 0, 1]}, 1, init_rotation=math.pi,
+                           init_position=10.0, twist_max=100.0, duration=86_400.0)
+    assert spec["init_rotation"] == math.pi and spec["duration"] == 86_400.0
+
+
+@pytest.mark.parametrize("value", ["0.5", "-0.5", "1e300"])
+def test_calibration_focal_error_beyond_half_is_refused_in_one_line(value, capsys):
+    from vfcert.commands import main
+    assert main(["calibration", "--kc", "24", "--ke", "2.4", "--focal-error", value]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "must be between -0.5 and 0.5" in err, err

@@ -36,6 +36,9 @@ def run(args):
         raise InvalidInputError("--delay needs --frame-rate")
     if args.noise is not None and (not math.isfinite(args.noise) or args.noise <= 0):
         raise InvalidInputError("--noise must be a pixel noise sigma > 0 [px]")
+    if args.focal_error is not None and not abs(args.focal_error) < 0.5:
+        raise InvalidInputError(f"--focal-error {args.focal_error:g} is a relative error of the focal length and must "
+                                "be between -0.5 and 0.5 (0.02 is 2 %)")
     layout = read_layout_error(args.layout_error) if args.layout_error else None
     if args.image_size is not None:
         if args.focal_error is None and layout is None:
