@@ -31,8 +31,12 @@ report's drawing and study workers) waited for it forever. vfcert's SDPs are sma
 (:mod:`vfcert.threads`)."""
 
 
-def solve_clarabel(prob, what):
+def solve_clarabel(prob, what, tolerances=SOLVER_TOLERANCES):
     """Solve ``prob`` with Clarabel; return a solver-info dict (status may be non-optimal).
+
+    ``tolerances`` are tried in turn while the status is OPTIMAL_INACCURATE or Clarabel breaks
+    down (default :data:`SOLVER_TOLERANCES`); a search that treats any failure as "no solution
+    here" may pass one, so that a failing problem is solved once instead of four times.
 
     Raises
     ------
@@ -43,7 +47,7 @@ def solve_clarabel(prob, what):
     import cvxpy as cp
     t0 = time.perf_counter()
     solve_time, failure = 0.0, None
-    for tol in SOLVER_TOLERANCES:
+    for tol in tolerances:
         try:
             with warnings.catch_warnings():  # the status says it; handled below
                 warnings.simplefilter("ignore", UserWarning)

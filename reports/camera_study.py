@@ -4,7 +4,8 @@ For every gain set of a study: F_min at d = 0 and d = 1, the verdict and the
 sampled-loop gain bracket on the study's camera (default 30 Hz, one frame of
 latency), ``gamma_sampled`` over a range of frame rates above F_min, the paper
 scenario and the worst case simulated with the real camera at the study's frame
-rate, and the worst-case gain of the nonlinear sampled loop at a few frame rates.
+rate, and the worst-case gain of the nonlinear sampled loop at a few frame rates; and the proven region
+of attraction of the real loop on the study's camera (:func:`real_loop_camera_record`).
 """
 
 import numpy as np
@@ -14,7 +15,8 @@ from vfcert.certify.sampled.bracket import camera_verdict, gamma_sampled, min_fr
 from vfcert.sim import LoopConfig, PaperScenario, check_l2, simulate_batch, worst_case
 from vfcert.sim.result import storage_kinds
 
-__all__ = ["DEFAULT_CAMERA_RATES", "camera_rows", "camera_runs", "camera_curve", "camera_record"]
+__all__ = ["DEFAULT_CAMERA_RATES", "camera_rows", "camera_runs", "camera_curve", "camera_record",
+           "real_loop_camera_record"]
 
 # frame rates [Hz] at which the nonlinear sampled loop's worst-case gain is measured
 DEFAULT_CAMERA_RATES = (30.0, 60.0, 120.0, 240.0)
@@ -73,3 +75,49 @@ def camera_rows(certs, p_d, camera, eps, duration, config, progress=False,
     """One camera record per certificate (the certificates carry the study camera's bound)."""
     runs = camera_runs(certs, p_d, camera, eps, duration, config, progress, rates)
     return [camera_record(camera_curve(c, p_d, camera), r) for c, r in zip(certs, runs)]
+
+
+def real_loop_camera_record(cont, camera, R_d=None):
+    """``vfcert roa --frame-rate F --delay D`` of one gain set on the study's camera, from its continuous result.
+
+    The proven level of Theorem 2's storage (42) for the real loop the camera runs
+    (:func:`vfcert.sim.roa.camera.camera_region`), with the report's cheaper level search
+    (:data:`vfcert.certify.realloop.camera.proof.COARSE_SEARCH`: the frame level to 9 %, recorded in
+    ``proof.search``) and no sampled camera basin (``sampled.starts`` = 0). Below F_min its level is 0 with
+    the reason "no region: the loop is not stable at this frame rate", at no cost.
+
+    Parameters
+    ----------
+    cont : vfcert.sim.roa.analysis.RegionOfAttraction or dict
+        The gain set's continuous-time region (``region_of_attraction`` without a frame rate, before
+        any runs from its boundary), or its JSON record, or ``{"reason"}`` when it has none.
+    camera : vfcert.certify.sampled.bracket.Camera
+        The study's camera (frame rate and latency).
+    R_d : ndarray (3, 3), optional
+        The reference rotation of the gain set (default the identity).
+
+    Returns
+    -------
+    dict
+        The camera loop's RegionOfAttraction as JSON, or ``{"reason"}``.
+    """
+    import dataclasses
+
+    from vfcert.certify.realloop.camera.proof import COARSE_SEARCH
+    from vfcert.errors import VfcertError
+    from vfcert.sim.roa.analysis import RegionOfAttraction, level_radii
+    from vfcert.sim.roa.camera import camera_region
+    if isinstance(cont, dict):
+        if cont.get("kind") != "vfcert-roa":
+            return {"reason": "no continuous region to start from" + (f" ({cont['reason']})" if cont.get("reason")
+                                                                       else "")}
+        cont = RegionOfAttraction(**cont)
+    if getattr(cont, "simulation", None) is not None:  # the record is the proof's, not the boundary runs'
+        cont = dataclasses.replace(cont, simulation=None)
+    try:
+        res = camera_region(cont, camera.frame_rate, camera.delay, R_d, starts=0, search=COARSE_SEARCH)
+    except VfcertError as exc:
+        return {"reason": str(exc)}
+    (rt, rr), (rts, rrs) = level_radii(res.level_proven), level_radii(res.level_sampled)
+    return dataclasses.replace(res, radius_translation_mm=rt, radius_rotation_deg=rr,
+                               radius_translation_mm_sampled=rts, radius_rotation_deg_sampled=rrs).to_dict()

@@ -31,7 +31,7 @@ from vfcert.progress import log
 from vfcert.sim import LoopConfig, PaperScenario, check_l2, simulate_batch, worst_case
 from vfcert.sim.result import storage_kinds
 from vfcert.parallel import Task, default_workers, run_tasks
-from vfcert.reports.camera_study import camera_curve, camera_record, camera_runs
+from vfcert.reports.camera_study import camera_curve, camera_record, camera_runs, real_loop_camera_record
 
 __all__ = ["Study", "run_study", "DEFAULT_LIMITS", "DEFAULT_CAMERA", "PAPER_SETS"]
 
@@ -218,7 +218,7 @@ def _row(name, cert, origin, extras, runs, camera_record, sigma):
     return {
         "name": name, "origin": origin, "certificate": cert.to_dict(),
         "noise": extras["noise"], "region": extras["region"], "calibration": extras["calibration"],
-        "real_loop": extras["real_loop"],
+        "real_loop": extras["real_loop"], "real_loop_camera": extras["real_loop_camera"],
         "paper": runs["paper"], "worst": runs["worst"], "camera": camera_record,
         "series": {**runs["series"], **sigma},
     }
@@ -255,6 +255,15 @@ def _then_boundaries(found):
     return [Task(("real_loop", i), _boundary_record, (v,)) for i, (what, v) in enumerate(found) if what == "boundary"]
 
 
+def _then_real_loop(certs, camera):
+    """After the regions: each set's proof on the study's camera from its continuous region (the longer pieces,
+    first; below F_min nothing to do), then the boundary runs (:func:`_then_boundaries`)."""
+    def then(found):
+        return [Task(("real_loop_camera", i), real_loop_camera_record, (v, camera, c.R_d))
+                for i, ((_, v), c) in enumerate(zip(found, certs))] + _then_boundaries(found)
+    return then
+
+
 def _certify_paper(kc, ke, p_d):
     return certify_gains(kc * np.eye(6), ke * np.eye(6), p_d)
 
@@ -273,7 +282,7 @@ def _design_for_camera(p_d, limits, camera):
 def _study_tasks(certs, p_d, camera, eps, duration, config, bars, xs, zs):
     """The study's independent pieces, the longest first (run_tasks hands them out in this order); each returns
     what its rows need, so the numbers are the same on one process or several."""
-    tasks = [Task("regions", _regions_of_attraction, (certs,), _then_boundaries)]  # the sets share the pose's proofs
+    tasks = [Task("regions", _regions_of_attraction, (certs,), _then_real_loop(certs, camera))]  # one pose's proofs
     tasks += [Task(("calibration", i), _calibration_record, (c, camera)) for i, c in enumerate(certs)]
     tasks += [Task(("curve", i), camera_curve, (c, p_d, camera)) for i, c in enumerate(certs)]
     tasks += [Task("camera runs", camera_runs, (certs, p_d, camera, eps, duration, config, bars)),
@@ -389,7 +398,8 @@ def run_study(gain_files: Sequence[str] = (), p_d: ArrayLike = (0.0, 0.0, 1.0), 
     done = run_tasks(first, n_proc)
     sets = joined["sets"]
     real_loop = [done[("real_loop", i)] if what == "boundary" else v for i, (what, v) in enumerate(done["regions"])]
-    rows = [_row(n, c, o, {**done[("small", i)], "calibration": done[("calibration", i)], "real_loop": real_loop[i]},
+    rows = [_row(n, c, o, {**done[("small", i)], "calibration": done[("calibration", i)], "real_loop": real_loop[i],
+                  "real_loop_camera": done[("real_loop_camera", i)]},
                  done["runs"][i], camera_record(done[("curve", i)], done["camera runs"][i]), done["sigma"][i])
             for i, (n, c, o) in enumerate(sets)]
     params = {"p_d": p_d.tolist(), "R_d": np.eye(3).tolist(), "limits": limits.to_dict(),

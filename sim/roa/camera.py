@@ -17,7 +17,6 @@ import dataclasses
 
 import numpy as np
 from vfcert.certify.realloop.camera import camera_proof
-from vfcert.certify.realloop.proof import _jacobian_derivatives
 from vfcert.sim.roa.camera_basin import STARTS, camera_basin
 
 __all__ = ["LOCAL_GAMMA_REASON", "camera_region"]
@@ -26,7 +25,7 @@ LOCAL_GAMMA_REASON = ("not derived for the camera loop (the energy between frame
                       "continuous loop's is in continuous.local_gamma")
 
 
-def camera_region(cont, frame_rate, delay, R_d=None, starts=None, progress=None):
+def camera_region(cont, frame_rate, delay, R_d=None, starts=None, progress=None, derivs=None, search=None):
     """The camera loop's region of attraction, from the continuous result of the same gains and camera.
 
     Parameters
@@ -42,6 +41,14 @@ def camera_region(cont, frame_rate, delay, R_d=None, starts=None, progress=None)
         Starts a level for the sampled basin (default :data:`vfcert.sim.roa.camera_basin.STARTS`; 0: none).
     progress : callable, optional
         Called with a line of text as the proof goes.
+    derivs : optional
+        The reference's derivatives (``vfcert.certify.realloop.proof._jacobian_derivatives`` of the same
+        pose and features), when the caller has them; default computed (and cached) when first needed, so that
+        below F_min they are not computed at all.
+    search : dict, optional
+        The level search's options (:func:`vfcert.certify.realloop.camera.camera_proof`'s ``bisections``,
+        ``first_step``, ``tolerances``; e.g. :data:`vfcert.certify.realloop.camera.proof.COARSE_SEARCH`),
+        recorded in ``proof["search"]``; default the full search.
 
     Returns
     -------
@@ -53,8 +60,8 @@ def camera_region(cont, frame_rate, delay, R_d=None, starts=None, progress=None)
     R_d = np.eye(3) if R_d is None else np.asarray(R_d, float)
     po = np.asarray(cont.camera["features"], float)
     c_vis, vis_binding = cont.proof["visibility_level"], cont.proof["visibility_binding"]
-    proof = camera_proof(K_c, K_e, p_d, R_d, po, frame_rate, delay, c_vis, vis_binding,
-                         _jacobian_derivatives(p_d, R_d, po), c_hint=cont.level_proven or None, progress=progress)
+    proof = camera_proof(K_c, K_e, p_d, R_d, po, frame_rate, delay, c_vis, vis_binding, derivs,
+                         c_hint=cont.level_proven or None, progress=progress, **(search or {}))
     c = proof.level
     st = proof.storage
     camera = {**cont.camera, "frame_rate": float(frame_rate), "delay": int(delay)}
@@ -76,6 +83,8 @@ def camera_region(cont, frame_rate, delay, R_d=None, starts=None, progress=None)
         basin = {"level": 0.0, "first_failure": None, "failure": None, "starts": 0, "seed": cont.sampled["seed"],
                  "levels_tried": [], "label": "sampled, not proven: " + ("no start tried" if c > 0 else
                                                                           "no proven level to start from")}
+    if search:
+        rec["search"] = {k: list(v) if isinstance(v, tuple) else v for k, v in search.items()}
     storage = None
     if st is not None:
         storage = {**st, "frame_rate": float(frame_rate), "delay": int(delay), "f_min": proof.f_min,

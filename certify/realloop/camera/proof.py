@@ -40,12 +40,19 @@ from vfcert.certify.realloop.camera.storage import DELTA, lifted_matrices, solve
 from vfcert.certify.realloop.proof import n_ratio_bound
 from vfcert.certify.sampled.hybrid import delay_constant
 
-__all__ = ["UNSTABLE", "CameraProof", "between_level", "camera_proof"]
+__all__ = ["COARSE_SEARCH", "UNSTABLE", "CameraProof", "between_level", "camera_proof"]
 
 UNSTABLE = "no region: the loop is not stable at this frame rate"
 """The verdict below F_min (the linearised sampled loop is unstable, so the real loop is locally unstable)."""
 _BISECTIONS = 6  # the frame level to 2 % (a bracket of 4 halved six times in log)
 _FLOOR = 1e-10  # the search for a frame level goes no lower
+COARSE_SEARCH = {"bisections": 1, "below": (1.25, 3.2, 1e4), "tolerances": (1e-8,)}
+"""A cheaper search (the report's): below a failing first level, 1/1.25 of it first (a camera with latency
+holds most of the continuous level), then a quarter, then far below; the frame level to 12 % (a bracket of
+1.25 halved once in log; 4 % from a wider one); each storage LMI solved once, at Clarabel's default tolerance
+(a level whose solve is not OPTIMAL there counts as failing). Three solves where the default search takes
+eight, for the 30 Hz design at d = 1. The level it finds may be lower than the default search's; it is proven
+the same way (only an OPTIMAL storage that passes the eigenvalue check)."""
 
 
 @dataclass(frozen=True)
@@ -107,7 +114,7 @@ def between_level(c_f, bounds, rho, mats):
 
 def _try(c_f, ctx):
     """The proof at the frame level c_f: ``(level or None, what failed, record)``."""
-    K_c, K_e, p_d, R_d, po, derivs, c_vis, vis_binding, mats, h = ctx
+    K_c, K_e, p_d, R_d, po, derivs, c_vis, vis_binding, mats, h, tolerances = ctx
     b = n_ratio_bound(c_f, p_d, R_d, po, derivs)
     if not (math.isfinite(b.ratio) and b.e_bound < 1):
         return None, "rank" if not b.e_bound < 1 else "depth", None
@@ -117,7 +124,7 @@ def _try(c_f, ctx):
         return None, vis_binding, None
     if not n_ratio_bound(c_b, p_d, R_d, po, derivs).e_bound < 1:
         return None, "rank", None
-    sol = solve_storage(mats, b.ratio, fb)
+    sol = solve_storage(mats, b.ratio, fb, tolerances)
     if sol is None:
         return None, "n", None
     rec = {**sol, "rho": b.ratio, "frame_level": c_f, "between_level": c_b, "bounds": fb.to_dict(),
@@ -126,7 +133,8 @@ def _try(c_f, ctx):
 
 
 def camera_proof(K_c, K_e, p_d, R_d, features, frame_rate, delay, c_vis, vis_binding, derivs=None,
-                 c_hint=None, progress=None) -> CameraProof:
+                 c_hint=None, progress=None, bisections=_BISECTIONS, below=(4.0, 1e4),
+                 tolerances=None) -> CameraProof:
     """Prove a region of attraction of the camera loop (module docstring): the largest level found.
 
     Parameters
@@ -148,6 +156,16 @@ def camera_proof(K_c, K_e, p_d, R_d, features, frame_rate, delay, c_vis, vis_bin
         Where to start the search (the continuous proven level).
     progress : callable, optional
         Called with a line of text per level tried.
+    bisections : int
+        Halvings (in log) of the bracket around the largest frame level (default 6: to 2 %).
+    below : sequence of float
+        Below a failing level, the next one tried is this many times lower, in turn, until one holds
+        (default a quarter of the first, then 1e-4 of that); a bracket after the first one is bisected three
+        times more.
+    tolerances : sequence of float, optional
+        Clarabel's tolerances for each storage LMI (default all of
+        :data:`vfcert.certify.solver.SOLVER_TOLERANCES`). :data:`COARSE_SEARCH` holds the report's
+        cheaper choice of these three.
 
     Returns
     -------
@@ -165,7 +183,7 @@ def camera_proof(K_c, K_e, p_d, R_d, features, frame_rate, delay, c_vis, vis_bin
         return CameraProof(float(frame_rate), d, 0.0, 0.0, 0.0, "unstable", f_min, None, UNSTABLE,
                            time.perf_counter() - t0)
     ctx = (K_c, K_e, p_d, R_d, np.asarray(features, float), derivs, c_vis, vis_binding,
-           mats, h)
+           mats, h, tolerances)
     tried = []
     best: tuple[float, dict | None] = (0.0, None)
 
@@ -191,20 +209,21 @@ def camera_proof(K_c, K_e, p_d, R_d, features, frame_rate, delay, c_vis, vis_bin
         lo = None
         binding = vis_binding
     elif not ok:
-        lo, steps = None, _BISECTIONS
-        for c in (hi / 4, max(hi * 1e-4, _FLOOR)):  # a quarter below, then far below: a level at all?
+        lo, steps = None, bisections
+        for f in below:  # a quarter below, then far below: a level at all?
+            c = max(hi / f, _FLOOR)
             good, _ = attempt(c)
             if good:
                 lo = c
                 break
             hi = c
-            steps = _BISECTIONS + 3  # the wider bracket, to the same 2 %
+            steps = bisections + 3  # the wider bracket, to about the same precision
         if lo is None:
             return CameraProof(float(frame_rate), d, 0.0, 0.0, 0.0, why_hi or "n", f_min, None,
                                f"the storage LMI has no solution at any level tried (down to {hi:.3g})",
                                time.perf_counter() - t0, tried)
     if lo is not None:
-        for _ in range(steps if not ok else _BISECTIONS):
+        for _ in range(steps if not ok else bisections):
             mid = math.sqrt(lo * hi)
             good, why = attempt(mid)
             if good:

@@ -141,7 +141,7 @@ def check_storage(mats, P, tau_n, sigma, kappa, theta, rho, bounds):
     return lo, float(np.linalg.eigvalsh(0.5 * (T + T.T))[0])
 
 
-def solve_storage(mats, rho, bounds):
+def solve_storage(mats, rho, bounds, tolerances=None):
     """The storage with the least theta (cvxpy + Clarabel), checked by eigenvalues; None when there is none.
 
     Parameters
@@ -151,6 +151,10 @@ def solve_storage(mats, rho, bounds):
     rho : float
         The proven bound of ``|n|/|e_e|`` on the frame level.
     bounds : vfcert.certify.realloop.camera.bounds.FrameBounds
+    tolerances : sequence of float, optional
+        Clarabel's tolerances, tried in turn (:func:`vfcert.certify.solver.solve_clarabel`; default
+        all of them). Which ones were tried changes only whether a storage is found, never what is
+        accepted: every storage returned passes the eigenvalue check.
 
     Returns
     -------
@@ -183,7 +187,7 @@ def solve_storage(mats, rho, bounds):
     cons.append(0.5 * (L + L.T) >> _SLACK * np.eye(dim))
     prob = cp.Problem(objective, cons)
     try:
-        info = solve_clarabel(prob, "camera storage")
+        info = solve_clarabel(prob, "camera storage", *(() if tolerances is None else (tuple(tolerances),)))
     except SolverError:
         return None
     if info["status"] != cp.OPTIMAL:
