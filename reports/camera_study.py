@@ -9,14 +9,19 @@ of attraction of the real loop on the study's camera (:func:`real_loop_camera_re
 """
 
 import numpy as np
-
 from vfcert.certify.model import K
 from vfcert.certify.sampled.bracket import camera_verdict, gamma_sampled, min_frame_rate
 from vfcert.sim import LoopConfig, PaperScenario, check_l2, simulate_batch, worst_case
 from vfcert.sim.result import storage_kinds
 
-__all__ = ["DEFAULT_CAMERA_RATES", "camera_rows", "camera_runs", "camera_curve", "camera_record",
-           "real_loop_camera_record"]
+__all__ = [
+    "DEFAULT_CAMERA_RATES",
+    "camera_curve",
+    "camera_record",
+    "camera_rows",
+    "camera_runs",
+    "real_loop_camera_record",
+]
 
 # frame rates [Hz] at which the nonlinear sampled loop's worst-case gain is measured
 DEFAULT_CAMERA_RATES = (30.0, 60.0, 120.0, 240.0)
@@ -104,9 +109,10 @@ def real_loop_camera_record(cont, camera, R_d=None):
     import dataclasses
 
     from vfcert.certify.realloop.camera.proof import COARSE_SEARCH
-    from vfcert.errors import VfcertError
     from vfcert.sim.roa.analysis import RegionOfAttraction, level_radii
     from vfcert.sim.roa.camera import camera_region
+
+    from vfcert.errors import VfcertError
     if isinstance(cont, dict):
         if cont.get("kind") != "vfcert-roa":
             return {"reason": "no continuous region to start from" + (f" ({cont['reason']})" if cont.get("reason")

@@ -7,7 +7,7 @@ import numpy as np
 from vfcert.certify.checks import floor_significant
 from vfcert.certify.kinds import KINDS
 
-__all__ = ["montecarlo_table", "calibration_table", "calibration_note", "real_loop_table", "real_loop_note", "fmt",
+__all__ = ["camera_region_cell", "montecarlo_table", "calibration_table", "calibration_note", "real_loop_table", "real_loop_note", "fmt",
            "summary_table", "summary_headers", "summary_note", "verdict", "verdict_lines", "verdict_headline", "VERDICT_MARKS",
            "camera_verdict_text", "continuous_kinds", "REPORT_TITLE", "REAL_LOOP_TITLE"]
 
@@ -96,6 +96,32 @@ def _proven_region(rl, more=""):
         return "fail", f"NOT proven ({rl['reason']})"
     return "pass", (f"V ≤ {fmt(rl['level_proven'], 3)} ({fmt(rl['radius_translation_mm'], 3)} mm or "
                     f"{fmt(rl['radius_rotation_deg'], 3)}°{more})")
+
+
+def camera_region_cell(rlc, cont=None):
+    """The proven region of the real loop on the study's camera in words (the table's camera column).
+
+    Parameters
+    ----------
+    rlc : dict or None
+        The row's ``real_loop_camera`` record (``vfcert roa --frame-rate F --delay D``).
+    cont : dict, optional
+        The row's continuous ``real_loop`` record, for the ratio of the two levels.
+    """
+    if not rlc:
+        return "n/a"
+    if "level_proven" not in rlc:
+        return f"n/a ({rlc.get('reason', 'not analysed')})"
+    if not rlc["level_proven"] > 0:
+        f_min = (rlc.get("proof") or {}).get("f_min")
+        return f"{rlc.get('reason') or 'none'}" + (f" (F_min {fmt(f_min, 4)} Hz)" if f_min else "")
+    ratio = ""
+    if cont and cont.get("level_proven"):
+        ratio = f", {fmt(rlc['level_proven'] / cont['level_proven'], 2)}× the continuous"
+    search = (rlc.get("proof") or {}).get("search")
+    return (f"proven V ≤ {fmt(rlc['level_proven'], 3)} ({fmt(rlc['radius_translation_mm'], 3)} mm or "
+            f"{fmt(rlc['radius_rotation_deg'], 3)}°{ratio}), binds: {rlc['binding']}"
+            + ("; level searched to 12 %" if search else ""))
 
 
 def _proven_extent(rl):
@@ -204,6 +230,8 @@ def verdict_lines(row):
     rl = row.get("real_loop")
     if rl and "level_proven" in rl:
         lines.append(("proven region of attraction", _real_loop_line(rl)))
+    if row.get("real_loop_camera"):
+        lines.append(("proven region on the camera", camera_region_cell(row["real_loop_camera"], rl)))
     return lines
 
 
@@ -344,14 +372,19 @@ def real_loop_table(study):
 
     The last column is what the simulations of the nonlinear loop from the proven level's boundary found.
     """
-    headers = ["gain set", "proven level", "binds", "|n|/|e_e| proven / sampled", "sampled level (not proven)",
+    cam = study.params.get("camera") or {}
+    cam_head = (f"proven on the camera ({fmt(cam['frame_rate'])} Hz, d = {cam['delay']})" if cam
+                else "proven on the camera")
+    headers = ["gain set", "proven level (continuous)", cam_head, "binds (continuous)", "|n|/|e_e| proven / sampled",
+               "sampled level (not proven)",
                "local γ (Theorem 2 without n)", "∫|w|² from rest", "paper start inside",
                "simulated runs (nonlinear loop) from the boundary"]
     out = []
     for r in study.rows:
         rl = r.get("real_loop")
         if not rl or "level_proven" not in rl:
-            out.append([r["name"]] + ["n/a"] * 7 + [(rl or {}).get("reason", "n/a")])
+            out.append([r["name"], "n/a", camera_region_cell(r.get("real_loop_camera"))] + ["n/a"] * 6
+                       + [(rl or {}).get("reason", "n/a")])
             continue
         pr = rl["proof"]
         g = (fmt(rl["local_gamma"], 3) if rl["local_gamma"] is not None else
@@ -361,7 +394,7 @@ def real_loop_table(study):
         runs = (f"{sim['converged']} of {sim['runs']} converged, max V {fmt(sim['max_V'], 3)}; still converged at "
                 + ", ".join(f"{fmt(f, 3)}×" for f in sim.get("factors", [])) + " the distance"
                 if sim.get("runs") else "not run")
-        out.append([r["name"], _proven_region(rl)[1], rl["binding"],
+        out.append([r["name"], _proven_region(rl)[1], camera_region_cell(r.get("real_loop_camera"), rl), rl["binding"],
                     f"{fmt(pr['n_bound']['ratio'], 3)} / {fmt(pr.get('sampled_ratio_at_level'), 3)} (ρ* {fmt(rl['rho_star'], 4)})",
                     f"{fmt(rl['level_sampled'], 3)}: {fmt(rl['radius_translation_mm_sampled'], 3)} mm or "
                     f"{fmt(rl['radius_rotation_deg_sampled'], 3)}° ({rl['binding_sampled']})",
@@ -388,4 +421,17 @@ def real_loop_note(study):
             "order and the estimate to second, each rest in closed form); it is still a few times the sampled "
             "supremum at the same level, which is why the proven level is below the sampled one. Sampled level: the same conditions checked on samples, an upper estimate, not proven. "
             "Simulated runs (nonlinear loop) from the boundary: simulations from points of the proven level's boundary, "
-            "and how far out along a direction they still converged (simulated, not proven).")
+            "and how far out along a direction they still converged (simulated, not proven)." + _camera_note(study))
+
+
+def _camera_note(study):
+    """The camera column's sentence of :func:`real_loop_note` (empty when no row has the record)."""
+    cam = study.params.get("camera") or {}
+    if not cam or not any(r.get("real_loop_camera") for r in study.rows):
+        return ""
+    return (f" Proven on the camera: the same level of V proven for the loop the study's camera runs "
+            f"({fmt(cam['frame_rate'])} Hz, {cam['delay']} frame(s) of latency, inputs held over a frame, from rest): "
+            "every start from rest inside it stays in view and converges (vfcert roa --frame-rate "
+            f"{fmt(cam['frame_rate'])} --delay {cam['delay']}; a storage LMI over one frame, checked by eigenvalues "
+            "at the stored numbers). The report searches the level to 12 %, so vfcert roa may prove a slightly "
+            "larger one. Below F_min the loop is not stable at this frame rate and no level is proven.")

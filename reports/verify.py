@@ -4,7 +4,9 @@ Every certified number a report renders is computed again from the gains beside 
 camera and parameters, and must equal what the file holds: each row's certificate (every kind's gamma,
 margins, weights; the solver's timings aside), its gamma_w - gamma_n frontier, Theorem 2 over its box,
 its calibration verdict and box, its region of attraction of the real loop (the proof, the sampled level
-with its samples, and the runs from its boundary with their fixed seed), and the sweep's gammas.  A file
+with its samples, and the runs from its boundary with their fixed seed), that region on the study's camera
+(the camera proof again, with the report's search: its storage, multipliers and level), and the sweep's
+gammas.  A file
 whose numbers differ anywhere is refused in one line naming the row and the first key.
 
 The paper and worst-case runs (the ``paper``, ``worst``, ``camera`` and ``series`` records) are not
@@ -56,6 +58,17 @@ def _arrays(cert, source, row):
         raise InvalidInputError(f"{source}: row {row!r}: malformed certificate ({exc})") from None
 
 
+def _same_camera_region(stored, cont, camera, R_d, source, row):
+    """The row's region on the study's camera computed again from its continuous region, the proof's seconds aside."""
+    from vfcert.reports.camera_study import real_loop_camera_record
+    from vfcert.sim.roa.analysis import _without_timings
+    if camera is None:
+        raise InvalidInputError(f"{source}: row {row!r}: a region on the camera, but the study names no camera; "
+                                "re-run vfcert report without --load")
+    _same(_without_timings(stored), _without_timings(real_loop_camera_record(cont, camera, R_d)), source, row,
+          "real_loop_camera")
+
+
 def verify_study(d, source):
     """Re-derive every certified number of a study's content ``d``, or raise InvalidInputError (one line).
 
@@ -103,12 +116,16 @@ def verify_study(d, source):
                         raise InvalidInputError(f"{source}: row {name!r}: the {run} run was checked with gamma_{kind} "
                                                 f"= {rec['gamma']!r}, not its gains' {cert.gamma(kind)!r}: a "
                                                 "simulation of other gains; re-run vfcert report without --load")
+            cont = row["real_loop"]
             if row["real_loop"].get("kind") == "vfcert-roa":  # else the reason no region was certified
-                res = region_of_attraction(K_c, K_e, p_d, R_d=R_d, samples=row["real_loop"]["sampled"]["samples"])
+                res = cont = region_of_attraction(K_c, K_e, p_d, R_d=R_d,
+                                                  samples=row["real_loop"]["sampled"]["samples"])
                 if row["real_loop"].get("simulation") is not None:
                     res = dataclasses.replace(res, simulation=simulate_boundary(res, N=4, directions=1,
                                                                                 slice_points=6))
                 _same(row["real_loop"], res.to_dict(), source, name, "real_loop")
+            if row.get("real_loop_camera") is not None:  # a study from before the camera proof has none
+                _same_camera_region(row["real_loop_camera"], cont, camera, R_d, source, name)
         sw = d["params"].get("sweep")
         if sw:
             fresh = sweep(np.array(sw["x"]), np.array(sw["y"]), np.array(sw["z"]), sw["structure"],

@@ -24,6 +24,12 @@ FORGERIES = {
         "is not what its gains give"),
     "real-loop level x100": (lambda d: d["rows"][0]["real_loop"].update(
         level_proven=d["rows"][0]["real_loop"]["level_proven"] * 100), "real_loop.level_proven"),
+    "camera level x2 (the set designed for the camera)": (lambda d: d["rows"][-1]["real_loop_camera"].update(
+        level_proven=d["rows"][-1]["real_loop_camera"]["level_proven"] * 2), "real_loop_camera.level_proven"),
+    "camera storage multiplier halved": (lambda d: d["rows"][-1]["real_loop_camera"]["storage_camera"].update(
+        tau_n=d["rows"][-1]["real_loop_camera"]["storage_camera"]["tau_n"] / 2), "real_loop_camera.storage_camera"),
+    "'not stable on the camera' copied onto the stable set": (lambda d: d["rows"][-1].update(
+        real_loop_camera=d["rows"][0]["real_loop_camera"]), "real_loop_camera."),
     "a run of other gains": (lambda d: d["rows"][1].update(paper=d["rows"][0]["paper"]), "a simulation of other"),
     "sweep gamma": (lambda d: d["sweep"]["gamma"].__setitem__(0, 0.01), "sweep.gamma[0]"),
 }
