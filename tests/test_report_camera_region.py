@@ -10,7 +10,6 @@ import time
 
 import numpy as np
 import pytest
-
 from vfcert.certify.realloop.camera.proof import COARSE_SEARCH, UNSTABLE
 from vfcert.certify.realloop.camera.record import verify_camera_storage
 from vfcert.certify.sampled.bracket import Camera
