@@ -89,7 +89,8 @@ def real_loop_camera_record(cont, camera, R_d=None):
     (:func:`vfcert.sim.roa.camera.camera_region`), with the report's cheaper level search
     (:data:`vfcert.certify.realloop.camera.proof.COARSE_SEARCH`: the frame level to 9 %, recorded in
     ``proof.search``) and no sampled camera basin (``sampled.starts`` = 0). Below F_min its level is 0 with
-    the reason "no region: the loop is not stable at this frame rate", at no cost.
+    the reason "no region: the loop is not stable at this frame rate", at no cost. The proof's time is left
+    out (a study's record holds results only).
 
     Parameters
     ----------
@@ -125,5 +126,7 @@ def real_loop_camera_record(cont, camera, R_d=None):
     except VfcertError as exc:
         return {"reason": str(exc)}
     (rt, rr), (rts, rrs) = level_radii(res.level_proven), level_radii(res.level_sampled)
-    return dataclasses.replace(res, radius_translation_mm=rt, radius_rotation_deg=rr,
-                               radius_translation_mm_sampled=rts, radius_rotation_deg_sampled=rrs).to_dict()
+    rec = dataclasses.replace(res, radius_translation_mm=rt, radius_rotation_deg=rr,
+                              radius_translation_mm_sampled=rts, radius_rotation_deg_sampled=rrs).to_dict()
+    rec["proof"].pop("seconds", None)  # the machine's, not the gains': a study's numbers are the same on every run
+    return rec

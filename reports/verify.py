@@ -58,15 +58,56 @@ def _arrays(cert, source, row):
         raise InvalidInputError(f"{source}: row {row!r}: malformed certificate ({exc})") from None
 
 
+_SOLVER_NUMBERS = ("P", "tau_n", "sigma", "kappa", "theta", "lambda_min_L", "lambda_min_W", "tau",
+                   "decay_min_eigenvalue", "level_proven", "radius_translation_mm", "radius_rotation_deg", "level")
+"""A camera record's numbers that are the SDP's point (its storage, multipliers and least theta) or follow from it:
+an interior-point solution in a face of optima, which another machine's last bits may move by more than 1e-9."""
+
+
+def _without(value, keys):
+    if isinstance(value, dict):
+        return {k: _without(v, keys) for k, v in value.items() if k not in keys}
+    if isinstance(value, list):
+        return [_without(v, keys) for v in value]
+    return value
+
+
 def _same_camera_region(stored, cont, camera, R_d, source, row):
-    """The row's region on the study's camera computed again from its continuous region, the proof's seconds aside."""
+    """The row's region on the study's camera, re-derived: the proof again from its continuous region (the same
+    bounds, levels tried and verdicts, the proof's seconds aside), and the stored level proven by its own stored
+    storage without a solver (every bound recomputed, the LMI checked by eigenvalues at the stored numbers)."""
+    from vfcert.certify.realloop.camera.record import verify_camera_storage
+    from vfcert.errors import GainFileError
     from vfcert.reports.camera_study import real_loop_camera_record
-    from vfcert.sim.roa.analysis import _without_timings
+    from vfcert.sim.roa.analysis import _without_timings, level_radii
     if camera is None:
         raise InvalidInputError(f"{source}: row {row!r}: a region on the camera, but the study names no camera; "
                                 "re-run vfcert report without --load")
-    _same(_without_timings(stored), _without_timings(real_loop_camera_record(cont, camera, R_d)), source, row,
-          "real_loop_camera")
+    fresh = _without_timings(real_loop_camera_record(cont, camera, R_d))
+    stored = _without_timings(stored)
+    _same(_without(stored, _SOLVER_NUMBERS), _without(fresh, _SOLVER_NUMBERS), source, row, "real_loop_camera")
+    _same(stored.get("continuous"), fresh.get("continuous"), source, row, "real_loop_camera.continuous")
+    if "level_proven" not in fresh:
+        return
+    refuse = (f"{source}: row {row!r}: real_loop_camera.level_proven is not what its gains give: the file was edited "
+              "or written for other gains; re-run vfcert report without --load")
+    st, c = stored.get("storage_camera"), stored["level_proven"]
+    if st is None:  # no level: the fresh proof found none either (compared above), and the stored says 0
+        if c != 0 or fresh["level_proven"] != 0:
+            raise InvalidInputError(refuse)
+        return
+    cam = fresh["camera"]
+    try:
+        proven = verify_camera_storage(st, cont.K_c, cont.K_e, cont.p_d, R_d, cam["features"], cam["focal_length"],
+                                       cam["image_size"], cam["min_depth"], "real_loop_camera.storage_camera")
+    except GainFileError as exc:
+        raise InvalidInputError(f"{source}: row {row!r}: {' '.join(str(exc).split())}; re-run vfcert report "
+                                "without --load") from None
+    rt, rr = level_radii(proven)
+    if not (math.isclose(c, proven, rel_tol=1e-9) and math.isclose(stored["radius_translation_mm"], rt, rel_tol=1e-9)
+            and math.isclose(stored["radius_rotation_deg"], rr, rel_tol=1e-9)
+            and math.isclose(c, fresh["level_proven"], rel_tol=1e-6)):
+        raise InvalidInputError(refuse)
 
 
 def verify_study(d, source):

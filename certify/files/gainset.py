@@ -153,14 +153,16 @@ def structure_of(K_c, K_e, tol=1e-12):
 
 
 def gainset_content(certificate, structure=None, limits=None, solver=None, design=None, camera=None, region=None,
-                    real_loop=None):
+                    real_loop=None, real_loop_camera=None):
     """The JSON content of a gain-set file (with its hash) for a verified certificate.
 
     ``bounds`` records which certificate kinds the file holds, each with its gamma,
     margin, status and data (:meth:`vfcert.certify.kinds.Bound.to_dict`).  ``region``, a
     :class:`vfcert.certify.region.polytope.RegionCertificate`, adds the region the gains are certified
     over (``{"box": [...]}`` or ``{"vertices": [...]}``) with Theorem 2's γ over it. ``real_loop``,
-    a record of :func:`vfcert.certify.realloop.proof.roa_record`, adds the proven region of attraction.
+    a record of :func:`vfcert.certify.realloop.proof.roa_record`, adds the proven region of attraction;
+    ``real_loop_camera``, a record of :func:`vfcert.certify.realloop.camera.record.camera_roa_record`, the
+    proven region of the real loop on a camera.
     """
     c = certificate
     if camera is None and c.camera is not None:
@@ -179,6 +181,7 @@ def gainset_content(certificate, structure=None, limits=None, solver=None, desig
         "solver": solver,
         **({"region": _region_record(region)} if region is not None else {}),
         **({"real_loop": real_loop} if real_loop is not None else {}),
+        **({"real_loop_camera": real_loop_camera} if real_loop_camera is not None else {}),
         "versions": package_versions(),
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
@@ -345,6 +348,11 @@ def _verify(content, path):
         _check_roa_camera(content["real_loop"], f"{path}: field 'real_loop'")
         from vfcert.certify.realloop.proof import verify_roa_record
         verify_roa_record(content["real_loop"], ctx.K_c, ctx.K_e, ctx.p_d, ctx.R_d, f"{path}: field 'real_loop'")
+    if content.get("real_loop_camera") is not None:
+        _check_roa_camera(content["real_loop_camera"], f"{path}: field 'real_loop_camera'")
+        from vfcert.certify.realloop.camera.record import verify_camera_roa_record
+        verify_camera_roa_record(content["real_loop_camera"], ctx.K_c, ctx.K_e, ctx.p_d, ctx.R_d,
+                                 f"{path}: field 'real_loop_camera'")
     return cert, region
 
 
@@ -512,6 +520,9 @@ class GainSet:
     real_loop : dict | None
         The proven region of attraction of the real loop (:func:`vfcert.certify.realloop.proof.roa_record`),
         re-derived from the gains on load.
+    real_loop_camera : dict | None
+        The proven region of the real loop on a camera
+        (:func:`vfcert.certify.realloop.camera.record.camera_roa_record`), re-derived from the gains on load.
     """
 
     certificate: Certificate
@@ -524,6 +535,7 @@ class GainSet:
     versions: dict = field(default_factory=dict)
     region: Any = None
     real_loop: dict | None = None
+    real_loop_camera: dict | None = None
 
     @classmethod
     def from_certificate(cls, certificate: Certificate) -> GainSet:
@@ -568,7 +580,7 @@ class GainSet:
     def content(self) -> dict[str, Any]:
         """The file's JSON content, with its SHA-256."""
         return gainset_content(self.certificate, self.structure, self.limits, self.solver, self.design,
-                               self.camera, self.region, self.real_loop)
+                               self.camera, self.region, self.real_loop, self.real_loop_camera)
 
     def to_dict(self) -> dict[str, Any]:
         return self.content()
@@ -590,7 +602,8 @@ class GainSet:
                    limits=Limits.from_dict(content["limits"]) if content.get("limits") else None,
                    solver=content.get("solver"), design=content.get("design"),
                    camera=content.get("camera"), created=content.get("created"), versions=content.get("versions") or {},
-                   region=region, real_loop=content.get("real_loop"))
+                   region=region, real_loop=content.get("real_loop"),
+                   real_loop_camera=content.get("real_loop_camera"))
 
     def save(self, path: str | os.PathLike) -> str:
         """Write the gain set atomically; the format follows the extension.

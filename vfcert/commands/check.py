@@ -86,6 +86,13 @@ def run(args):
                   f"{rl['rho']:.6g} <= rho* {rl['rho_star']:.6g}: re-verified for the "
                   + (f"{size[0]:g}x{size[1]:g} px" if size else "unbounded") + f" image at "
                   f"{rl['camera']['focal_length']:g} px")]
+    if content.get("real_loop_camera"):
+        rc = content["real_loop_camera"]
+        out["real_loop_camera"] = rc
+        cam = rc["camera"]
+        rows += [("region on the camera", f"V <= {rc['level']:.6g} from rest at {cam['frame_rate']:g} Hz with "
+                  f"{cam['delay']} frame(s) of latency: re-verified (bounds recomputed from the gains, the storage's "
+                  "LMI checked by eigenvalues)")]
     design = content.get("design")
     if isinstance(design, dict) and design.get("real_loop"):
         d = design["real_loop"]

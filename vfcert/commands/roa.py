@@ -47,7 +47,8 @@ def _write_gains(args, res):
     from vfcert.certify.files.gainset import GainSet
     from vfcert.certify.realloop.proof import roa_record
     if not res.level_proven > 0:
-        raise InvalidInputError(f"no region certified ({res.reason}): nothing to write to {args.write_gains}")
+        where = "on the camera " if res.storage_camera is not None or res.continuous is not None else ""
+        raise InvalidInputError(f"no region certified {where}({res.reason}): nothing to write to {args.write_gains}")
     if args.gains:
         try:
             gs = GainSet.load(args.gains)
@@ -57,7 +58,15 @@ def _write_gains(args, res):
     else:
         from vfcert.certify.certificate import certify_gains
         gs = GainSet.from_certificate(certify_gains(np.asarray(res.K_c), np.asarray(res.K_e), np.asarray(res.p_d)))
-    dataclasses.replace(gs, real_loop=roa_record(res)).save(args.write_gains)
+    if res.continuous is None:
+        dataclasses.replace(gs, real_loop=roa_record(res)).save(args.write_gains)
+        return
+    # the camera loop's record beside the continuous one of the same gains (each re-derived by check)
+    from vfcert.certify.realloop.camera.record import camera_roa_record
+    from vfcert.sim.roa.analysis import RegionOfAttraction
+    cont = RegionOfAttraction(**res.continuous)
+    dataclasses.replace(gs, real_loop=roa_record(cont) if cont.level_proven > 0 else gs.real_loop,
+                        real_loop_camera=camera_roa_record(res)).save(args.write_gains)
 
 
 def _draw_curve(path, res):
@@ -104,9 +113,6 @@ def run(args):
         if args.frame_rate is not None and args.curve is not None:
             raise InvalidInputError("--curve is the continuous loop's local gamma against the radius (no local gain is "
                                     "derived for the camera loop yet): drop --frame-rate to draw it")
-        if args.frame_rate is not None and args.write_gains:
-            raise InvalidInputError("--write-gains records the continuous-time region only (the camera's record is "
-                                    "not written to gain files yet): drop --frame-rate to write it")
         if args.frame_rate is not None and args.simulate is not None:
             raise InvalidInputError("--simulate runs the continuous-time loop; with --frame-rate the camera basin "
                                     "(level_sampled) already runs the camera simulator: drop --simulate")

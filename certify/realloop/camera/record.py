@@ -20,12 +20,13 @@ import numpy as np
 from vfcert.certify.realloop.camera.bounds import frame_bounds
 from vfcert.certify.realloop.camera.proof import between_level
 from vfcert.certify.realloop.camera.storage import DELTA, check_storage, lifted_matrices
-from vfcert.certify.realloop.proof import n_ratio_bound, visibility_level
+from vfcert.certify.realloop.proof import _MAX_FEATURES, n_ratio_bound, visibility_level
 from vfcert.certify.sampled.hybrid import delay_constant
 
 from vfcert.errors import GainFileError
 
-__all__ = ["STORAGE_KEYS", "verify_camera_storage"]
+__all__ = ["CAMERA_RECORD_KEYS", "CAMERA_RECORD_STATUS", "STORAGE_KEYS", "camera_roa_record",
+           "verify_camera_roa_record", "verify_camera_storage"]
 
 STORAGE_KEYS = ("frame_rate", "delay", "P", "tau_n", "sigma", "kappa", "theta", "frame_level")
 """The keys of a stored camera storage that the check reads (the rest is recomputed)."""
@@ -103,3 +104,86 @@ def verify_camera_storage(storage, K_c, K_e, p_d, R_d, features, focal_length=80
     if not n_ratio_bound(c_b, p_d, R_d, po).e_bound < 1:
         raise GainFileError(f"{where}: J may lose its rank between frames (level {c_b:.4g})")
     return c_f * (1 - 2 * theta)
+
+
+CAMERA_RECORD_KEYS = ("camera", "level", "storage", "status")
+"""The keys of a gain file's camera record (field ``real_loop_camera``), every one checked on load."""
+CAMERA_RECORD_STATUS = ("proven: from rest with V <= level the camera loop stays in view and converges; the "
+                        "storage decreases every frame")
+_CAMERA_KEYS = ("focal_length", "image_size", "min_depth", "features", "frame_rate", "delay")
+
+
+def camera_roa_record(result):
+    """The record a gain file carries of a proven region of the real loop on a camera (``roa --frame-rate``).
+
+    Parameters
+    ----------
+    result : vfcert.sim.roa.analysis.RegionOfAttraction
+        ``region_of_attraction(..., frame_rate=F, delay=D)`` with a proven level (``level_proven > 0``).
+
+    Returns
+    -------
+    dict
+        The camera (image, features, frame rate, latency), the level, the storage's numbers
+        (:data:`STORAGE_KEYS`) and the status: what :func:`verify_camera_roa_record` re-derives.
+    """
+    if not result.level_proven > 0 or result.storage_camera is None:
+        raise ValueError("no region proven on the camera: nothing to record")
+    cam = result.camera
+    return {"camera": {k: cam[k] for k in _CAMERA_KEYS}, "level": result.level_proven,
+            "storage": {k: result.storage_camera[k] for k in STORAGE_KEYS}, "status": CAMERA_RECORD_STATUS}
+
+
+def verify_camera_roa_record(record, K_c, K_e, p_d, R_d, where):
+    """Re-derive a gain file's camera record from the gains, or refuse it (GainFileError, one line).
+
+    Every key is accounted for: the keys are exactly :data:`CAMERA_RECORD_KEYS` (the camera's exactly its six,
+    the storage's exactly :data:`STORAGE_KEYS`), the status is the one vfcert writes, the camera's frame rate
+    and latency are the storage's, and the level is the one :func:`verify_camera_storage` proves from the
+    stored storage and the gains (to 1e-9): the bounds, the visibility level and the rank recomputed, the LMI
+    checked by its eigenvalues.
+
+    Parameters
+    ----------
+    record : dict
+    K_c, K_e : ndarray, shape (6, 6)
+    p_d : ndarray, shape (3,)
+    R_d : ndarray, shape (3, 3)
+    where : str
+        Named in the refusal.
+
+    Returns
+    -------
+    float
+        The proven level.
+    """
+    if not isinstance(record, dict) or set(record) != set(CAMERA_RECORD_KEYS):
+        raise GainFileError(f"{where}: the camera record must have exactly the keys {', '.join(CAMERA_RECORD_KEYS)}")
+    if record["status"] != CAMERA_RECORD_STATUS:
+        raise GainFileError(f"{where}: status {record['status']!r} is not the one vfcert writes")
+    cam, st = record["camera"], record["storage"]
+    if not isinstance(cam, dict) or set(cam) != set(_CAMERA_KEYS):
+        raise GainFileError(f"{where}: camera must have exactly the keys {', '.join(_CAMERA_KEYS)}")
+    if not isinstance(st, dict) or set(st) != set(STORAGE_KEYS):
+        raise GainFileError(f"{where}: storage must have exactly the keys {', '.join(STORAGE_KEYS)}")
+    if cam["frame_rate"] != st["frame_rate"] or cam["delay"] != st["delay"]:
+        raise GainFileError(f"{where}: the camera's frame rate and latency are not the storage's")
+    lam = _num(cam["focal_length"], "camera.focal_length", where)
+    z_min = _num(cam["min_depth"], "camera.min_depth", where)
+    size = cam["image_size"]
+    if size is not None:
+        if not isinstance(size, list) or len(size) != 2:
+            raise GainFileError(f"{where}: camera.image_size must be [width, height] or null")
+        size = tuple(_num(v, "camera.image_size", where) for v in size)
+    feats = cam["features"]
+    if not (isinstance(feats, list) and 4 <= len(feats) <= _MAX_FEATURES
+            and all(isinstance(f, list) and len(f) == 3 for f in feats)):
+        raise GainFileError(f"{where}: camera.features must be 4 to {_MAX_FEATURES} points [x, y, z]")
+    po = np.array([[_num(v, "camera.features", where) for v in f] for f in feats])
+    if not (lam > 0 and z_min > 0 and (size is None or min(size) > 0)):
+        raise GainFileError(f"{where}: the camera's focal length, least depth and image size must be positive")
+    level = _num(record["level"], "level", where)
+    proven = verify_camera_storage(st, K_c, K_e, p_d, R_d, po, lam, size, z_min, f"{where}: storage")
+    if not math.isclose(level, proven, rel_tol=1e-9, abs_tol=1e-15):
+        raise GainFileError(f"{where}: level {level!r} is not the level its storage proves ({proven:.10g})")
+    return proven
