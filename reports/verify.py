@@ -77,9 +77,10 @@ def _same_camera_region(stored, cont, camera, R_d, source, row):
     bounds, levels tried and verdicts, the proof's seconds aside), and the stored level proven by its own stored
     storage without a solver (every bound recomputed, the LMI checked by eigenvalues at the stored numbers)."""
     from vfcert.certify.realloop.camera.record import verify_camera_storage
-    from vfcert.errors import GainFileError
     from vfcert.reports.camera_study import real_loop_camera_record
     from vfcert.sim.roa.analysis import _without_timings, level_radii
+
+    from vfcert.errors import GainFileError
     if camera is None:
         raise InvalidInputError(f"{source}: row {row!r}: a region on the camera, but the study names no camera; "
                                 "re-run vfcert report without --load")

@@ -11,13 +11,13 @@ import json
 
 import numpy as np
 import pytest
-
 from vfcert.certify.files.gainset import GainSet, canonical_sha256
 from vfcert.certify.realloop.camera.record import (
     CAMERA_RECORD_STATUS,
     camera_roa_record,
     verify_camera_roa_record,
 )
+
 from vfcert.commands import main
 from vfcert.errors import GainFileError
 

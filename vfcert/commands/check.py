@@ -90,9 +90,9 @@ def run(args):
         rc = content["real_loop_camera"]
         out["real_loop_camera"] = rc
         cam = rc["camera"]
-        rows += [("region on the camera", f"V <= {rc['level']:.6g} from rest at {cam['frame_rate']:g} Hz with "
-                  f"{cam['delay']} frame(s) of latency: re-verified (bounds recomputed from the gains, the storage's "
-                  "LMI checked by eigenvalues)")]
+        rows += [("region on the camera", (f"V <= {rc['level']:.6g} from rest at {cam['frame_rate']:g} Hz with "
+                                           f"{cam['delay']} frame(s) of latency: re-verified (bounds recomputed "
+                                           "from the gains, the storage's LMI checked by eigenvalues)"))]
     design = content.get("design")
     if isinstance(design, dict) and design.get("real_loop"):
         d = design["real_loop"]
