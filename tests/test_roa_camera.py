@@ -353,7 +353,7 @@ def test_cli_below_f_min_says_so_and_exits_0():
 @pytest.mark.parametrize("args", [["--frame-rate", "0"], ["--frame-rate", "nan"], ["--frame-rate", "inf"],
                                   ["--frame-rate", "100", "--delay", "1.5"], ["--frame-rate", "100", "--delay", "-1"],
                                   ["--delay", "1"], ["--frame-rate", "100", "--jitter", "0.02"],
-                                  ["--frame-rate", "100", "--write-gains", "g.json"],
+                                  ["--frame-rate", "30", "--write-gains", "g.json"],  # below F_min: nothing to write
                                   ["--frame-rate", "100", "--simulate", "4"]])
 def test_cli_camera_bad_input_one_line_exit_2(args, tmp_path):
     r = _cli("roa", "--kc", "24", "--ke", "2.4", "--quiet", *[str(tmp_path / a) if a == "g.json" else a for a in args])
