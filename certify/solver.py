@@ -35,7 +35,7 @@ def solve_clarabel(prob, what, tolerances=SOLVER_TOLERANCES):
     """Solve ``prob`` with Clarabel; return a solver-info dict (status may be non-optimal).
 
     ``tolerances`` are tried in turn while the status is OPTIMAL_INACCURATE or Clarabel breaks
-    down (default :data:`SOLVER_TOLERANCES`); a search that treats any failure as "no solution
+    down (default ``SOLVER_TOLERANCES``); a search that treats any failure as "no solution
     here" may pass one, so that a failing problem is solved once instead of four times.
 
     Raises

@@ -46,7 +46,7 @@ def camera_region(cont, frame_rate, delay, R_d=None, starts=None, progress=None,
         pose and features), when the caller has them; default computed (and cached) when first needed, so that
         below F_min they are not computed at all.
     search : dict, optional
-        The level search's options (:func:`vfcert.certify.realloop.camera.camera_proof`'s ``bisections``,
+        The level search's options (:func:`vfcert.certify.realloop.camera.proof.camera_proof`'s ``bisections``,
         ``first_step``, ``tolerances``; e.g. :data:`vfcert.certify.realloop.camera.proof.COARSE_SEARCH`),
         recorded in ``proof["search"]``; default the full search.
 

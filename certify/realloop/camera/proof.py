@@ -164,7 +164,7 @@ def camera_proof(K_c, K_e, p_d, R_d, features, frame_rate, delay, c_vis, vis_bin
         times more.
     tolerances : sequence of float, optional
         Clarabel's tolerances for each storage LMI (default all of
-        :data:`vfcert.certify.solver.SOLVER_TOLERANCES`). :data:`COARSE_SEARCH` holds the report's
+        ``vfcert.certify.solver.SOLVER_TOLERANCES``). :data:`COARSE_SEARCH` holds the report's
         cheaper choice of these three.
 
     Returns
