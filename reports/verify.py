@@ -4,7 +4,9 @@ Every certified number a report renders is computed again from the gains beside 
 camera and parameters, and must equal what the file holds: each row's certificate (every kind's gamma,
 margins, weights; the solver's timings aside), its gamma_w - gamma_n frontier, Theorem 2 over its box,
 its calibration verdict and box, its region of attraction of the real loop (the proof, the sampled level
-with its samples, and the runs from its boundary with their fixed seed), and the sweep's gammas.  A file
+with its samples, and the runs from its boundary with their fixed seed), that region on the study's camera
+(the camera proof again, with the report's search: its storage, multipliers and level), and the sweep's
+gammas.  A file
 whose numbers differ anywhere is refused in one line naming the row and the first key.
 
 The paper and worst-case runs (the ``paper``, ``worst``, ``camera`` and ``series`` records) are re-run by
@@ -55,6 +57,59 @@ def _arrays(cert, source, row):
         raise InvalidInputError(f"{source}: row {row!r}: malformed certificate ({exc})") from None
 
 
+_SOLVER_NUMBERS = ("P", "tau_n", "sigma", "kappa", "theta", "lambda_min_L", "lambda_min_W", "tau",
+                   "decay_min_eigenvalue", "level_proven", "radius_translation_mm", "radius_rotation_deg", "level")
+"""A camera record's numbers that are the SDP's point (its storage, multipliers and least theta) or follow from it:
+an interior-point solution in a face of optima, which another machine's last bits may move by more than 1e-9."""
+
+
+def _without(value, keys):
+    if isinstance(value, dict):
+        return {k: _without(v, keys) for k, v in value.items() if k not in keys}
+    if isinstance(value, list):
+        return [_without(v, keys) for v in value]
+    return value
+
+
+def _same_camera_region(stored, cont, camera, R_d, source, row):
+    """The row's region on the study's camera, re-derived: the proof again from its continuous region (the same
+    bounds, levels tried and verdicts, the proof's seconds aside), and the stored level proven by its own stored
+    storage without a solver (every bound recomputed, the LMI checked by eigenvalues at the stored numbers)."""
+    from vfcert.certify.realloop.camera.record import verify_camera_storage
+    from vfcert.reports.camera_study import real_loop_camera_record
+    from vfcert.sim.roa.analysis import _without_timings, level_radii
+
+    from vfcert.errors import GainFileError
+    if camera is None:
+        raise InvalidInputError(f"{source}: row {row!r}: a region on the camera, but the study names no camera; "
+                                "re-run vfcert report without --load")
+    fresh = _without_timings(real_loop_camera_record(cont, camera, R_d))
+    stored = _without_timings(stored)
+    _same(_without(stored, _SOLVER_NUMBERS), _without(fresh, _SOLVER_NUMBERS), source, row, "real_loop_camera")
+    _same(stored.get("continuous"), fresh.get("continuous"), source, row, "real_loop_camera.continuous")
+    if "level_proven" not in fresh:
+        return
+    refuse = (f"{source}: row {row!r}: real_loop_camera.level_proven is not what its gains give: the file was edited "
+              "or written for other gains; re-run vfcert report without --load")
+    st, c = stored.get("storage_camera"), stored["level_proven"]
+    if st is None:  # no level: the fresh proof found none either (compared above), and the stored says 0
+        if c != 0 or fresh["level_proven"] != 0:
+            raise InvalidInputError(refuse)
+        return
+    cam = fresh["camera"]
+    try:
+        proven = verify_camera_storage(st, cont.K_c, cont.K_e, cont.p_d, R_d, cam["features"], cam["focal_length"],
+                                       cam["image_size"], cam["min_depth"], "real_loop_camera.storage_camera")
+    except GainFileError as exc:
+        raise InvalidInputError(f"{source}: row {row!r}: {' '.join(str(exc).split())}; re-run vfcert report "
+                                "without --load") from None
+    rt, rr = level_radii(proven)
+    if not (math.isclose(c, proven, rel_tol=1e-9) and math.isclose(stored["radius_translation_mm"], rt, rel_tol=1e-9)
+            and math.isclose(stored["radius_rotation_deg"], rr, rel_tol=1e-9)
+            and math.isclose(c, fresh["level_proven"], rel_tol=1e-6)):
+        raise InvalidInputError(refuse)
+
+
 def verify_study(d, source):
     """Re-derive every certified number of a study's content ``d``, or raise InvalidInputError (one line).
 
@@ -102,12 +157,16 @@ def verify_study(d, source):
                         raise InvalidInputError(f"{source}: row {name!r}: the {run} run was checked with gamma_{kind} "
                                                 f"= {rec['gamma']!r}, not its gains' {cert.gamma(kind)!r}: a "
                                                 "simulation of other gains; re-run vfcert report without --load")
+            cont = row["real_loop"]
             if row["real_loop"].get("kind") == "vfcert-roa":  # else the reason no region was certified
-                res = region_of_attraction(K_c, K_e, p_d, R_d=R_d, samples=row["real_loop"]["sampled"]["samples"])
+                res = cont = region_of_attraction(K_c, K_e, p_d, R_d=R_d,
+                                                  samples=row["real_loop"]["sampled"]["samples"])
                 if row["real_loop"].get("simulation") is not None:
                     res = dataclasses.replace(res, simulation=simulate_boundary(res, N=4, directions=1,
                                                                                 slice_points=6))
                 _same(row["real_loop"], res.to_dict(), source, name, "real_loop")
+            if row.get("real_loop_camera") is not None:  # a study from before the camera proof has none
+                _same_camera_region(row["real_loop_camera"], cont, camera, R_d, source, name)
         sw = d["params"].get("sweep")
         if sw:
             fresh = sweep(np.array(sw["x"]), np.array(sw["y"]), np.array(sw["z"]), sw["structure"],
