@@ -32,7 +32,7 @@ _AGAIN = "re-run vfcert report without --load"
 
 
 def loop_config(params, source):
-    """The :class:`vfcert.sim.LoopConfig` whose ``params()`` is ``params`` (a saved study's ``config``), or refuse.
+    """The :class:`vfcert.sim.loop.LoopConfig` whose ``params()`` is ``params`` (a saved study's ``config``), or refuse.
 
     Parameters
     ----------

@@ -309,7 +309,7 @@ def run():
 
     The interpreter's own shutdown puts SIGTERM back to its default action, so a SIGTERM in those instants
     killed the process with no line and status -15 (the command's work was done); now SIGTERM is blocked once
-    :func:`main` has returned, and the process leaves with the command's code by :func:`_leave` (the exit
+    :func:`main` has returned, and the process leaves with the command's code by ``_leave`` (the exit
     hooks run, the streams are flushed, no interpreter shutdown in which a signal could land).
     """
     import signal
