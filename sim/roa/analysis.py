@@ -215,6 +215,9 @@ class RegionOfAttraction:
     storage_camera : dict or None
         With a camera: the lifted storage and its multipliers (every number of the eigenvalue check of
         :func:`vfcert.certify.realloop.camera.storage.condition_matrix`).
+    R_d : list or None
+        The reference rotation (3 x 3) the region was proven at; None in a file written before it was
+        recorded, which is read as the identity.
     kind : str
         ``"vfcert-roa"``, the file's kind.
     """
