@@ -24,11 +24,24 @@ def is_solver_panic(exc):
     return type(exc).__name__ == "PanicException"
 
 
-CLARABEL_SETTINGS = {"direct_solve_method": "qdldl"}
-"""Clarabel's single-threaded factorisation, always. Its default ("auto") picks the multi-threaded faer solver
-for larger KKT systems, whose thread pool does not survive a fork: a process forked after such a solve (the
-report's drawing and study workers) waited for it forever. vfcert's SDPs are small, and one thread is its rule
-(:mod:`vfcert.threads`)."""
+def _factorisation():
+    """faer's supernodal factorisation on one thread where this Clarabel has the setting, else qdldl."""
+    try:
+        import clarabel
+        if hasattr(clarabel.DefaultSettings(), "max_threads"):
+            return {"direct_solve_method": "faer", "max_threads": 1}
+    except Exception:  # noqa: BLE001 - no Clarabel here: cvxpy says so at the first solve
+        pass
+    return {"direct_solve_method": "qdldl"}
+
+
+CLARABEL_SETTINGS = _factorisation()
+"""Clarabel's factorisation, always on one thread: faer's supernodal LDL with ``max_threads = 1`` (Clarabel
+0.10 on), else qdldl. Clarabel's default ("auto", threads unbounded) starts a thread pool for larger KKT
+systems that does not survive a fork: a process forked after such a solve (the report's drawing and study
+workers) waited for it forever; with one thread faer starts none (tested: a solve, then forked children
+solving). faer is 4.5x qdldl on the camera proof's 51 x 51 storage LMI (1.2 against 5.4 CPU s a solve), the
+same level to 3e-9; one thread is vfcert's rule (:mod:`vfcert.threads`)."""
 
 
 def solve_clarabel(prob, what, tolerances=SOLVER_TOLERANCES):
