@@ -37,10 +37,14 @@ def linearised_system(K_mat):
 
 def sigma_response(K_mat, omegas):
     """Singular values (descending) of the linearised loop's frequency response, (len(omegas), 6)."""
-    sys_ = linearised_system(K_mat)
-    # every frequency in one call and one batched SVD (a call per frequency cost 1.4 s for the report's 120)
-    H = sys_(1j * np.atleast_1d(np.asarray(omegas, float)))  # (outputs, inputs, frequencies)
-    return np.linalg.svd(np.moveaxis(np.asarray(H), -1, 0), compute_uv=False)
+    # H(jw) = (jw I + K)^-1 E0 of :func:`linearised_system` (output e, no feedthrough), every frequency in one
+    # batched solve and SVD: a python-control call per frequency cost 1.4 s for the report's 120, and its import
+    # another second in a worker that needs nothing else of it
+    K_mat = np.asarray(K_mat, float)
+    w = np.atleast_1d(np.asarray(omegas, float))
+    H = np.linalg.solve(1j * w[:, None, None] * np.eye(K_mat.shape[0]) + K_mat,
+                        np.broadcast_to(E0(), (len(w),) + E0().shape))
+    return np.linalg.svd(H, compute_uv=False)
 
 
 def gamma_linear(K_mat: np.ndarray) -> float:
