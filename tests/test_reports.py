@@ -411,7 +411,7 @@ def test_sigterm_cleans_up_like_ctrl_c(built, tmp_path):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode in (143, 0), err  # 0: it finished before the signal came
     if proc.returncode == 143:
-        assert err.strip() == "vfcert report: terminated; what it was writing was removed"
+        assert err.strip() == "vfcert report: terminated; nothing half-written is left"
     assert not folder.exists() or not [p for p in folder.iterdir() if p.name.endswith(".tmp")]
 
 

@@ -267,7 +267,7 @@ def main(argv=None):
         return 2
     except KeyboardInterrupt as exc:
         if TERMINATED or isinstance(exc, _Terminated):  # a command's own handler may re-raise it as an interrupt
-            sys.stderr.write(f"vfcert {args.command}: terminated; what it was writing was removed\n")
+            sys.stderr.write(f"vfcert {args.command}: terminated; nothing half-written is left\n")
             return 143
         sys.stderr.write(f"vfcert {args.command}: {str(exc) or 'interrupted; nothing was written'}\n")
         return 130
