@@ -14,7 +14,7 @@ import warnings
 
 from vfcert.errors import InfeasibleLimitsError, SolverError
 
-__all__ = ["CLARABEL_SETTINGS", "SOLVER_TOLERANCES", "solve_clarabel", "status_error", "is_solver_panic"]
+__all__ = ["CLARABEL_SETTINGS", "LARGE_LMI_SETTINGS", "SOLVER_TOLERANCES", "solve_clarabel", "status_error", "is_solver_panic"]
 
 SOLVER_TOLERANCES = (1e-8, 1e-7, 1e-6, 1e-5)
 
@@ -24,7 +24,14 @@ def is_solver_panic(exc):
     return type(exc).__name__ == "PanicException"
 
 
-def _factorisation():
+CLARABEL_SETTINGS = {"direct_solve_method": "qdldl"}
+"""Clarabel's single-threaded factorisation for vfcert's small LMIs (Theorem 2's, the designs', the bounds').
+Clarabel's default ("auto", threads unbounded) picks the multi-threaded faer solver for larger KKT systems,
+whose thread pool does not survive a fork: a process forked after such a solve (the report's drawing and study
+workers) waited for it forever. One thread is vfcert's rule (:mod:`vfcert.threads`)."""
+
+
+def _large_lmi_factorisation():
     """faer's supernodal factorisation on one thread where this Clarabel has the setting, else qdldl."""
     try:
         import clarabel
@@ -32,24 +39,26 @@ def _factorisation():
             return {"direct_solve_method": "faer", "max_threads": 1}
     except Exception:  # noqa: BLE001 - no Clarabel here: cvxpy says so at the first solve
         pass
-    return {"direct_solve_method": "qdldl"}
+    return dict(CLARABEL_SETTINGS)
 
 
-CLARABEL_SETTINGS = _factorisation()
-"""Clarabel's factorisation, always on one thread: faer's supernodal LDL with ``max_threads = 1`` (Clarabel
-0.10 on), else qdldl. Clarabel's default ("auto", threads unbounded) starts a thread pool for larger KKT
-systems that does not survive a fork: a process forked after such a solve (the report's drawing and study
-workers) waited for it forever; with one thread faer starts none (tested: a solve, then forked children
-solving). faer is 4.5x qdldl on the camera proof's 51 x 51 storage LMI (1.2 against 5.4 CPU s a solve), the
-same level to 3e-9; one thread is vfcert's rule (:mod:`vfcert.threads`)."""
+LARGE_LMI_SETTINGS = _large_lmi_factorisation()
+"""The factorisation of the real loop's larger LMIs (the camera proof's lifted storage, the proof's
+sum-of-squares bounds): faer's supernodal LDL on one thread (``max_threads = 1``, Clarabel 0.10 on), else
+qdldl. With one thread faer starts no thread pool, so forked processes solve after it (tested: a solve, then
+forked children solving); on the camera proof's 51 x 51 storage LMI it is 4.5x qdldl (1.2 against 5.4 CPU s
+a solve, the same level to 3e-9). Kept off the small LMIs: their pinned digits and edge cases were checked
+with qdldl, and there it gains little."""
 
 
-def solve_clarabel(prob, what, tolerances=SOLVER_TOLERANCES):
+def solve_clarabel(prob, what, tolerances=SOLVER_TOLERANCES, settings=None):
     """Solve ``prob`` with Clarabel; return a solver-info dict (status may be non-optimal).
 
     ``tolerances`` are tried in turn while the status is OPTIMAL_INACCURATE or Clarabel breaks
     down (default ``SOLVER_TOLERANCES``); a search that treats any failure as "no solution
     here" may pass one, so that a failing problem is solved once instead of four times.
+    ``settings`` are Clarabel's factorisation (default :data:`CLARABEL_SETTINGS`; the real loop's larger
+    LMIs pass :data:`LARGE_LMI_SETTINGS`).
 
     Raises
     ------
@@ -60,11 +69,12 @@ def solve_clarabel(prob, what, tolerances=SOLVER_TOLERANCES):
     import cvxpy as cp
     t0 = time.perf_counter()
     solve_time, failure = 0.0, None
+    settings = CLARABEL_SETTINGS if settings is None else settings
     for tol in tolerances:
         try:
             with warnings.catch_warnings():  # the status says it; handled below
                 warnings.simplefilter("ignore", UserWarning)
-                prob.solve(solver=cp.CLARABEL, tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, **CLARABEL_SETTINGS)
+                prob.solve(solver=cp.CLARABEL, tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, **settings)
         except cp.error.SolverError as exc:  # a numerical breakdown: same policy as inaccurate
             failure = exc
             continue

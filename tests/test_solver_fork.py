@@ -11,7 +11,7 @@ import multiprocessing
 import numpy as np
 import pytest
 
-from vfcert.certify.solver import CLARABEL_SETTINGS, solve_clarabel
+from vfcert.certify.solver import LARGE_LMI_SETTINGS, solve_clarabel
 
 
 def _lyapunov_problem(n=36, seed=0):
@@ -29,7 +29,7 @@ def _threads():
 
 
 def _child(queue):
-    queue.put(solve_clarabel(_lyapunov_problem(seed=1), "child")["status"])
+    queue.put(solve_clarabel(_lyapunov_problem(seed=1), "child", settings=LARGE_LMI_SETTINGS)["status"])
 
 
 @pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="fork only")
@@ -38,8 +38,8 @@ def test_a_solve_then_forked_children_that_solve_all_finish():
     if not os.path.exists("/proc/self/status"):
         pytest.skip("thread count from /proc")
     before = _threads()
-    assert solve_clarabel(_lyapunov_problem(), "parent")["status"] == "optimal"
-    assert _threads() == before, f"a solve with {CLARABEL_SETTINGS} started threads"
+    assert solve_clarabel(_lyapunov_problem(), "parent", settings=LARGE_LMI_SETTINGS)["status"] == "optimal"
+    assert _threads() == before, f"a solve with {LARGE_LMI_SETTINGS} started threads"
     ctx = multiprocessing.get_context("fork")
     for _ in range(2):
         queue = ctx.Queue()
@@ -49,5 +49,5 @@ def test_a_solve_then_forked_children_that_solve_all_finish():
         hung = child.is_alive()
         if hung:
             child.kill()
-        assert not hung, f"a forked child's solve hung with {CLARABEL_SETTINGS}"
+        assert not hung, f"a forked child's solve hung with {LARGE_LMI_SETTINGS}"
         assert queue.get(timeout=5) == "optimal"

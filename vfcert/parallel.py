@@ -219,8 +219,9 @@ def run_tasks(tasks: Sequence[Task], workers: int | None = None) -> dict:
     queue = _Queue(tasks)
     n = default_workers(workers)
     if n <= 1:
-        while (task := queue.take(True)) is not None:
-            queue.finish(task, task.fn(*task.args))
+        with blas_threads(1):  # as the helpers run them: the same numbers on one process as on two
+            while (task := queue.take(True)) is not None:
+                queue.finish(task, task.fn(*task.args))
         return queue.results
     ctx = multiprocessing.get_context("fork")
 

@@ -76,7 +76,7 @@ def sup_on_spheres(L, keys, weights=None):
     """
     import cvxpy as cp
     import scipy.sparse as sp
-    from vfcert.certify.solver import CLARABEL_SETTINGS
+    from vfcert.certify.solver import LARGE_LMI_SETTINGS
     gram = float(np.linalg.eigvalsh(L)[-1])
     d = len(L)
     weights = np.ones((d, d)) if weights is None else weights
@@ -91,7 +91,7 @@ def sup_on_spheres(L, keys, weights=None):
     t = cp.Variable()
     prob = cp.Problem(cp.Minimize(t), [A @ cp.vec(N, order="F") == 0, t * np.eye(d) - (L + N) >> 0])
     try:
-        prob.solve(solver=cp.CLARABEL, **CLARABEL_SETTINGS)
+        prob.solve(solver=cp.CLARABEL, **LARGE_LMI_SETTINGS)
     except cp.error.SolverError:
         return gram
     if prob.status != cp.OPTIMAL or N.value is None:

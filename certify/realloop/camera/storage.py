@@ -164,7 +164,7 @@ def solve_storage(mats, rho, bounds, tolerances=None):
         fail the eigenvalue check (a solver's word alone is never taken).
     """
     import cvxpy as cp
-    from vfcert.certify.solver import solve_clarabel
+    from vfcert.certify.solver import LARGE_LMI_SETTINGS, SOLVER_TOLERANCES, solve_clarabel
 
     from vfcert.errors import SolverError
     d, nz, dim = mats["delay"], mats["nz"], mats["dim"]
@@ -187,7 +187,8 @@ def solve_storage(mats, rho, bounds, tolerances=None):
     cons.append(0.5 * (L + L.T) >> _SLACK * np.eye(dim))
     prob = cp.Problem(objective, cons)
     try:
-        info = solve_clarabel(prob, "camera storage", *(() if tolerances is None else (tuple(tolerances),)))
+        info = solve_clarabel(prob, "camera storage", SOLVER_TOLERANCES if tolerances is None else tuple(tolerances),
+                              settings=LARGE_LMI_SETTINGS)
     except SolverError:
         return None
     if info["status"] != cp.OPTIMAL:
