@@ -343,14 +343,7 @@ def exit_interrupted():
     set although the command caught it; the interpreter would then end itself by SIGINT at exit
     (status -2) instead of returning 130. So: run the exit hooks, flush, and leave with the code.
     """
-    import atexit
-    atexit._run_exitfuncs()
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (OSError, ValueError):  # a reader that went away, a closed stream: the code still counts
-            pass
-    os._exit(130)
+    _leave(130)
 
 
 if __name__ == "__main__":
